@@ -1,0 +1,10 @@
+find_package(benchmark REQUIRED)
+
+function(psm_benchmark name)
+  add_executable(${name} ${ARGN})
+  psm_target(${name})
+  target_link_libraries(${name} PRIVATE psm_test_support psm::engine psm::io TBB::tbb
+                        benchmark::benchmark)
+endfunction()
+
+psm_benchmark(bench_mesh bench_mesh.cpp)

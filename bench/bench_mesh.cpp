@@ -1,0 +1,5 @@
+#include "shapes.hpp"
+
+#include <benchmark/benchmark.h>
+
+BENCHMARK_MAIN();

@@ -1,0 +1,7 @@
+find_package(CLI11 REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+
+add_executable(psm main.cpp)
+psm_target(psm)
+target_link_libraries(psm PRIVATE psm::engine psm::io TBB::tbb CLI11::CLI11
+                      nlohmann_json::nlohmann_json)

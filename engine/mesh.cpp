@@ -1,0 +1,383 @@
+// CSR adjacency of an indexed triangle set, built in parallel by count / prefix sum / scatter,
+// then each ring sorted so the arrays do not depend on the thread count (the scatter order does,
+// the sorted result does not).
+//
+// Based on: the three-pass CSR build of meshoptimizer (updateEdgeAdjacency) and of the GAP
+// benchmark suite (CountDegrees -> ParallelPrefixSum -> SquishCSR), made deterministic by sorting.
+#include "engine/mesh.hpp"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_reduce.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <limits>
+#include <numeric>
+#include <string>
+
+namespace psm {
+namespace {
+
+constexpr Index kNone = std::numeric_limits<Index>::max();
+constexpr std::size_t kGrain = 4096;  // vertices or faces per task: amortises TBB overhead
+
+// Smallest index in [0, n) for which bad(i) holds, or n. Parallel, result independent of threads.
+template <class Pred>
+std::size_t first_bad(std::size_t n, Pred bad) {
+  return tbb::parallel_reduce(
+      tbb::blocked_range<std::size_t>(0, n, kGrain), n,
+      [&](const tbb::blocked_range<std::size_t>& r, std::size_t best) {
+        for (std::size_t i = r.begin(); i < r.end() && i < best; ++i)
+          if (bad(i)) return i;
+        return best;
+      },
+      [](std::size_t a, std::size_t b) { return std::min(a, b); });
+}
+
+void exclusive_scan_inplace(std::vector<Index>& counts_to_offsets) {
+  // counts[0..n) at positions 1..n on entry (offsets[0] == 0); prefix sum in place.
+  for (std::size_t i = 1; i < counts_to_offsets.size(); ++i)
+    counts_to_offsets[i] += counts_to_offsets[i - 1];
+}
+
+void validate(const std::vector<Real>& x, const std::vector<Real>& y, const std::vector<Real>& z,
+              const std::vector<Index>& t) {
+  if (x.size() != y.size() || x.size() != z.size())
+    throw InvalidInput("build_mesh: x, y, z have " + std::to_string(x.size()) + ", " +
+                       std::to_string(y.size()) + ", " + std::to_string(z.size()) +
+                       " elements; expected equal sizes");
+  if (t.size() % 3 != 0)
+    throw InvalidInput("build_mesh: triangles has " + std::to_string(t.size()) +
+                       " indices; expected a multiple of 3");
+  // kNone is reserved as "no index", and CSR offsets count corners and directed edges in Index.
+  if (x.size() >= kNone || t.size() >= kNone)
+    throw InvalidInput("build_mesh: " + std::to_string(x.size()) + " vertices and " +
+                       std::to_string(t.size() / 3) +
+                       " faces exceed 32-bit indices (at most 4294967294 of each corner/vertex)");
+  const std::size_t nv = x.size();
+  const std::size_t bad_v = first_bad(nv, [&](std::size_t i) {
+    return !std::isfinite(x[i]) || !std::isfinite(y[i]) || !std::isfinite(z[i]);
+  });
+  if (bad_v != nv)
+    throw InvalidInput("build_mesh: vertex " + std::to_string(bad_v) +
+                       " has a non-finite coordinate (" + std::to_string(x[bad_v]) + ", " +
+                       std::to_string(y[bad_v]) + ", " + std::to_string(z[bad_v]) + ")");
+  const std::size_t nf = t.size() / 3;
+  const std::size_t bad_f = first_bad(nf, [&](std::size_t f) {
+    const Index a = t[3 * f], b = t[3 * f + 1], c = t[3 * f + 2];
+    return a >= nv || b >= nv || c >= nv || a == b || b == c || a == c;
+  });
+  if (bad_f != nf) {
+    const Index a = t[3 * bad_f], b = t[3 * bad_f + 1], c = t[3 * bad_f + 2];
+    const std::string face = "build_mesh: face " + std::to_string(bad_f) + " (" +
+                             std::to_string(a) + ", " + std::to_string(b) + ", " +
+                             std::to_string(c) + ")";
+    if (a >= nv || b >= nv || c >= nv)
+      throw InvalidInput(face + " has an index out of range; the mesh has " + std::to_string(nv) +
+                         " vertices");
+    throw InvalidInput(face + " has fewer than 3 distinct vertex indices");
+  }
+}
+
+}  // namespace
+
+MeshView view(const Mesh& m) {
+  return MeshView{m.x, m.y, m.z, m.triangles, m.vv_offsets, m.vv, m.edge_faces,
+                  m.vf_offsets, m.vf, m.vf_slots, m.vertex_flags};
+}
+
+Index find_slot(const MeshView& m, Index i, Index j) {
+  const Index* b = m.vv.data() + m.vv_offsets[i];
+  const Index* e = m.vv.data() + m.vv_offsets[i + 1];
+  const Index* it = std::lower_bound(b, e, j);
+  return (it != e && *it == j) ? Index(it - m.vv.data()) : kNone;
+}
+
+Mesh build_mesh(std::vector<Real> x, std::vector<Real> y, std::vector<Real> z,
+                std::vector<Index> triangles) {
+  validate(x, y, z, triangles);
+  Mesh m;
+  m.x = std::move(x);
+  m.y = std::move(y);
+  m.z = std::move(z);
+  m.triangles = std::move(triangles);
+  const std::size_t nv = m.x.size();
+  const std::size_t nc = m.triangles.size();
+  const Index* tri = m.triangles.data();
+
+  // 1. vertex -> incident corners: count, prefix sum, scatter, sort.
+  m.vf_offsets.assign(nv + 1, 0);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nc, 3 * kGrain), [&](const auto& r) {
+    for (std::size_t c = r.begin(); c < r.end(); ++c)
+      std::atomic_ref<Index>(m.vf_offsets[tri[c] + 1]).fetch_add(1, std::memory_order_relaxed);
+  });
+  exclusive_scan_inplace(m.vf_offsets);
+  m.vf.resize(nc);
+  {
+    std::vector<Index> cursor(m.vf_offsets.begin(), m.vf_offsets.end() - 1);
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nc, 3 * kGrain), [&](const auto& r) {
+      for (std::size_t c = r.begin(); c < r.end(); ++c) {
+        const Index at = std::atomic_ref<Index>(cursor[tri[c]]).fetch_add(1, std::memory_order_relaxed);
+        m.vf[at] = Index(c);
+      }
+    });
+  }
+  const Index* vfo = m.vf_offsets.data();
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nv, kGrain), [&](const auto& r) {
+    for (std::size_t i = r.begin(); i < r.end(); ++i)
+      std::sort(m.vf.begin() + vfo[i], m.vf.begin() + vfo[i + 1]);
+  });
+
+  // 2. vertex -> neighbours: candidates from the incident faces (two per corner), sorted and
+  //    deduplicated in place, then compacted into the CSR arrays.
+  std::vector<Index> cand(2 * nc);
+  std::vector<Index> ring_size(nv + 1, 0);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nv, kGrain), [&](const auto& r) {
+    for (std::size_t i = r.begin(); i < r.end(); ++i) {
+      Index* out = cand.data() + 2 * std::size_t(vfo[i]);
+      Index* o = out;
+      for (Index p = vfo[i]; p < vfo[i + 1]; ++p) {
+        const Index c = m.vf[p], f = c / 3, k = c % 3;
+        *o++ = tri[3 * f + (k + 1) % 3];
+        *o++ = tri[3 * f + (k + 2) % 3];
+      }
+      std::sort(out, o);
+      ring_size[i + 1] = Index(std::unique(out, o) - out);
+    }
+  });
+  exclusive_scan_inplace(ring_size);
+  m.vv_offsets = std::move(ring_size);
+  const Index* vvo = m.vv_offsets.data();
+  m.vv.resize(vvo[nv]);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nv, kGrain), [&](const auto& r) {
+    for (std::size_t i = r.begin(); i < r.end(); ++i)
+      std::copy_n(cand.data() + 2 * std::size_t(vfo[i]), vvo[i + 1] - vvo[i], m.vv.data() + vvo[i]);
+  });
+  std::vector<Index>().swap(cand);
+
+  // 3. Per incident corner, the ring slots of the face's other two corners; faces per edge;
+  //    vertex flags (a vertex only writes its own ring and corners: no races).
+  m.vf_slots.resize(2 * nc);
+  m.edge_faces.assign(m.vv.size(), 0);
+  m.vertex_flags.assign(nv, 0);
+  const MeshView v = view(m);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nv, kGrain), [&](const auto& r) {
+    std::vector<Index> parent;  // union-find over the incident faces of one vertex (fan count)
+    std::vector<Index> first;   // per ring slot: the first incident face (local) seen on it
+    for (std::size_t i = r.begin(); i < r.end(); ++i) {
+      const Index nfi = vfo[i + 1] - vfo[i], deg = vvo[i + 1] - vvo[i];
+      if (nfi == 0) {
+        m.vertex_flags[i] = kIsolated;
+        continue;
+      }
+      parent.resize(nfi);
+      std::iota(parent.begin(), parent.end(), Index(0));
+      first.assign(deg, kNone);
+      auto root = [&](Index a) {
+        while (parent[a] != a) a = parent[a] = parent[parent[a]];
+        return a;
+      };
+      Index fans = nfi;
+      for (Index q = 0; q < nfi; ++q) {
+        const Index p = vfo[i] + q, c = m.vf[p], f = c / 3, k = c % 3;
+        for (Index side = 0; side < 2; ++side) {
+          const Index j = tri[3 * f + (k + 1 + side) % 3];
+          const Index s = find_slot(v, Index(i), j);
+          m.vf_slots[2 * std::size_t(p) + side] = s;
+          ++m.edge_faces[s];
+          Index& f0 = first[s - vvo[i]];
+          if (f0 == kNone) {
+            f0 = q;
+          } else {
+            const Index ra = root(f0), rb = root(q);
+            if (ra != rb) {
+              parent[rb] = ra;
+              --fans;
+            }
+          }
+        }
+      }
+      std::uint8_t flags = 0;
+      for (Index s = vvo[i]; s < vvo[i + 1]; ++s) {
+        if (m.edge_faces[s] == 1) flags |= kBoundary;
+        if (m.edge_faces[s] > 2) flags |= kNonManifold;
+      }
+      if (fans > 1) flags |= kNonManifold;
+      m.vertex_flags[i] = flags;
+    }
+  });
+  return m;
+}
+
+void set_positions(Mesh& m, Span<const Real> x, Span<const Real> y, Span<const Real> z) {
+  const std::size_t n = m.x.size();
+  if (x.size() != n || y.size() != n || z.size() != n)
+    throw InvalidInput("set_positions: got " + std::to_string(x.size()) + ", " +
+                       std::to_string(y.size()) + ", " + std::to_string(z.size()) +
+                       " coordinates; the mesh has " + std::to_string(n) + " vertices");
+  const std::size_t bad = first_bad(n, [&](std::size_t i) {
+    return !std::isfinite(x[i]) || !std::isfinite(y[i]) || !std::isfinite(z[i]);
+  });
+  if (bad != n)
+    throw InvalidInput("set_positions: vertex " + std::to_string(bad) + " is not finite");
+  std::copy(x.begin(), x.end(), m.x.begin());
+  std::copy(y.begin(), y.end(), m.y.begin());
+  std::copy(z.begin(), z.end(), m.z.begin());
+}
+
+double BoundingBox::diagonal() const {
+  const double dx = max[0] - min[0], dy = max[1] - min[1], dz = max[2] - min[2];
+  return std::sqrt(dx * dx + dy * dy + dz * dz);
+}
+
+BoundingBox bounding_box(const MeshView& m) {
+  const Index n = m.num_vertices();
+  const bool all = m.num_faces() == 0;
+  struct Acc {
+    double lo[3], hi[3];
+  };
+  constexpr double inf = std::numeric_limits<double>::infinity();
+  const Acc init{{inf, inf, inf}, {-inf, -inf, -inf}};
+  const Acc a = tbb::parallel_reduce(
+      tbb::blocked_range<Index>(0, n, kGrain), init,
+      [&](const tbb::blocked_range<Index>& r, Acc acc) {
+        for (Index i = r.begin(); i < r.end(); ++i) {
+          if (!all && (m.vertex_flags[i] & kIsolated)) continue;
+          const double p[3] = {m.x[i], m.y[i], m.z[i]};
+          for (int d = 0; d < 3; ++d) {
+            acc.lo[d] = std::min(acc.lo[d], p[d]);
+            acc.hi[d] = std::max(acc.hi[d], p[d]);
+          }
+        }
+        return acc;
+      },
+      [](Acc p, const Acc& q) {  // min/max are order-free: deterministic
+        for (int d = 0; d < 3; ++d) {
+          p.lo[d] = std::min(p.lo[d], q.lo[d]);
+          p.hi[d] = std::max(p.hi[d], q.hi[d]);
+        }
+        return p;
+      });
+  BoundingBox b;
+  if (a.lo[0] <= a.hi[0])
+    for (int d = 0; d < 3; ++d) b.min[d] = a.lo[d], b.max[d] = a.hi[d];
+  return b;
+}
+
+double mean_edge_length(const MeshView& m) {
+  const Index n = m.num_vertices();
+  if (m.vv.empty()) return 0.0;
+  // Deterministic sum: fixed chunks of vertices summed serially, chunk sums added in order.
+  constexpr Index kChunk = 8192;
+  const Index chunks = (n + kChunk - 1) / kChunk;
+  std::vector<double> part(chunks, 0.0);
+  tbb::parallel_for(Index(0), chunks, [&](Index c) {
+    double s = 0;
+    const Index end = std::min(n, (c + 1) * kChunk);
+    for (Index i = c * kChunk; i < end; ++i)
+      for (Index k = m.vv_offsets[i]; k < m.vv_offsets[i + 1]; ++k) {
+        const Index j = m.vv[k];
+        if (j < i) continue;  // each undirected edge once
+        const double dx = double(m.x[j]) - m.x[i], dy = double(m.y[j]) - m.y[i],
+                     dz = double(m.z[j]) - m.z[i];
+        s += std::sqrt(dx * dx + dy * dy + dz * dz);
+      }
+    part[c] = s;
+  });
+  return std::accumulate(part.begin(), part.end(), 0.0) / double(m.vv.size() / 2);
+}
+
+std::vector<Index> degenerate_faces(const MeshView& m) {
+  std::vector<Index> out;
+  const Index nf = m.num_faces();
+  for (Index f = 0; f < nf; ++f) {
+    const Index a = m.triangles[3 * f], b = m.triangles[3 * f + 1], c = m.triangles[3 * f + 2];
+    const double ux = double(m.x[b]) - m.x[a], uy = double(m.y[b]) - m.y[a],
+                 uz = double(m.z[b]) - m.z[a];
+    const double vx = double(m.x[c]) - m.x[a], vy = double(m.y[c]) - m.y[a],
+                 vz = double(m.z[c]) - m.z[a];
+    const double nx = uy * vz - uz * vy, ny = uz * vx - ux * vz, nz = ux * vy - uy * vx;
+    if (nx == 0 && ny == 0 && nz == 0) out.push_back(f);
+  }
+  return out;
+}
+
+std::vector<std::vector<Index>> boundary_loops(const MeshView& m) {
+  // Directed walk over undirected boundary edges: at each vertex take the smallest unused
+  // boundary neighbour. Edges are marked used on both CSR slots.
+  const Index n = m.num_vertices();
+  std::vector<std::uint8_t> used(m.vv.size(), 0);
+  std::vector<std::vector<Index>> loops;
+  auto mark = [&](Index i, Index s) {
+    used[s] = 1;
+    used[find_slot(m, m.vv[s], i)] = 1;
+  };
+  for (Index start = 0; start < n; ++start) {
+    if (!(m.vertex_flags[start] & kBoundary)) continue;
+    for (;;) {
+      Index s0 = kNone;
+      for (Index s = m.vv_offsets[start]; s < m.vv_offsets[start + 1]; ++s)
+        if (m.edge_faces[s] == 1 && !used[s]) {
+          s0 = s;
+          break;
+        }
+      if (s0 == kNone) break;
+      std::vector<Index> loop{start};
+      mark(start, s0);
+      Index cur = m.vv[s0];
+      while (cur != start) {
+        loop.push_back(cur);
+        Index next = kNone;
+        for (Index s = m.vv_offsets[cur]; s < m.vv_offsets[cur + 1]; ++s)
+          if (m.edge_faces[s] == 1 && !used[s]) {
+            next = s;
+            break;
+          }
+        if (next == kNone) break;  // open chain (pinched boundary): ends here
+        mark(cur, next);
+        cur = m.vv[next];
+      }
+      loops.push_back(std::move(loop));
+    }
+  }
+  return loops;
+}
+
+MeshStats mesh_stats(const MeshView& m) {
+  MeshStats s;
+  s.vertices = m.num_vertices();
+  s.faces = m.num_faces();
+  s.edges = Index(m.vv.size() / 2);
+  s.mean_edge = mean_edge_length(m);
+  s.bbox = bounding_box(m);
+  for (Index i = 0; i < s.vertices; ++i) {
+    if (m.vertex_flags[i] & kNonManifold) ++s.nonmanifold_vertices;
+    if (m.vertex_flags[i] & kIsolated) ++s.isolated_vertices;
+    for (Index k = m.vv_offsets[i]; k < m.vv_offsets[i + 1]; ++k) {
+      if (m.vv[k] < i) continue;
+      if (m.edge_faces[k] == 1) ++s.boundary_edges;
+      if (m.edge_faces[k] > 2) ++s.nonmanifold_edges;
+    }
+  }
+  s.boundary_loops = Index(boundary_loops(m).size());
+  s.degenerate_faces = Index(degenerate_faces(m).size());
+  // Components of the vertex graph (faces connect their vertices); isolated vertices excluded.
+  std::vector<Index> parent(s.vertices);
+  std::iota(parent.begin(), parent.end(), Index(0));
+  auto root = [&](Index a) {
+    while (parent[a] != a) a = parent[a] = parent[parent[a]];
+    return a;
+  };
+  for (Index i = 0; i < s.vertices; ++i)
+    for (Index k = m.vv_offsets[i]; k < m.vv_offsets[i + 1]; ++k) {
+      const Index ra = root(i), rb = root(m.vv[k]);
+      if (ra != rb) parent[std::max(ra, rb)] = std::min(ra, rb);
+    }
+  for (Index i = 0; i < s.vertices; ++i)
+    if (!(m.vertex_flags[i] & kIsolated) && root(i) == i) ++s.components;
+  return s;
+}
+
+}  // namespace psm

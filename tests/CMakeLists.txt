@@ -1,0 +1,38 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+function(psm_test_executable name)
+  add_executable(${name} ${ARGN})
+  psm_target(${name})
+  target_link_libraries(${name} PRIVATE psm_test_support psm::engine psm::io TBB::tbb
+                        GTest::gtest GTest::gmock GTest::gtest_main)
+  gtest_discover_tests(${name} DISCOVERY_MODE PRE_TEST
+                       PROPERTIES ENVIRONMENT "PSM_BINARY=$<TARGET_FILE:psm>")
+endfunction()
+
+# Engine: mesh core, curvature, smoother.
+psm_test_executable(psm_engine_tests
+  mesh_test.cpp
+)
+
+# IO: every reader and writer, real data, invalid files, corruption sweep.
+psm_test_executable(psm_io_tests
+  io_roundtrip_test.cpp
+)
+
+# CLI: runs the psm program as a user would.
+psm_test_executable(psm_cli_tests
+  cli_test.cpp
+)
+add_dependencies(psm_cli_tests psm)
+
+# The exported CMake package: install into a scratch prefix, then configure and build a small
+# consumer project against it, so the export cannot silently break.
+add_test(NAME install_consumer
+         COMMAND ${CMAKE_COMMAND}
+                 -DBUILD_DIR=${PROJECT_BINARY_DIR}
+                 -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/install
+                 -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install_consumer
+                 -DGENERATOR=${CMAKE_GENERATOR}
+                 -P ${CMAKE_CURRENT_SOURCE_DIR}/install/run_consumer.cmake)
+set_tests_properties(install_consumer PROPERTIES LABELS "install" TIMEOUT 600)

@@ -1,0 +1,36 @@
+#pragma once
+// Helpers shared by the test executables: where the real meshes are, and skipping without them.
+
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <string>
+
+namespace psm::test {
+
+/// ../shared/data (or $PSM_DATA_DIR); empty when the folder does not exist.
+inline std::filesystem::path data_dir() {
+  const char* env = std::getenv("PSM_DATA_DIR");
+  std::filesystem::path p = env ? env : PSM_TEST_DATA_DIR;
+  std::error_code ec;
+  return std::filesystem::is_directory(p, ec) ? p : std::filesystem::path();
+}
+
+/// A fresh, empty scratch folder for one test (removed and re-created).
+inline std::filesystem::path scratch_dir(const std::string& name) {
+  auto p = std::filesystem::temp_directory_path() / ("psm_test_" + name);
+  std::filesystem::remove_all(p);
+  std::filesystem::create_directories(p);
+  return p;
+}
+
+}  // namespace psm::test
+
+/// Skips the current test, saying why, when ../shared/data is not there.
+#define PSM_REQUIRE_DATA()                                                                 \
+  do {                                                                                     \
+    if (::psm::test::data_dir().empty())                                                   \
+      GTEST_SKIP() << "real meshes not found at " PSM_TEST_DATA_DIR                        \
+                   << " (set PSM_DATA_DIR); skipping";                                     \
+  } while (0)
