@@ -1,4 +1,5 @@
 add_library(psm_engine
+  buffer.cpp
   mesh.cpp
 )
 add_library(psm::engine ALIAS psm_engine)

@@ -36,14 +36,31 @@ std::size_t first_bad(std::size_t n, Pred bad) {
       [](std::size_t a, std::size_t b) { return std::min(a, b); });
 }
 
-void exclusive_scan_inplace(std::vector<Index>& counts_to_offsets) {
-  // counts[0..n) at positions 1..n on entry (offsets[0] == 0); prefix sum in place.
-  for (std::size_t i = 1; i < counts_to_offsets.size(); ++i)
-    counts_to_offsets[i] += counts_to_offsets[i - 1];
+// In place: entries 1..n hold counts on entry (entry 0 is 0); on exit, exclusive offsets.
+void counts_to_offsets(Buffer<Index>& a) {
+  for (std::size_t i = 1; i < a.size(); ++i) a[i] += a[i - 1];
 }
 
-void validate(const std::vector<Real>& x, const std::vector<Real>& y, const std::vector<Real>& z,
-              const std::vector<Index>& t) {
+template <class T>
+void parallel_copy(Span<const T> from, Buffer<T>& to) {
+  to.resize(from.size());
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, from.size(), 16 * kGrain),
+                    [&](const auto& r) {
+                      std::copy(from.begin() + std::ptrdiff_t(r.begin()),
+                                from.begin() + std::ptrdiff_t(r.end()), to.begin() + std::ptrdiff_t(r.begin()));
+                    });
+}
+
+template <class T>
+void parallel_fill(Buffer<T>& a, std::size_t n, T value) {
+  a.resize(n);  // no zero fill (Buffer); first touch spread over the threads
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 16 * kGrain), [&](const auto& r) {
+    std::fill(a.begin() + std::ptrdiff_t(r.begin()), a.begin() + std::ptrdiff_t(r.end()), value);
+  });
+}
+
+void validate(Span<const Real> x, Span<const Real> y, Span<const Real> z, Span<const Index> t) {
+
   if (x.size() != y.size() || x.size() != z.size())
     throw InvalidInput("build_mesh: x, y, z have " + std::to_string(x.size()) + ", " +
                        std::to_string(y.size()) + ", " + std::to_string(z.size()) +
@@ -95,83 +112,91 @@ Index find_slot(const MeshView& m, Index i, Index j) {
   return (it != e && *it == j) ? Index(it - m.vv.data()) : kNone;
 }
 
-Mesh build_mesh(std::vector<Real> x, std::vector<Real> y, std::vector<Real> z,
-                std::vector<Index> triangles) {
+Mesh build_mesh(Span<const Real> x, Span<const Real> y, Span<const Real> z,
+                Span<const Index> triangles) {
   validate(x, y, z, triangles);
   Mesh m;
-  m.x = std::move(x);
-  m.y = std::move(y);
-  m.z = std::move(z);
-  m.triangles = std::move(triangles);
+  parallel_copy(x, m.x);
+  parallel_copy(y, m.y);
+  parallel_copy(z, m.z);
+  parallel_copy(triangles, m.triangles);
   const std::size_t nv = m.x.size();
   const std::size_t nc = m.triangles.size();
   const Index* tri = m.triangles.data();
 
-  // 1. vertex -> incident corners: count, prefix sum, scatter, sort.
-  m.vf_offsets.assign(nv + 1, 0);
+  // 1. vertex -> incident corners: count, prefix sum, scatter, sort each range. Atomic counts
+  //    and cursors are order-free in their results once each range is sorted.
+  parallel_fill(m.vf_offsets, nv + 1, Index(0));
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nc, 3 * kGrain), [&](const auto& r) {
     for (std::size_t c = r.begin(); c < r.end(); ++c)
       std::atomic_ref<Index>(m.vf_offsets[tri[c] + 1]).fetch_add(1, std::memory_order_relaxed);
   });
-  exclusive_scan_inplace(m.vf_offsets);
+  counts_to_offsets(m.vf_offsets);
+  const Index* vfo = m.vf_offsets.data();
   m.vf.resize(nc);
   {
-    std::vector<Index> cursor(m.vf_offsets.begin(), m.vf_offsets.end() - 1);
+    Buffer<Index> cursor;
+    parallel_copy(Span<const Index>(vfo, nv), cursor);
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nc, 3 * kGrain), [&](const auto& r) {
       for (std::size_t c = r.begin(); c < r.end(); ++c) {
-        const Index at = std::atomic_ref<Index>(cursor[tri[c]]).fetch_add(1, std::memory_order_relaxed);
+        const Index at =
+            std::atomic_ref<Index>(cursor[tri[c]]).fetch_add(1, std::memory_order_relaxed);
         m.vf[at] = Index(c);
       }
     });
   }
-  const Index* vfo = m.vf_offsets.data();
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nv, kGrain), [&](const auto& r) {
     for (std::size_t i = r.begin(); i < r.end(); ++i)
       std::sort(m.vf.begin() + vfo[i], m.vf.begin() + vfo[i + 1]);
   });
 
-  // 2. vertex -> neighbours: candidates from the incident faces (two per corner), sorted and
-  //    deduplicated in place, then compacted into the CSR arrays.
-  std::vector<Index> cand(2 * nc);
-  std::vector<Index> ring_size(nv + 1, 0);
+  // The sorted, unique ring of i from its incident faces (two candidates per corner).
+  auto gather_ring = [&](std::size_t i, std::vector<Index>& ring) {
+    ring.clear();
+    for (Index p = vfo[i]; p < vfo[i + 1]; ++p) {
+      const Index c = m.vf[p], f = c / 3, k = c % 3;
+      ring.push_back(tri[3 * f + (k + 1) % 3]);
+      ring.push_back(tri[3 * f + (k + 2) % 3]);
+    }
+    std::sort(ring.begin(), ring.end());
+    ring.erase(std::unique(ring.begin(), ring.end()), ring.end());
+  };
+
+  // 2. Ring sizes, prefix sum (the ring is gathered twice rather than kept: no 8-bytes-per-corner
+  //    temporary, and a ring of ~12 entries sorts in cache).
+  m.vv_offsets.resize(nv + 1);
+  m.vv_offsets[0] = 0;
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nv, kGrain), [&](const auto& r) {
+    std::vector<Index> ring;
     for (std::size_t i = r.begin(); i < r.end(); ++i) {
-      Index* out = cand.data() + 2 * std::size_t(vfo[i]);
-      Index* o = out;
-      for (Index p = vfo[i]; p < vfo[i + 1]; ++p) {
-        const Index c = m.vf[p], f = c / 3, k = c % 3;
-        *o++ = tri[3 * f + (k + 1) % 3];
-        *o++ = tri[3 * f + (k + 2) % 3];
-      }
-      std::sort(out, o);
-      ring_size[i + 1] = Index(std::unique(out, o) - out);
+      gather_ring(i, ring);
+      m.vv_offsets[i + 1] = Index(ring.size());
     }
   });
-  exclusive_scan_inplace(ring_size);
-  m.vv_offsets = std::move(ring_size);
+  counts_to_offsets(m.vv_offsets);
   const Index* vvo = m.vv_offsets.data();
-  m.vv.resize(vvo[nv]);
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nv, kGrain), [&](const auto& r) {
-    for (std::size_t i = r.begin(); i < r.end(); ++i)
-      std::copy_n(cand.data() + 2 * std::size_t(vfo[i]), vvo[i + 1] - vvo[i], m.vv.data() + vvo[i]);
-  });
-  std::vector<Index>().swap(cand);
 
-  // 3. Per incident corner, the ring slots of the face's other two corners; faces per edge;
-  //    vertex flags (a vertex only writes its own ring and corners: no races).
+  // 3. Per vertex, fused: write the ring; for each incident corner the ring slots of the face's
+  //    other two corners; faces per edge; flags. A vertex writes only its own ring and corners,
+  //    so there are no races.
+  m.vv.resize(vvo[nv]);
+  m.edge_faces.resize(vvo[nv]);
   m.vf_slots.resize(2 * nc);
-  m.edge_faces.assign(m.vv.size(), 0);
-  m.vertex_flags.assign(nv, 0);
-  const MeshView v = view(m);
+  m.vertex_flags.resize(nv);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nv, kGrain), [&](const auto& r) {
+    std::vector<Index> ring;
     std::vector<Index> parent;  // union-find over the incident faces of one vertex (fan count)
     std::vector<Index> first;   // per ring slot: the first incident face (local) seen on it
     for (std::size_t i = r.begin(); i < r.end(); ++i) {
-      const Index nfi = vfo[i + 1] - vfo[i], deg = vvo[i + 1] - vvo[i];
+      const Index nfi = vfo[i + 1] - vfo[i];
       if (nfi == 0) {
         m.vertex_flags[i] = kIsolated;
         continue;
       }
+      gather_ring(i, ring);
+      const Index deg = Index(ring.size()), base = vvo[i];
+      std::copy(ring.begin(), ring.end(), m.vv.begin() + base);
+      std::fill_n(m.edge_faces.begin() + base, deg, Index(0));
       parent.resize(nfi);
       std::iota(parent.begin(), parent.end(), Index(0));
       first.assign(deg, kNone);
@@ -184,23 +209,20 @@ Mesh build_mesh(std::vector<Real> x, std::vector<Real> y, std::vector<Real> z,
         const Index p = vfo[i] + q, c = m.vf[p], f = c / 3, k = c % 3;
         for (Index side = 0; side < 2; ++side) {
           const Index j = tri[3 * f + (k + 1 + side) % 3];
-          const Index s = find_slot(v, Index(i), j);
-          m.vf_slots[2 * std::size_t(p) + side] = s;
-          ++m.edge_faces[s];
-          Index& f0 = first[s - vvo[i]];
+          const Index local = Index(std::lower_bound(ring.begin(), ring.end(), j) - ring.begin());
+          m.vf_slots[2 * std::size_t(p) + side] = base + local;
+          ++m.edge_faces[base + local];
+          Index& f0 = first[local];
           if (f0 == kNone) {
             f0 = q;
-          } else {
-            const Index ra = root(f0), rb = root(q);
-            if (ra != rb) {
-              parent[rb] = ra;
-              --fans;
-            }
+          } else if (const Index ra = root(f0), rb = root(q); ra != rb) {
+            parent[rb] = ra;
+            --fans;
           }
         }
       }
       std::uint8_t flags = 0;
-      for (Index s = vvo[i]; s < vvo[i + 1]; ++s) {
+      for (Index s = base; s < base + deg; ++s) {
         if (m.edge_faces[s] == 1) flags |= kBoundary;
         if (m.edge_faces[s] > 2) flags |= kNonManifold;
       }
@@ -308,7 +330,7 @@ std::vector<std::vector<Index>> boundary_loops(const MeshView& m) {
   // Directed walk over undirected boundary edges: at each vertex take the smallest unused
   // boundary neighbour. Edges are marked used on both CSR slots.
   const Index n = m.num_vertices();
-  std::vector<std::uint8_t> used(m.vv.size(), 0);
+  std::vector<std::uint8_t> used(m.vv.size(), 0);  // per CSR slot
   std::vector<std::vector<Index>> loops;
   auto mark = [&](Index i, Index s) {
     used[s] = 1;

@@ -19,6 +19,7 @@
 // Mesh whose halo vertices are pinned). Built in parallel by count / prefix sum / scatter, then
 // each ring sorted: the arrays are identical for any thread count.
 
+#include "engine/buffer.hpp"
 #include "engine/types.hpp"
 
 #include <cstddef>
@@ -33,12 +34,14 @@ enum VertexFlag : std::uint8_t {
   kIsolated = 4,     ///< used by no face
 };
 
+/// Owning mesh; built once, read-only while smoothing. Arrays are Buffer<T> (a std::vector
+/// without zero fill, on huge pages: buffer.hpp); copy out with `std::vector<T>(b.begin(), b.end())`.
 struct Mesh {
-  std::vector<Real> x, y, z;
-  std::vector<Index> triangles;
-  std::vector<Index> vv_offsets, vv, edge_faces;
-  std::vector<Index> vf_offsets, vf, vf_slots;
-  std::vector<std::uint8_t> vertex_flags;
+  Buffer<Real> x, y, z;
+  Buffer<Index> triangles;
+  Buffer<Index> vv_offsets, vv, edge_faces;
+  Buffer<Index> vf_offsets, vf, vf_slots;
+  Buffer<std::uint8_t> vertex_flags;
 
   Index num_vertices() const { return Index(x.size()); }
   Index num_faces() const { return Index(triangles.size() / 3); }
@@ -58,15 +61,22 @@ struct MeshView {
 
 MeshView view(const Mesh& mesh);
 
-/// Builds the CSR adjacency of an indexed triangle set; takes ownership of the arrays.
+/// Builds the CSR adjacency of an indexed triangle set (the arrays are copied into the Mesh).
+/// O(V + F) work in parallel; about 2 x 4 bytes per corner and 3 x 4 per directed edge.
 /// x, y, z: #V each; triangles: #F*3.
 /// Faces that repeat a vertex index are rejected (they have no area and no well-defined edges);
 /// zero-area faces with three distinct indices are kept (they contribute nothing to areas).
 /// \throws InvalidInput naming the face or vertex: sizes differ, #F*3 or #V exceeds 32-bit
 ///         indices, an index is out of range, a face has fewer than 3 distinct indices,
 ///         a coordinate is NaN or infinite.
-Mesh build_mesh(std::vector<Real> x, std::vector<Real> y, std::vector<Real> z,
-                std::vector<Index> triangles);
+Mesh build_mesh(Span<const Real> x, Span<const Real> y, Span<const Real> z,
+                Span<const Index> triangles);
+/// Same, for braced lists and temporaries (`build_mesh({0, 1, 0}, ...)`).
+inline Mesh build_mesh(const std::vector<Real>& x, const std::vector<Real>& y,
+                       const std::vector<Real>& z, const std::vector<Index>& triangles) {
+  return build_mesh(Span<const Real>(x), Span<const Real>(y), Span<const Real>(z),
+                    Span<const Index>(triangles));
+}
 
 /// Rebuilds `mesh` with new positions but the same connectivity (no adjacency work).
 /// \throws InvalidInput if the sizes differ from mesh.num_vertices() or a coordinate is non-finite.

@@ -1,2 +1,239 @@
+// Mesh core: CSR invariants, topology flags, derived quantities, validation, determinism.
+#include "engine/mesh.hpp"
+
+#include "shapes.hpp"
+
 #include <gtest/gtest.h>
-TEST(Mesh, Placeholder) {}
+#include <tbb/global_control.h>
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <set>
+
+namespace {
+
+using psm::Index;
+using psm::Mesh;
+namespace shapes = psm::shapes;
+
+// Checks every CSR invariant of mesh.hpp against a brute-force reconstruction from triangles.
+void expect_csr_consistent(const Mesh& m) {
+  const Index nv = m.num_vertices(), nf = m.num_faces();
+  ASSERT_EQ(m.vv_offsets.size(), nv + 1u);
+  ASSERT_EQ(m.vf_offsets.size(), nv + 1u);
+  EXPECT_EQ(m.vv_offsets[0], 0u);
+  EXPECT_EQ(m.vv_offsets[nv], m.vv.size());
+  EXPECT_EQ(m.vf_offsets[nv], 3u * nf);
+  std::vector<std::set<Index>> ring(nv);
+  std::vector<std::vector<Index>> corners(nv);
+  for (Index c = 0; c < 3 * nf; ++c) {
+    const Index f = c / 3, k = c % 3, i = m.triangles[c];
+    ring[i].insert(m.triangles[3 * f + (k + 1) % 3]);
+    ring[i].insert(m.triangles[3 * f + (k + 2) % 3]);
+    corners[i].push_back(c);
+  }
+  for (Index i = 0; i < nv; ++i) {
+    std::vector<Index> got(m.vv.begin() + m.vv_offsets[i], m.vv.begin() + m.vv_offsets[i + 1]);
+    EXPECT_EQ(got, std::vector<Index>(ring[i].begin(), ring[i].end())) << "ring of " << i;
+    std::vector<Index> vf(m.vf.begin() + m.vf_offsets[i], m.vf.begin() + m.vf_offsets[i + 1]);
+    EXPECT_EQ(vf, corners[i]) << "incident corners of " << i;
+    for (Index p = m.vf_offsets[i]; p < m.vf_offsets[i + 1]; ++p) {
+      const Index c = m.vf[p], f = c / 3, k = c % 3;
+      EXPECT_EQ(m.vv[m.vf_slots[2 * p]], m.triangles[3 * f + (k + 1) % 3]);
+      EXPECT_EQ(m.vv[m.vf_slots[2 * p + 1]], m.triangles[3 * f + (k + 2) % 3]);
+      EXPECT_GE(m.vf_slots[2 * p], m.vv_offsets[i]);
+      EXPECT_LT(m.vf_slots[2 * p + 1], m.vv_offsets[i + 1]);
+    }
+  }
+  // edge_faces by brute force
+  for (Index i = 0; i < nv; ++i)
+    for (Index s = m.vv_offsets[i]; s < m.vv_offsets[i + 1]; ++s) {
+      const Index j = m.vv[s];
+      Index count = 0;
+      for (Index f = 0; f < nf; ++f) {
+        const Index* t = &m.triangles[3 * f];
+        const bool hi = t[0] == i || t[1] == i || t[2] == i;
+        const bool hj = t[0] == j || t[1] == j || t[2] == j;
+        count += hi && hj;
+      }
+      EXPECT_EQ(m.edge_faces[s], count) << "edge " << i << "-" << j;
+    }
+}
+
+TEST(Mesh, TetrahedronCsr) {
+  Mesh m = psm::build_mesh({0, 1, 0, 0}, {0, 0, 1, 0}, {0, 0, 0, 1},
+                           {0, 2, 1, 0, 1, 3, 0, 3, 2, 1, 2, 3});
+  expect_csr_consistent(m);
+  for (Index i = 0; i < 4; ++i) EXPECT_EQ(m.vv_offsets[i + 1] - m.vv_offsets[i], 3u);
+  const auto s = psm::mesh_stats(psm::view(m));
+  EXPECT_EQ(s.edges, 6u);
+  EXPECT_EQ(s.boundary_edges, 0u);
+  EXPECT_EQ(s.boundary_loops, 0u);
+  EXPECT_EQ(s.nonmanifold_edges, 0u);
+  EXPECT_EQ(s.components, 1u);
+  // 3 unit edges and 3 of length sqrt(2)
+  EXPECT_NEAR(s.mean_edge, (3 + 3 * std::sqrt(2.0)) / 6, 1e-12);
+  EXPECT_NEAR(s.bbox.diagonal(), std::sqrt(3.0), 1e-12);
+}
+
+TEST(Mesh, ShapesAreConsistent) {
+  for (auto soup : {shapes::icosphere(2), shapes::torus(2, 0.5, 12, 8), shapes::cube(3),
+                    shapes::plane(6, 0.2), shapes::cylinder(1, 2, 10, 4), shapes::bowtie()}) {
+    const Mesh m = shapes::mesh(soup);
+    expect_csr_consistent(m);
+  }
+}
+
+TEST(Mesh, ClosedShapesHaveEulerCharacteristic) {
+  struct Case {
+    shapes::Soup soup;
+    int chi;
+  };
+  for (auto& [soup, chi] : std::vector<Case>{{shapes::icosphere(3), 2},
+                                             {shapes::uv_sphere(16, 9), 2},
+                                             {shapes::cube(4), 2},
+                                             {shapes::torus(2, 0.5, 16, 8), 0}}) {
+    const Mesh m = shapes::mesh(soup);
+    const auto s = psm::mesh_stats(psm::view(m));
+    EXPECT_EQ(int(s.vertices) - int(s.edges) + int(s.faces), chi);
+    EXPECT_EQ(s.boundary_edges, 0u);
+    EXPECT_EQ(s.nonmanifold_vertices, 0u);
+    EXPECT_EQ(s.degenerate_faces, 0u);
+    EXPECT_EQ(s.components, 1u);
+    for (auto f : m.vertex_flags) EXPECT_EQ(f, 0);
+  }
+}
+
+TEST(Mesh, PlaneWithHoleHasTwoBoundaryLoops) {
+  const Mesh m = shapes::mesh(shapes::plane(10, 0.25));
+  const auto v = psm::view(m);
+  const auto s = psm::mesh_stats(v);
+  EXPECT_EQ(s.boundary_loops, 2u);
+  const auto loops = psm::boundary_loops(v);
+  ASSERT_EQ(loops.size(), 2u);
+  std::size_t total = 0;
+  for (const auto& l : loops) {
+    total += l.size();
+    for (Index i : l) EXPECT_TRUE(m.vertex_flags[i] & psm::kBoundary);
+  }
+  EXPECT_EQ(total, s.boundary_edges);  // a closed loop has as many edges as vertices
+  EXPECT_EQ(loops[0].size(), 40u);     // the outer square: 4 * 10 edges
+  EXPECT_EQ(s.nonmanifold_vertices, 0u);
+}
+
+TEST(Mesh, BowtieVertexIsNonManifold) {
+  const Mesh m = shapes::mesh(shapes::bowtie());
+  EXPECT_TRUE(m.vertex_flags[0] & psm::kNonManifold);
+  for (Index i = 1; i < 5; ++i) EXPECT_FALSE(m.vertex_flags[i] & psm::kNonManifold);
+  const auto s = psm::mesh_stats(psm::view(m));
+  EXPECT_EQ(s.nonmanifold_vertices, 1u);
+  EXPECT_EQ(s.nonmanifold_edges, 0u);
+  EXPECT_EQ(s.boundary_edges, 6u);
+  EXPECT_EQ(s.components, 1u);  // joined at the pinched vertex
+}
+
+TEST(Mesh, NonManifoldEdgeAndDuplicateFace) {
+  // Three triangles sharing edge 0-1 (a fin), then a duplicate of one of them.
+  std::vector<psm::Real> x{0, 1, 0.5f, 0.5f, 0.5f}, y{0, 0, 1, -1, 0}, z{0, 0, 0, 0, 1};
+  Mesh m = psm::build_mesh(x, y, z, {0, 1, 2, 1, 0, 3, 0, 1, 4});
+  expect_csr_consistent(m);
+  auto s = psm::mesh_stats(psm::view(m));
+  EXPECT_EQ(s.nonmanifold_edges, 1u);
+  EXPECT_TRUE(m.vertex_flags[0] & psm::kNonManifold);
+  EXPECT_TRUE(m.vertex_flags[1] & psm::kNonManifold);
+  EXPECT_EQ(m.edge_faces[psm::find_slot(psm::view(m), 0, 1)], 3u);
+
+  Mesh d = psm::build_mesh(x, y, z, {0, 1, 2, 2, 1, 0});
+  expect_csr_consistent(d);
+  s = psm::mesh_stats(psm::view(d));
+  EXPECT_EQ(s.boundary_edges, 0u);  // every edge used twice
+  EXPECT_EQ(s.isolated_vertices, 2u);
+}
+
+TEST(Mesh, IsolatedAndDegenerate) {
+  // Vertex 3 is isolated; face 1 is collinear (zero area); vertex 5 coincides with vertex 0.
+  Mesh m = psm::build_mesh({0, 1, 0, 7, 2, 0}, {0, 0, 1, 7, 0, 0}, {0, 0, 0, 7, 0, 0},
+                           {0, 1, 2, 0, 1, 4, 5, 1, 2});
+  expect_csr_consistent(m);
+  const auto v = psm::view(m);
+  EXPECT_EQ(m.vertex_flags[3], psm::kIsolated);
+  EXPECT_EQ(m.vv_offsets[4] - m.vv_offsets[3], 0u);
+  const auto s = psm::mesh_stats(v);
+  EXPECT_EQ(s.isolated_vertices, 1u);
+  EXPECT_EQ(psm::degenerate_faces(v), std::vector<Index>{1});
+  EXPECT_EQ(s.degenerate_faces, 1u);
+  // The isolated vertex at (7,7,7) is not part of the surface's bounding box.
+  EXPECT_DOUBLE_EQ(s.bbox.max[0], 2.0);
+}
+
+TEST(Mesh, EmptyMesh) {
+  Mesh m = psm::build_mesh(std::vector<psm::Real>{}, {}, {}, {});
+  EXPECT_EQ(m.vv_offsets.size(), 1u);
+  const auto s = psm::mesh_stats(psm::view(m));
+  EXPECT_EQ(s.vertices, 0u);
+  EXPECT_EQ(s.mean_edge, 0.0);
+  EXPECT_EQ(s.components, 0u);
+}
+
+TEST(Mesh, ValidationNamesTheCulprit) {
+  auto expect_msg = [](auto&& fn, const std::string& needle) {
+    try {
+      fn();
+      ADD_FAILURE() << "expected InvalidInput containing: " << needle;
+    } catch (const psm::InvalidInput& e) {
+      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+    }
+  };
+  expect_msg([] { psm::build_mesh({0, 1, 0}, {0, 0, 1}, {0, 0, 0}, {0, 1, 3}); },
+             "face 0 (0, 1, 3) has an index out of range");
+  expect_msg([] { psm::build_mesh({0, 1, 0}, {0, 0, 1}, {0, 0, 0}, {0, 1, 2, 0, 2, 2}); },
+             "face 1 (0, 2, 2) has fewer than 3 distinct");
+  expect_msg([] { psm::build_mesh({0, 1, NAN}, {0, 0, 1}, {0, 0, 0}, {0, 1, 2}); },
+             "vertex 2 has a non-finite coordinate");
+  expect_msg([] { psm::build_mesh({0, 1, 0}, {0, 0, 1}, {0, 0, INFINITY}, {0, 1, 2}); },
+             "vertex 2 has a non-finite coordinate");
+  expect_msg([] { psm::build_mesh({0, 1, 0}, {0, 0}, {0, 0, 0}, {0, 1, 2}); }, "equal sizes");
+  expect_msg([] { psm::build_mesh({0, 1, 0}, {0, 0, 1}, {0, 0, 0}, {0, 1}); }, "multiple of 3");
+}
+
+TEST(Mesh, SetPositionsChecks) {
+  Mesh m = shapes::mesh(shapes::icosphere(1));
+  std::vector<psm::Real> x(m.x.begin(), m.x.end()), y(m.y.begin(), m.y.end()),
+      z(m.z.begin(), m.z.end());
+  x[3] = 5;
+  psm::set_positions(m, x, y, z);
+  EXPECT_EQ(m.x[3], 5);
+  y[1] = NAN;
+  EXPECT_THROW(psm::set_positions(m, x, y, z), psm::InvalidInput);
+  x.pop_back();
+  EXPECT_THROW(psm::set_positions(m, x, y, z), psm::InvalidInput);
+}
+
+TEST(Mesh, BuildIsIndependentOfThreadCount) {
+  // A shuffled vertex order makes the parallel scatter interleave differently per run.
+  auto soup = shapes::torus(3, 1, 120, 60);
+  const Index n = soup.num_vertices();
+  std::vector<Index> perm(n);
+  for (Index i = 0; i < n; ++i) perm[i] = i;
+  for (Index i = n - 1; i > 0; --i)
+    std::swap(perm[i], perm[Index((shapes::hash_unit(7, i) + 1) / 2 * (i + 1)) % (i + 1)]);
+  for (auto& c : soup.tri) c = perm[c];
+  auto build = [&](int threads) {
+    tbb::global_control gc(tbb::global_control::max_allowed_parallelism, std::size_t(threads));
+    return shapes::mesh(soup);
+  };
+  const Mesh a = build(1), b = build(2), c = build(8);
+  for (const Mesh* o : {&b, &c}) {
+    EXPECT_EQ(a.vv, o->vv);
+    EXPECT_EQ(a.vv_offsets, o->vv_offsets);
+    EXPECT_EQ(a.vf, o->vf);
+    EXPECT_EQ(a.vf_slots, o->vf_slots);
+    EXPECT_EQ(a.edge_faces, o->edge_faces);
+    EXPECT_EQ(a.vertex_flags, o->vertex_flags);
+  }
+  const auto sa = psm::mesh_stats(psm::view(a)), sc = psm::mesh_stats(psm::view(c));
+  EXPECT_EQ(sa.mean_edge, sc.mean_edge);  // bitwise: deterministic sum
+}
+
+}  // namespace
