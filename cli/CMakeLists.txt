@@ -1,7 +1,14 @@
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 
-add_executable(psm main.cpp)
+add_executable(psm
+  main.cpp
+  common.cpp
+  cmd_info.cpp
+  cmd_convert.cpp
+  cmd_demo.cpp
+)
 psm_target(psm)
+target_include_directories(psm PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(psm PRIVATE psm::engine psm::io TBB::tbb CLI11::CLI11
                       nlohmann_json::nlohmann_json)

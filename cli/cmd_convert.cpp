@@ -1,0 +1,32 @@
+// psm convert INPUT -o OUTPUT: re-encode a mesh (format from the extension), attributes kept.
+#include "cli/common.hpp"
+
+#include <iostream>
+#include <memory>
+
+namespace psm::cli {
+
+void add_convert(CLI::App& app) {
+  struct Opts {
+    std::string input, output;
+    bool ascii = false, overwrite = false;
+  };
+  auto o = std::make_shared<Opts>();
+  CLI::App* sub = app.add_subcommand("convert", "Convert between PLY, OBJ, OFF and STL");
+  sub->add_option("INPUT", o->input, "Mesh file to read")->required();
+  sub->add_option("-o,--output", o->output, "Mesh file to write (format from its extension)")
+      ->required();
+  sub->add_flag("--ascii", o->ascii, "Write ASCII PLY instead of binary little-endian");
+  sub->add_flag("--overwrite-input", o->overwrite, "Allow OUTPUT to be the INPUT file");
+  sub->callback([o] {
+    check_output_path(o->input, o->output, o->overwrite);
+    const Loaded l = load(o->input);  // validated: a bad mesh is never written out
+    io::WriteOptions w;
+    w.ply_ascii = o->ascii;
+    io::write_mesh(o->output, l.data, w);
+    std::cerr << "psm: wrote " << o->output << " (" << l.mesh.num_vertices() << " vertices, "
+              << l.mesh.num_faces() << " faces)\n";
+  });
+}
+
+}  // namespace psm::cli

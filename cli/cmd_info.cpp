@@ -1,0 +1,36 @@
+// psm info INPUT [--json]: counts and topology of a mesh file.
+#include "cli/common.hpp"
+
+#include <iostream>
+#include <memory>
+
+namespace psm::cli {
+
+void add_info(CLI::App& app) {
+  struct Opts {
+    std::string input;
+    bool json = false;
+  };
+  auto o = std::make_shared<Opts>();
+  CLI::App* sub = app.add_subcommand("info", "Print vertex/face counts, edge lengths and topology");
+  sub->add_option("INPUT", o->input, "Mesh file (.ply .obj .off .stl)")->required();
+  sub->add_flag("--json", o->json, "Print one JSON object on stdout");
+  sub->callback([o] {
+    const Loaded l = load(o->input);
+    const MeshStats s = mesh_stats(view(l.mesh));
+    nlohmann::json j = stats_json(s);
+    j["file"] = o->input;
+    nlohmann::json attrs = nlohmann::json::array();
+    for (const auto& a : l.data.vertex_attributes) attrs.push_back(a.name);
+    j["vertex_attributes"] = attrs;
+    if (o->json) {
+      std::cout << j.dump() << "\n";
+      return;
+    }
+    std::cout << o->input << "\n";
+    for (auto it = j.begin(); it != j.end(); ++it)
+      if (it.key() != "file") std::cout << "  " << it.key() << ": " << it.value().dump() << "\n";
+  });
+}
+
+}  // namespace psm::cli

@@ -1,0 +1,36 @@
+#pragma once
+// What every psm subcommand shares: loading a mesh with its warnings, the stats as JSON,
+// and the checks on output paths.
+
+#include "engine/mesh.hpp"
+#include "io/mesh_io.hpp"
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include <string>
+
+namespace psm::cli {
+
+/// A file read and built into the CSR mesh; `data` keeps the PLY attributes for writing back.
+struct Loaded {
+  io::MeshData data;
+  Mesh mesh;
+};
+
+/// Reads `path`, prints the reader's warnings to stderr, builds the mesh.
+/// \throws IoError for unreadable files, InvalidInput (prefixed with the path) for bad meshes.
+Loaded load(const std::string& path);
+
+/// Throws InvalidInput when `output` names the same file as `input` and `allow` is false:
+/// the input is never replaced unless the user asks for it.
+void check_output_path(const std::string& input, const std::string& output, bool allow);
+
+nlohmann::json stats_json(const MeshStats& s);
+
+/// Subcommands; each adds itself to the app and runs from its callback.
+void add_info(CLI::App& app);
+void add_convert(CLI::App& app);
+void add_demo(CLI::App& app);
+
+}  // namespace psm::cli
