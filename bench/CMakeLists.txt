@@ -8,3 +8,7 @@ function(psm_benchmark name)
 endfunction()
 
 psm_benchmark(bench_mesh bench_mesh.cpp)
+psm_benchmark(bench_psm bench_psm.cpp)
+psm_benchmark(bench_io bench_io.cpp)
+psm_benchmark(bench_metrics bench_metrics.cpp)
+psm_benchmark(bench_baselines bench_baselines.cpp)

@@ -7,6 +7,9 @@ add_executable(psm
   cmd_info.cpp
   cmd_convert.cpp
   cmd_demo.cpp
+  cmd_eval.cpp
+  cmd_noise.cpp
+  cmd_smooth.cpp
 )
 psm_target(psm)
 target_include_directories(psm PRIVATE ${PROJECT_SOURCE_DIR})

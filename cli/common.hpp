@@ -3,6 +3,7 @@
 // and the checks on output paths.
 
 #include "engine/mesh.hpp"
+#include "engine/metrics.hpp"
 #include "io/mesh_io.hpp"
 
 #include <CLI/CLI.hpp>
@@ -27,10 +28,15 @@ Loaded load(const std::string& path);
 void check_output_path(const std::string& input, const std::string& output, bool allow);
 
 nlohmann::json stats_json(const MeshStats& s);
+/// The metric keys of `psm eval --json` (SPEC 5).
+nlohmann::json report_json(const QualityReport& r);
 
 /// Subcommands; each adds itself to the app and runs from its callback.
 void add_info(CLI::App& app);
 void add_convert(CLI::App& app);
 void add_demo(CLI::App& app);
+void add_smooth(CLI::App& app);
+void add_noise(CLI::App& app);
+void add_eval(CLI::App& app);
 
 }  // namespace psm::cli

@@ -9,6 +9,9 @@
 int main(int argc, char** argv) {
   CLI::App app{"psm: feature-preserving probabilistic mesh smoothing (El Ouafdi et al. 2008)"};
   app.require_subcommand(1);
+  psm::cli::add_smooth(app);
+  psm::cli::add_noise(app);
+  psm::cli::add_eval(app);
   psm::cli::add_info(app);
   psm::cli::add_convert(app);
   psm::cli::add_demo(app);

@@ -1,6 +1,19 @@
 add_library(psm_engine
   buffer.cpp
   mesh.cpp
+  curvature.cpp
+  psm.cpp
+  detail/curvature_kernels.cpp
+  detail/psm_kernels.cpp
+  metrics.cpp
+  noise.cpp
+  triangle_locator.cpp
+  smoother.cpp
+  laplacian.cpp
+  bilateral.cpp
+  neighbors.cpp
+  nim.cpp
+  mcf.cpp
 )
 add_library(psm::engine ALIAS psm_engine)
 set_target_properties(psm_engine PROPERTIES EXPORT_NAME engine OUTPUT_NAME psm_engine)

@@ -2,6 +2,12 @@ find_path(FAST_FLOAT_INCLUDE_DIR fast_float/fast_float.h REQUIRED)
 
 add_library(psm_io
   mesh_io.cpp
+  file_io.cpp
+  memory.cpp
+  ply.cpp
+  obj.cpp
+  off.cpp
+  stl.cpp
 )
 add_library(psm::io ALIAS psm_io)
 set_target_properties(psm_io PROPERTIES EXPORT_NAME io OUTPUT_NAME psm_io)

@@ -1,5 +1,15 @@
-// Placeholder until the readers and writers land.
+// Format dispatch, the checks shared by every reader (header counts against the file size,
+// degenerate and duplicate faces) and the validation every writer relies on.
 #include "io/mesh_io.hpp"
+
+#include "io/detail/common.hpp"
+#include "io/detail/text_scanner.hpp"
+
+#include <algorithm>
+#include <cctype>
+#include <charconv>
+#include <cmath>
+#include <set>
 
 namespace psm::io {
 
@@ -14,8 +24,10 @@ std::size_t scalar_size(ScalarType t) {
 }
 
 Format format_from_path(const std::string& path) {
-  auto dot = path.find_last_of('.');
-  std::string ext = dot == std::string::npos ? "" : path.substr(dot);
+  const auto slash = path.find_last_of('/');
+  const auto dot = path.find_last_of('.');
+  std::string ext =
+      dot == std::string::npos || (slash != std::string::npos && dot < slash) ? "" : path.substr(dot);
   for (auto& c : ext) c = char(std::tolower(static_cast<unsigned char>(c)));
   if (ext == ".ply") return Format::ply_binary;
   if (ext == ".obj") return Format::obj;
@@ -24,11 +36,265 @@ Format format_from_path(const std::string& path) {
   throw IoError(path + ": unknown mesh format '" + ext + "' (expected .ply, .obj, .off or .stl)");
 }
 
-MeshData read_mesh(const std::string& path) { throw IoError(path + ": reader not implemented"); }
+namespace detail {
 
-void write_mesh(const std::string& path, Span<const Real>, Span<const Real>, Span<const Real>,
-                Span<const Index>, const std::vector<VertexAttribute>&, const WriteOptions&) {
-  throw IoError(path + ": writer not implemented");
+const char* scalar_name(ScalarType t) {
+  switch (t) {
+    case ScalarType::i8: return "char";
+    case ScalarType::u8: return "uchar";
+    case ScalarType::i16: return "short";
+    case ScalarType::u16: return "ushort";
+    case ScalarType::i32: return "int";
+    case ScalarType::u32: return "uint";
+    case ScalarType::f32: return "float";
+    case ScalarType::f64: return "double";
+  }
+  return "?";
+}
+
+void check_count(std::uint64_t count, std::uint64_t min_bytes, std::uint64_t remaining,
+                 const std::string& what, const std::string& where) {
+  if (count > kMaxCount)
+    throw IoError(where + ": the header declares " + std::to_string(count) + " " + what +
+                  ", more than the limit of " + std::to_string(kMaxCount));
+  // Division, not multiplication: count * min_bytes could overflow.
+  if (min_bytes > 0 && count > remaining / min_bytes)
+    throw IoError(where + ": the header declares " + std::to_string(count) + " " + what +
+                  ", which need at least " + std::to_string(min_bytes) +
+                  " bytes each, but only " + std::to_string(remaining) +
+                  " bytes follow (truncated file or corrupt header)");
+}
+
+char* put_real(char* p, float v) { return std::to_chars(p, p + 32, v).ptr; }
+char* put_real(char* p, double v) { return std::to_chars(p, p + 32, v).ptr; }
+char* put_uint(char* p, std::uint64_t v) { return std::to_chars(p, p + 32, v).ptr; }
+char* put_int(char* p, std::int64_t v) { return std::to_chars(p, p + 32, v).ptr; }
+
+namespace {
+
+struct Duplicates {
+  std::size_t count = 0;          ///< faces whose vertex set equals that of an earlier face
+  std::size_t earlier = 0, later = 0;  ///< the first such face (in file order) and its original
+};
+
+// Faces are bucketed by their smallest vertex (count / prefix sum / scatter, O(V + F)), so only
+// faces in one bucket (about two on average) are compared: far cheaper than hashing every face.
+// `start` holds, on entry, the number of faces whose smallest vertex is v at start[v] (and 0
+// at start[nv]).
+Duplicates find_duplicate_faces(const std::vector<Index>& t, std::size_t nv, Index* start) {
+  const std::size_t nf = t.size() / 3;
+  Index sum = 0;
+  for (std::size_t v = 0; v <= nv; ++v) {
+    const Index n = start[v];
+    start[v] = sum;
+    sum += n;
+  }
+  const Index* tri = t.data();
+  auto sorted = [&](std::size_t f, Index& a, Index& b, Index& c) {
+    a = tri[3 * f], b = tri[3 * f + 1], c = tri[3 * f + 2];
+    if (a > b) std::swap(a, b);
+    if (b > c) std::swap(b, c);
+    if (a > b) std::swap(a, b);
+  };
+  Scratch<std::uint64_t> key(nf);
+  for (std::size_t f = 0; f < nf; ++f) {
+    Index a, b, c;
+    sorted(f, a, b, c);
+    key[start[a]++] = (std::uint64_t(b) << 32) | c;
+  }
+  // start[v] is now the end of bucket v.
+  Duplicates d;
+  std::size_t b = 0;
+  for (std::size_t v = 0; v < nv; ++v) {
+    const std::size_t e = start[v];
+    if (e - b <= 16) {
+      for (std::size_t i = b + 1; i < e; ++i)  // the usual tiny bucket: compare every pair
+        for (std::size_t j = b; j < i; ++j)
+          if (key[i] == key[j]) {
+            ++d.count;
+            break;
+          }
+    } else {  // a fan centre: sort, so a huge bucket stays O(k log k)
+      std::sort(key.data() + b, key.data() + e);
+      for (std::size_t i = b + 1; i < e; ++i) d.count += key[i] == key[i - 1];
+    }
+    b = e;
+  }
+  if (d.count == 0) return d;
+
+  // Rare: name the first repeat. Bucket the face numbers the same way (so each bucket lists
+  // its faces in file order) and sort each bucket by (vertex set, face number).
+  for (std::size_t v = nv; v > 0; --v) start[v] = start[v - 1];
+  start[0] = 0;
+  Scratch<Index> id(nf);
+  for (std::size_t f = 0; f < nf; ++f) {
+    Index a, bb, c;
+    sorted(f, a, bb, c);
+    id[start[a]++] = Index(f);
+  }
+  d.later = nf;
+  std::vector<std::pair<std::uint64_t, Index>> bucket;
+  b = 0;
+  for (std::size_t v = 0; v < nv; ++v) {
+    const std::size_t e = start[v];
+    bucket.clear();
+    for (std::size_t i = b; i < e; ++i) {
+      Index a, bb, c;
+      sorted(id[i], a, bb, c);
+      bucket.emplace_back((std::uint64_t(bb) << 32) | c, id[i]);
+    }
+    std::sort(bucket.begin(), bucket.end());
+    for (std::size_t i = 1; i < bucket.size(); ++i)
+      if (bucket[i].first == bucket[i - 1].first && bucket[i].second < d.later) {
+        std::size_t g = i - 1;  // the group's first face is the original
+        while (g > 0 && bucket[g - 1].first == bucket[i].first) --g;
+        d.earlier = bucket[g].second;
+        d.later = bucket[i].second;
+      }
+    b = e;
+  }
+  return d;
+}
+
+std::string face_text(const std::vector<Index>& t, std::size_t f) {
+  return std::to_string(t[3 * f]) + " " + std::to_string(t[3 * f + 1]) + " " +
+         std::to_string(t[3 * f + 2]);
+}
+
+}  // namespace
+
+void finish_mesh(MeshData& m, const std::string& name) {
+  auto& t = m.triangles;
+  const std::size_t nf = t.size() / 3, nv = m.x.size();
+  // One pass: drop faces repeating an index, and count faces per smallest vertex for the
+  // duplicate search.
+  Scratch<Index> start(nv + 1);
+  Index* tri = t.data();
+  std::size_t w = 0, dropped = 0, first = 0;
+  Index fa = 0, fb = 0, fc = 0;
+  for (std::size_t f = 0; f < nf; ++f) {
+    const Index a = tri[3 * f], b = tri[3 * f + 1], c = tri[3 * f + 2];
+    if (a == b || b == c || a == c) {
+      if (dropped++ == 0) first = f, fa = a, fb = b, fc = c;
+      continue;
+    }
+    if (dropped) tri[3 * w] = a, tri[3 * w + 1] = b, tri[3 * w + 2] = c;  // compact after a drop
+    ++w;
+    ++start[std::min(a, std::min(b, c))];
+  }
+  t.resize(3 * w);
+  if (dropped)
+    m.warnings.push_back("dropped " + std::to_string(dropped) +
+                         " face(s) that repeat a vertex index (first: triangle " +
+                         std::to_string(first) + " with vertices " + std::to_string(fa) + " " +
+                         std::to_string(fb) + " " + std::to_string(fc) + ")");
+  if (t.size() > kMaxCount)
+    throw IoError(name + ": " + std::to_string(w) +
+                  " triangles exceed 32-bit corner indices (at most " +
+                  std::to_string(kMaxCount / 3) + ")");
+  const Duplicates d = find_duplicate_faces(t, nv, start.data());
+  if (d.count)
+    m.warnings.push_back(std::to_string(d.count) +
+                         " face(s) repeat the vertices of an earlier face, kept (first: triangle " +
+                         std::to_string(d.later) + " has the vertices of triangle " +
+                         std::to_string(d.earlier) + ": " + face_text(t, d.earlier) +
+                         "); their edges are non-manifold");
+}
+
+}  // namespace detail
+
+MeshData read_mesh_from_memory(Span<const std::byte> bytes, Format format,
+                               const std::string& name) {
+  if (bytes.empty()) throw IoError(name + ": empty file (0 bytes), expected a mesh");
+  switch (format) {
+    case Format::ply_binary:
+    case Format::ply_ascii: return detail::read_ply(bytes, name);
+    case Format::obj: return detail::read_obj(bytes, name);
+    case Format::off: return detail::read_off(bytes, name);
+    case Format::stl: return detail::read_stl(bytes, name);
+  }
+  throw IoError(name + ": unknown format");
+}
+
+MeshData read_mesh(const std::string& path) {
+  const Format format = format_from_path(path);
+  const detail::InputFile file(path);
+  return read_mesh_from_memory(file.bytes(), format, path);
+}
+
+namespace {
+
+// Everything a writer assumes, checked before any file is created.
+void validate(const std::string& name, const detail::MeshRef& m) {
+  const std::size_t nv = m.x.size();
+  if (m.y.size() != nv || m.z.size() != nv)
+    throw IoError(name + ": x, y, z have " + std::to_string(nv) + ", " +
+                  std::to_string(m.y.size()) + ", " + std::to_string(m.z.size()) +
+                  " values; expected equal sizes");
+  if (m.triangles.size() % 3 != 0)
+    throw IoError(name + ": triangles has " + std::to_string(m.triangles.size()) +
+                  " indices; expected a multiple of 3");
+  if (nv > detail::kMaxCount || m.triangles.size() / 3 > detail::kMaxCount)
+    throw IoError(name + ": too many vertices or faces for 32-bit indices");
+  for (std::size_t i = 0; i < nv; ++i)
+    if (!std::isfinite(m.x[i]) || !std::isfinite(m.y[i]) || !std::isfinite(m.z[i]))
+      throw IoError(name + ": vertex " + std::to_string(i) +
+                    " has a non-finite coordinate; nothing written");
+  for (std::size_t c = 0; c < m.triangles.size(); ++c)
+    if (m.triangles[c] >= nv)
+      throw IoError(name + ": triangle " + std::to_string(c / 3) + " has vertex index " +
+                    std::to_string(m.triangles[c]) + ", but there are " + std::to_string(nv) +
+                    " vertices");
+  std::set<std::string> names;
+  for (const auto& a : m.attributes) {
+    const bool token = !a.name.empty() && std::all_of(a.name.begin(), a.name.end(), [](char c) {
+      return c > ' ' && c < 0x7f;
+    });
+    if (!token || a.name == "x" || a.name == "y" || a.name == "z")
+      throw IoError(name + ": attribute name " + detail::quote(a.name) +
+                    " is not usable (expected one token other than x, y, z)");
+    if (!names.insert(a.name).second)
+      throw IoError(name + ": attribute '" + a.name + "' appears twice");
+    const std::size_t size = scalar_size(a.type);
+    if (size == 0 || a.data.size() != nv * size)
+      throw IoError(name + ": attribute '" + a.name + "' has " + std::to_string(a.data.size()) +
+                    " bytes; expected " + std::to_string(nv) + " values of " +
+                    std::to_string(size) + " bytes");
+  }
+}
+
+void encode(detail::ByteSink& out, Format format, const detail::MeshRef& m) {
+  switch (format) {
+    case Format::ply_binary: detail::write_ply(out, m, false); break;
+    case Format::ply_ascii: detail::write_ply(out, m, true); break;
+    case Format::obj: detail::write_obj(out, m); break;
+    case Format::off: detail::write_off(out, m); break;
+    case Format::stl: detail::write_stl(out, m); break;
+  }
+}
+
+}  // namespace
+
+void write_mesh(const std::string& path, Span<const Real> x, Span<const Real> y,
+                Span<const Real> z, Span<const Index> triangles,
+                const std::vector<VertexAttribute>& attributes, const WriteOptions& opt) {
+  Format format = opt.format ? *opt.format : format_from_path(path);
+  if (!opt.format && format == Format::ply_binary && opt.ply_ascii) format = Format::ply_ascii;
+  const detail::MeshRef m{x, y, z, triangles, attributes};
+  validate(path, m);
+  detail::AtomicFileSink sink(path);
+  encode(sink, format, m);
+  sink.commit_file();
+}
+
+std::vector<std::byte> write_mesh_to_memory(Format format, Span<const Real> x, Span<const Real> y,
+                                            Span<const Real> z, Span<const Index> triangles,
+                                            const std::vector<VertexAttribute>& attributes) {
+  const detail::MeshRef m{x, y, z, triangles, attributes};
+  validate("<memory>", m);
+  detail::MemorySink sink;
+  encode(sink, format, m);
+  return sink.take();
 }
 
 }  // namespace psm::io

@@ -8,7 +8,9 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace psm::io {
@@ -31,7 +33,9 @@ struct MeshData {
   std::vector<Real> x, y, z;                       ///< #V each
   std::vector<Index> triangles;                    ///< #F*3
   std::vector<VertexAttribute> vertex_attributes;  ///< PLY only; carried to PLY output
-  std::vector<std::string> warnings;               ///< non-fatal findings (e.g. duplicate face)
+  /// Non-fatal findings (a duplicate face, dropped degenerate faces, ignored properties), one
+  /// sentence each without the file name: callers prefix it, as errors already carry it.
+  std::vector<std::string> warnings;
 };
 
 enum class Format {
@@ -50,19 +54,46 @@ Format format_from_path(const std::string& path);
 /// \throws IoError naming the file, the line (text) or byte offset (binary) and what was expected.
 MeshData read_mesh(const std::string& path);
 
+/// Reads a mesh held in memory (tests, fuzzing, data from elsewhere). For reading, ply_binary and
+/// ply_ascii both mean "PLY" (the header says which), stl means ASCII or binary STL (the file
+/// size decides). `name` stands for the file in messages and warnings.
+/// \throws IoError as read_mesh.
+MeshData read_mesh_from_memory(Span<const std::byte> bytes, Format format,
+                               const std::string& name);
+inline MeshData read_mesh_from_memory(std::string_view text, Format format,
+                                      const std::string& name) {
+  return read_mesh_from_memory(std::as_bytes(Span<const char>(text.data(), text.size())), format,
+                               name);
+}
+
 struct WriteOptions {
-  bool ply_ascii = false;  ///< with a .ply path: write ASCII instead of binary little-endian
+  bool ply_ascii = false;         ///< with a .ply path: write ASCII instead of binary little-endian
+  std::optional<Format> format;   ///< when set, overrides the extension (and ply_ascii)
 };
 
 /// Writes atomically (temporary file in the same folder, then rename). x, y, z: #V each;
-/// triangles: #F*3; attributes: written to PLY only (other formats drop them).
-/// \throws IoError when the folder is not writable, the disk is full, or sizes are inconsistent.
+/// triangles: #F*3; attributes: #V values each, written to PLY only (other formats drop them);
+/// names must be single tokens other than x, y, z, and unique. Positions must be finite (the
+/// readers reject anything else). On failure the temporary file is removed and an existing file
+/// at `path` is left as it was.
+/// \throws IoError naming the path (and strerror) when the folder is not writable, the disk is
+///         full, or sizes, indices or attributes are inconsistent.
 void write_mesh(const std::string& path, Span<const Real> x, Span<const Real> y,
                 Span<const Real> z, Span<const Index> triangles,
                 const std::vector<VertexAttribute>& attributes = {}, const WriteOptions& opt = {});
 
 inline void write_mesh(const std::string& path, const MeshData& m, const WriteOptions& opt = {}) {
   write_mesh(path, m.x, m.y, m.z, m.triangles, m.vertex_attributes, opt);
+}
+
+/// The bytes write_mesh would write in `format` (validated the same way; "<memory>" in messages).
+/// \throws IoError when sizes are inconsistent, an index is out of range or a position is not
+///         finite.
+std::vector<std::byte> write_mesh_to_memory(Format format, Span<const Real> x, Span<const Real> y,
+                                            Span<const Real> z, Span<const Index> triangles,
+                                            const std::vector<VertexAttribute>& attributes = {});
+inline std::vector<std::byte> write_mesh_to_memory(Format format, const MeshData& m) {
+  return write_mesh_to_memory(format, m.x, m.y, m.z, m.triangles, m.vertex_attributes);
 }
 
 }  // namespace psm::io

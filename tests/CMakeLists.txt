@@ -13,11 +13,24 @@ endfunction()
 # Engine: mesh core, curvature, smoother.
 psm_test_executable(psm_engine_tests
   mesh_test.cpp
+  curvature_test.cpp
+  psm_test.cpp
+  metrics_test.cpp
+  noise_test.cpp
+  laplacian_test.cpp
+  bilateral_test.cpp
+  neighbors_test.cpp
+  nim_test.cpp
+  mcf_test.cpp
 )
 
 # IO: every reader and writer, real data, invalid files, corruption sweep.
 psm_test_executable(psm_io_tests
   io_roundtrip_test.cpp
+  io_formats_test.cpp
+  io_data_test.cpp
+  io_corruption_test.cpp
+  io_write_test.cpp
 )
 
 # CLI: runs the psm program as a user would.
@@ -25,6 +38,8 @@ psm_test_executable(psm_cli_tests
   cli_test.cpp
 )
 add_dependencies(psm_cli_tests psm)
+find_package(nlohmann_json 3 REQUIRED)
+target_link_libraries(psm_cli_tests PRIVATE nlohmann_json::nlohmann_json)
 
 # The exported CMake package: install into a scratch prefix, then configure and build a small
 # consumer project against it, so the export cannot silently break.

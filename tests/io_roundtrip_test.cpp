@@ -1,8 +1,247 @@
-#include "io/mesh_io.hpp"
+// Round trips through every format on generated shapes: positions bit-exact (ASCII floats use
+// the shortest text that reads back exactly), triangles exact, PLY attributes byte-exact, STL
+// corners welded back to the original vertices.
+#include "io_test_helpers.hpp"
+#include "test_support.hpp"
 
-#include <gtest/gtest.h>
+#include <filesystem>
+#include <limits>
 
-TEST(Io, FormatFromPath) {
-  EXPECT_EQ(psm::io::format_from_path("a/b.PLY"), psm::io::Format::ply_binary);
-  EXPECT_THROW(psm::io::format_from_path("a.xyz"), psm::IoError);
+namespace psm::test {
+namespace {
+
+using io::Format;
+
+struct Case {
+  const char* name;
+  shapes::Soup soup;
+};
+
+std::vector<Case> shapes_under_test() {
+  std::vector<Case> c;
+  c.push_back({"icosphere", shapes::icosphere(2)});
+  auto torus = shapes::torus(2.0, 0.5, 16, 9);
+  shapes::jitter(torus, 0.01, 7);  // arbitrary mantissas: the ASCII writers must keep them all
+  c.push_back({"noisy_torus", torus});
+  c.push_back({"cube", shapes::cube(3, 10.0)});
+  c.push_back({"plane_with_hole", shapes::plane(6, 0.2)});
+  c.push_back({"bowtie", shapes::bowtie()});
+  // Extremes of float32: denormals, the largest finite, negative zero, many digits.
+  shapes::Soup x;
+  x.x = {std::numeric_limits<float>::denorm_min(), -std::numeric_limits<float>::max(), -0.0f,
+         0.1f, 1e-38f};
+  x.y = {std::numeric_limits<float>::max(), 1.0f / 3.0f, 123456792.0f, -0.0f, 7e-45f};
+  x.z = {-1.17549435e-38f, 2.5f, -0.0f, 16777217.0f, 3.4028235e38f};
+  x.tri = {0, 1, 2, 2, 3, 4, 4, 0, 2};
+  c.push_back({"float_extremes", x});
+  return c;
 }
+
+const Format kAllFormats[] = {Format::ply_binary, Format::ply_ascii, Format::obj, Format::off,
+                              Format::stl};
+
+const char* format_name(Format f) {
+  switch (f) {
+    case Format::ply_binary: return "ply_binary";
+    case Format::ply_ascii: return "ply_ascii";
+    case Format::obj: return "obj";
+    case Format::off: return "off";
+    case Format::stl: return "stl";
+  }
+  return "?";
+}
+
+// STL has no shared vertices: check that every corner lands on a vertex with the original
+// corner's exact position, and that welding recovered one vertex per original position.
+void expect_same_corners(const io::MeshData& got, const shapes::Soup& want) {
+  ASSERT_EQ(got.triangles.size(), want.tri.size());
+  for (std::size_t c = 0; c < want.tri.size(); ++c) {
+    const Index g = got.triangles[c], w = want.tri[c];
+    ASSERT_EQ(std::bit_cast<std::uint32_t>(got.x[g]), std::bit_cast<std::uint32_t>(want.x[w]));
+    ASSERT_EQ(std::bit_cast<std::uint32_t>(got.y[g]), std::bit_cast<std::uint32_t>(want.y[w]));
+    ASSERT_EQ(std::bit_cast<std::uint32_t>(got.z[g]), std::bit_cast<std::uint32_t>(want.z[w]));
+  }
+  EXPECT_EQ(got.x.size(), want.x.size());  // every shape here uses each (distinct) vertex
+}
+
+TEST(IoRoundTrip, EveryFormatInMemory) {
+  for (const auto& [name, soup] : shapes_under_test())
+    for (const Format f : kAllFormats) {
+      SCOPED_TRACE(std::string(name) + " as " + format_name(f));
+      const auto bytes = io::write_mesh_to_memory(f, soup.x, soup.y, soup.z, soup.tri);
+      const io::MeshData m = io::read_mesh_from_memory(bytes, f, name);
+      EXPECT_TRUE(valid_mesh(m));
+      EXPECT_TRUE(m.warnings.empty()) << m.warnings.front();
+      if (f == Format::stl) {
+        expect_same_corners(m, soup);
+      } else {
+        EXPECT_TRUE(same_bits(m.x, soup.x));
+        EXPECT_TRUE(same_bits(m.y, soup.y));
+        EXPECT_TRUE(same_bits(m.z, soup.z));
+        EXPECT_EQ(m.triangles, soup.tri);
+      }
+    }
+}
+
+TEST(IoRoundTrip, EveryFormatThroughFiles) {
+  const auto dir = scratch_dir("io_roundtrip_files");
+  const auto soup = shapes::torus(3.0, 1.0, 12, 7);
+  const std::pair<const char*, io::WriteOptions> outputs[] = {
+      {"t.ply", {}}, {"t_ascii.ply", {true, {}}}, {"t.obj", {}}, {"t.OFF", {}}, {"t.stl", {}}};
+  for (const auto& [file, opt] : outputs) {
+    SCOPED_TRACE(file);
+    const std::string path = (dir / file).string();
+    io::write_mesh(path, soup.x, soup.y, soup.z, soup.tri, {}, opt);
+    const io::MeshData m = io::read_mesh(path);
+    EXPECT_TRUE(valid_mesh(m));
+    if (io::format_from_path(path) == Format::stl) {
+      expect_same_corners(m, soup);
+    } else {
+      EXPECT_TRUE(same_bits(m.x, soup.x));
+      EXPECT_EQ(m.triangles, soup.tri);
+    }
+  }
+  EXPECT_EQ(slurp((dir / "t.ply").string()).substr(0, 31), "ply\nformat binary_little_endian");
+  EXPECT_EQ(slurp((dir / "t_ascii.ply").string()).substr(0, 16), "ply\nformat ascii");
+  // Only the outputs are left: no temporary files.
+  EXPECT_EQ(std::distance(std::filesystem::directory_iterator(dir), {}), 5);
+}
+
+TEST(IoRoundTrip, FormatOptionOverridesTheExtension) {
+  const auto dir = scratch_dir("io_format_override");
+  const auto soup = shapes::icosphere(1);
+  const std::string path = (dir / "mesh.data").string();
+  EXPECT_THROW(io::write_mesh(path, soup.x, soup.y, soup.z, soup.tri), IoError);
+  io::WriteOptions opt;
+  opt.format = Format::off;
+  io::write_mesh(path, soup.x, soup.y, soup.z, soup.tri, {}, opt);
+  const std::string text = slurp(path);
+  EXPECT_EQ(text.substr(0, 4), "OFF\n");
+  const io::MeshData m = io::read_mesh_from_memory(text, Format::off, path);
+  EXPECT_EQ(m.triangles, soup.tri);
+}
+
+TEST(IoRoundTrip, EmptyMeshInHeaderFormats) {
+  for (const Format f : {Format::ply_binary, Format::ply_ascii, Format::off, Format::stl}) {
+    SCOPED_TRACE(format_name(f));
+    const auto bytes = io::write_mesh_to_memory(f, {}, {}, {}, {});
+    const io::MeshData m = io::read_mesh_from_memory(bytes, f, "empty");
+    EXPECT_TRUE(m.x.empty());
+    EXPECT_TRUE(m.triangles.empty());
+  }
+  // OBJ has no header: a file with no statements is not taken for an empty mesh.
+  const auto obj = io::write_mesh_to_memory(Format::obj, {}, {}, {}, {});
+  EXPECT_NE(io_error_of([&] { io::read_mesh_from_memory(obj, Format::obj, "e.obj"); })
+                .find("no vertices or faces"),
+            std::string::npos);
+}
+
+// Several attribute types, carried byte-exact through binary and ASCII PLY.
+std::vector<io::VertexAttribute> sample_attributes(std::size_t nv) {
+  std::vector<io::VertexAttribute> a;
+  auto add = [&](const char* name, io::ScalarType t, auto gen) {
+    io::VertexAttribute v{name, t, std::vector<std::byte>(nv * io::scalar_size(t))};
+    for (std::size_t i = 0; i < nv; ++i) {
+      const auto value = gen(i);
+      std::memcpy(v.data.data() + i * sizeof value, &value, sizeof value);
+    }
+    a.push_back(std::move(v));
+  };
+  add("red", io::ScalarType::u8, [](std::size_t i) { return std::uint8_t(i * 37); });
+  add("green", io::ScalarType::u8, [](std::size_t i) { return std::uint8_t(255 - i); });
+  add("blue", io::ScalarType::u8, [](std::size_t) { return std::uint8_t(0); });
+  add("confidence", io::ScalarType::f32, [](std::size_t i) { return float(i) / 7.0f; });
+  add("quality", io::ScalarType::f64, [](std::size_t i) { return std::sqrt(double(i)) * 1e-300; });
+  add("label", io::ScalarType::i16, [](std::size_t i) { return std::int16_t(-int(i) * 3); });
+  add("flags", io::ScalarType::u32, [](std::size_t i) { return std::uint32_t(4000000000u - i); });
+  add("offset", io::ScalarType::i8, [](std::size_t i) { return std::int8_t(int(i % 200) - 100); });
+  return a;
+}
+
+TEST(IoRoundTrip, PlyAttributesCarriedExactly) {
+  const auto soup = shapes::icosphere(2);
+  const auto attrs = sample_attributes(soup.x.size());
+  for (const Format f : {Format::ply_binary, Format::ply_ascii}) {
+    SCOPED_TRACE(format_name(f));
+    const auto bytes = io::write_mesh_to_memory(f, soup.x, soup.y, soup.z, soup.tri, attrs);
+    const io::MeshData m = io::read_mesh_from_memory(bytes, f, "attrs.ply");
+    ASSERT_EQ(m.vertex_attributes.size(), attrs.size());
+    for (std::size_t k = 0; k < attrs.size(); ++k) {
+      EXPECT_EQ(m.vertex_attributes[k].name, attrs[k].name);
+      EXPECT_EQ(m.vertex_attributes[k].type, attrs[k].type);
+      EXPECT_TRUE(m.vertex_attributes[k].data == attrs[k].data) << attrs[k].name;
+    }
+    EXPECT_TRUE(same_bits(m.x, soup.x));
+    // And once more: read, write, read gives the same bytes (what `psm convert` relies on).
+    const auto again = io::write_mesh_to_memory(f, m);
+    EXPECT_TRUE(again == bytes);
+  }
+  // Other formats drop attributes rather than fail.
+  const auto obj = io::write_mesh_to_memory(Format::obj, soup.x, soup.y, soup.z, soup.tri, attrs);
+  EXPECT_TRUE(io::read_mesh_from_memory(obj, Format::obj, "a.obj").vertex_attributes.empty());
+}
+
+TEST(IoRoundTrip, AttributeNamesAndSizesValidated) {
+  const auto soup = shapes::icosphere(0);
+  auto write = [&](std::vector<io::VertexAttribute> a) {
+    return io_error_of([&] {
+      io::write_mesh_to_memory(Format::ply_binary, soup.x, soup.y, soup.z, soup.tri, a);
+    });
+  };
+  const std::vector<std::byte> ok(soup.x.size());
+  EXPECT_NE(write({{"two words", io::ScalarType::u8, ok}}).find("not usable"), std::string::npos);
+  EXPECT_NE(write({{"x", io::ScalarType::u8, ok}}).find("not usable"), std::string::npos);
+  EXPECT_NE(write({{"a", io::ScalarType::u8, ok}, {"a", io::ScalarType::u8, ok}}).find("twice"),
+            std::string::npos);
+  EXPECT_NE(write({{"a", io::ScalarType::f32, ok}}).find("expected 12 values of 4 bytes"),
+            std::string::npos);
+}
+
+TEST(IoRoundTrip, WriterRejectsInconsistentMeshes) {
+  const auto s = shapes::icosphere(0);
+  std::vector<Index> bad = s.tri;
+  bad[5] = 12;
+  EXPECT_NE(io_error_of([&] { io::write_mesh_to_memory(Format::obj, s.x, s.y, s.z, bad); })
+                .find("triangle 1 has vertex index 12"),
+            std::string::npos);
+  std::vector<Real> y = s.y;
+  y.pop_back();
+  EXPECT_NE(io_error_of([&] { io::write_mesh_to_memory(Format::obj, s.x, y, s.z, s.tri); })
+                .find("expected equal sizes"),
+            std::string::npos);
+  std::vector<Real> z = s.z;
+  z[3] = std::numeric_limits<Real>::quiet_NaN();
+  EXPECT_NE(io_error_of([&] { io::write_mesh_to_memory(Format::stl, s.x, s.y, z, s.tri); })
+                .find("vertex 3 has a non-finite coordinate"),
+            std::string::npos);
+  const std::vector<Index> partial(s.tri.begin(), s.tri.begin() + 4);
+  EXPECT_NE(io_error_of([&] { io::write_mesh_to_memory(Format::off, s.x, s.y, s.z, partial); })
+                .find("multiple of 3"),
+            std::string::npos);
+}
+
+TEST(IoRoundTrip, StlWeldsCornersOfACube) {
+  const auto cube = shapes::cube(2);  // 6*4+2 = 26 vertices, 48 faces
+  const auto bytes = io::write_mesh_to_memory(Format::stl, cube.x, cube.y, cube.z, cube.tri);
+  ASSERT_EQ(bytes.size(), 84u + 50u * 48u);
+  const io::MeshData m = io::read_mesh_from_memory(bytes, Format::stl, "cube.stl");
+  EXPECT_EQ(m.x.size(), 26u);
+  EXPECT_EQ(m.triangles.size(), 3u * 48u);
+  // First-occurrence order: the first triangle's corners become vertices 0, 1, 2.
+  EXPECT_EQ(m.triangles[0], 0u);
+  EXPECT_EQ(m.triangles[1], 1u);
+  EXPECT_EQ(m.triangles[2], 2u);
+  expect_same_corners(m, cube);
+}
+
+TEST(IoRoundTrip, FormatFromPath) {
+  EXPECT_EQ(io::format_from_path("a/b.PLY"), Format::ply_binary);
+  EXPECT_EQ(io::format_from_path("x.Obj"), Format::obj);
+  EXPECT_EQ(io::format_from_path("x.off"), Format::off);
+  EXPECT_EQ(io::format_from_path("dir.v2/x.stl"), Format::stl);
+  EXPECT_THROW(io::format_from_path("a.xyz"), IoError);
+  EXPECT_THROW(io::format_from_path("dir.ply/mesh"), IoError);
+}
+
+}  // namespace
+}  // namespace psm::test

@@ -1,0 +1,47 @@
+// psm eval REFERENCE CANDIDATE: the quality metrics of SPEC 3 (Ev, normal error, Hausdorff...).
+#include "cli/common.hpp"
+#include "engine/metrics.hpp"
+
+#include <iostream>
+#include <memory>
+
+namespace psm::cli {
+
+nlohmann::json report_json(const QualityReport& r) {
+  return {{"ev", r.ev},
+          {"ev_rel", r.ev_rel},
+          {"normal_error_deg", r.normal_error_deg},
+          {"hausdorff", r.hausdorff},
+          {"hausdorff_cand_to_ref", r.hausdorff_cand_to_ref},
+          {"hausdorff_ref_to_cand", r.hausdorff_ref_to_cand},
+          {"volume_change", r.volume_change},
+          {"max_displacement", r.max_displacement},
+          {"mean_edge_ref", r.mean_edge_ref}};
+}
+
+void add_eval(CLI::App& app) {
+  struct Opts {
+    std::string reference, candidate;
+    bool json = false;
+  };
+  auto o = std::make_shared<Opts>();
+  CLI::App* sub = app.add_subcommand("eval", "Compare a smoothed mesh with a clean reference");
+  sub->add_option("REFERENCE", o->reference, "Clean mesh")->required();
+  sub->add_option("CANDIDATE", o->candidate, "Smoothed (or noisy) mesh")->required();
+  sub->add_flag("--json", o->json, "Print one JSON object on stdout");
+  sub->callback([o] {
+    const Loaded ref = load(o->reference);
+    const Loaded cand = load(o->candidate);
+    const QualityReport r = evaluate(view(ref.mesh), view(cand.mesh));
+    nlohmann::json j = report_json(r);
+    if (o->json) {
+      std::cout << j.dump() << "\n";
+      return;
+    }
+    std::cout << o->candidate << " against " << o->reference << "\n";
+    for (auto it = j.begin(); it != j.end(); ++it)
+      std::cout << "  " << it.key() << ": " << it.value().dump() << "\n";
+  });
+}
+
+}  // namespace psm::cli

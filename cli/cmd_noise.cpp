@@ -1,0 +1,64 @@
+// psm noise INPUT -o OUTPUT --sigma LEVEL: seeded Gaussian noise in mean edge lengths (SPEC 3).
+#include "cli/common.hpp"
+#include "engine/noise.hpp"
+
+#include <iostream>
+#include <memory>
+
+namespace psm::cli {
+
+void add_noise(CLI::App& app) {
+  struct Opts {
+    std::string input, output, direction = "normal";
+    double level = 0.1;
+    std::optional<double> sigma_abs;
+    std::uint64_t seed = 1;
+    bool json = false, ascii = false, overwrite = false;
+  };
+  auto o = std::make_shared<Opts>();
+  CLI::App* sub = app.add_subcommand("noise", "Add seeded Gaussian noise (sigma in mean edges)");
+  sub->add_option("INPUT", o->input, "Clean mesh file")->required();
+  sub->add_option("-o,--output", o->output, "Noisy mesh file to write")->required();
+  sub->add_option("--sigma", o->level, "Standard deviation in mean edge lengths of INPUT")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  sub->add_option("--sigma-abs", o->sigma_abs, "Absolute standard deviation (mesh units)")
+      ->check(CLI::PositiveNumber);
+  sub->add_option("--direction", o->direction, "Along the vertex normal, a random direction, "
+                                               "or independently per coordinate")
+      ->check(CLI::IsMember({"normal", "random", "isotropic"}))
+      ->capture_default_str();
+  sub->add_option("--seed", o->seed, "Seed; the noise at vertex i depends only on (seed, i)")
+      ->capture_default_str();
+  sub->add_flag("--json", o->json, "Print one JSON object on stdout");
+  sub->add_flag("--ascii", o->ascii, "Write ASCII PLY instead of binary little-endian");
+  sub->add_flag("--overwrite-input", o->overwrite, "Allow OUTPUT to be the INPUT file");
+  sub->callback([o] {
+    check_output_path(o->input, o->output, o->overwrite);
+    const Loaded l = load(o->input);
+    NoiseParams p;
+    p.level = o->level;
+    if (o->sigma_abs) p.sigma = *o->sigma_abs;
+    p.direction = o->direction == "random"      ? NoiseDirection::random
+                  : o->direction == "isotropic" ? NoiseDirection::isotropic
+                                                : NoiseDirection::normal;
+    p.seed = o->seed;
+    const Index n = l.mesh.num_vertices();
+    std::vector<Real> ox(n), oy(n), oz(n);
+    const NoiseStats s = add_noise(view(l.mesh), p, ox, oy, oz);
+    io::WriteOptions w;
+    w.ply_ascii = o->ascii;
+    io::write_mesh(o->output, ox, oy, oz, l.data.triangles, l.data.vertex_attributes, w);
+    if (o->json)
+      std::cout << nlohmann::json{{"vertices", n}, {"sigma", s.sigma}, {"mean_edge", s.mean_edge},
+                                  {"direction", o->direction}, {"seed", o->seed},
+                                  {"unchanged", s.unchanged}}
+                       .dump()
+                << "\n";
+    else
+      std::cerr << "psm: noise sigma " << s.sigma << " (" << o->level << " mean edges) on " << n
+                << " vertices; wrote " << o->output << "\n";
+  });
+}
+
+}  // namespace psm::cli

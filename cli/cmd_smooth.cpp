@@ -1,0 +1,193 @@
+// psm smooth INPUT -o OUTPUT: PSM (default) or one of the baselines, with the flags of SPEC 5.
+#include "cli/common.hpp"
+#include "engine/bilateral.hpp"
+#include "engine/laplacian.hpp"
+#include "engine/mcf.hpp"
+#include "engine/nim.hpp"
+#include "engine/psm.hpp"
+
+#include <tbb/global_control.h>
+#include <tbb/info.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <iostream>
+#include <map>
+#include <memory>
+#include <optional>
+
+namespace psm::cli {
+namespace {
+
+struct Opts {
+  std::string input, output, method = "psm";
+  std::optional<int> iterations;
+  std::optional<double> tau_rel, tau, lambda_rel, lambda;
+  std::string variant = "paper", kernel = "heat", conductance = "printed", boundary = "fixed";
+  // baselines
+  std::optional<double> step, mu, hc_alpha, hc_beta, sigma_c_rel, sigma_s_rel, sigma_f_rel,
+      sigma_g_rel, dt_rel;
+  int threads = 0;
+  bool json = false, ascii = false, overwrite = false, quiet = false;
+};
+
+// Progress on stderr: a self-overwriting line on a terminal, else a line every 5 seconds.
+std::function<void(int, double)> progress_printer(int total, bool quiet) {
+  if (quiet) return {};
+  const bool tty = ::isatty(STDERR_FILENO) != 0;
+  auto last = std::make_shared<double>(0.0);
+  return [=](int k, double elapsed) {
+    const double remaining = k > 0 ? elapsed / k * (total - k) : 0.0;
+    if (tty) {
+      std::fprintf(stderr, "\rpsm: iteration %d/%d, %.1f s elapsed, ~%.1f s remaining   %s", k,
+                   total, elapsed, remaining, k == total ? "\n" : "");
+    } else if (elapsed - *last >= 5.0 || (k == total && *last > 0)) {
+      std::fprintf(stderr, "psm: iteration %d/%d, %.1f s elapsed, ~%.1f s remaining\n", k, total,
+                   elapsed, remaining);
+      *last = elapsed;
+    }
+  };
+}
+
+template <class Params>
+void set_control(Params& p, const Opts& o, int iterations) {
+  p.iterations = iterations;
+  p.boundary = o.boundary == "free" ? Boundary::free : Boundary::fixed;
+  p.progress = progress_printer(iterations, o.quiet);
+}
+
+void run(const Opts& o) {
+  check_output_path(o.input, o.output, o.overwrite);
+  std::optional<tbb::global_control> limit;
+  if (o.threads > 0)
+    limit.emplace(tbb::global_control::max_allowed_parallelism, std::size_t(o.threads));
+  const int threads =
+      o.threads > 0 ? std::min(o.threads, tbb::info::default_concurrency()) : tbb::info::default_concurrency();
+
+  const Loaded l = load(o.input);
+  const MeshView v = view(l.mesh);
+  const Index n = l.mesh.num_vertices();
+  std::vector<Real> ox(n), oy(n), oz(n);
+  nlohmann::json j = {{"input", o.input}, {"output", o.output}, {"method", o.method},
+                      {"vertices", n},    {"faces", l.mesh.num_faces()}, {"threads", threads}};
+  if (o.method == "psm") {
+    SmoothParams p;
+    p.iterations = o.iterations.value_or(kDefaultIterations);
+    if (o.tau_rel) p.tau_rel = *o.tau_rel;
+    if (o.lambda_rel) p.lambda_rel = *o.lambda_rel;
+    p.tau = o.tau;
+    p.lambda = o.lambda;
+    p.kernel = o.kernel == "paper" ? Kernel::paper : Kernel::heat;
+    p.conductance = o.conductance == "continuous" ? Conductance::continuous : Conductance::printed;
+    p.boundary = o.boundary == "free" ? Boundary::free : Boundary::fixed;
+    p.variant = Variant::paper;
+    p.progress = progress_printer(p.iterations, o.quiet);
+    const SmoothStats s = smooth(v, p, ox, oy, oz);
+    j.update({{"iterations", s.iterations_run}, {"seconds", s.seconds}, {"variant", o.variant},
+              {"kernel", o.kernel}, {"tau", s.tau}, {"lambda", s.lambda},
+              {"mean_edge", s.mean_edge}, {"max_displacement", s.max_displacement},
+              {"fixed_vertices", s.fixed_vertices}, {"unusable", s.unusable}});
+  } else {
+    BaselineStats s;
+    if (o.method == "laplacian") {
+      LaplacianParams p;
+      set_control(p, o, o.iterations.value_or(kDefaultLaplacianIterations));
+      if (o.step) p.lambda = *o.step;
+      s = laplacian_smooth(v, p, ox, oy, oz);
+    } else if (o.method == "taubin") {
+      TaubinParams p;
+      set_control(p, o, o.iterations.value_or(kDefaultLaplacianIterations));
+      if (o.step) p.lambda = *o.step;
+      if (o.mu) p.mu = *o.mu;
+      s = taubin_smooth(v, p, ox, oy, oz);
+    } else if (o.method == "hc") {
+      HcParams p;
+      set_control(p, o, o.iterations.value_or(kDefaultLaplacianIterations));
+      if (o.hc_alpha) p.alpha = *o.hc_alpha;
+      if (o.hc_beta) p.beta = *o.hc_beta;
+      s = hc_smooth(v, p, ox, oy, oz);
+    } else if (o.method == "bilateral") {
+      BilateralParams p;
+      set_control(p, o, o.iterations.value_or(kDefaultBilateralIterations));
+      p.sigma_c_rel = o.sigma_c_rel;
+      p.sigma_s_rel = o.sigma_s_rel;
+      s = bilateral_smooth(v, p, ox, oy, oz);
+    } else if (o.method == "nim") {
+      NimParams p;
+      set_control(p, o, o.iterations.value_or(1));
+      if (o.sigma_f_rel) p.sigma_f_rel = *o.sigma_f_rel;
+      if (o.sigma_g_rel) p.sigma_g_rel = *o.sigma_g_rel;
+      s = nim_smooth(v, p, ox, oy, oz);
+    } else if (o.method == "mcf") {
+      McfParams p;
+      set_control(p, o, o.iterations.value_or(kDefaultMcfIterations));
+      if (o.dt_rel) p.time_step_rel = *o.dt_rel;
+      s = mcf_smooth(v, p, ox, oy, oz);
+    }
+    j.update({{"iterations", s.iterations_run}, {"seconds", s.seconds},
+              {"max_displacement", s.max_displacement}, {"fixed_vertices", s.fixed_vertices},
+              {"unusable", s.unusable}});
+  }
+  io::WriteOptions w;
+  w.ply_ascii = o.ascii;
+  io::write_mesh(o.output, ox, oy, oz, l.data.triangles, l.data.vertex_attributes, w);
+  if (o.json) {
+    std::cout << j.dump() << "\n";
+  } else {
+    std::cerr << "psm: " << o.method << ": " << j["iterations"] << " iterations on " << n
+              << " vertices in " << j["seconds"].get<double>() << " s (" << threads
+              << " threads); wrote " << o.output << "\n";
+  }
+}
+
+}  // namespace
+
+void add_smooth(CLI::App& app) {
+  auto o = std::make_shared<Opts>();
+  CLI::App* sub = app.add_subcommand("smooth", "Smooth a mesh (PSM by default, or a baseline)");
+  sub->add_option("INPUT", o->input, "Mesh file to read")->required();
+  sub->add_option("-o,--output", o->output, "Mesh file to write (format from its extension)")
+      ->required();
+  sub->add_option("--method", o->method, "Smoother")
+      ->check(CLI::IsMember({"psm", "laplacian", "taubin", "hc", "bilateral", "nim", "mcf"}))
+      ->capture_default_str();
+  sub->add_option("-n,--iterations", o->iterations,
+                  "Iterations (default: psm 8, laplacian/taubin/hc/mcf 10, bilateral 5, nim 1)");
+  auto* tr = sub->add_option("--tau-rel", o->tau_rel, "psm: tau in mean edge lengths^2 (0.5)");
+  auto* ta = sub->add_option("--tau", o->tau, "psm: absolute tau (mesh units^2)");
+  tr->excludes(ta);
+  auto* lr = sub->add_option("--lambda-rel", o->lambda_rel,
+                             "psm: curvature threshold lambda times the mean edge length (0.2)");
+  auto* la = sub->add_option("--lambda", o->lambda, "psm: absolute lambda (1/mesh units)");
+  lr->excludes(la);
+  sub->add_option("--variant", o->variant, "psm: variant")
+      ->check(CLI::IsMember({"paper"}))
+      ->capture_default_str();
+  sub->add_option("--kernel", o->kernel, "psm: heat exp(-Q/4tau) or paper exp(-Q^2/4tau)")
+      ->check(CLI::IsMember({"heat", "paper"}))
+      ->capture_default_str();
+  sub->add_option("--conductance", o->conductance, "psm: eq. 15 as printed, or continuous")
+      ->check(CLI::IsMember({"printed", "continuous"}))
+      ->capture_default_str();
+  sub->add_option("--boundary", o->boundary, "Boundary vertices fixed or free")
+      ->check(CLI::IsMember({"fixed", "free"}))
+      ->capture_default_str();
+  sub->add_option("--step", o->step, "laplacian/taubin: step lambda (0.5)");
+  sub->add_option("--mu", o->mu, "taubin: mu (-0.53)");
+  sub->add_option("--hc-alpha", o->hc_alpha, "hc: alpha (0.1)");
+  sub->add_option("--hc-beta", o->hc_beta, "hc: beta (0.5)");
+  sub->add_option("--sigma-c-rel", o->sigma_c_rel, "bilateral: spatial sigma in mean edges");
+  sub->add_option("--sigma-s-rel", o->sigma_s_rel, "bilateral: range sigma in mean edges");
+  sub->add_option("--sigma-f-rel", o->sigma_f_rel, "nim: spatial sigma in mean edges (1.0)");
+  sub->add_option("--sigma-g-rel", o->sigma_g_rel, "nim: influence sigma in mean edges (1.0)");
+  sub->add_option("--dt-rel", o->dt_rel, "mcf: time step in mean edge lengths^2 (0.01)");
+  sub->add_option("--threads", o->threads, "Worker threads (default: all cores)")
+      ->check(CLI::PositiveNumber);
+  sub->add_flag("--json", o->json, "Print one JSON object on stdout");
+  sub->add_flag("--ascii", o->ascii, "Write ASCII PLY instead of binary little-endian");
+  sub->add_flag("--overwrite-input", o->overwrite, "Allow OUTPUT to be the INPUT file");
+  sub->add_flag("-q,--quiet", o->quiet, "No progress lines");
+  sub->callback([o] { run(*o); });
+}
+
+}  // namespace psm::cli

@@ -1,0 +1,76 @@
+#pragma once
+// Internal: branch-free float helpers for the loops that the compiler is to vectorise.
+//
+// Under the default -ftrapping-math GCC does not if-convert a float comparison inside a loop, and
+// under the default -fmath-errno it does not vectorise std::sqrt; both would leave the hot loops
+// scalar. These helpers select with integer masks on the float bit patterns and replace sqrt by
+// a Newton iteration. Each is an exact function of its inputs (only + - * and bit operations, and
+// the engine is compiled with -ffp-contract=off), so a vector lane, a scalar remainder and the
+// serial reference compute the same bits.
+
+#include <bit>
+#include <cstdint>
+
+// The update pass is also compiled for AVX2 and picked at load time (GCC/Clang function
+// multiversioning on x86-64; measured 15-20% faster here). Results do not depend on the clone:
+// the loops use only IEEE-exact operations without contraction, whatever the vector width. (The
+// face pass is not cloned: its AVX2 and AVX-512 builds measured 3-4x slower than SSE2 here.)
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__)) && !defined(PSM_NO_CLONES)
+#define PSM_VECTOR_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define PSM_VECTOR_CLONES
+#endif
+
+namespace psm::detail {
+
+using Mask = std::int32_t;  ///< all ones (true) or zero
+
+inline std::int32_t bits(float v) { return std::bit_cast<std::int32_t>(v); }
+inline float sel(Mask m, float a, float b) {
+  return std::bit_cast<float>((bits(a) & m) | (bits(b) & ~m));
+}
+/// v > 0 (for a number that is not NaN): a positive float's bit pattern is a positive integer.
+inline Mask positive(float v) { return -Mask(bits(v) > 0); }
+/// v <= 0, including -0 (not NaN).
+inline Mask non_positive(float v) { return -Mask(bits(v) <= 0); }
+/// a > b for any a (not NaN) and b > 0: positive floats order like their bit patterns, and a
+/// negative a has a negative pattern.
+inline Mask greater_than_positive(float a, float b) { return -Mask(bits(a) > bits(b)); }
+/// NaN of either sign.
+inline Mask is_nan(float v) { return -Mask((bits(v) & 0x7fffffff) > 0x7f800000); }
+
+/// 1 / sqrt(x) for x > 0 in the normal range: bit-level seed and three Newton steps (~1 ulp).
+/// Scaling x by 4^k scales the result by exactly 2^-k.
+inline float rsqrt(float x) {
+  float y = std::bit_cast<float>(0x5f3759df - (bits(x) >> 1));
+  const float hx = 0.5f * x;
+  y = y * (1.5f - hx * y * y);
+  y = y * (1.5f - hx * y * y);
+  y = y * (1.5f - hx * y * y);
+  return y;
+}
+
+/// exp(-q) for the transition kernel (eq. 13): 2^-n exp(-r), n = round(q / ln 2), |r| <= ln 2 / 2
+/// (two-constant Cody-Waite reduction), exp(-r) by its degree-6 Taylor polynomial: relative error
+/// about 2e-7. q >= 87 gives 0 (exp(-87) is near the smallest normal float); q <= 0 (a quadratic
+/// form that is >= 0 up to rounding) gives 1; NaN stays NaN (the update then keeps the vertex).
+inline float exp_neg(float q) {
+  const Mask nan = is_nan(q);
+  const Mask big = -Mask(bits(q) >= bits(87.0f));  // q >= 87 or +inf (NaN handled by `nan`)
+  float x = sel(positive(q), q, 0.0f);
+  x = sel(big, 0.0f, x);
+  const std::int32_t n = std::int32_t(x * 1.44269504f + 0.5f);  // x >= 0: truncation rounds
+  const float fn = float(n);
+  const float y = fn * 0.693145752f - x + fn * 1.42860677e-6f;  // -r = n ln 2 - x
+  float p = 1.0f / 720.0f;
+  p = p * y + 1.0f / 120.0f;
+  p = p * y + 1.0f / 24.0f;
+  p = p * y + 1.0f / 6.0f;
+  p = p * y + 0.5f;
+  p = p * y + 1.0f;
+  p = p * y + 1.0f;
+  const float r = p * std::bit_cast<float>((127 - n) << 23);  // times 2^-n, n in [0, 126]
+  return sel(nan, q, sel(big, 0.0f, r));
+}
+
+}  // namespace psm::detail

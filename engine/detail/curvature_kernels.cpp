@@ -1,0 +1,322 @@
+// Range functions of the curvature estimate (see curvature_kernels.hpp for the passes and units).
+//
+// Based on: S. Rusinkiewicz, "Estimating Curvatures and Their Derivatives on Triangle Meshes",
+// 3DPVT 2004; N. Max, "Weights for Computing Vertex Normals from Facet Normals", JGT 1999;
+// M. Meyer et al., "Discrete Differential-Geometry Operators for Triangulated 2-Manifolds", 2002.
+// Implemented from the formulas of SPEC section 2.
+//
+// The face pass is written as a branch-free loop over a block of faces (gather the corners into
+// a small SoA block, compute, scatter the block into the records) so that GCC vectorises it with
+// the default (SSE2) target and wider ones. Branch-free means: selections by integer masks on
+// the float bit patterns (a float comparison in a conditional blocks if-conversion under the
+// default -ftrapping-math), and square roots by a reciprocal-square-root iteration (std::sqrt may
+// set errno, which blocks vectorisation under the default -fmath-errno). Both are exact functions
+// of their inputs, so a vector lane, the scalar remainder loop and the serial reference agree
+// bit for bit (the engine is compiled with -ffp-contract=off).
+#include "engine/detail/curvature_kernels.hpp"
+
+#include "engine/detail/branchless.hpp"
+
+#include <algorithm>
+#include <bit>
+#include <cmath>
+#include <cstdint>
+
+namespace psm::detail {
+
+float length_scale(double mean_edge) {
+  if (!(mean_edge > 0) || !std::isfinite(mean_edge)) return 1.0f;
+  const int k = int(std::lround(-std::log2(mean_edge)));
+  return std::ldexp(1.0f, std::clamp(k, -120, 120));
+}
+
+namespace {
+
+// Frames: corners of whole vertex stars in blocks. Per corner (vertex i, face f): the edges a, b
+// from i to the face's next and previous corners, and the Max-weighted area vector
+// (a x b) / (|a|^2 |b|^2), computed in one vectorised loop; then each vertex sums its corners in
+// vf order (serially, so the sum is that of a plain loop) and builds its tangent axis.
+constexpr Index kCorners = 512;
+
+struct CornerBlock {
+  alignas(64) float a[3][kCorners], b[3][kCorners], w[3][kCorners];
+};
+
+inline void corner_normals(CornerBlock& B, Index n, float s) {
+  for (Index t = 0; t < n; ++t) {
+    const float ax = B.a[0][t] * s, ay = B.a[1][t] * s, az = B.a[2][t] * s;
+    const float bx = B.b[0][t] * s, by = B.b[1][t] * s, bz = B.b[2][t] * s;
+    const float lab = (ax * ax + ay * ay + az * az) * (bx * bx + by * by + bz * bz);
+    // A zero edge skips the face (SPEC 2.1); so does an edge 1e-15 times shorter than the mean
+    // edge, whose weight 1 / (|a|^2 |b|^2) would overflow.
+    const Mask ok = greater_than_positive(lab, 1e-30f);
+    const float w = 1.0f / sel(ok, lab, 1.0f);
+    // a x b is the face's n = a x b of SPEC 2.1 (same orientation), seen from this corner.
+    B.w[0][t] = sel(ok, w * (ay * bz - az * by), 0.0f);
+    B.w[1][t] = sel(ok, w * (az * bx - ax * bz), 0.0f);
+    B.w[2][t] = sel(ok, w * (ax * by - ay * bx), 0.0f);
+  }
+}
+
+// Unit normal from the summed area vectors; (0, 0, 0) if the sum vanishes or is not finite.
+inline void unit_normal(float sx, float sy, float sz, float n[3]) {
+  n[0] = n[1] = n[2] = 0;
+  const float l2 = sx * sx + sy * sy + sz * sz;
+  if (!(l2 > 0) || !std::isfinite(l2)) return;
+  const float il = 1.0f / std::sqrt(l2);
+  n[0] = sx * il, n[1] = sy * il, n[2] = sz * il;
+}
+
+// Tangent axis u = normalise(g x N) with g the first edge of block positions [t0, t1) (next,
+// then previous corner of each incident face, in vf order) not parallel to N (SPEC 2.3).
+inline void tangent_axis(const CornerBlock& B, Index t0, Index t1, float s, const float n[3],
+                         float u[3]) {
+  u[0] = u[1] = u[2] = 0;
+  if (n[0] == 0 && n[1] == 0 && n[2] == 0) return;
+  for (Index t = t0; t < t1; ++t)
+    for (const float(*e)[kCorners] : {B.a, B.b}) {
+      const float gx = e[0][t] * s, gy = e[1][t] * s, gz = e[2][t] * s;
+      const float cx = gy * n[2] - gz * n[1], cy = gz * n[0] - gx * n[2], cz = gx * n[1] - gy * n[0];
+      const float lc = cx * cx + cy * cy + cz * cz, lg = gx * gx + gy * gy + gz * gz;
+      if (lc > 1e-6f * lg && std::isfinite(lc)) {  // sin(g, N) > 1e-3
+        const float ic = 1.0f / std::sqrt(lc);
+        u[0] = cx * ic, u[1] = cy * ic, u[2] = cz * ic;
+        return;
+      }
+    }
+  // Every edge parallel to N (not possible with a nonzero normal sum; kept for safety): the axis
+  // least aligned with N.
+  const float ax = std::abs(n[0]), ay = std::abs(n[1]), az = std::abs(n[2]);
+  const int k = (ax <= ay && ax <= az) ? 0 : (ay <= az ? 1 : 2);
+  const float g[3] = {float(k == 0), float(k == 1), float(k == 2)};
+  const float cx = g[1] * n[2] - g[2] * n[1], cy = g[2] * n[0] - g[0] * n[2],
+              cz = g[0] * n[1] - g[1] * n[0];
+  const float ic = 1.0f / std::sqrt(cx * cx + cy * cy + cz * cz);
+  u[0] = cx * ic, u[1] = cy * ic, u[2] = cz * ic;
+}
+
+}  // namespace
+
+void frames_range(const MeshView& topo, const Coords& p, float s, Index begin, Index end,
+                  FramesOut out) {
+  const Index* tri = topo.triangles.data();
+  const Index* vfo = topo.vf_offsets.data();
+  const Index* vf = topo.vf.data();
+  CornerBlock B;
+  auto gather = [&](Index i, Index q0, Index q1, Index t0) {
+    const float px = p.x[i], py = p.y[i], pz = p.z[i];
+    for (Index q = q0; q < q1; ++q) {
+      const Index c = vf[q], f = c / 3, k = c - 3 * f, t = t0 + (q - q0);
+      const Index a = tri[3 * f + next3(k)], b = tri[3 * f + prev3(k)];
+      B.a[0][t] = p.x[a] - px, B.a[1][t] = p.y[a] - py, B.a[2][t] = p.z[a] - pz;
+      B.b[0][t] = p.x[b] - px, B.b[1][t] = p.y[b] - py, B.b[2][t] = p.z[b] - pz;
+    }
+  };
+  auto store = [&](Index i, const float n[3], const float u[3]) {
+    VertexFrame& r = out[i];
+    r.p[0] = p.x[i], r.p[1] = p.y[i], r.p[2] = p.z[i];
+    for (int d = 0; d < 3; ++d) r.n[d] = n[d], r.u[d] = u[d];
+    for (float& v : r.pad) v = 0;
+  };
+  Index i = begin;
+  while (i < end) {
+    const Index q0 = vfo[i];
+    float n[3], u[3];
+    if (vfo[i + 1] - q0 > kCorners) {  // one star larger than a block: in pieces, same order
+      float sx = 0, sy = 0, sz = 0;
+      for (Index k0 = q0; k0 < vfo[i + 1]; k0 += kCorners) {
+        const Index k1 = std::min(vfo[i + 1], k0 + kCorners);
+        gather(i, k0, k1, 0);
+        corner_normals(B, k1 - k0, s);
+        for (Index t = 0; t < k1 - k0; ++t) sx += B.w[0][t], sy += B.w[1][t], sz += B.w[2][t];
+      }
+      unit_normal(sx, sy, sz, n);
+      gather(i, q0, q0 + kCorners, 0);  // the tangent axis comes from the first corners
+      tangent_axis(B, 0, kCorners, s, n, u);
+      store(i, n, u);
+      ++i;
+      continue;
+    }
+    Index i1 = i + 1;  // whole stars [i, i1), at most kCorners corners
+    while (i1 < end && vfo[i1 + 1] - q0 <= kCorners) ++i1;
+    for (Index v = i; v < i1; ++v) gather(v, vfo[v], vfo[v + 1], vfo[v] - q0);
+    corner_normals(B, vfo[i1] - q0, s);  // vectorised
+    for (Index v = i; v < i1; ++v) {
+      const Index t0 = vfo[v] - q0, t1 = vfo[v + 1] - q0;
+      float sx = 0, sy = 0, sz = 0;
+      for (Index t = t0; t < t1; ++t) sx += B.w[0][t], sy += B.w[1][t], sz += B.w[2][t];
+      unit_normal(sx, sy, sz, n);
+      tangent_axis(B, t0, t1, s, n, u);
+      store(v, n, u);
+    }
+    i = i1;
+  }
+}
+
+namespace {
+
+constexpr int kBlock = 64;  // faces per block: the block arrays stay in L1
+
+// Corner data gathered per block: for corner k, rows 9k + (0..2) position, (3..5) vertex normal,
+// (6..8) vertex tangent u. Output rows: 0 area, 1 + 4k + (0..3) the corner's record entries.
+struct Block {
+  alignas(64) float in[27][kBlock];
+  alignas(64) float out[13][kBlock];
+};
+
+// SPEC 2.2, 2.4, 2.5 for face j of the block, everything in scaled units.
+inline void face_math(Block& B, int j, float s) {
+  const float(&in)[27][kBlock] = B.in;
+  float p[3][3], nv[3][3], uv[3][3];
+  for (int k = 0; k < 3; ++k)
+    for (int d = 0; d < 3; ++d) {
+      p[k][d] = in[9 * k + d][j];
+      nv[k][d] = in[9 * k + 3 + d][j];
+      uv[k][d] = in[9 * k + 6 + d][j];
+    }
+  float e[3][3];  // e_j opposite v_j: e0 = v2 - v1, e1 = v0 - v2, e2 = v1 - v0
+  for (int d = 0; d < 3; ++d) {
+    e[0][d] = (p[2][d] - p[1][d]) * s;
+    e[1][d] = (p[0][d] - p[2][d]) * s;
+    e[2][d] = (p[1][d] - p[0][d]) * s;
+  }
+  float cr[3] = {e[0][1] * e[1][2] - e[0][2] * e[1][1], e[0][2] * e[1][0] - e[0][0] * e[1][2],
+                 e[0][0] * e[1][1] - e[0][1] * e[1][0]};
+  float dbl2 = cr[0] * cr[0] + cr[1] * cr[1] + cr[2] * cr[2];
+  // Degenerate (zero or tiny area relative to the mean edge, or overflowing) faces: compute on
+  // an equilateral stand-in, so nothing below divides by zero, then zero the outputs.
+  const Mask valid = greater_than_positive(dbl2, 1e-24f) & ~greater_than_positive(dbl2, 1e24f);
+  const float ref[3][3] = {{1, 0, 0}, {-0.5f, 0.8660254f, 0}, {-0.5f, -0.8660254f, 0}};
+  for (int a = 0; a < 3; ++a)
+    for (int d = 0; d < 3; ++d) e[a][d] = sel(valid, e[a][d], ref[a][d]);
+  cr[0] = sel(valid, cr[0], 0), cr[1] = sel(valid, cr[1], 0), cr[2] = sel(valid, cr[2], 0.75f);
+  dbl2 = sel(valid, dbl2, 0.5625f);
+  const float rd = rsqrt(dbl2);
+  const float area = 0.5f * (dbl2 * rd);
+  const float nf[3] = {cr[0] * rd, cr[1] * rd, cr[2] * rd};
+
+  // Voronoi corner areas (SPEC 2.2).
+  auto dot = [](const float* a, const float* b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; };
+  const float l[3] = {dot(e[0], e[0]), dot(e[1], e[1]), dot(e[2], e[2])};
+  const float beta[3] = {l[0] * (l[1] + l[2] - l[0]), l[1] * (l[2] + l[0] - l[1]),
+                         l[2] * (l[0] + l[1] - l[2])};
+  const float d01 = dot(e[0], e[1]), d12 = dot(e[1], e[2]), d02 = dot(e[0], e[2]);
+  // Obtuse at v_j (beta_j <= 0): c_{j+1} = -A l_{j+2} / (4 e_j.e_{j+2}),
+  // c_{j+2} = -A l_{j+1} / (4 e_j.e_{j+1}), c_j = A - the others. The two dot products used are
+  // nonzero whenever the case is selected (the other two angles are acute).
+  const float q01 = -0.25f * area / d01, q12 = -0.25f * area / d12, q02 = -0.25f * area / d02;
+  float o0[3], o1[3], o2[3], ac[3];
+  o0[1] = l[2] * q02, o0[2] = l[1] * q01, o0[0] = area - o0[1] - o0[2];
+  o1[2] = l[0] * q01, o1[0] = l[2] * q12, o1[1] = area - o1[2] - o1[0];
+  o2[0] = l[1] * q12, o2[1] = l[0] * q02, o2[2] = area - o2[0] - o2[1];
+  const float hs = 0.5f * area / (beta[0] + beta[1] + beta[2]);
+  ac[0] = hs * (beta[1] + beta[2]), ac[1] = hs * (beta[2] + beta[0]),
+  ac[2] = hs * (beta[0] + beta[1]);
+  const Mask m0 = non_positive(beta[0]);
+  const Mask m1 = non_positive(beta[1]) & ~m0;
+  const Mask m2 = non_positive(beta[2]) & ~m0 & ~m1;
+  float cor[3];
+  for (int k = 0; k < 3; ++k) cor[k] = sel(m0, o0[k], sel(m1, o1[k], sel(m2, o2[k], ac[k])));
+
+  // Face frame (SPEC 2.4): t = e0 / |e0|, b = n x t (= normalise((e0 x e1) x t)).
+  const float rl0 = rsqrt(l[0]);
+  const float t[3] = {e[0][0] * rl0, e[0][1] * rl0, e[0][2] * rl0};
+  const float b[3] = {nf[1] * t[2] - nf[2] * t[1], nf[2] * t[0] - nf[0] * t[2],
+                      nf[0] * t[1] - nf[1] * t[0]};
+  // Least squares II (u, v) ~ (dn.t, dn.b) over the edges; dn = N_prev(j) - N_next(j) is the
+  // normal change along e_j (which runs from corner next(j) to corner prev(j)).
+  float su2 = 0, suv = 0, sv2 = 0, r0 = 0, r1 = 0, r2 = 0;
+  for (int a = 0; a < 3; ++a) {
+    const int pv = (a + 2) % 3, nx = (a + 1) % 3;
+    const float dn[3] = {nv[pv][0] - nv[nx][0], nv[pv][1] - nv[nx][1], nv[pv][2] - nv[nx][2]};
+    const float u = dot(e[a], t), v = dot(e[a], b), du = dot(dn, t), dv = dot(dn, b);
+    su2 += u * u, suv += u * v, sv2 += v * v;
+    r0 += du * u, r1 += du * v + dv * u, r2 += dv * v;
+  }
+  // Normal equations [[a, g, 0], [g, a + c, g], [0, g, c]] (L, M, N) = r by cofactors;
+  // det = (a + c)(a c - g^2) > 0 for a proper triangle. Nearly singular: II = 0 (SPEC 2.4).
+  const float a = su2, g = suv, c = sv2, m = a + c;
+  const float c00 = m * c - g * g, c01 = -g * c, c02 = g * g, c11 = a * c, c12 = -a * g,
+              c22 = a * m - g * g;
+  const float det = a * c00 + g * c01;
+  const Mask solvable = greater_than_positive(det, 1e-6f * m * m * m);
+  const float idet = 1.0f / sel(solvable, det, 1.0f);
+  const float L = sel(solvable, idet * (c00 * r0 + c01 * r1 + c02 * r2), 0);
+  const float M = sel(solvable, idet * (c01 * r0 + c11 * r1 + c12 * r2), 0);
+  const float N = sel(solvable, idet * (c02 * r0 + c12 * r1 + c22 * r2), 0);
+
+  // SPEC 2.5 per corner k: the rotation R taking nf onto N_k (about nf x N_k) maps the face axes
+  // into N_k's tangent plane; the tensor in the vertex frame (u, w) is then
+  // II(R^T u, R^T u) etc., and for x orthogonal to N_k, R^T x = x - (nf.x) / (1 + nf.N_k)
+  // (nf + N_k) (Rodrigues' formula for that axis and angle). In face coordinates (t, b, nf):
+  // (R^T u).t = u.t - (u.nf)(N.t) / (1 + N.nf), and likewise for b and for w = N x u, whose face
+  // coordinates are the cross product of N's and u's (the frame is orthonormal, right-handed).
+  // A corner whose normal opposes the face (1 + N.nf <= 1e-6: folded) adds a zero tensor.
+  B.out[0][j] = sel(valid, area, 0);
+  for (int k = 0; k < 3; ++k) {
+    const float Nt = dot(nv[k], t), Nb = dot(nv[k], b), Nn = dot(nv[k], nf);
+    const float ut = dot(uv[k], t), ub = dot(uv[k], b), un = dot(uv[k], nf);
+    const float wt = Nb * un - Nn * ub, wb = Nn * ut - Nt * un, wn = Nt * ub - Nb * ut;
+    const float den = 1.0f + Nn;
+    const Mask rot = greater_than_positive(den, 1e-6f);
+    const float id = 1.0f / sel(rot, den, 1.0f);
+    const float p1 = ut - un * Nt * id, p2 = ub - un * Nb * id;
+    const float q1 = wt - wn * Nt * id, q2 = wb - wn * Nb * id;
+    const float tuu = L * p1 * p1 + 2.0f * M * p1 * p2 + N * p2 * p2;
+    const float tuw = L * p1 * q1 + M * (p1 * q2 + p2 * q1) + N * p2 * q2;
+    const float tww = L * q1 * q1 + 2.0f * M * q1 * q2 + N * q2 * q2;
+    const float ck = sel(valid, cor[k], 0);
+    const float wk = sel(rot, ck, 0);
+    B.out[1 + 4 * k][j] = ck;
+    B.out[2 + 4 * k][j] = wk * tuu;
+    B.out[3 + 4 * k][j] = wk * tuw;
+    B.out[4 + 4 * k][j] = wk * tww;
+  }
+}
+
+}  // namespace
+
+void faces_range(const MeshView& topo, Frames fr, float s, Index begin, Index end,
+                 FaceRecord* faces) {
+  const Index* tri = topo.triangles.data();
+  Block B;
+  for (Index f0 = begin; f0 < end; f0 += kBlock) {
+    const int n = int(std::min<Index>(kBlock, end - f0));
+    for (int j = 0; j < n; ++j)  // gather (scalar loads through the index)
+      for (int k = 0; k < 3; ++k) {
+        const float* r = fr[tri[3 * (std::size_t(f0) + j) + k]].p;  // p, n, u: 9 floats
+        for (int q = 0; q < 9; ++q) B.in[9 * k + q][j] = r[q];
+      }
+    for (int j = 0; j < n; ++j) face_math(B, j, s);  // vectorised
+    for (int j = 0; j < n; ++j) {                      // scatter into this range's own records
+      FaceRecord& r = faces[f0 + j];
+      r.area = B.out[0][j];
+      for (int k = 0; k < 3; ++k)
+        for (int q = 0; q < 4; ++q) r.corner[k][q] = B.out[1 + 4 * k + q][j];
+      r.pad[0] = r.pad[1] = r.pad[2] = 0;
+    }
+  }
+}
+
+void curvature_range(const MeshView& topo, Frames fr, const FaceRecord* faces, float s,
+                     Index begin, Index end, const CurvatureOut& out) {
+  const double inv_s2 = 1.0 / (double(s) * s);
+  for (Index i = begin; i < end; ++i) {
+    VertexCurvature v = vertex_curvature(topo, fr, faces, i, [](Index, const FaceRecord&) {});
+    // Back to mesh units; a value that does not fit a float is reported as non-finite.
+    double area = double(v.area) * inv_s2;
+    if (!(std::abs(area) <= 3.4e38)) {
+      v = VertexCurvature{};
+      v.flags = kCurvatureNonFinite;
+      area = 0;
+    }
+    out.nx[i] = v.n[0], out.ny[i] = v.n[1], out.nz[i] = v.n[2];
+    out.k1[i] = v.k1 * s, out.k2[i] = v.k2 * s;
+    out.e1x[i] = v.e1[0], out.e1y[i] = v.e1[1], out.e1z[i] = v.e1[2];
+    out.e2x[i] = v.e2[0], out.e2y[i] = v.e2[1], out.e2z[i] = v.e2[2];
+    out.point_area[i] = Real(area);
+    out.flags[i] = v.flags;
+  }
+}
+
+}  // namespace psm::detail

@@ -1,0 +1,178 @@
+#pragma once
+// Internal: the kernels of the curvature estimate (SPEC section 2) and their range functions.
+// Every function reads explicit inputs and writes only the slots of its own range, so the same
+// function serves the serial reference (one call over [0, n)) and the parallel path (one call per
+// TBB chunk), and a mesh partition can run it on its own vertices. Not installed.
+//
+// Three passes:
+//   frames_range  (vertices) normal N (SPEC 2.1) and first tangent axis u (SPEC 2.3);
+//   faces_range   (faces)    area, Voronoi corner areas (2.2), second fundamental form (2.4), and,
+//                            for each corner, that form rotated into the corner vertex's frame and
+//                            weighted by the corner area (2.5);
+//   vertex pass   (vertices) sum over the incident corners in sorted vf order, divide by the point
+//                            area, diagonalise (2.5, 2.6): vertex_curvature().
+// The rotation is done per corner in the face pass (rather than per incident face in the vertex
+// pass: the same arithmetic) because there it runs as a branch-free loop over a block of faces
+// that the compiler vectorises; the vertex pass is left with a short gather.
+//
+// Units and precision. All kernel arithmetic is float. Lengths are multiplied by s, a power of two
+// near 1 / (mean edge length) (length_scale()), so every quantity the kernels form (l^2, beta ~ l^4,
+// Max weights 1 / l^4, fit matrices) is O(1) for any coordinate scale: float has ample range and
+// precision there, and since scaling by a power of two is exact, smoothing a mesh scaled by 4^k
+// gives exactly the scaled result. Fields stored here are in these scaled units; the public
+// curvature fields are converted back (curvature_range).
+
+#include "engine/curvature.hpp"
+#include "engine/mesh.hpp"
+#include "engine/types.hpp"
+
+#include <bit>
+#include <cmath>
+#include <cstdint>
+
+namespace psm::detail {
+
+/// Read-only SoA triple (positions or vectors), #V each.
+struct Coords {
+  const Real* x;
+  const Real* y;
+  const Real* z;
+};
+
+/// Output of frames_range for one vertex: its position, unit normal N and unit tangent u
+/// (w = N x u). One 64-byte record per vertex, array of structures on purpose: the face pass
+/// gathers three vertices per face, one cache line each (nine SoA arrays would be nine lines;
+/// 4x slower on a mesh without vertex locality).
+struct VertexFrame {
+  float p[3];
+  float n[3];
+  float u[3];
+  float pad[7];
+};
+static_assert(sizeof(VertexFrame) == 64, "VertexFrame must fill exactly one cache line");
+using Frames = const VertexFrame*;
+using FramesOut = VertexFrame*;
+
+/// The power of two nearest to 1 / mean_edge (1 if mean_edge is not positive and finite).
+float length_scale(double mean_edge);
+
+/// One face's slot of the face pass: 16 floats, one 64-byte cache line. Array of structures on
+/// purpose: the vertex pass gathers each vertex's incident corners through an index, so one line
+/// per face beats 13 scattered streams. (Large Buffers start on a 2 MiB boundary, so the records
+/// are line-aligned without alignas, which operator new would not honour for small arrays.)
+struct FaceRecord {
+  float area;          ///< |S|, scaled units (s^2 length^2); 0 for a degenerate face
+  float corner[3][4];  ///< corner k: c_k (Voronoi corner area), then c_k II(u,u), c_k II(u,w),
+                       ///< c_k II(w,w) in the frame (u, w) of vertex k (II in 1 / scaled length)
+  float pad[3];
+};
+static_assert(sizeof(FaceRecord) == 64, "FaceRecord must fill exactly one cache line");
+
+inline Index next3(Index k) { return k == 2 ? 0 : k + 1; }
+inline Index prev3(Index k) { return k == 0 ? 2 : k - 1; }
+
+/// SPEC 2.1 and 2.3 for vertices [begin, end): the Max (1999) normal gathered over the incident
+/// corners in sorted vf order (the corner weight n / (|a|^2 |c|^2) only needs the corner's own two
+/// edges, so each vertex forms it from the positions: no face storage, no scatter), then
+/// u = normalise(g x N) with g the first edge from the vertex, in sorted order, that is not
+/// parallel to N. n = u = 0 where the normal sum vanishes or is not finite.
+void frames_range(const MeshView& topo, const Coords& p, float s, Index begin, Index end,
+                  FramesOut out);
+
+/// Face pass over faces [begin, end) into faces[begin, end). Needs the frames of all corners.
+void faces_range(const MeshView& topo, Frames fr, float s, Index begin, Index end,
+                 FaceRecord* faces);
+
+/// Vertex pass result for one vertex, scaled units (kept in registers).
+struct VertexCurvature {
+  float n[3] = {0, 0, 0}, e1[3] = {0, 0, 0}, e2[3] = {0, 0, 0};
+  float k1 = 0, k2 = 0;  ///< 1 / scaled length, k1 >= k2
+  float area = 0;        ///< point area P_i (scaled length^2)
+  std::uint8_t flags = 0;
+};
+
+inline bool finite3(const float a[3]) {
+  return std::isfinite(a[0]) && std::isfinite(a[1]) && std::isfinite(a[2]);
+}
+
+/// SPEC 2.5, 2.6 for vertex i: sum of the incident corners' weighted tensors in sorted vf order,
+/// divided by the point area P_i = sum of the corner areas, then diagonalised. `on_corner(q, rec)`
+/// is called for each incident corner (vf position q, its face record) so that a caller can
+/// gather more per face in the same loop (the smoother's area weights).
+template <class OnCorner>
+inline VertexCurvature vertex_curvature(const MeshView& topo, Frames fr,
+                                        const FaceRecord* faces, Index i, OnCorner&& on_corner) {
+  VertexCurvature out;
+  const Index q0 = topo.vf_offsets[i], q1 = topo.vf_offsets[i + 1];
+  if (q0 == q1) {
+    out.flags = kCurvatureIsolated;
+    return out;
+  }
+  // Sums in float: a handful of positive-weighted terms of the same order.
+  float P = 0, ku = 0, kuv = 0, kv = 0;
+  for (Index q = q0; q < q1; ++q) {
+    const Index c = topo.vf[q], f = c / 3;
+    const FaceRecord& r = faces[f];
+    const float* t = r.corner[c - 3 * f];
+    P += t[0];
+    ku += t[1];
+    kuv += t[2];
+    kv += t[3];
+    on_corner(q, r);
+  }
+  out.area = P;
+  const float* n = fr[i].n;
+  const float* u = fr[i].u;
+  if (!(P > 0) || !std::isfinite(P) || (n[0] == 0 && n[1] == 0 && n[2] == 0)) {
+    out.flags = kCurvatureNoArea;
+    return out;
+  }
+  const float invP = 1.0f / P;
+  ku *= invP, kuv *= invP, kv *= invP;
+  const float w[3] = {n[1] * u[2] - n[2] * u[1], n[2] * u[0] - n[0] * u[2],
+                      n[0] * u[1] - n[1] * u[0]};
+  // Diagonalise [[ku, kuv], [kuv, kv]] without trigonometry: eigenvalues mid +- rad; the
+  // eigenvector of mid + rad is (h + rad, kuv) or (kuv, rad - h), whichever avoids cancellation.
+  const float h = 0.5f * (ku - kv), mid = 0.5f * (ku + kv), rad = std::sqrt(h * h + kuv * kuv);
+  float cu = 1, cw = 0;
+  if (rad > 0) {
+    if (h >= 0) cu = h + rad, cw = kuv;
+    else cu = kuv, cw = rad - h;
+    const float l = 1.0f / std::sqrt(cu * cu + cw * cw);
+    cu *= l, cw *= l;
+  }
+  float e1[3] = {cu * u[0] + cw * w[0], cu * u[1] + cw * w[1], cu * u[2] + cw * w[2]};
+  const float l1 = 1.0f / std::sqrt(e1[0] * e1[0] + e1[1] * e1[1] + e1[2] * e1[2]);
+  for (float& v : e1) v *= l1;  // (e1, e2, N) orthonormal to rounding (SPEC 1.1)
+  for (int d = 0; d < 3; ++d) out.n[d] = n[d], out.e1[d] = e1[d];
+  out.e2[0] = n[1] * e1[2] - n[2] * e1[1];
+  out.e2[1] = n[2] * e1[0] - n[0] * e1[2];
+  out.e2[2] = n[0] * e1[1] - n[1] * e1[0];
+  out.k1 = mid + rad;
+  out.k2 = mid - rad;
+  if (!(std::isfinite(out.k1) && std::isfinite(out.k2) && finite3(out.e1) && finite3(out.e2))) {
+    const float a = out.area;
+    out = VertexCurvature{};
+    out.area = a;
+    out.flags = kCurvatureNonFinite;
+  }
+  return out;
+}
+
+/// Writable SoA view of CurvatureFields.
+struct CurvatureOut {
+  Real *nx, *ny, *nz, *k1, *k2, *e1x, *e1y, *e1z, *e2x, *e2y, *e2z, *point_area;
+  std::uint8_t* flags;
+};
+
+/// Vertex pass over vertices [begin, end) into the public fields, converted from scaled units
+/// (k = k_s s, P = P_s / s^2).
+void curvature_range(const MeshView& topo, Frames fr, const FaceRecord* faces, float s,
+                     Index begin, Index end, const CurvatureOut& out);
+
+/// Serial reference of compute_curvature (one call of each range function over the whole range,
+/// no TBB): the oracle of the determinism tests. Defined in curvature.cpp.
+void compute_curvature_reference(const MeshView& topo, Span<const Real> x, Span<const Real> y,
+                                 Span<const Real> z, CurvatureFields& out);
+
+}  // namespace psm::detail

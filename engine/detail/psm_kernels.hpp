@@ -1,0 +1,90 @@
+#pragma once
+// Internal: the per-vertex kernels of one PSM iteration (SPEC 1; paper eqs. 3, 10, 13, 14, 15) and
+// their range functions, plus the serial reference. Each range function reads explicit inputs and
+// writes only its own vertices' slots (no global state), so the serial reference, the TBB path
+// and a partition of a distributed mesh all call the same code. Not installed.
+
+#include "engine/detail/branchless.hpp"
+#include "engine/detail/curvature_kernels.hpp"
+#include "engine/mesh.hpp"
+#include "engine/psm.hpp"
+#include "engine/types.hpp"
+
+#include <bit>
+#include <cmath>
+#include <cstdint>
+
+namespace psm::detail {
+
+/// Per-vertex input of the update pass, one 32-byte record (read once per vertex, streamed).
+struct VertexMetric {
+  /// The metric in scaled units (d_s = s d, s = length_scale(e)), pre-divided by the kernel's time
+  /// scale: M = Q / (4 tau s^2) for kernel heat, Q / (2 sqrt(tau) s^2) for kernel paper, so the
+  /// exponent of eq. 13 is d_s^T M d_s, or its square. Order m00, m01, m02, m11, m12, m22.
+  float m[6];
+  float alpha;         ///< alpha_i of eq. 10 (scaled units: only ratios of alphas matter)
+  std::uint32_t keep;  ///< nonzero: the vertex keeps its position this iteration
+};
+static_assert(sizeof(VertexMetric) == 32, "VertexMetric must stay 32 bytes");
+
+/// Constants of one iteration, derived from StepParams.
+struct StepConsts {
+  float s = 1;             ///< length_scale(mean_edge): kernel length unit
+  float scale = 0;         ///< 1 / (4 tau s^2) (heat) or 1 / (2 sqrt(tau) s^2) (paper)
+  float inv_lambda = 0;    ///< s / lambda: turns a scaled curvature into k / lambda
+  bool continuous = false;
+  bool free_boundary = false;
+  bool paper_kernel = false;
+};
+StepConsts step_consts(const StepParams& p);
+
+/// 1 / G(k) - 1 for the conductance of eq. 15, from r = k / lambda: 0 where G = 1, r^2
+/// elsewhere. Capped at 1e12 (dimensionless; the weight across such a direction is 0 already) so
+/// the metric stays finite for any curvature.
+inline float conductance_excess(float r, bool continuous) {
+  if (!continuous && std::abs(r) <= 1.0f) return 0.0f;
+  const float t = r * r;
+  return t < 1e12f ? t : 1e12f;
+}
+
+/// Unnormalised weight alpha_j exp(-d^T M d) (kernel heat) or alpha_j exp(-(d^T M d)^2) (kernel
+/// paper) of the neighbour at scaled offset d from the centre (eq. 13). Float: the quadratic form
+/// of a well-conditioned metric and an exponent of moderate size lose nothing worth double.
+template <bool PaperKernel>
+inline float edge_weight(const VertexMetric& vm, float alpha_j, float dx, float dy, float dz) {
+  const float* m = vm.m;
+  float q = dx * (m[0] * dx + m[1] * dy + m[2] * dz) + dy * (m[1] * dx + m[3] * dy + m[4] * dz) +
+            dz * (m[2] * dx + m[4] * dy + m[5] * dz);
+  if constexpr (PaperKernel) q = q * q;
+  return alpha_j * exp_neg(q);
+}
+
+/// Metric and area-weight pass over vertices [begin, end) (SPEC 1.2-1.4; eqs. 3, 10, 15): the
+/// curvature of the vertex (vertex_curvature), its metric record, and alpha_j of every CSR slot of
+/// its ring (gathered over its incident faces through vf_slots in the same loop: each face adds
+/// |S|/3 to the slots of its two other corners; a vertex writes only its own ring's slots).
+/// `pinned` may be null. Returns the number of vertices of the range kept because their estimate
+/// is unusable.
+Index metric_range(const MeshView& topo, const StepConsts& c, const std::uint8_t* pinned,
+                   Frames fr, const FaceRecord* faces, Index begin, Index end,
+                   VertexMetric* metric, Real* alpha);
+
+/// Update pass over vertices [begin, end) (eqs. 13, 14): o = v_i + sum_j w_ij (v_j - v_i) with the
+/// normalised weights of the closed ring (self weight alpha_i, Q_ii = 0). Reads p (iteration k),
+/// writes o (iteration k+1). A kept vertex, or one whose result is not finite, is copied.
+void update_range(const MeshView& topo, const StepConsts& c, const VertexMetric* metric,
+                  const Real* alpha, const Coords& p, Index begin, Index end, Real* ox, Real* oy,
+                  Real* oz);
+
+/// Serial reference of psm_step: the same range functions, each called once over the whole
+/// range, no TBB. Defined in psm.cpp.
+StepStats psm_step_reference(const MeshView& topo, const StepParams& params,
+                             Span<const std::uint8_t> pinned, Span<const Real> x,
+                             Span<const Real> y, Span<const Real> z, Span<Real> ox, Span<Real> oy,
+                             Span<Real> oz, StepWorkspace& ws);
+
+/// Serial reference of smooth() (plain loops, no TBB): the oracle of the determinism tests.
+SmoothStats smooth_reference(const MeshView& mesh, const SmoothParams& params, Span<Real> out_x,
+                             Span<Real> out_y, Span<Real> out_z);
+
+}  // namespace psm::detail

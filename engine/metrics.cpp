@@ -1,0 +1,294 @@
+// Smoothing quality metrics (SPEC section 3).
+//
+// Based on: A. Belyaev and Y. Ohtake, "A comparison of mesh smoothing methods", Israel-Korea
+// Bi-National Conference on Geometric Modeling and Computer Graphics, 2003: the error
+// Ev = sqrt( (1 / A(M')) sum_{v in M'} A(v) dist(v, M)^2 ), M the clean mesh, M' the smoothed
+// one, A(v) the area of the faces of M' around v (here one third of it: the barycentric share,
+// so that sum_v A(v) = A(M')), dist the distance to the closest point of M's triangles. The
+// closest points come from TriangleLocator (exact, see triangle_locator.cpp). Volumes by the
+// divergence theorem (sum of signed tetrahedra over the faces).
+//
+// Determinism: per-vertex / per-face terms are reduced over fixed chunks of kChunk elements,
+// chunk results combined serially in chunk order; max is order-free.
+#include "engine/metrics.hpp"
+
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_invoke.h>
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <string>
+#include <vector>
+
+#include "engine/buffer.hpp"
+#include "engine/triangle_locator.hpp"
+
+namespace psm {
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr Index kChunk = 4096;
+
+struct Vec {
+  double x, y, z;
+};
+inline Vec corner(const MeshView& m, Index i) {
+  return {m.x[i], m.y[i], m.z[i]};
+}
+inline Vec sub(Vec a, Vec b) {
+  return {a.x - b.x, a.y - b.y, a.z - b.z};
+}
+inline Vec cross(Vec a, Vec b) {
+  return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
+}
+inline double dot(Vec a, Vec b) {
+  return a.x * b.x + a.y * b.y + a.z * b.z;
+}
+inline double norm(Vec a) {
+  return std::sqrt(dot(a, a));
+}
+
+// (b - a) x (c - a) of face f: twice the area times the unit normal.
+inline Vec face_cross(const MeshView& m, std::size_t f) {
+  const Index* t = m.triangles.data() + 3 * f;
+  const Vec a = corner(m, t[0]);
+  return cross(sub(corner(m, t[1]), a), sub(corner(m, t[2]), a));
+}
+
+// Fixed-chunk deterministic sum: chunk c covers [c * kChunk, min(n, (c+1) * kChunk)); part(b, e)
+// returns T with operator+=; chunk results are added in chunk order.
+template <class T, class Part>
+T chunked_sum(Index n, Part part) {
+  const Index chunks = (n + kChunk - 1) / kChunk;
+  std::vector<T> partial(chunks);
+  tbb::parallel_for(Index(0), chunks,
+                    [&](Index c) { partial[c] = part(c * kChunk, std::min(n, (c + 1) * kChunk)); });
+  T total{};
+  for (const T& p : partial) total += p;
+  return total;
+}
+
+struct EvSum {
+  double weighted = 0, area = 0, max_dist = 0;
+  EvSum& operator+=(const EvSum& o) {
+    weighted += o.weighted;
+    area += o.area;
+    max_dist = std::max(max_dist, o.max_dist);
+    return *this;
+  }
+};
+
+struct AngleSum {
+  double degrees = 0;
+  Index faces = 0, skipped = 0;
+  AngleSum& operator+=(const AngleSum& o) {
+    degrees += o.degrees;
+    faces += o.faces;
+    skipped += o.skipped;
+    return *this;
+  }
+};
+
+struct Max {
+  double v = 0;
+  Max& operator+=(const Max& o) {
+    v = std::max(v, o.v);
+    return *this;
+  }
+};
+
+void validate(const MeshView& m, const char* what) {
+  const std::size_t n = m.x.size();
+  if (m.y.size() != n || m.z.size() != n || m.vertex_flags.size() != n ||
+      m.vf_offsets.size() != n + 1 || m.triangles.size() % 3 != 0 ||
+      m.vf.size() != m.triangles.size())
+    throw InvalidInput(
+        std::string("evaluate: ") + what + " view is inconsistent (x " + std::to_string(n) +
+        ", y " + std::to_string(m.y.size()) + ", z " + std::to_string(m.z.size()) +
+        ", vertex_flags " + std::to_string(m.vertex_flags.size()) + ", vf_offsets " +
+        std::to_string(m.vf_offsets.size()) + ", triangles " + std::to_string(m.triangles.size()) +
+        ", vf " + std::to_string(m.vf.size()) + "); build it with build_mesh()");
+  if (m.num_faces() == 0)
+    throw InvalidInput(std::string("evaluate: ") + what +
+                       " has no faces; the metrics need a surface");
+}
+
+bool closed_manifold(const MeshView& m) {
+  for (std::uint8_t f : m.vertex_flags)
+    if (f & (kBoundary | kNonManifold)) return false;
+  return true;
+}
+
+// Max over non-isolated vertices of d[i] (NaN where isolated).
+double max_distance(const MeshView& m, const Buffer<double>& d) {
+  return chunked_sum<Max>(m.num_vertices(),
+                          [&](Index b, Index e) {
+                            Max r;
+                            for (Index i = b; i < e; ++i)
+                              if (!(m.vertex_flags[i] & kIsolated)) r.v = std::max(r.v, d[i]);
+                            return r;
+                          })
+      .v;
+}
+
+}  // namespace
+
+double signed_volume(const MeshView& m, const std::array<double, 3>& origin) {
+  const Vec o{origin[0], origin[1], origin[2]};
+  return chunked_sum<double>(m.num_faces(),
+                             [&](Index b, Index e) {
+                               double s = 0;
+                               for (Index f = b; f < e; ++f) {
+                                 const Index* t = m.triangles.data() + 3 * std::size_t(f);
+                                 const Vec a = sub(corner(m, t[0]), o),
+                                           bb = sub(corner(m, t[1]), o),
+                                           c = sub(corner(m, t[2]), o);
+                                 s += dot(a, cross(bb, c));
+                               }
+                               return s;
+                             }) /
+         6.0;
+}
+
+class Evaluator::Impl {
+public:
+  explicit Impl(const MeshView& ref) : ref_(ref), locator_((validate(ref, "reference"), ref)) {
+    mean_edge_ = mean_edge_length(ref);
+    const BoundingBox box = bounding_box(ref);
+    for (int d = 0; d < 3; ++d) origin_[d] = 0.5 * (box.min[d] + box.max[d]);
+    diagonal_ = box.diagonal();
+    volume_ = signed_volume(ref, origin_);
+    closed_ = closed_manifold(ref);
+  }
+
+  // cand_prebuilt: the candidate's locator if the caller already has one (evaluate() builds it
+  // alongside the reference's), else null.
+  QualityReport evaluate(const MeshView& cand, const EvalOptions& opt,
+                         const TriangleLocator* cand_prebuilt = nullptr) const {
+    validate(cand, "candidate");
+    QualityReport q;
+    q.mean_edge_ref = mean_edge_;
+    const Index nv = cand.num_vertices();
+
+    // Candidate -> reference distances, and (concurrently) the candidate's locator for the
+    // other direction. Both are deterministic on their own.
+    Buffer<double> dist(nv);
+    std::unique_ptr<TriangleLocator> cand_owned;
+    const TriangleLocator* cand_locator = opt.two_sided_hausdorff ? cand_prebuilt : nullptr;
+    tbb::parallel_invoke(
+        [&] { locator_.distances(cand.x, cand.y, cand.z, dist, cand.vertex_flags); },
+        [&] {
+          if (opt.two_sided_hausdorff && !cand_locator)
+            cand_owned = std::make_unique<TriangleLocator>(cand);
+        });
+    if (cand_owned) cand_locator = cand_owned.get();
+
+    // Ev: per-face areas first (each face once), then per-vertex barycentric areas gathered
+    // over the sorted incident corners.
+    const Index nf = cand.num_faces();
+    Buffer<double> area(nf);
+    tbb::parallel_for(Index(0), (nf + kChunk - 1) / kChunk, [&](Index c) {
+      const Index e = std::min(nf, (c + 1) * kChunk);
+      for (Index f = c * kChunk; f < e; ++f) area[f] = 0.5 * norm(face_cross(cand, f));
+    });
+    const EvSum ev = chunked_sum<EvSum>(nv, [&](Index b, Index e) {
+      EvSum s;
+      for (Index i = b; i < e; ++i) {
+        if (cand.vertex_flags[i] & kIsolated) continue;
+        double a = 0;
+        for (Index p = cand.vf_offsets[i]; p < cand.vf_offsets[i + 1]; ++p)
+          a += area[cand.vf[p] / 3];
+        a /= 3;
+        s.weighted += a * dist[i] * dist[i];
+        s.area += a;
+        s.max_dist = std::max(s.max_dist, dist[i]);
+      }
+      return s;
+    });
+    if (ev.area > 0) q.ev = std::sqrt(ev.weighted / ev.area);
+    if (mean_edge_ > 0) q.ev_rel = q.ev / mean_edge_;
+    q.hausdorff_cand_to_ref = ev.max_dist;
+
+    if (cand_locator) {
+      Buffer<double> back(ref_.num_vertices());
+      cand_locator->distances(ref_.x, ref_.y, ref_.z, back, ref_.vertex_flags);
+      q.hausdorff_ref_to_cand = max_distance(ref_, back);
+      q.hausdorff = std::max(q.hausdorff_cand_to_ref, q.hausdorff_ref_to_cand);
+    } else {
+      q.hausdorff = q.hausdorff_cand_to_ref;
+    }
+
+    // Normal error, faces matched by index. atan2(|n x m|, n.m) rather than acos of the
+    // normalised dot product: accurate for small angles too, and needs no clamping.
+    if (nf == ref_.num_faces()) {
+      const AngleSum s = chunked_sum<AngleSum>(nf, [&](Index b, Index e) {
+        AngleSum r;
+        for (Index f = b; f < e; ++f) {
+          const Vec n = face_cross(ref_, f), m = face_cross(cand, f);
+          const double nn = dot(n, n), mm = dot(m, m);
+          if (nn == 0 || mm == 0) {
+            ++r.skipped;
+            continue;
+          }
+          r.degrees += std::atan2(norm(cross(n, m)), dot(n, m)) * (180.0 / std::numbers::pi);
+          ++r.faces;
+        }
+        return r;
+      });
+      q.normal_faces = s.faces;
+      q.normal_skipped_faces = s.skipped;
+      if (s.faces > 0) q.normal_error_deg = s.degrees / s.faces;
+    }
+
+    q.volume_ref = volume_;
+    q.volume_cand = signed_volume(cand, origin_);
+    if (std::abs(volume_) > 1e-12 * diagonal_ * diagonal_ * diagonal_)
+      q.volume_change = (q.volume_cand - volume_) / std::abs(volume_);
+    q.closed = closed_ && closed_manifold(cand);
+
+    if (nv == ref_.num_vertices()) {
+      q.max_displacement = chunked_sum<Max>(nv, [&](Index b, Index e) {
+                             Max r;
+                             for (Index i = b; i < e; ++i)
+                               r.v = std::max(r.v, norm(sub(corner(cand, i), corner(ref_, i))));
+                             return r;
+                           }).v;
+    }
+    return q;
+  }
+
+private:
+  MeshView ref_;
+  TriangleLocator locator_;
+  double mean_edge_ = 0, diagonal_ = 0, volume_ = 0;
+  std::array<double, 3> origin_{};
+  bool closed_ = false;
+};
+
+Evaluator::Evaluator(const MeshView& reference) : impl_(std::make_unique<Impl>(reference)) {}
+Evaluator::~Evaluator() = default;
+Evaluator::Evaluator(Evaluator&&) noexcept = default;
+Evaluator& Evaluator::operator=(Evaluator&&) noexcept = default;
+
+QualityReport Evaluator::evaluate(const MeshView& candidate, const EvalOptions& options) const {
+  return impl_->evaluate(candidate, options);
+}
+
+QualityReport evaluate(const MeshView& reference, const MeshView& candidate,
+                       const EvalOptions& options) {
+  // Validate both before the (costly) kd-trees are built; then build the two concurrently
+  // (each tree build is mostly serial).
+  validate(reference, "reference");
+  validate(candidate, "candidate");
+  std::unique_ptr<Evaluator> ev;
+  std::unique_ptr<TriangleLocator> cand_locator;
+  tbb::parallel_invoke([&] { ev = std::make_unique<Evaluator>(reference); },
+                       [&] {
+                         if (options.two_sided_hausdorff)
+                           cand_locator = std::make_unique<TriangleLocator>(candidate);
+                       });
+  return ev->impl_->evaluate(candidate, options, cand_locator.get());
+}
+
+}  // namespace psm

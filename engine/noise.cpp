@@ -1,0 +1,191 @@
+// Gaussian vertex noise for the evaluation protocol (SPEC section 3).
+//
+// Based on: splitmix64 (Steele, Lea and Flood, "Fast splittable pseudorandom number generators",
+// OOPSLA 2014) used as a counter-based generator: the k-th 64-bit word of vertex i is the
+// splitmix64 output at position 4 i + k of a stream whose start is itself a hash of the seed, so
+// every vertex draws its numbers independently of every other (Salmon et al., "Parallel random
+// numbers: as easy as 1, 2, 3", SC 2011, make the case for counter-based generators in parallel
+// code). Gaussians from Box and Muller (1958); a uniform direction on the sphere from a uniform z
+// in [-1, 1] and a uniform azimuth (Archimedes' hat-box theorem).
+#include "engine/noise.hpp"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <functional>
+#include <numbers>
+#include <string>
+#include <vector>
+
+namespace psm {
+namespace {
+
+constexpr std::uint64_t kGamma = 0x9E3779B97F4A7C15ull;  // splitmix64 increment (golden ratio)
+constexpr std::size_t kGrain = 4096;
+
+inline std::uint64_t mix64(std::uint64_t z) {
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+  return z ^ (z >> 31);
+}
+
+// Four independent 64-bit words for vertex i.
+struct VertexRandom {
+  std::uint64_t start;
+  explicit VertexRandom(std::uint64_t seed) : start(mix64(seed + kGamma)) {}
+  std::uint64_t word(std::uint64_t i, unsigned k) const {
+    return mix64(start + (4 * i + k + 1) * kGamma);
+  }
+};
+
+// Uniform in (0, 1] (never 0: Box-Muller takes its log) and in [0, 1), 53 bits each.
+inline double open_unit(std::uint64_t w) {
+  return double((w >> 11) + 1) * 0x1p-53;
+}
+inline double half_open_unit(std::uint64_t w) {
+  return double(w >> 11) * 0x1p-53;
+}
+
+// Two independent N(0, 1) samples from two words (Box-Muller).
+inline void gaussian_pair(std::uint64_t w0, std::uint64_t w1, double& g0, double& g1) {
+  const double r = std::sqrt(-2.0 * std::log(open_unit(w0)));
+  const double a = 2.0 * std::numbers::pi * half_open_unit(w1);
+  g0 = r * std::cos(a);
+  g1 = r * std::sin(a);
+}
+
+bool overlaps(Span<const Real> a, Span<Real> b) {
+  if (a.empty() || b.empty()) return false;
+  const std::less<const Real*> lt;
+  return lt(a.data(), b.data() + b.size()) && lt(b.data(), a.data() + a.size());
+}
+
+void validate(const MeshView& m, const NoiseParams& p, Span<Real> ox, Span<Real> oy,
+              Span<Real> oz) {
+  const std::size_t n = m.x.size();
+  if (m.y.size() != n || m.z.size() != n || m.vf_offsets.size() != n + 1 ||
+      m.vertex_flags.size() != n)
+    throw InvalidInput("add_noise: mesh view is inconsistent (x " + std::to_string(n) + ", y " +
+                       std::to_string(m.y.size()) + ", z " + std::to_string(m.z.size()) +
+                       ", vf_offsets " + std::to_string(m.vf_offsets.size()) + ", vertex_flags " +
+                       std::to_string(m.vertex_flags.size()) + "); build it with build_mesh()");
+  const Span<Real> outs[3] = {ox, oy, oz};
+  const char* names[3] = {"out_x", "out_y", "out_z"};
+  for (int d = 0; d < 3; ++d) {
+    if (outs[d].size() != n)
+      throw InvalidInput(std::string("add_noise: ") + names[d] + " has " +
+                         std::to_string(outs[d].size()) + " elements, mesh has " +
+                         std::to_string(n) + " vertices");
+    if (overlaps(m.x, outs[d]) || overlaps(m.y, outs[d]) || overlaps(m.z, outs[d]))
+      throw InvalidInput(std::string("add_noise: ") + names[d] +
+                         " overlaps the mesh positions; write to separate arrays");
+  }
+  if (!(p.level >= 0) || !std::isfinite(p.level))
+    throw InvalidInput("add_noise: level is " + std::to_string(p.level) +
+                       "; expected a finite value >= 0 (mean edge lengths)");
+  if (!(p.sigma >= 0) || !std::isfinite(p.sigma))
+    throw InvalidInput("add_noise: sigma is " + std::to_string(p.sigma) +
+                       "; expected a finite value >= 0 (model units; 0 means level * e)");
+  switch (p.direction) {
+    case NoiseDirection::normal:
+    case NoiseDirection::random:
+    case NoiseDirection::isotropic:
+      break;
+    default:
+      throw InvalidInput("add_noise: direction " + std::to_string(int(p.direction)) +
+                         " is not a NoiseDirection");
+  }
+}
+
+// Area-weighted vertex normal (not normalised): sum over incident faces, in their sorted order,
+// of (b - a) x (c - a).
+inline void vertex_normal(const MeshView& m, Index i, double n[3]) {
+  n[0] = n[1] = n[2] = 0;
+  for (Index p = m.vf_offsets[i]; p < m.vf_offsets[i + 1]; ++p) {
+    const std::size_t f = m.vf[p] / 3;
+    const Index a = m.triangles[3 * f], b = m.triangles[3 * f + 1], c = m.triangles[3 * f + 2];
+    const double ux = double(m.x[b]) - m.x[a], uy = double(m.y[b]) - m.y[a],
+                 uz = double(m.z[b]) - m.z[a];
+    const double vx = double(m.x[c]) - m.x[a], vy = double(m.y[c]) - m.y[a],
+                 vz = double(m.z[c]) - m.z[a];
+    n[0] += uy * vz - uz * vy;
+    n[1] += uz * vx - ux * vz;
+    n[2] += ux * vy - uy * vx;
+  }
+}
+
+// The noise kernel over a vertex range; returns the number of vertices left unchanged.
+Index noise_range(const MeshView& m, NoiseDirection dir, double sigma, const VertexRandom& rng,
+                  Index begin, Index end, Real* ox, Real* oy, Real* oz) {
+  Index unchanged = 0;
+  for (Index i = begin; i < end; ++i) {
+    const double px = m.x[i], py = m.y[i], pz = m.z[i];
+    double dx = 0, dy = 0, dz = 0;
+    if (m.vertex_flags[i] & kIsolated) {
+      ++unchanged;
+    } else {
+      double g0, g1, g2, g3;
+      gaussian_pair(rng.word(i, 0), rng.word(i, 1), g0, g1);
+      switch (dir) {
+        case NoiseDirection::normal: {
+          double n[3];
+          vertex_normal(m, i, n);
+          const double len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+          if (len > 0) {
+            const double s = sigma * g0 / len;
+            dx = s * n[0], dy = s * n[1], dz = s * n[2];
+          } else {
+            ++unchanged;
+          }
+          break;
+        }
+        case NoiseDirection::random: {
+          const double cz = 2.0 * half_open_unit(rng.word(i, 2)) - 1.0;
+          const double az = 2.0 * std::numbers::pi * half_open_unit(rng.word(i, 3));
+          const double rxy = std::sqrt(std::max(0.0, 1.0 - cz * cz));
+          const double s = sigma * g0;
+          dx = s * rxy * std::cos(az), dy = s * rxy * std::sin(az), dz = s * cz;
+          break;
+        }
+        case NoiseDirection::isotropic:
+          gaussian_pair(rng.word(i, 2), rng.word(i, 3), g2, g3);
+          dx = sigma * g0, dy = sigma * g1, dz = sigma * g2;
+          break;
+      }
+    }
+    ox[i] = Real(px + dx);
+    oy[i] = Real(py + dy);
+    oz[i] = Real(pz + dz);
+  }
+  return unchanged;
+}
+
+}  // namespace
+
+NoiseStats add_noise(const MeshView& mesh, const NoiseParams& params, Span<Real> out_x,
+                     Span<Real> out_y, Span<Real> out_z) {
+  validate(mesh, params, out_x, out_y, out_z);
+  NoiseStats stats;
+  stats.mean_edge = mean_edge_length(mesh);
+  stats.sigma = params.sigma > 0 ? params.sigma : params.level * stats.mean_edge;
+  if (!std::isfinite(stats.sigma))
+    throw InvalidInput("add_noise: sigma = level * e = " + std::to_string(params.level) + " * " +
+                       std::to_string(stats.mean_edge) + " is not finite");
+  const Index n = mesh.num_vertices();
+  const VertexRandom rng(params.seed);
+  // Per-chunk counts summed in order: the count is exact anyway, this just avoids atomics.
+  const Index chunks = Index((n + kGrain - 1) / kGrain);
+  std::vector<Index> unchanged(chunks, 0);
+  tbb::parallel_for(Index(0), chunks, [&](Index c) {
+    const Index b = Index(c * kGrain), e = Index(std::min<std::size_t>(n, (c + 1) * kGrain));
+    unchanged[c] = noise_range(mesh, params.direction, stats.sigma, rng, b, e, out_x.data(),
+                               out_y.data(), out_z.data());
+  });
+  for (Index u : unchanged) stats.unchanged += u;
+  return stats;
+}
+
+}  // namespace psm

@@ -1,0 +1,178 @@
+#pragma once
+// PSM: the probabilistic anisotropic smoother of El Ouafdi, Ziou and Krim, "A smart stochastic
+// approach for manifolds smoothing" (SGP 2008), Algorithm 1 with eqs. 3, 10, 13, 14 and 15, as
+// fixed by SPEC section 1.
+//
+// One iteration (Jacobi): from the current positions, estimate normals, principal curvatures and
+// directions (curvature.hpp); build the per-vertex metric Q = e1 e1^T / G(k1) + e2 e2^T / G(k2)
+// + N N^T (inverse of the diffusion tensor, eq. 3, conductance eq. 15) and the area weights alpha
+// (eq. 10); move every vertex to the weighted mean of its closed ring (eqs. 13, 14):
+//     v_i' = sum_{j in V_i*} w_ij v_j,  w_ij = alpha_j exp(-Q_i(v_j - v_i) / 4 tau) / (sum ...).
+// Jacobi on purpose: the paper's Algorithm 1 reads as in-place (Gauss-Seidel), but then the result
+// depends on the vertex order and on how threads split it. Here iteration k reads only the
+// positions of iteration k and writes a second buffer, so the output is bitwise identical for any
+// thread count (and equal to the serial reference).
+//
+// Every new position is a convex combination of the old ring (positive weights summing to 1): no
+// vertex leaves its ring's convex hull, for any tau (the paper's unconditional stability).
+
+#include "engine/mesh.hpp"
+#include "engine/types.hpp"
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <vector>
+
+namespace psm {
+
+/// Which smoother. Later issues add improved variants; `paper` stays the method exactly as SPEC 1.
+enum class Variant : std::uint8_t {
+  paper,  ///< SPEC section 1: the paper's eqs. 3, 10, 13, 14, 15, Rusinkiewicz curvature
+};
+
+/// The transition kernel of eq. 13.
+enum class Kernel : std::uint8_t {
+  heat,   ///< exp(-Q / 4 tau): heat-kernel asymptotics of eq. 5 (Q is a squared distance); tau in
+          ///< length^2. Default.
+  paper,  ///< exp(-Q^2 / 4 tau): eq. 13 as printed (squares the quadratic form); tau in length^4
+};
+
+/// The conductance G of eq. 15, applied to each principal curvature.
+enum class Conductance : std::uint8_t {
+  printed,     ///< G(s) = 1 if |s| <= lambda, else 1 / (1 + (s/lambda)^2) (eq. 15). Default.
+  continuous,  ///< G(s) = 1 / (1 + (s/lambda)^2) everywhere (no jump at |s| = lambda)
+};
+
+/// What happens at vertices on a boundary edge (Mesh kBoundary).
+enum class Boundary : std::uint8_t {
+  fixed,  ///< boundary vertices keep their positions. Default.
+  free,   ///< boundary vertices move by the same formula with an isotropic metric (Q = identity)
+};
+
+inline constexpr int kDefaultIterations = 8;      ///< SPEC 1 (paper Table 1 uses 6 on fandisk)
+inline constexpr double kDefaultTauRel = 0.5;     ///< SPEC 1 starting default
+inline constexpr double kDefaultLambdaRel = 0.2;  ///< SPEC 1 starting default
+
+/// Parameters of smooth(). Units are relative to e, the mean edge length of the input mesh
+/// (computed once, before the first iteration), so the defaults fit any scale; the absolute
+/// fields, when set, override the relative ones (to reproduce the paper's absolute values).
+struct SmoothParams {
+  /// n in Algorithm 1; >= 0 (0 is the identity). The error falls, reaches a minimum, then grows
+  /// (paper Fig. 6): the count is a real parameter.
+  int iterations = kDefaultIterations;
+  /// Diffusion time, relative: tau = tau_rel * e^2 (kernel heat) or tau_rel * e^4 (kernel paper,
+  /// whose tau has units length^4). > 0, finite.
+  double tau_rel = kDefaultTauRel;
+  /// Feature threshold on |k1|, |k2| (eq. 15), relative: lambda = lambda_rel / e. > 0, finite.
+  double lambda_rel = kDefaultLambdaRel;
+  /// Absolute tau (mesh length^2, or length^4 with kernel paper); overrides tau_rel. > 0, finite.
+  std::optional<double> tau;
+  /// Absolute lambda (1 / mesh length); overrides lambda_rel. > 0, finite.
+  std::optional<double> lambda;
+  Variant variant = Variant::paper;
+  Kernel kernel = Kernel::heat;
+  Conductance conductance = Conductance::printed;
+  Boundary boundary = Boundary::fixed;
+  /// Optional per-vertex mask, empty or #V entries: a nonzero entry pins the vertex (it keeps its
+  /// position; it still serves as a neighbour of others). Not copied: must outlive the call.
+  Span<const std::uint8_t> pinned;
+  /// Called on the calling thread after each iteration with the number of iterations done (1..n)
+  /// and the seconds elapsed since smooth() started. Optional.
+  std::function<void(int iteration, double elapsed_seconds)> progress;
+  /// Polled on the calling thread before each iteration; returning true stops smoothing: smooth()
+  /// then throws psm::Cancelled, with out_x/y/z holding the positions of the last completed
+  /// iteration (the input if none). Optional.
+  std::function<bool()> cancel;
+};
+
+/// What smooth() did.
+struct SmoothStats {
+  int iterations_run = 0;
+  double max_displacement = 0;  ///< max over vertices of |out - in|, mesh units
+  double seconds = 0;           ///< wall time of smooth() (validation included)
+  double mean_edge = 0;         ///< e, mean edge length of the input
+  double tau = 0;               ///< absolute tau used
+  double lambda = 0;            ///< absolute lambda used
+  Index fixed_vertices = 0;     ///< kept by rule: isolated, boundary (fixed) or pinned
+  /// Vertex-iterations in which a vertex kept its position because its estimate was unusable
+  /// (no ring area, zero normal, non-finite curvature, metric or result).
+  std::uint64_t unusable = 0;
+};
+
+/// Smooths the mesh at its positions mesh.x/y/z, writing the result to out_x/out_y/out_z
+/// (#V each, caller-allocated; they must not overlap each other or mesh.x/y/z). Every vertex and
+/// face keeps its index; isolated vertices stay where they are; nothing non-finite is written.
+/// A mesh without faces or with zero mean edge length is copied unchanged.
+/// Time O(iterations * (V + F)); extra memory about 250 bytes per vertex on a closed manifold
+/// mesh (64 per face, 64 + 32 per vertex, 4 per CSR entry, one 12-byte position buffer). Parallel (TBB); the result does not depend on
+/// the thread count.
+/// \throws InvalidInput before any work if a parameter is out of range, an output or the pinned
+///         mask has the wrong size, an output overlaps the input, or the view is inconsistent.
+/// \throws Cancelled if params.cancel returned true (see SmoothParams::cancel).
+SmoothStats smooth(const MeshView& mesh, const SmoothParams& params, Span<Real> out_x,
+                   Span<Real> out_y, Span<Real> out_z);
+
+// ---- lower level: one iteration with explicit inputs -----------------------------------------
+
+/// Absolute parameters of one iteration (what SmoothParams resolves to for a given mean edge).
+struct StepParams {
+  double tau = 0;        ///< > 0; length^2 (heat) or length^4 (paper)
+  double lambda = 0;     ///< > 0; 1 / length
+  double mean_edge = 0;  ///< > 0; e of the input: sets the kernels' internal length unit (a power
+                         ///< of two near e, so float arithmetic is scale-free); keep it fixed
+                         ///< across the iterations of one smoothing
+  Variant variant = Variant::paper;
+  Kernel kernel = Kernel::heat;
+  Conductance conductance = Conductance::printed;
+  Boundary boundary = Boundary::fixed;
+};
+
+/// tau and lambda for mean edge length `mean_edge` (> 0).
+/// \throws InvalidInput if the parameters are out of range (same checks as smooth()).
+StepParams resolve_step_params(const SmoothParams& params, double mean_edge);
+
+/// Scratch of psm_step for one mesh: face records, normals, metric, alpha. Sized on first use and
+/// reused (no allocation in later steps of the same mesh). Not thread-safe: one per caller.
+class StepWorkspace {
+public:
+  StepWorkspace();
+  ~StepWorkspace();
+  StepWorkspace(StepWorkspace&&) noexcept;
+  StepWorkspace& operator=(StepWorkspace&&) noexcept;
+  struct Impl;
+  Impl& impl() { return *impl_; }
+
+private:
+  std::unique_ptr<Impl> impl_;
+};
+
+/// Counts of one step.
+struct StepStats {
+  Index unusable = 0;  ///< vertices kept because their estimate was unusable (see SmoothStats)
+};
+
+/// One PSM iteration (Algorithm 1, one pass of the outer loop): reads x, y, z (#V each, the
+/// positions of iteration k; topo.x/y/z are not read), writes ox, oy, oz (#V each, iteration k+1;
+/// must not overlap x, y, z). `pinned`: empty or #V entries (nonzero: vertex kept). A partition
+/// of a distributed mesh runs this on its local mesh with its halo vertices pinned.
+/// \throws InvalidInput on wrong sizes or non-positive tau / lambda / mean_edge (O(1) checks).
+StepStats psm_step(const MeshView& topo, const StepParams& params,
+                   Span<const std::uint8_t> pinned, Span<const Real> x, Span<const Real> y,
+                   Span<const Real> z, Span<Real> ox, Span<Real> oy, Span<Real> oz,
+                   StepWorkspace& ws);
+
+/// Normalised weights of eq. 13 at the mesh's own positions (the first iteration of smooth()
+/// with these parameters), for every vertex's closed ring.
+struct RingWeights {
+  std::vector<Real> self;      ///< #V: w_ii
+  std::vector<Real> neighbor;  ///< #E2, CSR slot s of mesh.vv (ring of i: vv_offsets[i..i+1))
+};
+/// A kept vertex (isolated, boundary under `fixed`, pinned, unusable estimate) has w_ii = 1 and
+/// zero neighbour weights. Otherwise every weight is >= 0, w_ii > 0, and they sum to 1 (to float
+/// rounding). O(V + F).
+/// \throws InvalidInput as smooth() (iterations is ignored).
+RingWeights ring_weights(const MeshView& mesh, const SmoothParams& params);
+
+}  // namespace psm

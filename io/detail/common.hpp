@@ -1,0 +1,127 @@
+#pragma once
+// Shared by the readers and writers: count limits, byte-order helpers, polygon fans, the final
+// clean-up every reader applies, and the entry points of each format.
+
+#include "io/detail/file_io.hpp"
+#include "io/detail/memory.hpp"
+#include "io/mesh_io.hpp"
+
+#include <bit>
+#include <cstdint>
+#include <cstring>
+#include <string>
+#include <type_traits>
+
+namespace psm::io::detail {
+
+/// Largest vertex or face count a file may declare: Index(-1) is reserved as "no index".
+constexpr std::uint64_t kMaxCount = 0xFFFFFFFEull;
+
+/// Throws when `count` items of at least `min_bytes` each cannot fit in `remaining` bytes, or
+/// when count exceeds kMaxCount; `where` is the "name: line N" or "name: byte N" prefix.
+void check_count(std::uint64_t count, std::uint64_t min_bytes, std::uint64_t remaining,
+                 const std::string& what, const std::string& where);
+
+inline bool is_integer(ScalarType t) { return t != ScalarType::f32 && t != ScalarType::f64; }
+/// "uchar", "float"...: the PLY name.
+const char* scalar_name(ScalarType t);
+
+inline constexpr bool kHostLittle = std::endian::native == std::endian::little;
+
+template <class T>
+T byteswap_value(T v) {
+  static_assert(std::is_trivially_copyable_v<T>);
+  unsigned char b[sizeof(T)];
+  std::memcpy(b, &v, sizeof(T));
+  for (std::size_t i = 0; i < sizeof(T) / 2; ++i) {
+    const unsigned char t = b[i];
+    b[i] = b[sizeof(T) - 1 - i];
+    b[sizeof(T) - 1 - i] = t;
+  }
+  std::memcpy(&v, b, sizeof(T));
+  return v;
+}
+
+/// Loads a T stored at p (unaligned) in the given byte order.
+template <class T>
+T load(const std::byte* p, bool swap) {
+  T v;
+  std::memcpy(&v, p, sizeof(T));
+  return swap ? byteswap_value(v) : v;
+}
+
+/// Loads a scalar of type t as double (list counts, coordinates of any type, indices).
+inline double load_as_double(const std::byte* p, ScalarType t, bool swap) {
+  switch (t) {
+    case ScalarType::i8: return double(load<std::int8_t>(p, swap));
+    case ScalarType::u8: return double(load<std::uint8_t>(p, swap));
+    case ScalarType::i16: return double(load<std::int16_t>(p, swap));
+    case ScalarType::u16: return double(load<std::uint16_t>(p, swap));
+    case ScalarType::i32: return double(load<std::int32_t>(p, swap));
+    case ScalarType::u32: return double(load<std::uint32_t>(p, swap));
+    case ScalarType::f32: return double(load<float>(p, swap));
+    case ScalarType::f64: return load<double>(p, swap);
+  }
+  return 0;
+}
+
+/// Loads an integer scalar of type t (t must be an integer type).
+inline std::int64_t load_as_int(const std::byte* p, ScalarType t, bool swap) {
+  switch (t) {
+    case ScalarType::i8: return load<std::int8_t>(p, swap);
+    case ScalarType::u8: return load<std::uint8_t>(p, swap);
+    case ScalarType::i16: return load<std::int16_t>(p, swap);
+    case ScalarType::u16: return load<std::uint16_t>(p, swap);
+    case ScalarType::i32: return load<std::int32_t>(p, swap);
+    case ScalarType::u32: return load<std::uint32_t>(p, swap);
+    default: return 0;
+  }
+}
+
+/// Hints the cache to fetch the line one 4 kB page ahead of p. The file is mapped in 4 kB
+/// pages, where the hardware prefetcher stops; asking a page ahead made reading a 40 MB binary
+/// PLY about 1.5x faster on the build machine. Integer arithmetic: the address may lie past the end of the mapping
+/// (a prefetch never faults).
+inline void prefetch_ahead(const void* p) {
+  __builtin_prefetch(reinterpret_cast<const void*>(reinterpret_cast<std::uintptr_t>(p) + 4096));
+}
+
+/// Appends the fan (v0, vi, vi+1) of an n-gon, n >= 3.
+inline void add_fan(std::vector<Index>& tri, const Index* v, std::size_t n) {
+  for (std::size_t i = 1; i + 1 < n; ++i) tri.insert(tri.end(), {v[0], v[i], v[i + 1]});
+}
+
+/// What every reader does last: drops faces that repeat an index (build_mesh rejects them; STL
+/// welding makes them from slivers) and notes faces that repeat another face's vertex set, both
+/// as warnings. Also rejects (naming the file) a result too big for 32-bit corner indices.
+void finish_mesh(MeshData& m, const std::string& name);
+
+/// A mesh to write, validated (sizes, index range, finite positions, attribute sizes and names).
+struct MeshRef {
+  Span<const Real> x, y, z;
+  Span<const Index> triangles;
+  const std::vector<VertexAttribute>& attributes;
+  std::size_t num_vertices() const { return x.size(); }
+  std::size_t num_faces() const { return triangles.size() / 3; }
+};
+
+// One reader and one writer per format (ply.cpp, obj.cpp, off.cpp, stl.cpp). Readers get the
+// whole file and the name used in messages; they throw IoError and never read out of bounds.
+MeshData read_ply(Span<const std::byte> bytes, const std::string& name);
+MeshData read_obj(Span<const std::byte> bytes, const std::string& name);
+MeshData read_off(Span<const std::byte> bytes, const std::string& name);
+MeshData read_stl(Span<const std::byte> bytes, const std::string& name);
+
+void write_ply(ByteSink& out, const MeshRef& m, bool ascii);
+void write_obj(ByteSink& out, const MeshRef& m);
+void write_off(ByteSink& out, const MeshRef& m);
+void write_stl(ByteSink& out, const MeshRef& m);
+
+/// Shortest text that reads back to exactly v (std::to_chars), written at p; returns the end.
+/// p needs room for 32 characters.
+char* put_real(char* p, float v);
+char* put_real(char* p, double v);
+char* put_uint(char* p, std::uint64_t v);
+char* put_int(char* p, std::int64_t v);
+
+}  // namespace psm::io::detail

@@ -1,0 +1,160 @@
+#pragma once
+// A fast line-aware tokenizer over a byte range for the text formats (PLY ASCII, OBJ, OFF,
+// STL ASCII): no copies, no locale, fast_float for reals and std::from_chars for integers, and
+// a 1-based line counter so every error can say where it happened.
+
+#include "engine/types.hpp"
+
+#include <fast_float/fast_float.h>
+
+#include <charconv>
+#include <cstdint>
+#include <cstring>
+#include <string>
+#include <string_view>
+
+namespace psm::io::detail {
+
+/// Up to 24 characters of `s`, quoted, non-printable bytes as \xNN (corrupt input can hold
+/// anything, and messages must stay one readable line).
+inline std::string quote(std::string_view s) {
+  static const char* hex = "0123456789abcdef";
+  std::string out = "'";
+  const std::size_t n = s.size() < 24 ? s.size() : 24;
+  for (std::size_t i = 0; i < n; ++i) {
+    const auto c = static_cast<unsigned char>(s[i]);
+    if (c >= 0x20 && c < 0x7f && c != '\'') {
+      out += char(c);
+    } else {
+      out += "\\x";
+      out += hex[c >> 4];
+      out += hex[c & 15];
+    }
+  }
+  if (s.size() > n) out += "...";
+  return out + "'";
+}
+
+/// Blanks separate tokens within a line; '\n' ends a line ("\r\n" works since '\r' is blank).
+inline bool is_blank(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\v' || c == '\f'; }
+inline bool is_space(char c) { return is_blank(c) || c == '\n'; }
+
+class TextScanner {
+public:
+  TextScanner(const char* begin, const char* end, const std::string& name, std::size_t line = 1)
+      : p_(begin), end_(end), name_(name), line_(line) {}
+
+  const char* pos() const { return p_; }
+  const char* end() const { return end_; }
+  std::size_t line() const { return line_; }
+  const std::string& name() const { return name_; }
+  bool at_end() const { return p_ == end_; }
+  std::size_t remaining() const { return std::size_t(end_ - p_); }
+
+  void skip_blanks() {
+    while (p_ != end_ && is_blank(*p_)) ++p_;
+  }
+  /// Skips blanks; true at '\n' or the end of the input.
+  bool at_eol() {
+    skip_blanks();
+    return p_ == end_ || *p_ == '\n';
+  }
+  /// Moves to the start of the next line (or the end of the input).
+  void next_line() {
+    if (p_ != end_ && *p_ == '\n') {  // the usual case after at_eol(): no memchr call
+      ++p_;
+      ++line_;
+      return;
+    }
+    const void* nl = std::memchr(p_, '\n', std::size_t(end_ - p_));
+    if (!nl) {
+      p_ = end_;
+      return;
+    }
+    p_ = static_cast<const char*>(nl) + 1;
+    ++line_;
+  }
+  /// Skips blank lines and, when comment != 0, lines whose first token starts with it.
+  /// Leaves the scanner on the first token of the next content line; false at end of input.
+  bool skip_empty_lines(char comment = 0) {
+    for (;;) {
+      skip_blanks();
+      if (p_ == end_) return false;
+      if (*p_ == '\n') {
+        ++p_;
+        ++line_;
+      } else if (comment && *p_ == comment) {
+        next_line();
+      } else {
+        return true;
+      }
+    }
+  }
+  /// Skips whitespace including newlines (token streams such as ASCII STL); false at the end.
+  bool skip_space() {
+    for (;;) {
+      skip_blanks();
+      if (p_ == end_) return false;
+      if (*p_ != '\n') return true;
+      ++p_;
+      ++line_;
+    }
+  }
+  /// The next token on this line (empty at the end of the line).
+  std::string_view word() {
+    skip_blanks();
+    const char* b = p_;
+    while (p_ != end_ && !is_space(*p_)) ++p_;
+    return {b, std::size_t(p_ - b)};
+  }
+  /// The token at the cursor without consuming it (for messages).
+  std::string_view peek_word() const {
+    const char* e = p_;
+    while (e != end_ && !is_space(*e)) ++e;
+    return {p_, std::size_t(e - p_)};
+  }
+
+  /// Reads a real from the current line: false at the end of the line; throws on a token that
+  /// is not a number. T is float or double (parsed directly, so floats round-trip exactly).
+  template <class T>
+  bool read_real(T& v) {
+    if (at_eol()) return false;
+    const char* b = p_;
+    if (*b == '+' && b + 1 != end_ && *(b + 1) != '-') ++b;  // fast_float rejects a leading '+'
+    const auto r = fast_float::from_chars(b, end_, v);
+    // Out of range still parses (to +-inf or 0): the caller's finiteness check reports it.
+    const bool parsed = r.ec == std::errc() || r.ec == std::errc::result_out_of_range;
+    if (!parsed || r.ptr == b || (r.ptr != end_ && !is_space(*r.ptr)))
+      fail("expected a number, found " + quote(peek_word()));
+    p_ = r.ptr;
+    return true;
+  }
+  /// Reads an integer from the current line: false at the end of the line; throws otherwise.
+  bool read_int(std::int64_t& v) {
+    if (at_eol()) return false;
+    const char* e = parse_int(p_, v);
+    if (!e || (e != end_ && !is_space(*e))) fail("expected an integer, found " + quote(peek_word()));
+    p_ = e;
+    return true;
+  }
+  /// Parses an integer at b (optional sign); the end of it, or null when there is none.
+  const char* parse_int(const char* b, std::int64_t& v) const {
+    if (b != end_ && *b == '+' && b + 1 != end_ && *(b + 1) != '-') ++b;
+    const auto r = std::from_chars(b, end_, v);
+    return r.ec == std::errc() ? r.ptr : nullptr;
+  }
+  void set_pos(const char* p) { p_ = p; }
+
+  /// "name: line N: what".
+  [[noreturn]] void fail(const std::string& what) const {
+    throw IoError(name_ + ": line " + std::to_string(line_) + ": " + what);
+  }
+
+private:
+  const char* p_;
+  const char* end_;
+  const std::string& name_;
+  std::size_t line_;
+};
+
+}  // namespace psm::io::detail

@@ -1,0 +1,169 @@
+// Input mapping and atomic output (POSIX): mmap of regular files, read() for the rest, and a
+// buffered sink writing a temporary file beside the target, renamed into place on success.
+#include "io/detail/file_io.hpp"
+
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <cerrno>
+#include <cstring>
+#include <filesystem>
+
+namespace psm::io::detail {
+namespace {
+
+std::string errno_text(int err) { return std::strerror(err); }
+
+// Closes a descriptor when leaving scope (read errors throw).
+struct FdGuard {
+  int fd;
+  ~FdGuard() {
+    if (fd >= 0) ::close(fd);
+  }
+};
+
+}  // namespace
+
+InputFile::InputFile(const std::string& path) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) throw IoError(path + ": cannot open: " + errno_text(errno));
+  FdGuard guard{fd};
+  struct stat st {};
+  if (::fstat(fd, &st) != 0) throw IoError(path + ": cannot stat: " + errno_text(errno));
+  if (S_ISDIR(st.st_mode)) throw IoError(path + ": is a directory, expected a mesh file");
+  if (S_ISREG(st.st_mode)) {
+    size_ = std::size_t(st.st_size);
+    if (size_ == 0) return;
+    // MAP_POPULATE maps the cached pages up front instead of faulting them in one at a time.
+    void* m = ::mmap(nullptr, size_, PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd, 0);
+    if (m != MAP_FAILED) {
+      map_ = m;
+      data_ = static_cast<const std::byte*>(m);
+      return;
+    }
+    // Some file systems cannot map; fall through to reading.
+  }
+  std::size_t used = 0;
+  buffer_.resize(std::size_t(1) << 16);
+  for (;;) {
+    if (used == buffer_.size()) buffer_.resize(buffer_.size() * 2);
+    const ssize_t got = ::read(fd, buffer_.data() + used, buffer_.size() - used);
+    if (got < 0) {
+      if (errno == EINTR) continue;
+      throw IoError(path + ": read failed: " + errno_text(errno));
+    }
+    if (got == 0) break;
+    used += std::size_t(got);
+  }
+  buffer_.resize(used);
+  data_ = buffer_.data();
+  size_ = used;
+}
+
+InputFile::~InputFile() {
+  if (map_) ::munmap(map_, size_);
+}
+
+void ByteSink::write(const void* data, std::size_t n) {
+  const char* p = static_cast<const char*>(data);
+  const std::size_t room = std::size_t(buffer_.get() + kBufferSize - cur_);
+  if (n <= room) {
+    std::memcpy(cur_, p, n);
+    cur_ += n;
+    return;
+  }
+  flush();
+  if (n >= kBufferSize) {
+    drain(p, n);
+    return;
+  }
+  std::memcpy(cur_, p, n);
+  cur_ += n;
+}
+
+void ByteSink::flush() {
+  const std::size_t n = std::size_t(cur_ - buffer_.get());
+  cur_ = buffer_.get();  // reset first: drain() may throw, and the bytes are then abandoned
+  if (n) drain(buffer_.get(), n);
+}
+
+void MemorySink::drain(const char* data, std::size_t n) {
+  const auto* b = reinterpret_cast<const std::byte*>(data);
+  bytes_.insert(bytes_.end(), b, b + n);
+}
+
+AtomicFileSink::AtomicFileSink(std::string path) : path_(std::move(path)) {
+  namespace fs = std::filesystem;
+  const fs::path target(path_);
+  if (!target.has_filename()) throw IoError(path_ + ": not a file path (it names a folder)");
+  const fs::path dir = target.parent_path();
+  static std::atomic<unsigned> counter{0};
+  // O_EXCL: never reuse or clobber another writer's temporary file; a clash just tries the
+  // next counter value.
+  for (int attempt = 0;; ++attempt) {
+    std::string name(1, '.');  // appended piecewise: GCC 12 warns (-Wrestrict) on "." + s
+    name += target.filename().string();
+    name += ".tmp." + std::to_string(::getpid()) + "." + std::to_string(counter++);
+    temp_ = (dir / name).string();
+    fd_ = ::open(temp_.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
+    if (fd_ >= 0) break;
+    const int err = errno;
+    if (err != EEXIST || attempt >= 100)
+      throw IoError(path_ + ": cannot create temporary file " + temp_ + ": " + errno_text(err));
+  }
+  // Keep the permissions of a file being replaced (best effort: a new file gets 0666 & ~umask).
+  struct stat st {};
+  if (::stat(path_.c_str(), &st) == 0 && S_ISREG(st.st_mode))
+    (void)::fchmod(fd_, st.st_mode & 07777);
+}
+
+AtomicFileSink::~AtomicFileSink() {
+  if (fd_ >= 0) {
+    ::close(fd_);
+    ::unlink(temp_.c_str());
+  }
+}
+
+void AtomicFileSink::fail(const std::string& what, int err) {
+  if (fd_ >= 0) {
+    ::close(fd_);
+    fd_ = -1;
+  }
+  ::unlink(temp_.c_str());
+  throw IoError(path_ + ": " + what + ": " + errno_text(err));
+}
+
+void AtomicFileSink::drain(const char* data, std::size_t n) {
+  if (fd_ < 0) throw IoError(path_ + ": write after failure");
+  while (n > 0) {
+    const ssize_t put = ::write(fd_, data, n);
+    if (put < 0) {
+      if (errno == EINTR) continue;
+      fail("write failed", errno);
+    }
+    if (put == 0) fail("write failed", ENOSPC);
+    data += put;
+    n -= std::size_t(put);
+  }
+}
+
+void AtomicFileSink::commit_file() {
+  flush();
+  const int fd = fd_;
+  fd_ = -1;
+  if (::close(fd) != 0) {
+    const int err = errno;
+    ::unlink(temp_.c_str());
+    throw IoError(path_ + ": close failed: " + errno_text(err));
+  }
+  if (::rename(temp_.c_str(), path_.c_str()) != 0) {
+    const int err = errno;
+    ::unlink(temp_.c_str());
+    throw IoError(path_ + ": cannot rename " + temp_ + " into place: " + errno_text(err));
+  }
+}
+
+}  // namespace psm::io::detail

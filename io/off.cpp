@@ -1,0 +1,143 @@
+// Object File Format (Geomview OFF) reader and writer: the OFF, COFF, NOFF, CNOFF and STOFF
+// headers (counts on the keyword line or the next one), '#' comments, one vertex or face per
+// line. What follows x y z on a vertex line (colour, normal, texture coordinates) and the
+// colour after a face's indices are ignored. 4D, n-dimensional and binary OFF are rejected.
+#include "io/detail/common.hpp"
+#include "io/detail/text_scanner.hpp"
+
+#include <cmath>
+
+namespace psm::io::detail {
+namespace {
+
+// "OFF" with an optional prefix of ST, C and N (texture, colour, normal per vertex).
+bool supported_keyword(std::string_view w, std::string& why) {
+  if (w.size() < 3 || w.substr(w.size() - 3) != "OFF") {
+    why = "expected an OFF header ('OFF', 'COFF', 'NOFF'...), found " + quote(w);
+    return false;
+  }
+  std::string_view prefix = w.substr(0, w.size() - 3);
+  if (prefix.starts_with("ST")) prefix.remove_prefix(2);
+  for (const char c : prefix) {
+    if (c == '4' || c == 'n') {
+      why = "4D and n-dimensional OFF (" + quote(w) + ") are not supported";
+      return false;
+    }
+    if (c != 'C' && c != 'N') {
+      why = "unknown OFF header " + quote(w);
+      return false;
+    }
+  }
+  return true;
+}
+
+}  // namespace
+
+MeshData read_off(Span<const std::byte> bytes, const std::string& name) {
+  const char* begin = reinterpret_cast<const char*>(bytes.data());
+  TextScanner s(begin, begin + bytes.size(), name);
+  if (!s.skip_empty_lines('#')) s.fail("no OFF header, only comments");
+  std::string why;
+  if (!supported_keyword(s.word(), why)) s.fail(why);
+  s.skip_blanks();
+  if (s.peek_word() == "BINARY") s.fail("binary OFF is not supported");
+  // Counts: on the keyword line, or on the next content line. The edge count is optional
+  // (nothing uses it, and some writers leave it out).
+  auto line_done = [&] { return s.at_eol() || *s.pos() == '#'; };
+  if (line_done()) {
+    s.next_line();
+    if (!s.skip_empty_lines('#')) s.fail("the file ends before the vertex and face counts");
+  }
+  std::int64_t counts[3] = {0, 0, 0};
+  int got = 0;
+  while (got < 3 && !line_done()) {
+    if (!s.read_int(counts[got]) || counts[got] < 0)
+      s.fail("expected the vertex, face and edge counts (non-negative integers)");
+    ++got;
+  }
+  if (got < 2)
+    s.fail("expected the vertex and face counts, got " + std::to_string(got) + " number(s)");
+  const std::string where = name + ": line " + std::to_string(s.line());
+  s.next_line();
+  const std::uint64_t nv = std::uint64_t(counts[0]), nf = std::uint64_t(counts[1]);
+  // Before allocating: a vertex line takes at least "0 0 0\n" (6 bytes), a face "3 0 1 2\n" (8).
+  check_count(nv, 6, s.remaining() + 1, "vertices", where);
+  check_count(nf, 8, s.remaining() + 1 - 6 * nv, "faces", where);
+
+  MeshData m;
+  resize_fresh(m.x, nv);
+  resize_fresh(m.y, nv);
+  resize_fresh(m.z, nv);
+  for (std::size_t i = 0; i < nv; ++i) {
+    if (!s.skip_empty_lines('#'))
+      s.fail("the file ends after " + std::to_string(i) + " of " + std::to_string(nv) +
+             " vertices");
+    float v[3];
+    for (int k = 0; k < 3; ++k)
+      if (!s.read_real(v[k]))
+        s.fail("vertex " + std::to_string(i) + ": expected 3 coordinates, got " +
+               std::to_string(k));
+    if (!std::isfinite(v[0]) || !std::isfinite(v[1]) || !std::isfinite(v[2]))
+      s.fail("vertex " + std::to_string(i) + " has a non-finite coordinate");
+    m.x[i] = v[0];
+    m.y[i] = v[1];
+    m.z[i] = v[2];
+    s.next_line();
+  }
+  reserve_fresh(m.triangles, 3 * nf);
+  std::vector<Index> poly;
+  for (std::size_t f = 0; f < nf; ++f) {
+    if (!s.skip_empty_lines('#'))
+      s.fail("the file ends after " + std::to_string(f) + " of " + std::to_string(nf) + " faces");
+    std::int64_t n = 0;
+    if (!s.read_int(n)) s.fail("face " + std::to_string(f) + ": expected a vertex count");
+    if (n < 3)
+      s.fail("face " + std::to_string(f) + " has " + std::to_string(n) +
+             " vertices; expected at least 3");
+    poly.clear();
+    for (std::int64_t c = 0; c < n; ++c) {
+      std::int64_t v = 0;
+      if (!s.read_int(v))
+        s.fail("face " + std::to_string(f) + ": expected " + std::to_string(n) +
+               " vertex indices, got " + std::to_string(c));
+      if (v < 0 || std::uint64_t(v) >= nv)
+        s.fail("face " + std::to_string(f) + " has vertex index " + std::to_string(v) +
+               "; expected 0 to " + std::to_string(nv) + " - 1");
+      poly.push_back(Index(v));
+    }
+    add_fan(m.triangles, poly.data(), poly.size());
+    s.next_line();  // a face colour may follow
+  }
+  if (nv > 0 && nf == 0)
+    throw IoError(name + ": " + std::to_string(nv) +
+                  " vertices but no faces (a point cloud, not a mesh)");
+  finish_mesh(m, name);
+  return m;
+}
+
+void write_off(ByteSink& out, const MeshRef& m) {
+  out.write("OFF\n" + std::to_string(m.num_vertices()) + " " + std::to_string(m.num_faces()) +
+            " 0\n");
+  for (std::size_t i = 0; i < m.num_vertices(); ++i) {
+    char* q = out.reserve(100);
+    q = put_real(q, m.x[i]);
+    *q++ = ' ';
+    q = put_real(q, m.y[i]);
+    *q++ = ' ';
+    q = put_real(q, m.z[i]);
+    *q++ = '\n';
+    out.commit(q);
+  }
+  for (std::size_t f = 0; f < m.num_faces(); ++f) {
+    char* q = out.reserve(40);
+    *q++ = '3';
+    for (int k = 0; k < 3; ++k) {
+      *q++ = ' ';
+      q = put_uint(q, m.triangles[3 * f + std::size_t(k)]);
+    }
+    *q++ = '\n';
+    out.commit(q);
+  }
+}
+
+}  // namespace psm::io::detail

@@ -1,0 +1,242 @@
+// Curvature estimate (engine/curvature.hpp; Rusinkiewicz 2004 as SPEC section 2): analytic
+// shapes with known principal curvatures and directions, degenerate input, determinism.
+#include "engine/curvature.hpp"
+
+#include "engine/detail/curvature_kernels.hpp"
+#include "shapes.hpp"
+
+#include <gtest/gtest.h>
+#include <tbb/global_control.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <numbers>
+#include <vector>
+
+namespace {
+
+using psm::CurvatureFields;
+using psm::Index;
+using psm::Real;
+namespace shapes = psm::shapes;
+
+CurvatureFields curvature_of(const psm::Mesh& m) { return psm::compute_curvature(psm::view(m)); }
+
+double dot3(double ax, double ay, double az, double bx, double by, double bz) {
+  return ax * bx + ay * by + az * bz;
+}
+
+// k1 = k2 = 1/r everywhere on a fine icosphere, for radii across 4 orders of magnitude (the
+// estimate is scale-covariant); normals radial; point areas add up to the sphere's area.
+TEST(Curvature, SphereHasCurvatureOneOverR) {
+  for (const double r : {0.01, 1.0, 250.0}) {
+    const psm::Mesh m = shapes::mesh(shapes::icosphere(5, r));
+    const CurvatureFields c = curvature_of(m);
+    double worst = 0, area = 0, worst_normal = 1;
+    for (Index i = 0; i < m.num_vertices(); ++i) {
+      ASSERT_EQ(c.flags[i], 0) << "vertex " << i;
+      worst = std::max({worst, std::abs(c.k1[i] * r - 1), std::abs(c.k2[i] * r - 1)});
+      area += c.point_area[i];
+      const double len = std::sqrt(dot3(m.x[i], m.y[i], m.z[i], m.x[i], m.y[i], m.z[i]));
+      worst_normal = std::min(worst_normal, dot3(c.nx[i], c.ny[i], c.nz[i], m.x[i], m.y[i], m.z[i]) / len);
+    }
+    std::printf("[ sphere r=%g ] max |k r - 1| = %.5f, normal cos >= %.7f\n", r, worst, worst_normal);
+    EXPECT_LT(worst, 0.02) << "r = " << r;
+    EXPECT_GT(worst_normal, 0.9999) << "r = " << r;
+    // Inscribed polyhedron: slightly less than 4 pi r^2.
+    EXPECT_NEAR(area / (4 * std::numbers::pi * r * r), 1.0, 0.01) << "r = " << r;
+  }
+}
+
+// Open cylinder: k1 = 1/r around, k2 = 0 along the axis; e1 circumferential, e2 axial. Checked on
+// the middle half of the height (the boundary rows see one-sided rings).
+TEST(Curvature, CylinderPrincipalCurvaturesAndDirections) {
+  for (const double r : {0.5, 3.0}) {
+    const int nu = 64;
+    const double h = 2 * std::numbers::pi * r;  // square-ish cells: nz = nu / 2 rows over h / 2...
+    const psm::Mesh m = shapes::mesh(shapes::cylinder(r, h, nu, nu));
+    const CurvatureFields c = curvature_of(m);
+    double worst_k1 = 0, worst_k2 = 0, worst_e1 = 1, worst_e2 = 1;
+    int checked = 0;
+    for (Index i = 0; i < m.num_vertices(); ++i) {
+      if (m.z[i] < 0.25 * h || m.z[i] > 0.75 * h) continue;
+      ++checked;
+      const double len = std::hypot(double(m.x[i]), double(m.y[i]));
+      const double tx = -m.y[i] / len, ty = m.x[i] / len;  // circumferential unit vector
+      worst_k1 = std::max(worst_k1, std::abs(c.k1[i] * r - 1));
+      worst_k2 = std::max(worst_k2, std::abs(c.k2[i] * r));
+      worst_e1 = std::min(worst_e1, std::abs(dot3(c.e1x[i], c.e1y[i], c.e1z[i], tx, ty, 0)));
+      worst_e2 = std::min(worst_e2, std::abs(double(c.e2z[i])));
+    }
+    std::printf("[ cylinder r=%g ] max |k1 r - 1| = %.5f, max |k2 r| = %.5f, |e1.t| >= %.6f, "
+                "|e2.z| >= %.6f (%d vertices)\n",
+                r, worst_k1, worst_k2, worst_e1, worst_e2, checked);
+    ASSERT_GT(checked, 100);
+    EXPECT_LT(worst_k1, 0.02);
+    EXPECT_LT(worst_k2, 0.02);
+    EXPECT_GT(worst_e1, 0.999);
+    EXPECT_GT(worst_e2, 0.999);
+  }
+}
+
+// A plane, also with its vertices moved within the plane: zero curvature, normal +z.
+TEST(Curvature, PlaneIsFlat) {
+  shapes::Soup s = shapes::plane(24);
+  for (Index i = 0; i < s.num_vertices(); ++i) {  // in-plane jitter only (z stays 0)
+    s.x[i] += Real(0.3 / 24 * shapes::hash_unit(7, 2 * i));
+    s.y[i] += Real(0.3 / 24 * shapes::hash_unit(7, 2 * i + 1));
+  }
+  const psm::Mesh m = shapes::mesh(std::move(s));
+  const CurvatureFields c = curvature_of(m);
+  for (Index i = 0; i < m.num_vertices(); ++i) {
+    ASSERT_EQ(c.flags[i], 0);
+    EXPECT_EQ(c.k1[i], 0) << i;
+    EXPECT_EQ(c.k2[i], 0) << i;
+    EXPECT_NEAR(c.nz[i], 1, 1e-6) << i;
+  }
+}
+
+// Torus (R, r): k1 = 1/r around the tube (direction d/dv), k2 = cos v / (R + r cos v) around the
+// axis (direction d/du); negative on the inner side. Sampled over the whole (u, v) grid.
+TEST(Curvature, TorusPrincipalCurvaturesAndDirections) {
+  const double R = 1.0, r = 0.3;
+  const int nu = 240, nv = 72;
+  const psm::Mesh m = shapes::mesh(shapes::torus(R, r, nu, nv));
+  const CurvatureFields c = curvature_of(m);
+  double worst_k1 = 0, worst_k2 = 0, worst_e1 = 1, worst_e2 = 1;
+  int checked = 0;
+  for (Index idx = 0; idx < m.num_vertices(); idx += 7) {
+    const int i = int(idx) / nv, j = int(idx) % nv;
+    const double u = 2 * std::numbers::pi * i / nu, v = 2 * std::numbers::pi * j / nv;
+    const double k2 = std::cos(v) / (R + r * std::cos(v));
+    // d/dv (tube direction) and d/du (around the axis), unit.
+    const double tvx = -std::sin(v) * std::cos(u), tvy = -std::sin(v) * std::sin(u),
+                 tvz = std::cos(v);
+    const double tux = -std::sin(u), tuy = std::cos(u);
+    ASSERT_EQ(c.flags[idx], 0);
+    worst_k1 = std::max(worst_k1, std::abs(c.k1[idx] * r - 1));
+    worst_k2 = std::max(worst_k2, std::abs(c.k2[idx] - k2) * r);  // relative to 1/r
+    worst_e1 = std::min(worst_e1, std::abs(dot3(c.e1x[idx], c.e1y[idx], c.e1z[idx], tvx, tvy, tvz)));
+    worst_e2 = std::min(worst_e2, std::abs(dot3(c.e2x[idx], c.e2y[idx], c.e2z[idx], tux, tuy, 0)));
+    ++checked;
+  }
+  std::printf("[ torus R=%g r=%g ] max |k1 r - 1| = %.5f, max |k2 - k2*| r = %.5f, |e1.dv| >= "
+              "%.6f, |e2.du| >= %.6f (%d samples)\n",
+              R, r, worst_k1, worst_k2, worst_e1, worst_e2, checked);
+  EXPECT_LT(worst_k1, 0.02);
+  EXPECT_LT(worst_k2, 0.02);
+  EXPECT_GT(worst_e1, 0.999);
+  EXPECT_GT(worst_e2, 0.999);
+}
+
+// The frame is orthonormal and right-handed, k1 >= k2, on a noisy shape too.
+TEST(Curvature, FrameIsOrthonormalOnNoisyMesh) {
+  shapes::Soup s = shapes::torus(1.0, 0.4, 64, 32);
+  shapes::jitter(s, 0.01, 3);
+  const psm::Mesh m = shapes::mesh(std::move(s));
+  const CurvatureFields c = curvature_of(m);
+  for (Index i = 0; i < m.num_vertices(); ++i) {
+    ASSERT_EQ(c.flags[i], 0);
+    EXPECT_GE(c.k1[i], c.k2[i]);
+    const double n[3] = {c.nx[i], c.ny[i], c.nz[i]}, a[3] = {c.e1x[i], c.e1y[i], c.e1z[i]},
+                 b[3] = {c.e2x[i], c.e2y[i], c.e2z[i]};
+    EXPECT_NEAR(dot3(n[0], n[1], n[2], n[0], n[1], n[2]), 1, 1e-5);
+    EXPECT_NEAR(dot3(a[0], a[1], a[2], a[0], a[1], a[2]), 1, 1e-5);
+    EXPECT_NEAR(dot3(b[0], b[1], b[2], b[0], b[1], b[2]), 1, 1e-5);
+    EXPECT_NEAR(dot3(a[0], a[1], a[2], n[0], n[1], n[2]), 0, 1e-5);
+    EXPECT_NEAR(dot3(a[0], a[1], a[2], b[0], b[1], b[2]), 0, 1e-5);
+    // e2 = N x e1
+    EXPECT_NEAR(n[1] * a[2] - n[2] * a[1], b[0], 1e-5);
+  }
+}
+
+// Positions are an explicit input, separate from the topology: curvature of moved positions on
+// the old topology equals the curvature of a mesh built at those positions.
+TEST(Curvature, PositionsAreSeparateFromTopology) {
+  const psm::Mesh m = shapes::mesh(shapes::icosphere(3, 1.0));
+  std::vector<Real> x(m.x.begin(), m.x.end()), y(m.y.begin(), m.y.end()),
+      z(m.z.begin(), m.z.end());
+  for (auto& v : x) v *= 2;
+  for (auto& v : y) v *= 2;
+  for (auto& v : z) v *= 2;
+  CurvatureFields a;
+  psm::compute_curvature(psm::view(m), x, y, z, a);
+  const CurvatureFields b = curvature_of(shapes::mesh(shapes::icosphere(3, 2.0)));
+  for (Index i = 0; i < m.num_vertices(); ++i) EXPECT_NEAR(a.k1[i], b.k1[i], 1e-6) << i;
+  EXPECT_NEAR(a.k1[0], 0.5, 0.02);
+  std::vector<Real> shorter(3);
+  EXPECT_THROW(psm::compute_curvature(psm::view(m), shorter, y, z, a), psm::InvalidInput);
+}
+
+// Degenerate input: an isolated vertex (flagged, all zero), zero-area faces (they contribute
+// nothing: the other vertices' fields are bitwise unchanged), duplicate faces, a bow-tie.
+TEST(Curvature, DegenerateInputStaysFinite) {
+  shapes::Soup s = shapes::icosphere(2, 1.0);
+  const CurvatureFields clean = curvature_of(shapes::mesh(s));
+  const Index n0 = s.num_vertices();
+  const Index iso = s.add(5, 5, 5);  // isolated
+  // A zero-area face attached to the surface: (v0, v1, v0') with v0' a copy of v0.
+  const Index v0 = s.tri[0], v1 = s.tri[1];
+  const Index twin = s.add(s.x[v0], s.y[v0], s.z[v0]);
+  s.face(v0, v1, twin);
+  // A separate collinear face.
+  const Index a = s.add(2, 0, 0), b = s.add(3, 0, 0), cc = s.add(4, 0, 0);
+  s.face(a, b, cc);
+  const psm::Mesh m = shapes::mesh(s);
+  const CurvatureFields c = curvature_of(m);
+  EXPECT_EQ(c.flags[iso], psm::kCurvatureIsolated);
+  EXPECT_EQ(c.k1[iso], 0);
+  EXPECT_EQ(c.nx[iso], 0);
+  for (const Index v : {twin, a, b, cc}) EXPECT_EQ(c.flags[v], psm::kCurvatureNoArea) << v;
+  for (Index i = 0; i < n0; ++i) {
+    EXPECT_EQ(c.flags[i], 0);
+    EXPECT_EQ(c.k1[i], clean.k1[i]) << i;
+    EXPECT_EQ(c.k2[i], clean.k2[i]) << i;
+    EXPECT_EQ(c.nx[i], clean.nx[i]) << i;
+    EXPECT_EQ(c.point_area[i], clean.point_area[i]) << i;
+  }
+  shapes::Soup d = shapes::icosphere(2, 1.0);
+  d.face(d.tri[0], d.tri[1], d.tri[2]);  // duplicate face (non-manifold edges)
+  const CurvatureFields cd = curvature_of(shapes::mesh(d));
+  const CurvatureFields cb = curvature_of(shapes::mesh(shapes::bowtie()));
+  for (const CurvatureFields* f : {&c, &cd, &cb})
+    for (Index i = 0; i < f->size(); ++i)
+      for (const auto* arr : {&f->k1, &f->k2, &f->nx, &f->ny, &f->nz, &f->e1x, &f->e1y, &f->e1z,
+                              &f->e2x, &f->e2y, &f->e2z, &f->point_area})
+        EXPECT_TRUE(std::isfinite((*arr)[i]));
+  for (Index i = 0; i < cd.size(); ++i) EXPECT_EQ(cd.flags[i], 0);
+  EXPECT_NEAR(cd.k1[d.tri[0]], 1.0, 0.1);  // the doubled face only re-weights the average
+  EXPECT_EQ(cb.flags[0], 0);
+  EXPECT_EQ(cb.k1[0], 0);  // two flat triangles
+}
+
+bool same_bytes(const psm::Buffer<Real>& a, const psm::Buffer<Real>& b) {
+  return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(Real)) == 0;
+}
+
+bool same_fields(const CurvatureFields& a, const CurvatureFields& b) {
+  return same_bytes(a.nx, b.nx) && same_bytes(a.ny, b.ny) && same_bytes(a.nz, b.nz) &&
+         same_bytes(a.k1, b.k1) && same_bytes(a.k2, b.k2) && same_bytes(a.e1x, b.e1x) &&
+         same_bytes(a.e1y, b.e1y) && same_bytes(a.e1z, b.e1z) && same_bytes(a.e2x, b.e2x) &&
+         same_bytes(a.e2y, b.e2y) && same_bytes(a.e2z, b.e2z) &&
+         same_bytes(a.point_area, b.point_area) && a.flags == b.flags;
+}
+
+// Bitwise identical to the serial reference and across thread counts.
+TEST(Curvature, DeterministicAcrossThreadCounts) {
+  shapes::Soup s = shapes::torus(1.0, 0.35, 300, 100);
+  shapes::jitter(s, 0.004, 11);
+  const psm::Mesh m = shapes::mesh(std::move(s));
+  const psm::MeshView v = psm::view(m);
+  CurvatureFields ref;
+  psm::detail::compute_curvature_reference(v, m.x, m.y, m.z, ref);
+  for (const std::size_t threads : {1u, 2u, 8u}) {
+    tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+    CurvatureFields c;
+    psm::compute_curvature(v, m.x, m.y, m.z, c);
+    EXPECT_TRUE(same_fields(c, ref)) << threads << " threads";
+  }
+}
+
+}  // namespace

@@ -1,0 +1,480 @@
+// Each reader on hand-written files: the variants of each format it must accept (big-endian
+// PLY, extra properties and elements, polygons, OBJ corner forms and negative indices, OFF
+// colours and comments, ASCII STL), and the errors it must give, with line or byte offset.
+#include "io_test_helpers.hpp"
+
+#include <gmock/gmock.h>
+
+namespace psm::test {
+namespace {
+
+using io::Format;
+using ::testing::HasSubstr;
+
+io::MeshData read(const std::string& text, Format f, const std::string& name = "t") {
+  return io::read_mesh_from_memory(text, f, name);
+}
+std::string error(const std::string& text, Format f, const std::string& name = "t") {
+  return io_error_of([&] { read(text, f, name); });
+}
+
+const std::vector<Index> kQuadAndPentagon = {0, 1, 2, 0, 2, 3, 1, 4, 5, 1, 5, 6, 1, 6, 2};
+
+// ---- PLY --------------------------------------------------------------------------------
+
+const std::string kPlyHead = "ply\nformat ascii 1.0\n";
+
+TEST(IoPly, BigEndianAllScalarTypes) {
+  // x as double, y as float, z as short; attributes of the other types; list count ushort with
+  // uint indices; a quad. Everything big-endian, written here byte by byte.
+  ByteWriter b(true);
+  b.text("ply\nformat binary_big_endian 1.0\ncomment hand-made\nobj_info nothing\n"
+         "element vertex 4\nproperty float64 x\nproperty float32 y\nproperty int16 z\n"
+         "property int8 a\nproperty uint8 b\nproperty uint16 c\nproperty int32 d\n"
+         "property uint e\nelement face 1\nproperty list ushort uint vertex_indices\n"
+         "end_header\n");
+  for (int i = 0; i < 4; ++i)
+    b.put(double(i) + 0.25).put(float(-i)).put(std::int16_t(100 * i)).put(std::int8_t(-i))
+        .put(std::uint8_t(200 + i)).put(std::uint16_t(60000 + i)).put(std::int32_t(-70000 * i))
+        .put(std::uint32_t(3000000000u + i));
+  b.put(std::uint16_t(4)).put(0u).put(1u).put(2u).put(3u);
+  const auto m = read(b.str(), Format::ply_binary);
+  ASSERT_TRUE(valid_mesh(m));
+  EXPECT_EQ(m.x, (std::vector<Real>{0.25f, 1.25f, 2.25f, 3.25f}));
+  EXPECT_EQ(m.y, (std::vector<Real>{0.0f, -1.0f, -2.0f, -3.0f}));
+  EXPECT_EQ(m.z, (std::vector<Real>{0.0f, 100.0f, 200.0f, 300.0f}));
+  EXPECT_EQ(m.triangles, (std::vector<Index>{0, 1, 2, 0, 2, 3}));
+  ASSERT_EQ(m.vertex_attributes.size(), 5u);
+  auto value = [&](std::size_t k, std::size_t i, auto zero) {
+    decltype(zero) v;
+    std::memcpy(&v, m.vertex_attributes[k].data.data() + i * sizeof v, sizeof v);
+    return v;
+  };
+  EXPECT_EQ(m.vertex_attributes[0].type, io::ScalarType::i8);
+  EXPECT_EQ(value(0, 3, std::int8_t()), -3);
+  EXPECT_EQ(value(1, 2, std::uint8_t()), 202);
+  EXPECT_EQ(value(2, 1, std::uint16_t()), 60001);
+  EXPECT_EQ(value(3, 3, std::int32_t()), -210000);
+  EXPECT_EQ(value(4, 2, std::uint32_t()), 3000000002u);
+  EXPECT_EQ(m.vertex_attributes[4].name, "e");
+}
+
+TEST(IoPly, BigEndianFloatVertices) {
+  // The common layout, but big-endian: not the native fast path.
+  ByteWriter b(true);
+  b.text("ply\nformat binary_big_endian 1.0\nelement vertex 3\nproperty float x\n"
+         "property float y\nproperty float z\nelement face 1\n"
+         "property list uchar int vertex_indices\nend_header\n");
+  b.put(1.5f).put(2.5f).put(-3.5f).put(0.1f).put(0.2f).put(0.3f).put(7.0f).put(8.0f).put(9.0f);
+  b.put(std::uint8_t(3)).put(2).put(0).put(1);
+  const auto m = read(b.str(), Format::ply_binary);
+  EXPECT_EQ(m.x, (std::vector<Real>{1.5f, 0.1f, 7.0f}));
+  EXPECT_EQ(m.z, (std::vector<Real>{-3.5f, 0.3f, 9.0f}));
+  EXPECT_EQ(m.triangles, (std::vector<Index>{2, 0, 1}));
+}
+
+// The same mesh with extra face properties around the index list and extra elements, in ASCII
+// and little-endian binary: both must skip them record by record.
+TEST(IoPly, ExtraFacePropertiesAndElementsSkipped) {
+  const std::string header_tail =
+      "element vertex 7\nproperty float x\nproperty float y\nproperty float z\n"
+      "element material 2\nproperty list uchar float coefficients\nproperty uchar id\n"
+      "element face 2\nproperty uchar red\nproperty list uchar int vertex_indices\n"
+      "property list int float texcoord\nproperty double quality\n"
+      "element edge 1\nproperty int vertex1\nproperty int vertex2\nend_header\n";
+  std::string ascii = kPlyHead + header_tail;
+  for (int i = 0; i < 7; ++i) ascii += std::to_string(i) + " " + std::to_string(i * 2) + " 0.5\n";
+  ascii += "3 0.5 1 2 9\n0 4\n";
+  ascii += "255 4 0 1 2 3 2 0.5 0.25 1e-3\n\n7 5 1 4 5 6 2 0 0.5\n";
+  ascii += "0 6\n";
+  ByteWriter b;
+  b.text("ply\nformat binary_little_endian 1.0\n" + header_tail);
+  for (int i = 0; i < 7; ++i) b.put(float(i)).put(float(i * 2)).put(0.5f);
+  b.put(std::uint8_t(3)).put(0.5f).put(1.0f).put(2.0f).put(std::uint8_t(9));
+  b.put(std::uint8_t(0)).put(std::uint8_t(4));
+  b.put(std::uint8_t(255)).put(std::uint8_t(4)).put(0).put(1).put(2).put(3);
+  b.put(2).put(0.5f).put(0.25f).put(1e-3);
+  b.put(std::uint8_t(7)).put(std::uint8_t(5)).put(1).put(4).put(5).put(6).put(2);
+  b.put(0).put(0.5);
+  b.put(0).put(6);
+  for (const auto& [text, f] : {std::pair{ascii, Format::ply_ascii}, {b.str(), Format::ply_binary}}) {
+    SCOPED_TRACE(f == Format::ply_ascii ? "ascii" : "binary");
+    const auto m = read(text, f);
+    ASSERT_TRUE(valid_mesh(m));
+    EXPECT_EQ(m.x.size(), 7u);
+    EXPECT_EQ(m.y[6], 12.0f);
+    EXPECT_EQ(m.triangles, kQuadAndPentagon);
+    EXPECT_TRUE(m.vertex_attributes.empty());
+    ASSERT_EQ(m.warnings.size(), 1u);
+    EXPECT_THAT(m.warnings[0], HasSubstr("face properties ignored: red, texcoord, quality"));
+  }
+}
+
+TEST(IoPly, TrailingBytesAreIgnoredWithAWarning) {
+  const auto mesh = shapes::icosphere(0);
+  const std::string ply = text_of(
+      io::write_mesh_to_memory(Format::ply_binary, mesh.x, mesh.y, mesh.z, mesh.tri));
+  const auto m = read(ply + "xyz", Format::ply_binary);
+  EXPECT_EQ(m.triangles, mesh.tri);
+  ASSERT_EQ(m.warnings.size(), 1u);
+  EXPECT_EQ(m.warnings[0], "3 bytes after the last element ignored");
+  // ASCII: trailing blank lines are not worth a warning, trailing text is.
+  const std::string ascii = text_of(
+      io::write_mesh_to_memory(Format::ply_ascii, mesh.x, mesh.y, mesh.z, mesh.tri));
+  EXPECT_TRUE(read(ascii + "\n\n  \n", Format::ply_ascii).warnings.empty());
+  EXPECT_EQ(read(ascii + "junk\n", Format::ply_ascii).warnings.at(0),
+            "5 bytes after the last element ignored");
+}
+
+TEST(IoPly, FaceElementBeforeVertexElement) {
+  const auto m = read(kPlyHead +
+                          "element face 1\nproperty list uchar uint vertex_index\n"
+                          "element vertex 3\nproperty float z\nproperty float y\nproperty float x\n"
+                          "end_header\n3 2 1 0\n1 2 3\n4 5 6\n7 8 9\n",
+                      Format::ply_ascii);
+  EXPECT_EQ(m.x, (std::vector<Real>{3, 6, 9}));
+  EXPECT_EQ(m.z, (std::vector<Real>{1, 4, 7}));
+  EXPECT_EQ(m.triangles, (std::vector<Index>{2, 1, 0}));
+}
+
+TEST(IoPly, AsciiAttributesAndCrLf) {
+  const auto m = read("ply\r\nformat ascii 1.0\r\nelement vertex 3\r\nproperty float x\r\n"
+                      "property float y\r\nproperty float z\r\nproperty uchar red\r\n"
+                      "property float confidence\r\nproperty list uchar int ignored\r\n"
+                      "element face 1\r\nproperty list uchar int vertex_indices\r\nend_header\r\n"
+                      "0 0 0 255 0.5 0\r\n1 0 0 7 +1e-7 2 5 5\r\n0 1 0 0 -0.25 1 9\r\n"
+                      "3 0 1 2\r\n",
+                      Format::ply_ascii);
+  ASSERT_TRUE(valid_mesh(m));
+  ASSERT_EQ(m.vertex_attributes.size(), 2u);
+  EXPECT_EQ(m.vertex_attributes[0].data,
+            (std::vector<std::byte>{std::byte(255), std::byte(7), std::byte(0)}));
+  float c[3];
+  std::memcpy(c, m.vertex_attributes[1].data.data(), sizeof c);
+  EXPECT_EQ(c[1], 1e-7f);
+  EXPECT_EQ(c[2], -0.25f);
+  EXPECT_THAT(m.warnings.at(0), HasSubstr("vertex list properties ignored: ignored"));
+}
+
+TEST(IoPly, Errors) {
+  const std::string vertex3 =
+      "element vertex 3\nproperty float x\nproperty float y\nproperty float z\n";
+  const std::string face1 = "element face 1\nproperty list uchar int vertex_indices\n";
+  const std::string body = "0.0 0.0 0.0\n1.0 0.0 0.0\n0.0 1.0 0.0\n3 0 1 2\n";
+  EXPECT_THAT(error("plx\n", Format::ply_ascii, "a.ply"),
+              HasSubstr("a.ply: line 1: not a PLY file"));
+  EXPECT_THAT(error("ply\nformat ascii 1.0\n" + vertex3, Format::ply_ascii),
+              HasSubstr("without 'end_header'"));
+  EXPECT_THAT(error("ply\nformat text 1.0\n", Format::ply_ascii),
+              HasSubstr("line 2: unknown format 'text'"));
+  EXPECT_THAT(error(kPlyHead + "element vertex 3\nproperty flt x\n", Format::ply_ascii),
+              HasSubstr("line 4: unknown property type 'flt'"));
+  EXPECT_THAT(error(kPlyHead + "element vertex 3\nproperty list float int x\n", Format::ply_ascii),
+              HasSubstr("list count type 'float' is not an integer type"));
+  EXPECT_THAT(error(kPlyHead + vertex3 + "property float x\n", Format::ply_ascii),
+              HasSubstr("line 7: property 'x' is declared twice"));
+  EXPECT_THAT(error(kPlyHead + "vertex 3\n", Format::ply_ascii),
+              HasSubstr("line 3: unknown header keyword 'vertex'"));
+  EXPECT_THAT(error(kPlyHead + "element vertex 3\nproperty float x\nproperty float y\n" + face1 +
+                        "end_header\n",
+                    Format::ply_ascii),
+              HasSubstr("no scalar property 'z'"));
+  EXPECT_THAT(error(kPlyHead + vertex3 + "element face 1\nproperty list uchar float vertex_indices\n"
+                        "end_header\n" + body,
+                    Format::ply_ascii),
+              HasSubstr("expected an integer type"));
+  EXPECT_THAT(error(kPlyHead + vertex3 + face1 + "end_header\n0.0 0.0 0.0\n1.0 0.0\n0.0 1.0 0.0\n3 0 1 2\n",
+                    Format::ply_ascii, "bunny.ply"),
+              HasSubstr("bunny.ply: line 11: vertex 1: expected 3 values, got 2"));
+  EXPECT_THAT(error(kPlyHead + vertex3 + face1 + "end_header\n0 0 0 0\n" + body,
+                    Format::ply_ascii),
+              HasSubstr("line 10: vertex 0: expected the end of the line"));
+  EXPECT_THAT(error(kPlyHead + vertex3 + face1 + "end_header\n0.0 0.0 0.0\n1.0 0.0 x\n0.0 1.0 0.0\n3 0 1 2\n",
+                    Format::ply_ascii),
+              HasSubstr("line 11: expected a number, found 'x'"));
+  EXPECT_THAT(error(kPlyHead + vertex3 + face1 + "end_header\n0 0 0\n1 0 0\nnan 1 0\n3 0 1 2\n",
+                    Format::ply_ascii),
+              HasSubstr("line 12: vertex 2 has a non-finite coordinate"));
+  EXPECT_THAT(error(kPlyHead + vertex3 + face1 + "end_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 3\n",
+                    Format::ply_ascii),
+              HasSubstr("line 13: face 0 has vertex index 3; expected 0 to 3 - 1"));
+  EXPECT_THAT(error(kPlyHead + vertex3 + face1 + "end_header\n0 0 0\n1 0 0\n0 1 0\n2 0 1    \n",
+                    Format::ply_ascii),
+              HasSubstr("face 0 has 2 vertices; expected at least 3"));
+  EXPECT_THAT(error(kPlyHead + vertex3 + face1 + "end_header\n0 0 0\n1 0 0\n0 1 0\n4 0 1 2\n",
+                    Format::ply_ascii),
+              HasSubstr("face 0: expected 4 vertex indices, got 3"));
+  EXPECT_THAT(error(kPlyHead + vertex3 + face1 + "end_header\n0.0 0.0 0.0\n1.0 0.0 0.0\n0.0 1.0 0.0\n",
+                    Format::ply_ascii),
+              HasSubstr("the file ends after 0 of 1 'face' elements"));
+  EXPECT_THAT(error(kPlyHead + "element vertex 4294967295\nproperty float x\nproperty float y\n"
+                        "property float z\n" + face1 + "end_header\n" + body,
+                    Format::ply_ascii),
+              HasSubstr("line 3: the header declares 4294967295 'vertex' elements, more than the limit"));
+  EXPECT_THAT(error(kPlyHead + "element vertex 1000\nproperty float x\nproperty float y\n"
+                        "property float z\n" + face1 + "end_header\n" + body,
+                    Format::ply_ascii),
+              HasSubstr("declares 1000 'vertex' elements"));
+  EXPECT_THAT(error(kPlyHead + vertex3 + "end_header\n" + body, Format::ply_ascii),
+              HasSubstr("no 'face' element"));
+  EXPECT_THAT(error(kPlyHead + "element face 0\nproperty list uchar int vertex_indices\n"
+                        "end_header\n", Format::ply_ascii),
+              HasSubstr("no 'vertex' element"));
+}
+
+TEST(IoPly, BinaryErrorsNameTheByteOffset) {
+  ByteWriter b;
+  const std::string header = "ply\nformat binary_little_endian 1.0\nelement vertex 3\n"
+                             "property float x\nproperty float y\nproperty float z\n"
+                             "element face 2\nproperty list uchar int vertex_indices\nend_header\n";
+  b.text(header);
+  for (int i = 0; i < 9; ++i) b.put(float(i));
+  b.put(std::uint8_t(3)).put(0).put(1).put(2);
+  b.put(std::uint8_t(3)).put(0).put(-1).put(2);
+  const std::size_t face1 = header.size() + 36 + 13;
+  EXPECT_THAT(error(b.str(), Format::ply_binary),
+              HasSubstr("byte " + std::to_string(face1) + ": face 1 has vertex index -1"));
+  // Cut inside the second face.
+  const std::string cut = b.str().substr(0, face1 + 6);
+  EXPECT_THAT(error(cut, Format::ply_binary),
+              HasSubstr("declares 2 'face' elements, which need at least 13 bytes each"));
+  ByteWriter nan;
+  nan.text(header);
+  for (int i = 0; i < 9; ++i) nan.put(i == 4 ? std::numeric_limits<float>::infinity() : float(i));
+  nan.put(std::uint8_t(3)).put(0).put(1).put(2).put(std::uint8_t(3)).put(0).put(1).put(2);
+  EXPECT_THAT(error(nan.str(), Format::ply_binary),
+              HasSubstr("byte " + std::to_string(header.size() + 12) +
+                        ": vertex 1 has a non-finite coordinate"));
+  ByteWriter big;  // a list count beyond the end of the file
+  big.text("ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\n"
+           "property float y\nproperty float z\nelement face 1\n"
+           "property list uint int vertex_indices\nend_header\n");
+  for (int i = 0; i < 9; ++i) big.put(float(i));
+  big.put(0xFFFFFFF0u).put(0).put(1).put(2);
+  EXPECT_THAT(error(big.str(), Format::ply_binary), HasSubstr("the file ends inside face 0 of 1"));
+}
+
+TEST(IoPly, PolygonsTriangulatedAsciiAndBinary) {
+  std::string ascii = kPlyHead +
+                      "element vertex 7\nproperty float x\nproperty float y\nproperty float z\n"
+                      "element face 2\nproperty list uchar int vertex_indices\nend_header\n";
+  for (int i = 0; i < 7; ++i) ascii += std::to_string(i) + " 0 " + std::to_string(i % 2) + "\n";
+  ascii += "4 0 1 2 3\n5 1 4 5 6 2\n";
+  EXPECT_EQ(read(ascii, Format::ply_ascii).triangles, kQuadAndPentagon);
+  ByteWriter b;
+  b.text("ply\nformat binary_little_endian 1.0\nelement vertex 7\nproperty float x\n"
+         "property float y\nproperty float z\nelement face 3\n"
+         "property list uchar int vertex_indices\nend_header\n");
+  for (int i = 0; i < 7; ++i) b.put(float(i)).put(0.0f).put(float(i % 2));
+  b.put(std::uint8_t(4)).put(0).put(1).put(2).put(3);
+  b.put(std::uint8_t(5)).put(1).put(4).put(5).put(6).put(2);
+  b.put(std::uint8_t(3)).put(6).put(5).put(4);  // the fast path again after polygons
+  auto want = kQuadAndPentagon;
+  want.insert(want.end(), {6, 5, 4});
+  EXPECT_EQ(read(b.str(), Format::ply_binary).triangles, want);
+}
+
+// ---- OBJ --------------------------------------------------------------------------------
+
+TEST(IoObj, CornerFormsNegativeIndicesAndIgnoredStatements) {
+  const std::string obj =
+      "# comment\nmtllib missing.mtl\no thing\ng group\ns 1\nusemtl red\n"
+      "v 0 0 0\nv 1 0 0 1.0\nv 1 1 0 0.5 0.5 0.5\nv 0 1 0\n"
+      "vt 0 0\nvt 1 0\nvn 0 0 1\nvp 0.5\n"
+      "f 1/1 2/2 3/1\n"          // v/vt
+      "f 1//1 3//1 4//1\n"       // v//vn
+      "f -4/1/1 -2/2/1 -1/1/1\n" // v/vt/vn, relative
+      "v 2 2 2\nv 3 3 3\n"
+      "f\t5 6 -6  \r\n"          // tabs, CRLF, trailing blanks
+      "l 1 2\n";
+  const auto m = read(obj, Format::obj);
+  ASSERT_TRUE(valid_mesh(m));
+  EXPECT_EQ(m.x.size(), 6u);
+  EXPECT_EQ(m.x[1], 1.0f);
+  EXPECT_EQ(m.z[2], 0.0f);
+  EXPECT_EQ(m.triangles, (std::vector<Index>{0, 1, 2, 0, 2, 3, 0, 2, 3, 4, 5, 0}));
+  // Triangles 1 and 2 have the same vertex set: kept, with a warning.
+  ASSERT_EQ(m.warnings.size(), 1u);
+  EXPECT_THAT(m.warnings[0], HasSubstr("1 face(s) repeat the vertices of an earlier face"));
+  EXPECT_THAT(m.warnings[0], HasSubstr("triangle 2 has the vertices of triangle 1"));
+}
+
+TEST(IoObj, PolygonsAndUnknownStatements) {
+  std::string obj;
+  for (int i = 0; i < 7; ++i) obj += "v " + std::to_string(i) + " 0 " + std::to_string(i % 2) + "\n";
+  obj += "f 1 2 3 4\nf 2 5 6 7 3\ncurv 0 1 2\n";
+  const auto m = read(obj, Format::obj);
+  EXPECT_EQ(m.triangles, kQuadAndPentagon);
+  ASSERT_EQ(m.warnings.size(), 1u);
+  EXPECT_THAT(m.warnings[0], HasSubstr("ignored 1 line(s) with unknown statements"));
+  EXPECT_THAT(m.warnings[0], HasSubstr("line 10: 'curv'"));
+}
+
+TEST(IoObj, DegenerateFacesDroppedWithAWarning) {
+  const auto m = read("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 1 2\nf 2 3 3\n", Format::obj);
+  EXPECT_EQ(m.triangles, (std::vector<Index>{0, 1, 2}));
+  ASSERT_EQ(m.warnings.size(), 1u);
+  EXPECT_THAT(m.warnings[0], HasSubstr("dropped 2 face(s) that repeat a vertex index"));
+}
+
+TEST(IoObj, DuplicatesInABigFanAreFoundAndTheFirstIsNamed) {
+  // A fan of 40 triangles around vertex 1 (one bucket far above the pairwise limit), with
+  // triangle 5 repeated (rotated) as triangle 40, and triangle 2 repeated (reversed) as 41.
+  std::string obj = "v 0 0 0\n";
+  for (int i = 0; i <= 40; ++i) obj += "v " + std::to_string(i) + " 1 0\n";
+  for (int i = 0; i < 40; ++i) obj += "f 1 " + std::to_string(i + 2) + " " + std::to_string(i + 3) + "\n";
+  obj += "f 7 8 1\nf 5 4 1\n";
+  const auto m = read(obj, Format::obj);
+  EXPECT_EQ(m.triangles.size(), 3u * 42u);
+  ASSERT_EQ(m.warnings.size(), 1u);
+  EXPECT_THAT(m.warnings[0], ::testing::StartsWith("2 face(s) repeat the vertices"));
+  EXPECT_THAT(m.warnings[0], HasSubstr("triangle 40 has the vertices of triangle 5: 0 6 7"));
+}
+
+TEST(IoObj, Errors) {
+  const std::string v3 = "v 0 0 0\nv 1 0 0\nv 0 1 0\n";
+  EXPECT_THAT(error(v3 + "f 1 2\n", Format::obj, "m.obj"),
+              HasSubstr("m.obj: line 4: face 1 has 2 vertices; expected at least 3"));
+  EXPECT_THAT(error(v3 + "f\n", Format::obj), HasSubstr("line 4: face 1 has 0 vertices"));
+  EXPECT_THAT(error(v3 + "f 1 2 4\n", Format::obj),
+              HasSubstr("line 4: face 1: vertex index 4 is out of range (3 vertices"));
+  EXPECT_THAT(error(v3 + "f 1 2 -4\n", Format::obj), HasSubstr("vertex index -4 is out of range"));
+  EXPECT_THAT(error(v3 + "f 0 1 2\n", Format::obj), HasSubstr("vertex index 0"));
+  EXPECT_THAT(error(v3 + "f 1 2 3x\n", Format::obj), HasSubstr("malformed corner '3x'"));
+  EXPECT_THAT(error(v3 + "f 1 2 a\n", Format::obj), HasSubstr("expected a vertex index"));
+  EXPECT_THAT(error("v 0 0\n", Format::obj, "bunny.obj"),
+              HasSubstr("bunny.obj: line 1: vertex 1: expected 3 coordinates, got 2"));
+  EXPECT_THAT(error("v 0 inf 0\n", Format::obj), HasSubstr("line 1: vertex 1 has a non-finite"));
+  EXPECT_THAT(error("v 0 0 1e39\n", Format::obj), HasSubstr("non-finite"));
+  EXPECT_THAT(error(v3, Format::obj), HasSubstr("3 vertices but no faces"));
+  EXPECT_THAT(error("# nothing\n", Format::obj), HasSubstr("no vertices or faces"));
+}
+
+// ---- OFF --------------------------------------------------------------------------------
+
+TEST(IoOff, HeadersColoursCommentsPolygons) {
+  const std::string body7 = "0 0 0\n1 0 1\n2 0 0\n3 0 1\n4 0 0\n5 0 1\n6 0 0\n";
+  const auto plain = read("OFF\n# counts next\n7 2 0\n" + body7 + "4 0 1 2 3\n5 1 4 5 6 2\n",
+                          Format::off);
+  EXPECT_EQ(plain.triangles, kQuadAndPentagon);
+  EXPECT_EQ(plain.x[6], 6.0f);
+  // COFF: RGBA per vertex; a colour per face; counts on the header line; blank lines.
+  std::string coff = "COFF 7 2 9\n\n";
+  for (int i = 0; i < 7; ++i) coff += std::to_string(i) + " 0 0 255 0 0 255 # red\n";
+  coff += "4 0 1 2 3 0.5 0.5 0.5\n\n5 1 4 5 6 2 1 0 0 1\n";
+  EXPECT_EQ(read(coff, Format::off).triangles, kQuadAndPentagon);
+  // NOFF: a normal per vertex; no edge count.
+  const auto noff = read("NOFF\n3 1\n0 0 0 0 0 1\n1 0 0 0 0 1\n0 1 0 0 0 1\n3 0 1 2\n",
+                         Format::off);
+  EXPECT_EQ(noff.triangles, (std::vector<Index>{0, 1, 2}));
+  EXPECT_EQ(noff.x[1], 1.0f);
+}
+
+TEST(IoOff, Errors) {
+  EXPECT_THAT(error("PLY\n", Format::off, "a.off"), HasSubstr("a.off: line 1: expected an OFF header"));
+  EXPECT_THAT(error("4OFF\n", Format::off), HasSubstr("not supported"));
+  EXPECT_THAT(error("OFF BINARY\n", Format::off), HasSubstr("binary OFF is not supported"));
+  EXPECT_THAT(error("OFF\n3\n", Format::off), HasSubstr("line 2: expected the vertex and face counts"));
+  EXPECT_THAT(error("OFF\n3 -1 0\n", Format::off), HasSubstr("non-negative"));
+  EXPECT_THAT(error("OFF\n3 1 0\n0.0 0.0 0.0\n1.0 0.0\n0.0 0.0 0.0\n3 0 1 2\n", Format::off),
+              HasSubstr("line 4: vertex 1: expected 3 coordinates, got 2"));
+  EXPECT_THAT(error("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 5\n", Format::off),
+              HasSubstr("line 6: face 0 has vertex index 5"));
+  EXPECT_THAT(error("OFF\n3 1 0\n0.0 0.0 0.0\n1.0 0.0 0.0\n0.0 1.0 0.0\n", Format::off),
+              HasSubstr("the file ends after 0 of 1 faces"));
+  EXPECT_THAT(error("OFF\n5000000000 1 0\n", Format::off), HasSubstr("5000000000 vertices, more than the limit"));
+  EXPECT_THAT(error("OFF\n300 1 0\n0 0 0\n", Format::off),
+              HasSubstr("line 2: the header declares 300 vertices"));
+  EXPECT_THAT(error("OFF\n3 0 0\n0 0 0\n1 0 0\n0 1 0\n", Format::off),
+              HasSubstr("3 vertices but no faces"));
+}
+
+// ---- STL --------------------------------------------------------------------------------
+
+TEST(IoStl, AsciiWeldsAndTriangulates) {
+  const std::string stl =
+      "solid two\n facet normal 0 0 1\n  outer loop\n   vertex 0 0 0\n   vertex 1 0 0\n"
+      "   vertex 1 1 0\n  endloop\n endfacet\n"
+      " FACET NORMAL 0 0 1\n  OUTER LOOP\n   VERTEX 0 0 0\n   VERTEX 1 1 0\n   VERTEX 0 1 0\n"
+      "  ENDLOOP\n ENDFACET\nendsolid two\n"
+      "solid quad\nfacet normal 0 0 0 outer loop vertex 0 0 1 vertex 1 0 1 vertex 1 1 1\n"
+      "vertex 0 1 1 endloop endfacet\nendsolid\n";
+  const auto m = read(stl, Format::stl);
+  ASSERT_TRUE(valid_mesh(m));
+  EXPECT_EQ(m.x.size(), 8u);
+  EXPECT_EQ(m.triangles, (std::vector<Index>{0, 1, 2, 0, 2, 3, 4, 5, 6, 4, 6, 7}));
+}
+
+TEST(IoStl, WeldingIsBitwiseAndSliversAreDropped) {
+  // Corner 0.0 and -0.0 differ in bits: two vertices (the rule is exact, not geometric).
+  const std::string stl =
+      "solid s\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 1 0\n"
+      "endloop\nendfacet\nfacet normal 0 0 1\nouter loop\nvertex -0 0 0\nvertex 1 0 0\n"
+      "vertex 0 -1 0\nendloop\nendfacet\n"
+      "facet normal 0 0 0\nouter loop\nvertex 1 0 0\nvertex 1 0 0\nvertex 0 1 0\n"
+      "endloop\nendfacet\nendsolid s\n";
+  const auto m = read(stl, Format::stl, "s.stl");
+  EXPECT_EQ(m.x.size(), 5u);
+  EXPECT_EQ(m.triangles, (std::vector<Index>{0, 1, 2, 3, 1, 4}));
+  ASSERT_EQ(m.warnings.size(), 1u);
+  EXPECT_THAT(m.warnings[0], HasSubstr("dropped 1 face(s) that repeat a vertex index"));
+}
+
+TEST(IoStl, BinaryStartingWithSolidIsBinary) {
+  ByteWriter b;
+  std::string header = "solid but actually binary";
+  header.resize(80, ' ');
+  b.text(header).put(std::uint32_t(2));
+  const float tri[2][9] = {{0, 0, 0, 1, 0, 0, 0, 1, 0}, {1, 0, 0, 1, 1, 0, 0, 1, 0}};
+  for (const auto& t : tri) {
+    b.put(0.0f).put(0.0f).put(1.0f);
+    for (const float v : t) b.put(v);
+    b.put(std::uint16_t(0));
+  }
+  const auto m = read(b.str(), Format::stl);
+  EXPECT_EQ(m.x.size(), 4u);
+  EXPECT_EQ(m.triangles, (std::vector<Index>{0, 1, 2, 1, 3, 2}));
+  // The same with two bytes too many still reads as binary, with a warning.
+  const auto padded = read(b.str() + std::string(2, '\0'), Format::stl);
+  EXPECT_EQ(padded.triangles, m.triangles);
+  EXPECT_THAT(padded.warnings.at(0), HasSubstr("2 bytes after the last triangle"));
+}
+
+TEST(IoStl, Errors) {
+  EXPECT_THAT(error("solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0\n",
+                    Format::stl, "p.stl"),
+              HasSubstr("p.stl: line 5: facet 0: vertex: expected 3 coordinates, got 2"));
+  EXPECT_THAT(error("solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\n"
+                    "endloop\nendfacet\nendsolid\n",
+                    Format::stl),
+              HasSubstr("line 6: facet 0 has 2 vertices"));
+  EXPECT_THAT(error("solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 nan 0\n", Format::stl),
+              HasSubstr("line 4: facet 0: vertex has a non-finite coordinate"));
+  EXPECT_THAT(error("solid x\nfacet normal 0 0 1\n", Format::stl), HasSubstr("expected 'outer'"));
+  EXPECT_THAT(error("solid x\n", Format::stl), HasSubstr("without 'endsolid'"));
+  EXPECT_THAT(error("garbage", Format::stl), HasSubstr("too short for binary STL"));
+  ByteWriter b;
+  b.text(std::string(80, 'x')).put(std::uint32_t(1000));
+  b.text(std::string(50, '\0'));
+  EXPECT_THAT(error(b.str(), Format::stl),
+              HasSubstr("byte 80: binary STL header declares 1000 triangles (50084 bytes), but "
+                        "the file has 134 bytes"));
+  ByteWriter inf;
+  inf.text(std::string(80, ' ')).put(std::uint32_t(1));
+  for (int i = 0; i < 3; ++i) inf.put(0.0f);
+  for (int i = 0; i < 9; ++i) inf.put(i == 7 ? std::numeric_limits<float>::infinity() : float(i));
+  inf.put(std::uint16_t(0));
+  EXPECT_THAT(error(inf.str(), Format::stl),
+              HasSubstr("byte 120: triangle 0 corner 2 has a non-finite coordinate"));
+}
+
+TEST(IoRead, FileErrorsNameThePath) {
+  EXPECT_THAT(io_error_of([] { io::read_mesh("/nonexistent/psm/mesh.ply"); }),
+              HasSubstr("/nonexistent/psm/mesh.ply: cannot open: No such file or directory"));
+  EXPECT_THAT(io_error_of([] { io::read_mesh("/tmp/.ply"); }), HasSubstr("/tmp/.ply"));
+  EXPECT_THAT(io_error_of([] { io::read_mesh_from_memory("", Format::obj, "e.obj"); }),
+              HasSubstr("e.obj: empty file"));
+}
+
+}  // namespace
+}  // namespace psm::test

@@ -1,0 +1,140 @@
+// Atomic output: a failed write throws IoError naming the path and the system's reason, leaves
+// no temporary file behind and leaves an existing output exactly as it was.
+#include "io_test_helpers.hpp"
+#include "test_support.hpp"
+
+#include <gmock/gmock.h>
+
+#include <sys/resource.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <csignal>
+#include <filesystem>
+
+namespace psm::test {
+namespace {
+
+namespace fs = std::filesystem;
+using ::testing::HasSubstr;
+
+std::vector<std::string> files_in(const fs::path& dir) {
+  std::vector<std::string> names;
+  for (const auto& e : fs::directory_iterator(dir)) names.push_back(e.path().filename().string());
+  std::sort(names.begin(), names.end());
+  return names;
+}
+
+void write(const std::string& path, const shapes::Soup& s, const io::WriteOptions& opt = {}) {
+  io::write_mesh(path, s.x, s.y, s.z, s.tri, {}, opt);
+}
+
+TEST(IoWrite, MissingFolderFailsCleanly) {
+  const auto dir = scratch_dir("io_write_missing");
+  const std::string path = (dir / "no" / "such" / "out.ply").string();
+  const std::string msg = io_error_of([&] { write(path, shapes::icosphere(1)); });
+  EXPECT_THAT(msg, HasSubstr(path + ": cannot create temporary file"));
+  EXPECT_THAT(msg, HasSubstr("No such file or directory"));
+  EXPECT_TRUE(files_in(dir).empty());
+}
+
+TEST(IoWrite, ParentIsAFileFailsCleanly) {
+  const auto dir = scratch_dir("io_write_notdir");
+  spit((dir / "file").string(), "x");
+  const std::string path = (dir / "file" / "out.obj").string();
+  EXPECT_THAT(io_error_of([&] { write(path, shapes::icosphere(1)); }),
+              HasSubstr("Not a directory"));
+  EXPECT_EQ(files_in(dir), std::vector<std::string>{"file"});
+}
+
+TEST(IoWrite, UnwritableFolderFailsCleanly) {
+  if (::geteuid() == 0)
+    GTEST_SKIP() << "running as root, which may write into a read-only folder; the missing-folder "
+                    "and not-a-directory cases cover the open failure";
+  const auto dir = scratch_dir("io_write_readonly");
+  spit((dir / "old.ply").string(), "old");
+  fs::permissions(dir, fs::perms::owner_read | fs::perms::owner_exec);
+  const std::string path = (dir / "old.ply").string();
+  const std::string msg = io_error_of([&] { write(path, shapes::icosphere(1)); });
+  fs::permissions(dir, fs::perms::owner_all);
+  EXPECT_THAT(msg, HasSubstr(path + ": cannot create temporary file"));
+  EXPECT_THAT(msg, HasSubstr("Permission denied"));
+  EXPECT_EQ(files_in(dir), std::vector<std::string>{"old.ply"});
+  EXPECT_EQ(slurp(path), "old");
+}
+
+// The file-size limit makes write(2) fail with EFBIG partway through the output: the existing
+// file must survive untouched and the temporary file must be gone.
+TEST(IoWrite, FailureMidwayKeepsTheExistingOutput) {
+  const auto dir = scratch_dir("io_write_midway");
+  const std::string path = (dir / "mesh.ply").string();
+  write(path, shapes::icosphere(1));
+  const std::string before = slurp(path);
+  const auto big = shapes::icosphere(5);  // ~400 kB binary: several buffer flushes
+
+  rlimit old{};
+  ASSERT_EQ(::getrlimit(RLIMIT_FSIZE, &old), 0);
+  const auto old_handler = std::signal(SIGXFSZ, SIG_IGN);  // get EFBIG instead of the signal
+  rlimit small = old;
+  small.rlim_cur = 300000;
+  ASSERT_EQ(::setrlimit(RLIMIT_FSIZE, &small), 0);
+  const std::string msg = io_error_of([&] { write(path, big); });
+  ASSERT_EQ(::setrlimit(RLIMIT_FSIZE, &old), 0);
+  std::signal(SIGXFSZ, old_handler);
+
+  EXPECT_THAT(msg, HasSubstr(path + ": write failed: File too large"));
+  EXPECT_EQ(files_in(dir), std::vector<std::string>{"mesh.ply"});
+  EXPECT_EQ(slurp(path), before);
+  // And without the limit the same write succeeds and replaces the file.
+  write(path, big);
+  EXPECT_EQ(io::read_mesh(path).x.size(), big.x.size());
+}
+
+TEST(IoWrite, RenameFailureRemovesTheTemporaryFile) {
+  const auto dir = scratch_dir("io_write_rename");
+  fs::create_directories(dir / "out.off" / "inside");  // a non-empty folder cannot be replaced
+  const std::string path = (dir / "out.off").string();
+  EXPECT_THAT(io_error_of([&] { write(path, shapes::icosphere(1)); }),
+              HasSubstr(path + ": cannot rename"));
+  EXPECT_EQ(files_in(dir), std::vector<std::string>{"out.off"});
+  EXPECT_TRUE(fs::is_directory(dir / "out.off" / "inside"));
+}
+
+TEST(IoWrite, InvalidMeshWritesNothing) {
+  const auto dir = scratch_dir("io_write_invalid");
+  const std::string path = (dir / "mesh.stl").string();
+  spit(path, "precious");
+  auto s = shapes::icosphere(1);
+  s.tri.back() = 999;
+  EXPECT_THAT(io_error_of([&] { write(path, s); }), HasSubstr(path + ": triangle"));
+  EXPECT_EQ(slurp(path), "precious");
+  EXPECT_EQ(files_in(dir), std::vector<std::string>{"mesh.stl"});
+}
+
+TEST(IoWrite, ReplacingKeepsPermissionsAndInputSurvives) {
+  const auto dir = scratch_dir("io_write_replace");
+  const std::string in = (dir / "in.ply").string(), out = (dir / "out.ply").string();
+  write(in, shapes::torus(2, 1, 10, 6));
+  const std::string input = slurp(in);
+  spit(out, "old");
+  fs::permissions(out, fs::perms::owner_read | fs::perms::owner_write | fs::perms::group_read);
+  const io::MeshData m = io::read_mesh(in);
+  io::write_mesh(out, m);
+  EXPECT_EQ(slurp(out), input);  // same mesh, same writer: same bytes
+  EXPECT_EQ(fs::status(out).permissions() & fs::perms::all,
+            fs::perms::owner_read | fs::perms::owner_write | fs::perms::group_read);
+  // In-place conversion (input == output) works: the input was fully read first.
+  io::write_mesh(in, io::read_mesh(in), io::WriteOptions{true, {}});
+  EXPECT_EQ(io::read_mesh(in).triangles, m.triangles);
+  EXPECT_EQ(files_in(dir), (std::vector<std::string>{"in.ply", "out.ply"}));
+}
+
+TEST(IoWrite, ReadingAFolderFails) {
+  const auto dir = scratch_dir("io_read_folder");
+  fs::create_directories(dir / "mesh.ply");
+  EXPECT_THAT(io_error_of([&] { io::read_mesh((dir / "mesh.ply").string()); }),
+              HasSubstr("is a directory"));
+}
+
+}  // namespace
+}  // namespace psm::test

@@ -1,0 +1,808 @@
+// The PSM smoother (engine/psm.hpp; paper eqs. 10, 13, 14, 15 as SPEC section 1): algebraic
+// properties of the weights and the update, invariances, boundary and mask rules, feature
+// preservation on a cube, determinism, degenerate input, and the fandisk quality figures.
+#include "engine/psm.hpp"
+
+#include "engine/curvature.hpp"
+#include "engine/detail/psm_kernels.hpp"
+#include "shapes.hpp"
+#include "test_support.hpp"
+
+#include <gtest/gtest.h>
+#include <tbb/global_control.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <fstream>
+#include <map>
+#include <numbers>
+#include <string>
+#include <vector>
+
+namespace {
+
+using psm::Index;
+using psm::Real;
+using psm::SmoothParams;
+namespace shapes = psm::shapes;
+
+// ---- helpers -----------------------------------------------------------------------------------
+
+struct Pos {
+  std::vector<Real> x, y, z;
+  explicit Pos(std::size_t n = 0) : x(n), y(n), z(n) {}
+  std::size_t size() const { return x.size(); }
+  bool operator==(const Pos& o) const {
+    auto eq = [](const std::vector<Real>& a, const std::vector<Real>& b) {
+      return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(Real)) == 0;
+    };
+    return eq(x, o.x) && eq(y, o.y) && eq(z, o.z);
+  }
+};
+
+Pos positions(const psm::Mesh& m) {
+  Pos p;
+  p.x.assign(m.x.begin(), m.x.end());
+  p.y.assign(m.y.begin(), m.y.end());
+  p.z.assign(m.z.begin(), m.z.end());
+  return p;
+}
+
+Pos run(const psm::Mesh& m, const SmoothParams& prm, psm::SmoothStats* st = nullptr) {
+  Pos o(m.num_vertices());
+  const psm::SmoothStats s = psm::smooth(psm::view(m), prm, o.x, o.y, o.z);
+  if (st) *st = s;
+  return o;
+}
+
+Pos run_reference(const psm::Mesh& m, const SmoothParams& prm) {
+  Pos o(m.num_vertices());
+  psm::detail::smooth_reference(psm::view(m), prm, o.x, o.y, o.z);
+  return o;
+}
+
+psm::Mesh with_positions(const psm::Mesh& m, const Pos& p) {
+  return psm::build_mesh(p.x, p.y, p.z, std::vector<Index>(m.triangles.begin(), m.triangles.end()));
+}
+
+bool all_finite(const Pos& p) {
+  for (std::size_t i = 0; i < p.size(); ++i)
+    if (!std::isfinite(p.x[i]) || !std::isfinite(p.y[i]) || !std::isfinite(p.z[i])) return false;
+  return true;
+}
+
+using D3 = std::array<double, 3>;
+D3 sub(D3 a, D3 b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
+D3 add(D3 a, D3 b) { return {a[0] + b[0], a[1] + b[1], a[2] + b[2]}; }
+D3 mul(double s, D3 a) { return {s * a[0], s * a[1], s * a[2]}; }
+double dot(D3 a, D3 b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+D3 cross(D3 a, D3 b) {
+  return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
+}
+double norm(D3 a) { return std::sqrt(dot(a, a)); }
+D3 at(const Pos& p, Index i) { return {p.x[i], p.y[i], p.z[i]}; }
+
+// Area vector (b - a) x (c - a) of each face: |.| = 2 area.
+std::vector<D3> face_area_vectors(const std::vector<Index>& tri, const Pos& p) {
+  std::vector<D3> n(tri.size() / 3);
+  for (std::size_t f = 0; f < n.size(); ++f) {
+    const D3 a = at(p, tri[3 * f]), b = at(p, tri[3 * f + 1]), c = at(p, tri[3 * f + 2]);
+    n[f] = cross(sub(b, a), sub(c, a));
+  }
+  return n;
+}
+
+std::vector<Index> tris(const psm::Mesh& m) { return {m.triangles.begin(), m.triangles.end()}; }
+
+double angle_deg(D3 a, D3 b) {
+  const double c = dot(a, b) / (norm(a) * norm(b));
+  return std::acos(std::clamp(c, -1.0, 1.0)) * 180.0 / std::numbers::pi;
+}
+
+// SPEC 3: mean over faces (matched by index) of the angle between the face normals.
+double normal_error_deg(const std::vector<Index>& tri, const Pos& ref, const Pos& cand) {
+  const auto a = face_area_vectors(tri, ref), b = face_area_vectors(tri, cand);
+  double s = 0;
+  for (std::size_t f = 0; f < a.size(); ++f) s += angle_deg(a[f], b[f]);
+  return s / double(a.size());
+}
+
+// Area-weighted vertex normals (the noise direction of the project's noise protocol).
+std::vector<D3> area_normals(const std::vector<Index>& tri, const Pos& p) {
+  std::vector<D3> n(p.size(), D3{0, 0, 0});
+  const auto fa = face_area_vectors(tri, p);
+  for (std::size_t f = 0; f < fa.size(); ++f)
+    for (int k = 0; k < 3; ++k) n[tri[3 * f + k]] = add(n[tri[3 * f + k]], fa[f]);
+  for (auto& v : n) {
+    const double l = norm(v);
+    if (l > 0) v = mul(1 / l, v);
+  }
+  return n;
+}
+
+// Gaussian N(0, 1) as a pure function of (seed, i): Box-Muller on two hash values.
+double gauss(std::uint64_t seed, std::uint64_t i) {
+  const double u1 = 0.5 * (1.0 - shapes::hash_unit(seed, 2 * i));  // (0, 1]
+  const double u2 = 0.5 * (1.0 + shapes::hash_unit(seed, 2 * i + 1));
+  return std::sqrt(-2.0 * std::log(u1)) * std::cos(2 * std::numbers::pi * u2);
+}
+
+Pos normal_noise(const std::vector<Index>& tri, const Pos& p, double sigma, std::uint64_t seed) {
+  const auto n = area_normals(tri, p);
+  Pos o = p;
+  for (Index i = 0; i < p.size(); ++i) {
+    const double g = sigma * gauss(seed, i);
+    o.x[i] = Real(p.x[i] + g * n[i][0]);
+    o.y[i] = Real(p.y[i] + g * n[i][1]);
+    o.z[i] = Real(p.z[i] + g * n[i][2]);
+  }
+  return o;
+}
+
+// Closest distance from point q to triangle (a, b, c) (Voronoi regions of the vertices, edges
+// and face, in double).
+double point_triangle_distance(D3 q, D3 a, D3 b, D3 c) {
+  const D3 ab = sub(b, a), ac = sub(c, a), ap = sub(q, a);
+  const double d1 = dot(ab, ap), d2 = dot(ac, ap);
+  if (d1 <= 0 && d2 <= 0) return norm(ap);
+  const D3 bp = sub(q, b);
+  const double d3 = dot(ab, bp), d4 = dot(ac, bp);
+  if (d3 >= 0 && d4 <= d3) return norm(bp);
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0 && d1 >= 0 && d3 <= 0) return norm(sub(q, add(a, mul(d1 / (d1 - d3), ab))));
+  const D3 cp = sub(q, c);
+  const double d5 = dot(ab, cp), d6 = dot(ac, cp);
+  if (d6 >= 0 && d5 <= d6) return norm(cp);
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0 && d2 >= 0 && d6 <= 0) return norm(sub(q, add(a, mul(d2 / (d2 - d6), ac))));
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0)
+    return norm(sub(q, add(b, mul((d4 - d3) / ((d4 - d3) + (d5 - d6)), sub(c, b)))));
+  const double den = 1.0 / (va + vb + vc);
+  return norm(sub(q, add(a, add(mul(vb * den, ab), mul(vc * den, ac)))));
+}
+
+// Exact distance to a triangle set through a uniform grid of triangle bounding boxes, searched
+// in growing shells of cells until no closer triangle can exist.
+class Surface {
+public:
+  Surface(const std::vector<Index>& tri, const Pos& p, double cell) : tri_(tri), p_(p), h_(cell) {
+    lo_ = {1e300, 1e300, 1e300};
+    for (Index i = 0; i < p.size(); ++i)
+      for (int d = 0; d < 3; ++d) lo_[d] = std::min(lo_[d], double(at(p, i)[d]));
+    for (std::size_t f = 0; f < tri.size() / 3; ++f) {
+      std::array<long, 3> a{}, b{};
+      for (int d = 0; d < 3; ++d) {
+        double mn = 1e300, mx = -1e300;
+        for (int k = 0; k < 3; ++k) {
+          const double v = at(p, tri[3 * f + k])[d];
+          mn = std::min(mn, v), mx = std::max(mx, v);
+        }
+        a[d] = cell_of(mn, d), b[d] = cell_of(mx, d);
+      }
+      for (long i = a[0]; i <= b[0]; ++i)
+        for (long j = a[1]; j <= b[1]; ++j)
+          for (long k = a[2]; k <= b[2]; ++k) grid_[{i, j, k}].push_back(Index(f));
+    }
+  }
+  double distance(D3 q) const {
+    const std::array<long, 3> c{cell_of(q[0], 0), cell_of(q[1], 1), cell_of(q[2], 2)};
+    double best = 1e300;
+    for (long r = 0; r < 1000; ++r) {
+      for (long i = -r; i <= r; ++i)
+        for (long j = -r; j <= r; ++j)
+          for (long k = -r; k <= r; ++k) {
+            if (std::max({std::labs(i), std::labs(j), std::labs(k)}) != r) continue;
+            auto it = grid_.find({c[0] + i, c[1] + j, c[2] + k});
+            if (it == grid_.end()) continue;
+            for (const Index f : it->second)
+              best = std::min(best, point_triangle_distance(q, at(p_, tri_[3 * f]),
+                                                            at(p_, tri_[3 * f + 1]),
+                                                            at(p_, tri_[3 * f + 2])));
+          }
+      if (best <= double(r) * h_) break;  // every unvisited cell is farther than r cells
+    }
+    return best;
+  }
+
+private:
+  long cell_of(double v, int d) const { return long(std::floor((v - lo_[d]) / h_)); }
+  const std::vector<Index>& tri_;
+  const Pos& p_;
+  double h_;
+  D3 lo_;
+  std::map<std::array<long, 3>, std::vector<Index>> grid_;
+};
+
+// SPEC 3: Ev = sqrt(sum A(v) d(v)^2 / sum A(v)), A(v) the area of the candidate's faces at v.
+double ev(const std::vector<Index>& tri, const Surface& clean, const Pos& cand) {
+  std::vector<double> area(cand.size(), 0.0);
+  const auto fa = face_area_vectors(tri, cand);
+  for (std::size_t f = 0; f < fa.size(); ++f)
+    for (int k = 0; k < 3; ++k) area[tri[3 * f + k]] += norm(fa[f]) / 6;
+  double num = 0, den = 0;
+  for (Index i = 0; i < cand.size(); ++i) {
+    if (area[i] == 0) continue;
+    const double d = clean.distance(at(cand, i));
+    num += area[i] * d * d;
+    den += area[i];
+  }
+  return std::sqrt(num / den);
+}
+
+// Binary little-endian PLY of ../shared/data (format fixed by data/README.md): float x y z,
+// then `uchar int` index lists of length 3.
+bool read_data_ply(const std::string& path, Pos& p, std::vector<Index>& tri) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return false;
+  std::string line;
+  std::size_t nv = 0, nf = 0;
+  while (std::getline(in, line) && line != "end_header") {
+    if (line.rfind("element vertex ", 0) == 0) nv = std::stoul(line.substr(15));
+    if (line.rfind("element face ", 0) == 0) nf = std::stoul(line.substr(13));
+  }
+  p = Pos(nv);
+  for (std::size_t i = 0; i < nv; ++i) {
+    float v[3];
+    in.read(reinterpret_cast<char*>(v), sizeof v);
+    p.x[i] = v[0], p.y[i] = v[1], p.z[i] = v[2];
+  }
+  tri.resize(3 * nf);
+  for (std::size_t f = 0; f < nf; ++f) {
+    unsigned char n = 0;
+    std::int32_t idx[3];
+    in.read(reinterpret_cast<char*>(&n), 1);
+    in.read(reinterpret_cast<char*>(idx), sizeof idx);
+    if (n != 3) return false;
+    for (int k = 0; k < 3; ++k) tri[3 * f + k] = Index(idx[k]);
+  }
+  return bool(in);
+}
+
+// Uniform Laplacian (SPEC 4 baseline): v += l (mean(ring) - v), Jacobi.
+Pos laplacian(const psm::Mesh& m, int iterations, double l = 0.5) {
+  Pos cur = positions(m), nxt = cur;
+  for (int it = 0; it < iterations; ++it) {
+    for (Index i = 0; i < m.num_vertices(); ++i) {
+      D3 s{0, 0, 0};
+      const Index b = m.vv_offsets[i], e = m.vv_offsets[i + 1];
+      for (Index k = b; k < e; ++k) s = add(s, at(cur, m.vv[k]));
+      const D3 v = at(cur, i), mean = mul(1.0 / (e - b), s);
+      const D3 o = add(v, mul(l, sub(mean, v)));
+      nxt.x[i] = Real(o[0]), nxt.y[i] = Real(o[1]), nxt.z[i] = Real(o[2]);
+    }
+    std::swap(cur, nxt);
+  }
+  return cur;
+}
+
+shapes::Soup noisy_torus(int nu, int nv, double amp, std::uint64_t seed = 5) {
+  shapes::Soup s = shapes::torus(1.0, 0.4, nu, nv);
+  shapes::jitter(s, amp, seed);
+  return s;
+}
+
+double mean_edge(const psm::Mesh& m) { return psm::mean_edge_length(psm::view(m)); }
+
+// ---- weights and the update ------------------------------------------------------------------
+
+// eq. 13: normalised weights are >= 0 with a positive self weight and sum to 1; on a smooth
+// surface every weight is > 0 (no underflow across an edge without a feature).
+TEST(PsmWeights, PositiveAndSumToOne) {
+  const psm::Mesh cube = shapes::mesh([] {
+    shapes::Soup s = shapes::cube(10);
+    shapes::jitter(s, 0.02, 9);
+    return s;
+  }());
+  const psm::Mesh sphere = shapes::mesh(shapes::icosphere(3));
+  for (const psm::Mesh* m : {&cube, &sphere}) {
+    const psm::RingWeights w = psm::ring_weights(psm::view(*m), SmoothParams{});
+    for (Index i = 0; i < m->num_vertices(); ++i) {
+      double s = w.self[i];
+      EXPECT_GT(w.self[i], 0) << i;
+      for (Index k = m->vv_offsets[i]; k < m->vv_offsets[i + 1]; ++k) {
+        EXPECT_GE(w.neighbor[k], 0);
+        if (m == &sphere) {
+          EXPECT_GT(w.neighbor[k], 0);
+        }
+        s += w.neighbor[k];
+      }
+      EXPECT_NEAR(s, 1.0, 1e-6) << i;
+    }
+  }
+}
+
+// eq. 14: the new position is the convex combination sum_j w_ij v_j of the closed ring (checked
+// against ring_weights) and lies inside the ring's bounding box.
+TEST(PsmUpdate, ConvexCombinationOfTheRing) {
+  shapes::Soup s = shapes::cube(10);
+  shapes::jitter(s, 0.03, 4);
+  const psm::Mesh m = shapes::mesh(std::move(s));
+  SmoothParams p;
+  p.iterations = 1;
+  const Pos in = positions(m), out = run(m, p);
+  const psm::RingWeights w = psm::ring_weights(psm::view(m), p);
+  const double e = mean_edge(m);
+  int moved = 0;
+  for (Index i = 0; i < m.num_vertices(); ++i) {
+    D3 lo = at(in, i), hi = lo, comb = mul(w.self[i], at(in, i));
+    for (Index k = m.vv_offsets[i]; k < m.vv_offsets[i + 1]; ++k) {
+      const D3 v = at(in, m.vv[k]);
+      comb = add(comb, mul(w.neighbor[k], v));
+      for (int d = 0; d < 3; ++d) lo[d] = std::min(lo[d], v[d]), hi[d] = std::max(hi[d], v[d]);
+    }
+    const D3 o = at(out, i);
+    moved += o != at(in, i);
+    for (int d = 0; d < 3; ++d) {
+      EXPECT_GE(o[d], lo[d] - 1e-6 * e) << i;
+      EXPECT_LE(o[d], hi[d] + 1e-6 * e) << i;
+    }
+    EXPECT_LT(norm(sub(o, comb)), 1e-5 * e) << i;
+  }
+  EXPECT_GT(moved, int(m.num_vertices()) / 2);
+}
+
+// tau -> 0: every neighbour weight underflows to 0 next to the self weight: nothing moves.
+TEST(PsmUpdate, TauToZeroIsTheIdentity) {
+  const psm::Mesh m = shapes::mesh(noisy_torus(48, 24, 0.02));
+  SmoothParams p;
+  p.tau = 1e-30;
+  EXPECT_TRUE(run(m, p) == positions(m));
+}
+
+TEST(PsmUpdate, ZeroIterationsIsTheIdentity) {
+  const psm::Mesh m = shapes::mesh(noisy_torus(48, 24, 0.02));
+  SmoothParams p;
+  p.iterations = 0;
+  psm::SmoothStats st;
+  EXPECT_TRUE(run(m, p, &st) == positions(m));
+  EXPECT_EQ(st.iterations_run, 0);
+  EXPECT_EQ(st.max_displacement, 0);
+}
+
+// tau, lambda -> infinity: G = 1 and exp(...) = 1, so w_ij = alpha_j / sum_l alpha_l. With the
+// alphas of eq. 10, every face at v_i adds |S|/3 to alpha_i and to the two other corners' alpha_j,
+// so sum_j alpha_j = 2 alpha_i and
+//   v' = (alpha_i v_i + sum_j alpha_j v_j) / (3 alpha_i) = v_i + 2/3 (u_i - v_i),
+// u_i = sum_j alpha_j v_j / sum_j alpha_j the area-weighted umbrella: a step of exactly 2/3, self
+// weight exactly 1/3. Computed here from the triangles, in double, independently of the engine.
+TEST(PsmUpdate, LargeTauAndLambdaGiveTheUmbrellaStepOfTwoThirds) {
+  const psm::Mesh m = shapes::mesh(noisy_torus(40, 20, 0.03));
+  SmoothParams p;
+  p.tau = 1e30;
+  p.lambda = 1e30;
+  p.iterations = 1;
+  const Pos in = positions(m), out = run(m, p);
+  const std::vector<Index> tri = tris(m);
+  std::vector<double> ai(m.num_vertices(), 0.0);
+  std::vector<std::map<Index, double>> aj(m.num_vertices());
+  const auto fa = face_area_vectors(tri, in);
+  for (std::size_t f = 0; f < fa.size(); ++f) {
+    const double a3 = norm(fa[f]) / 6;  // |S| / 3
+    for (int k = 0; k < 3; ++k) {
+      const Index i = tri[3 * f + k];
+      ai[i] += a3;
+      aj[i][tri[3 * f + (k + 1) % 3]] += a3;
+      aj[i][tri[3 * f + (k + 2) % 3]] += a3;
+    }
+  }
+  const psm::RingWeights w = psm::ring_weights(psm::view(m), p);
+  const double e = mean_edge(m);
+  double worst = 0;
+  for (Index i = 0; i < m.num_vertices(); ++i) {
+    double sa = 0;
+    D3 u{0, 0, 0};
+    for (const auto& [j, a] : aj[i]) sa += a, u = add(u, mul(a, at(in, j)));
+    EXPECT_NEAR(sa, 2 * ai[i], 1e-12 * ai[i]);
+    u = mul(1 / sa, u);
+    const D3 expect = add(at(in, i), mul(2.0 / 3.0, sub(u, at(in, i))));
+    worst = std::max(worst, norm(sub(at(out, i), expect)) / e);
+    EXPECT_NEAR(w.self[i], 1.0 / 3.0, 1e-6);
+  }
+  std::printf("[ umbrella ] max |psm - umbrella step 2/3| = %.3g e\n", worst);
+  EXPECT_LT(worst, 1e-5);
+}
+
+// ---- geometry: planes, invariances ----------------------------------------------------------
+
+// A plane stays a plane: in-plane jitter leaves z = 0 exactly; a tilted plane stays in its plane;
+// out-of-plane noise is reduced.
+TEST(PsmGeometry, NoisyPlaneBecomesFlatterAndStaysInItsPlane) {
+  const int n = 30;
+  shapes::Soup s = shapes::plane(n);
+  for (Index i = 0; i < s.num_vertices(); ++i) {
+    s.x[i] += Real(0.25 / n * shapes::hash_unit(3, 2 * i));
+    s.y[i] += Real(0.25 / n * shapes::hash_unit(3, 2 * i + 1));
+  }
+  {
+    const psm::Mesh m = shapes::mesh(s);
+    const Pos o = run(m, SmoothParams{});
+    for (Index i = 0; i < m.num_vertices(); ++i) EXPECT_EQ(o.z[i], 0.0f) << i;
+  }
+  {  // tilted: z = 0.3 x - 0.2 y
+    shapes::Soup t = s;
+    for (Index i = 0; i < t.num_vertices(); ++i) t.z[i] = Real(0.3 * t.x[i] - 0.2 * t.y[i]);
+    const psm::Mesh m = shapes::mesh(t);
+    const Pos o = run(m, SmoothParams{});
+    double worst = 0;
+    for (Index i = 0; i < m.num_vertices(); ++i)
+      worst = std::max(worst, std::abs(o.z[i] - (0.3 * o.x[i] - 0.2 * o.y[i])));
+    EXPECT_LT(worst, 1e-6);
+  }
+  {  // out-of-plane noise: the RMS height of interior vertices drops
+    shapes::Soup t = shapes::plane(n);
+    for (Index i = 0; i < t.num_vertices(); ++i) t.z[i] = Real(0.2 / n * gauss(8, i));
+    const psm::Mesh m = shapes::mesh(t);
+    const Pos o = run(m, SmoothParams{});
+    double before = 0, after = 0;
+    for (Index i = 0; i < m.num_vertices(); ++i) {
+      if (m.vertex_flags[i] & psm::kBoundary) continue;
+      before += double(t.z[i]) * t.z[i];
+      after += double(o.z[i]) * o.z[i];
+    }
+    std::printf("[ noisy plane ] RMS height ratio after/before = %.3f\n", std::sqrt(after / before));
+    EXPECT_LT(after, 0.1 * before);
+  }
+}
+
+Pos transform(const Pos& p, double s, const double R[3][3], D3 t) {
+  Pos o(p.size());
+  for (Index i = 0; i < p.size(); ++i) {
+    const D3 v = at(p, i);
+    D3 w{};
+    for (int r = 0; r < 3; ++r) w[r] = s * (R[r][0] * v[0] + R[r][1] * v[1] + R[r][2] * v[2]) + t[r];
+    o.x[i] = Real(w[0]), o.y[i] = Real(w[1]), o.z[i] = Real(w[2]);
+  }
+  return o;
+}
+
+// Smoothing commutes with rigid motions and uniform scaling (relative units): T(smooth(x)) =
+// smooth(T(x)) up to float rounding, measured relative to the mean edge length.
+TEST(PsmGeometry, CommutesWithRigidMotionsAndScaling) {
+  shapes::Soup s = shapes::cube(12);
+  shapes::jitter(s, 0.02, 21);
+  const psm::Mesh m = shapes::mesh(std::move(s));
+  const Pos in = positions(m), out = run(m, SmoothParams{});
+  const double e = mean_edge(m);
+  const double a = 0.7, b = -0.4;  // rotation: about z by a, then about x by b
+  const double R[3][3] = {{std::cos(a), -std::sin(a), 0},
+                          {std::cos(b) * std::sin(a), std::cos(b) * std::cos(a), -std::sin(b)},
+                          {std::sin(b) * std::sin(a), std::sin(b) * std::cos(a), std::cos(b)}};
+  const double I[3][3] = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
+  struct Case {
+    const char* name;
+    double s;
+    const double (*R)[3];
+    D3 t;
+  };
+  for (const Case& c : {Case{"rigid", 1.0, R, D3{0.3, -1.2, 0.7}}, Case{"x1000", 1000.0, I, D3{}},
+                        Case{"x0.001", 0.001, I, D3{}}}) {
+    const psm::Mesh mt = with_positions(m, transform(in, c.s, c.R, c.t));
+    const Pos got = run(mt, SmoothParams{});
+    const Pos want = transform(out, c.s, c.R, c.t);
+    double worst = 0, rms = 0;
+    for (Index i = 0; i < m.num_vertices(); ++i) {
+      const double d = norm(sub(at(got, i), at(want, i))) / (c.s * e);
+      worst = std::max(worst, d);
+      rms += d * d;
+    }
+    rms = std::sqrt(rms / m.num_vertices());
+    std::printf("[ invariance %s ] max deviation %.3g e, rms %.3g e\n", c.name, worst, rms);
+    EXPECT_LT(worst, 1e-3) << c.name;
+  }
+}
+
+// The kernels work in units of a power of two near the mean edge (float arithmetic is then
+// scale-free): scaling a mesh by 4^k scales the result by 4^k exactly, bit for bit, even at
+// scales where mesh-unit products like l^4 would leave float's range.
+TEST(PsmGeometry, PowerOfFourScalingIsExact) {
+  shapes::Soup s = shapes::cube(8);
+  shapes::jitter(s, 0.02, 5);
+  const psm::Mesh m = shapes::mesh(std::move(s));
+  const Pos in = positions(m), out = run(m, SmoothParams{});
+  const double I[3][3] = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
+  for (const double f : {std::ldexp(1.0, 40), std::ldexp(1.0, -40)}) {
+    const psm::Mesh mt = with_positions(m, transform(in, f, I, D3{}));
+    EXPECT_TRUE(run(mt, SmoothParams{}) == transform(out, f, I, D3{})) << f;
+  }
+}
+
+// ---- boundary, mask ------------------------------------------------------------------------
+
+TEST(PsmRules, BoundaryFixedKeepsBoundaryVerticesAndFreeMovesThem) {
+  shapes::Soup s = shapes::plane(24, 0.2);
+  shapes::jitter(s, 0.01, 13);
+  const psm::Mesh m = shapes::mesh(std::move(s));
+  const Pos in = positions(m);
+  SmoothParams p;
+  psm::SmoothStats st;
+  const Pos fixed = run(m, p, &st);
+  p.boundary = psm::Boundary::free;
+  const Pos free = run(m, p);
+  int boundary = 0, moved_free = 0, moved_interior = 0;
+  for (Index i = 0; i < m.num_vertices(); ++i) {
+    const bool b = m.vertex_flags[i] & psm::kBoundary;
+    if (b) {
+      ++boundary;
+      EXPECT_EQ(at(fixed, i), at(in, i)) << i;
+      moved_free += at(free, i) != at(in, i);
+    } else {
+      moved_interior += at(fixed, i) != at(in, i);
+    }
+  }
+  EXPECT_GT(boundary, 100);
+  EXPECT_EQ(st.fixed_vertices, Index(boundary));
+  EXPECT_EQ(moved_free, boundary);
+  EXPECT_EQ(moved_interior, int(m.num_vertices()) - boundary);
+}
+
+TEST(PsmRules, PinnedVerticesNeverMove) {
+  const psm::Mesh m = shapes::mesh(noisy_torus(40, 20, 0.03));
+  std::vector<std::uint8_t> mask(m.num_vertices());
+  for (Index i = 0; i < m.num_vertices(); ++i) mask[i] = shapes::hash_unit(2, i) > 0.3;
+  SmoothParams p;
+  p.pinned = mask;
+  const Pos in = positions(m), out = run(m, p);
+  int moved = 0;
+  for (Index i = 0; i < m.num_vertices(); ++i) {
+    if (mask[i]) EXPECT_EQ(at(out, i), at(in, i)) << i;
+    else moved += at(out, i) != at(in, i);
+  }
+  EXPECT_GT(moved, 100);
+}
+
+// eq. 15 as printed: a curvature below lambda does not change the metric (G = 1), so a sphere of
+// curvature 1 with lambda = 2 smooths exactly as with lambda = infinity; the continuous variant
+// (G < 1 everywhere) differs.
+TEST(PsmRules, ConductanceThreshold) {
+  const psm::Mesh m = shapes::mesh(shapes::icosphere(3));
+  SmoothParams p;
+  p.iterations = 1;
+  p.lambda = 1e30;
+  const Pos iso = run(m, p);
+  p.lambda = 2.0;
+  EXPECT_TRUE(run(m, p) == iso);
+  p.conductance = psm::Conductance::continuous;
+  EXPECT_FALSE(run(m, p) == iso);
+  p.lambda = 0.5;  // below the curvature: the printed conductance now acts
+  p.conductance = psm::Conductance::printed;
+  EXPECT_FALSE(run(m, p) == iso);
+}
+
+// ---- features ------------------------------------------------------------------------------
+
+// On a noisy cube, PSM keeps the 12 edges sharp: the angle between the normals of the two faces
+// at each edge-crossing mesh edge stays near 90 degrees (measured: mean 77), where uniform
+// Laplacian smoothing with the same iteration count rounds the edges (measured: 29).
+TEST(PsmFeatures, NoisyCubeKeepsSharpEdges) {
+  const int n = 12;
+  const psm::Mesh clean = shapes::mesh(shapes::cube(n));
+  const std::vector<Index> tri = tris(clean);
+  const Pos c = positions(clean);
+  const double e = mean_edge(clean);
+  const psm::Mesh noisy = with_positions(clean, normal_noise(tri, c, 0.15 * e, 17));
+  // Face pairs across the cube's edges: mesh edges whose two faces have orthogonal normals.
+  const auto fn = face_area_vectors(tri, c);
+  std::map<std::pair<Index, Index>, std::vector<Index>> edge_faces;
+  for (Index f = 0; f < tri.size() / 3; ++f)
+    for (int k = 0; k < 3; ++k) {
+      const Index a = tri[3 * f + k], b = tri[3 * f + (k + 1) % 3];
+      edge_faces[std::minmax(a, b)].push_back(f);
+    }
+  std::vector<std::pair<Index, Index>> pairs;
+  for (const auto& [edge, fs] : edge_faces)
+    if (fs.size() == 2 && std::abs(angle_deg(fn[fs[0]], fn[fs[1]]) - 90) < 1) pairs.emplace_back(fs[0], fs[1]);
+  ASSERT_EQ(pairs.size(), 12u * n);
+  auto dihedral = [&](const Pos& p) {
+    const auto f = face_area_vectors(tri, p);
+    double s = 0;
+    for (const auto& [a, b] : pairs) s += angle_deg(f[a], f[b]);
+    return s / double(pairs.size());
+  };
+  const int iterations = SmoothParams{}.iterations;
+  const double before = dihedral(positions(noisy));
+  const double psm_angle = dihedral(run(noisy, SmoothParams{}));
+  const double lap_angle = dihedral(laplacian(noisy, iterations));
+  const Pos ps = run(noisy, SmoothParams{}), lp = laplacian(noisy, iterations);
+  std::printf("[ cube edges ] mean angle across the edges: noisy %.1f, psm %.1f, laplacian %.1f deg;"
+              " normal error noisy %.2f, psm %.2f, laplacian %.2f deg\n",
+              before, psm_angle, lap_angle, normal_error_deg(tri, c, positions(noisy)),
+              normal_error_deg(tri, c, ps), normal_error_deg(tri, c, lp));
+  EXPECT_GT(psm_angle, 70);
+  EXPECT_LT(lap_angle, 45);
+  EXPECT_LT(normal_error_deg(tri, c, ps), 0.5 * normal_error_deg(tri, c, positions(noisy)));
+}
+
+// ---- determinism ----------------------------------------------------------------------------
+
+TEST(PsmDeterminism, ParallelEqualsReferenceForAnyThreadCount) {
+  shapes::Soup s = shapes::torus(1.0, 0.35, 240, 120);  // 28800 vertices: many TBB chunks
+  shapes::jitter(s, 0.004, 31);
+  const psm::Mesh m = shapes::mesh(std::move(s));
+  for (const psm::Kernel k : {psm::Kernel::heat, psm::Kernel::paper}) {
+    SmoothParams p;
+    p.kernel = k;
+    p.iterations = 3;
+    const Pos ref = run_reference(m, p);
+    for (const std::size_t threads : {1u, 2u, 8u}) {
+      tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+      EXPECT_TRUE(run(m, p) == ref) << threads << " threads, kernel " << int(k);
+    }
+    EXPECT_FALSE(ref == positions(m));
+  }
+}
+
+// psm_step (the partition-level entry point) is one iteration of smooth().
+TEST(PsmDeterminism, StepComposesToSmooth) {
+  const psm::Mesh m = shapes::mesh(noisy_torus(40, 20, 0.03));
+  SmoothParams p;
+  p.iterations = 2;
+  const Pos want = run(m, p);
+  const psm::StepParams sp = psm::resolve_step_params(p, mean_edge(m));
+  psm::StepWorkspace ws;
+  Pos a = positions(m), b(a.size());
+  for (int k = 0; k < 2; ++k) {
+    psm::psm_step(psm::view(m), sp, {}, a.x, a.y, a.z, b.x, b.y, b.z, ws);
+    std::swap(a, b);
+  }
+  EXPECT_TRUE(a == want);
+}
+
+// ---- parameters, callbacks -------------------------------------------------------------------
+
+void expect_invalid(const psm::Mesh& m, const SmoothParams& p, const std::string& word,
+                    Pos* out = nullptr) {
+  Pos o(m.num_vertices());
+  Pos& t = out ? *out : o;
+  try {
+    psm::smooth(psm::view(m), p, t.x, t.y, t.z);
+    ADD_FAILURE() << "no exception; expected one naming '" << word << "'";
+  } catch (const psm::InvalidInput& e) {
+    EXPECT_NE(std::string(e.what()).find(word), std::string::npos) << e.what();
+  }
+}
+
+TEST(PsmParams, InvalidParametersThrowBeforeAnyWork) {
+  const psm::Mesh m = shapes::mesh(shapes::icosphere(1));
+  const double nan = std::nan(""), inf = INFINITY;
+  auto with = [](auto f) {
+    SmoothParams p;
+    f(p);
+    return p;
+  };
+  expect_invalid(m, with([](SmoothParams& p) { p.iterations = -1; }), "iterations");
+  for (const double v : {0.0, -1.0, nan, inf}) {
+    expect_invalid(m, with([&](SmoothParams& p) { p.tau_rel = v; }), "tau_rel");
+    expect_invalid(m, with([&](SmoothParams& p) { p.tau = v; }), "tau");
+    expect_invalid(m, with([&](SmoothParams& p) { p.lambda_rel = v; }), "lambda_rel");
+    expect_invalid(m, with([&](SmoothParams& p) { p.lambda = v; }), "lambda");
+  }
+  std::vector<std::uint8_t> mask(m.num_vertices() + 1);
+  expect_invalid(m, with([&](SmoothParams& p) { p.pinned = mask; }), "pinned");
+  Pos shorter(m.num_vertices() - 1);
+  expect_invalid(m, SmoothParams{}, "out_x", &shorter);
+  // Outputs overlapping the input or each other.
+  Pos o(m.num_vertices());
+  Real* in_x = const_cast<Real*>(m.x.data());
+  try {
+    psm::smooth(psm::view(m), SmoothParams{}, {in_x, m.num_vertices()}, o.y, o.z);
+    ADD_FAILURE() << "aliasing the input was accepted";
+  } catch (const psm::InvalidInput& e) {
+    EXPECT_NE(std::string(e.what()).find("overlaps"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(psm::smooth(psm::view(m), SmoothParams{}, o.x, o.x, o.z), psm::InvalidInput);
+  EXPECT_TRUE(positions(m) == positions(shapes::mesh(shapes::icosphere(1))));  // input untouched
+}
+
+TEST(PsmParams, ProgressAndCancellation) {
+  const psm::Mesh m = shapes::mesh(noisy_torus(40, 20, 0.03));
+  SmoothParams p;
+  p.iterations = 5;
+  std::vector<int> seen;
+  p.progress = [&](int k, double t) {
+    seen.push_back(k);
+    EXPECT_GE(t, 0);
+  };
+  psm::SmoothStats st;
+  run(m, p, &st);
+  EXPECT_EQ(seen, (std::vector<int>{1, 2, 3, 4, 5}));
+  EXPECT_EQ(st.iterations_run, 5);
+  EXPECT_GT(st.max_displacement, 0);
+  // Cancel before the third iteration: Cancelled, and the output holds iteration 2.
+  SmoothParams q;
+  q.iterations = 2;
+  const Pos two = run(m, q);
+  int polls = 0;
+  p.progress = nullptr;
+  p.cancel = [&] { return ++polls == 3; };
+  Pos o(m.num_vertices());
+  EXPECT_THROW(psm::smooth(psm::view(m), p, o.x, o.y, o.z), psm::Cancelled);
+  EXPECT_TRUE(o == two);
+}
+
+// ---- degenerate input ------------------------------------------------------------------------
+
+TEST(PsmDegenerate, FiniteOutputAndIsolatedVerticesStay) {
+  // Sphere + isolated vertex + a zero-area face at the surface + a duplicate face + a bow-tie.
+  shapes::Soup s = shapes::icosphere(2);
+  shapes::jitter(s, 0.01, 3);
+  const Index iso = s.add(3, 3, 3);
+  const Index v0 = s.tri[0], v1 = s.tri[1];
+  const Index twin = s.add(s.x[v0], s.y[v0], s.z[v0]);
+  s.face(v0, v1, twin);                    // zero area
+  s.face(s.tri[3], s.tri[4], s.tri[5]);    // duplicate face
+  const Index base = s.num_vertices();
+  const shapes::Soup bt = shapes::bowtie();
+  for (Index i = 0; i < bt.num_vertices(); ++i) s.add(bt.x[i] + 4, bt.y[i], bt.z[i]);
+  for (const Index c : bt.tri) s.tri.push_back(base + c);
+  const Index line = s.num_vertices();  // a separate collinear face: zero area for ever
+  s.add(5, 0, 0), s.add(6, 0, 0), s.add(7, 0, 0);
+  s.face(line, line + 1, line + 2);
+  const psm::Mesh m = shapes::mesh(s);
+  for (const psm::Boundary b : {psm::Boundary::fixed, psm::Boundary::free}) {
+    SmoothParams p;
+    p.boundary = b;
+    const Pos o = run(m, p);
+    EXPECT_TRUE(all_finite(o));
+    EXPECT_EQ(at(o, iso), at(positions(m), iso));
+    for (Index k = 0; k < 3; ++k) EXPECT_EQ(at(o, line + k), at(positions(m), line + k));
+    // The twin's only face has no area in the first iteration (later v0 has moved off it).
+    p.iterations = 1;
+    EXPECT_EQ(at(run(m, p), twin), at(positions(m), twin));
+  }
+  // Empty mesh, a single triangle, a mesh whose vertices all coincide.
+  const psm::Mesh empty = psm::build_mesh(std::vector<Real>{}, {}, {}, {});
+  Pos none;
+  EXPECT_NO_THROW(psm::smooth(psm::view(empty), SmoothParams{}, none.x, none.y, none.z));
+  const psm::Mesh one = psm::build_mesh({0, 1, 0}, {0, 0, 1}, {0, 0, 0}, {0, 1, 2});
+  for (const psm::Boundary b : {psm::Boundary::fixed, psm::Boundary::free}) {
+    SmoothParams p;
+    p.boundary = b;
+    const Pos o = run(one, p);
+    EXPECT_TRUE(all_finite(o));
+    for (Index i = 0; i < 3; ++i) EXPECT_EQ(o.z[i], 0.0f);
+  }
+  const psm::Mesh point = psm::build_mesh({1, 1, 1}, {2, 2, 2}, {3, 3, 3}, {0, 1, 2});
+  EXPECT_TRUE(run(point, SmoothParams{}) == positions(point));
+}
+
+// Extreme but finite coordinates: nothing non-finite leaves smooth().
+TEST(PsmDegenerate, ExtremeScalesStayFinite) {
+  for (const double scale : {1e-15, 1e15}) {
+    shapes::Soup s = shapes::cube(6, scale);
+    shapes::jitter(s, 0.02 * scale, 2);
+    const psm::Mesh m = shapes::mesh(std::move(s));
+    EXPECT_TRUE(all_finite(run(m, SmoothParams{}))) << scale;
+  }
+}
+
+// ---- real data -------------------------------------------------------------------------------
+
+// fandisk with Gaussian noise of 0.3 e along the normals: with the default parameters the mean
+// face-normal error drops from about 28 degrees to below 5, and Ev to below 0.1 e.
+TEST(PsmRealData, FandiskDefaults) {
+  PSM_REQUIRE_DATA();
+  Pos clean;
+  std::vector<Index> tri;
+  ASSERT_TRUE(read_data_ply((psm::test::data_dir() / "fandisk.ply").string(), clean, tri));
+  const psm::Mesh cm = psm::build_mesh(clean.x, clean.y, clean.z, tri);
+  const double e = mean_edge(cm);
+  const Pos noisy = normal_noise(tri, clean, 0.3 * e, 1);
+  const psm::Mesh nm = psm::build_mesh(noisy.x, noisy.y, noisy.z, tri);
+  psm::SmoothStats st;
+  const Pos out = run(nm, SmoothParams{}, &st);
+  const Surface surf(tri, clean, 2 * e);
+  const double ne0 = normal_error_deg(tri, clean, noisy), ne1 = normal_error_deg(tri, clean, out);
+  const double ev0 = ev(tri, surf, noisy) / e, ev1 = ev(tri, surf, out) / e;
+  std::printf("[ fandisk ] e = %.5f; normal error %.2f -> %.2f deg; Ev %.4f -> %.4f e; "
+              "%.3f s, %llu unusable\n",
+              e, ne0, ne1, ev0, ev1, st.seconds, static_cast<unsigned long long>(st.unusable));
+  EXPECT_GT(ne0, 25);
+  EXPECT_LT(ne1, 5);
+  EXPECT_LT(ev1, 0.1);
+}
+
+}  // namespace
