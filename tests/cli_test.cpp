@@ -32,12 +32,12 @@ std::string slurp(const fs::path& p) {
 
 // Runs `psm ARGS` through the shell, capturing stdout and stderr.
 CliRun psm_run(const std::string& args) {
-  const char* bin = std::getenv("PSM_BINARY");
-  EXPECT_NE(bin, nullptr) << "PSM_BINARY is set by ctest";
+  const char* env = std::getenv("PSM_BINARY");
+  const char* bin = env ? env : PSM_BINARY_PATH;
   const fs::path dir = fs::temp_directory_path();
   const std::string tag = std::to_string(::getpid());
   const fs::path out = dir / ("psm_cli_out_" + tag), err = dir / ("psm_cli_err_" + tag);
-  const std::string cmd = std::string(bin ? bin : "psm") + " " + args + " > " + out.string() +
+  const std::string cmd = std::string(bin) + " " + args + " > " + out.string() +
                           " 2> " + err.string() + " < /dev/null";
   CliRun r;
   const int raw = std::system(cmd.c_str());
@@ -160,10 +160,69 @@ TEST(Cli, ConvertRoundTripAndProtectsInput) {
     EXPECT_EQ(e.path().filename().string().find(".tmp"), std::string::npos) << e.path();
 }
 
+TEST(Cli, SmoothNoiseEvalPipeline) {
+  const fs::path dir = psm::test::scratch_dir("cli_smooth");
+  auto soup = psm::shapes::cube(12);
+  psm::io::write_mesh((dir / "clean.ply").string(), soup.x, soup.y, soup.z, soup.tri);
+  const std::string clean = (dir / "clean.ply").string(), noisy = (dir / "noisy.ply").string();
+  CliRun r = psm_run("noise " + clean + " -o " + noisy + " --sigma 0.3 --seed 5 --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_GT(nlohmann::json::parse(r.out)["sigma"].get<double>(), 0.0);
+
+  // Smoothing with 1 and 2 threads writes the same bytes; --json has the SPEC 5 keys.
+  const std::string s1 = (dir / "s1.ply").string(), s2 = (dir / "s2.ply").string();
+  r = psm_run("smooth " + noisy + " -o " + s1 + " --threads 1 --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  for (const char* key : {"vertices", "faces", "iterations", "seconds", "threads"})
+    EXPECT_TRUE(j.contains(key)) << key;
+  EXPECT_EQ(j["threads"], 1);
+  EXPECT_EQ(j["iterations"], 8);
+  r = psm_run("smooth " + noisy + " -o " + s2 + " --threads 2 -n 8 --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(slurp(s1), slurp(s2));
+
+  // Smoothing brings the mesh closer to the clean one than the noise left it.
+  r = psm_run("eval " + clean + " " + noisy + " --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto before = nlohmann::json::parse(r.out);
+  r = psm_run("eval " + clean + " " + s1 + " --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto after = nlohmann::json::parse(r.out);
+  for (const char* key : {"ev", "ev_rel", "normal_error_deg", "hausdorff", "volume_change"})
+    EXPECT_TRUE(after.contains(key)) << key;
+  EXPECT_LT(after["normal_error_deg"].get<double>(), 0.5 * before["normal_error_deg"].get<double>());
+  EXPECT_LT(after["ev"].get<double>(), before["ev"].get<double>());
+
+  // Every baseline runs through the same command.
+  for (const char* m : {"laplacian", "taubin", "hc", "bilateral", "nim", "mcf"}) {
+    r = psm_run("smooth " + noisy + " -o " + (dir / "b.obj").string() + " --method " + m +
+                " -n 2 --json");
+    EXPECT_EQ(r.status, 0) << m << ": " << r.err;
+  }
+
+  // Bad parameters: a clear error, no output written.
+  r = psm_run("smooth " + noisy + " -o " + (dir / "bad.ply").string() + " --tau-rel -1");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_EQ(r.err.rfind("psm: error: ", 0), 0u) << r.err;
+  EXPECT_FALSE(fs::exists(dir / "bad.ply"));
+  r = psm_run("smooth " + noisy + " -o " + (dir / "bad.ply").string() + " --tau 1 --tau-rel 1");
+  EXPECT_EQ(r.status, 1);
+  r = psm_run("smooth " + noisy + " -o " + noisy);
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("--overwrite-input"), std::string::npos) << r.err;
+}
+
 TEST(Cli, DemoRuns) {
-  const CliRun r = psm_run("demo");
-  EXPECT_EQ(r.status, 0) << r.err;
-  EXPECT_FALSE(r.out.empty());
+  const CliRun r = psm_run("demo --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  // The main job does its job: PSM removes most of the noise and beats the uniform Laplacian.
+  EXPECT_LT(j["psm"]["normal_error_deg"].get<double>(),
+            0.3 * j["noisy"]["normal_error_deg"].get<double>());
+  EXPECT_LT(j["psm"]["normal_error_deg"].get<double>(),
+            j["laplacian"]["normal_error_deg"].get<double>());
+  EXPECT_LT(j["psm"]["ev_rel"].get<double>(), j["laplacian"]["ev_rel"].get<double>());
 }
 
 }  // namespace
