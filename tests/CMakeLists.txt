@@ -40,6 +40,8 @@ psm_test_executable(psm_cli_tests
 add_dependencies(psm_cli_tests psm)
 find_package(nlohmann_json 3 REQUIRED)
 target_link_libraries(psm_cli_tests PRIVATE nlohmann_json::nlohmann_json)
+# The program under test (ctest also sets PSM_BINARY, which wins when present).
+target_compile_definitions(psm_cli_tests PRIVATE PSM_BINARY_PATH="$<TARGET_FILE:psm>")
 
 # The exported CMake package: install into a scratch prefix, then configure and build a small
 # consumer project against it, so the export cannot silently break.
