@@ -12,6 +12,7 @@ option(PSM_INSTALL     "Install the libraries and CMake package" ${PROJECT_IS_TO
 option(PSM_NATIVE      "Compile the engine with -march=native"   OFF)
 option(PSM_WERROR      "Treat warnings as errors"                OFF)
 option(PSM_BENCH_PEERS "Benchmark against OpenMesh and VTK when found" OFF)
+option(PSM_BUILD_FUZZERS "Build the libFuzzer targets in fuzz/ (clang only)" OFF)
 set(PSM_SANITIZE "" CACHE STRING
     "Sanitizers for every psm target: '', 'address,undefined', 'thread' or 'fuzzer' (clang)")
 
@@ -26,9 +27,11 @@ find_package(Threads REQUIRED)
 find_package(TBB REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(nanoflann REQUIRED)
+find_package(PNG REQUIRED)  # psm::render writes PNG through libpng
 
 add_subdirectory(engine)
 add_subdirectory(io)
+add_subdirectory(render)
 if(PSM_BUILD_CLI)
   add_subdirectory(cli)
 endif()
@@ -49,15 +52,21 @@ endif()
 if(PSM_BUILD_BENCH)
   add_subdirectory(bench)
 endif()
+if(PSM_BUILD_FUZZERS)
+  enable_testing()
+  add_subdirectory(fuzz)
+endif()
 
 if(PSM_INSTALL)
-  install(TARGETS psm_engine psm_io EXPORT psmTargets
+  install(TARGETS psm_engine psm_io psm_render EXPORT psmTargets
           ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
           LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
           RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
   install(DIRECTORY engine/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/psm/engine
           FILES_MATCHING PATTERN "*.hpp" PATTERN "detail" EXCLUDE)
   install(DIRECTORY io/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/psm/io
+          FILES_MATCHING PATTERN "*.hpp" PATTERN "detail" EXCLUDE)
+  install(DIRECTORY render/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/psm/render
           FILES_MATCHING PATTERN "*.hpp" PATTERN "detail" EXCLUDE)
   if(PSM_BUILD_CLI)
     install(TARGETS psm RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

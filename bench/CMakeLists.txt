@@ -12,3 +12,5 @@ psm_benchmark(bench_psm bench_psm.cpp)
 psm_benchmark(bench_io bench_io.cpp)
 psm_benchmark(bench_metrics bench_metrics.cpp)
 psm_benchmark(bench_baselines bench_baselines.cpp)
+
+add_subdirectory(quality)  # the quality experiment (psm_quality, docs/QUALITY.md)

@@ -97,8 +97,9 @@ void one_million(benchmark::internal::Benchmark* b) {
   b->ArgsProduct({{1000}, {1, 2}})->ArgNames({"side", "threads"});
   b->UseRealTime()->Unit(benchmark::kMillisecond);
 }
-// Sparse Cholesky's fill-in grows faster than V (about 3 s per factorisation at 100k vertices
-// and 100 s at 1M on a 2-core VM), so 100k vertices are measured too.
+// Sparse Cholesky's fill-in grows faster than V (about 2 s per factorisation at 100k vertices
+// and 80 s at 1M on the shared 2-core VM this was written on), so 100k vertices are measured
+// too.
 void hundred_k_and_one_million(benchmark::internal::Benchmark* b) {
   b->ArgsProduct({{316, 1000}, {1, 2}})->ArgNames({"side", "threads"});
   b->UseRealTime()->Unit(benchmark::kMillisecond);

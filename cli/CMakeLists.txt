@@ -10,8 +10,9 @@ add_executable(psm
   cmd_eval.cpp
   cmd_noise.cpp
   cmd_smooth.cpp
+  cmd_render.cpp
 )
 psm_target(psm)
 target_include_directories(psm PRIVATE ${PROJECT_SOURCE_DIR})
-target_link_libraries(psm PRIVATE psm::engine psm::io TBB::tbb CLI11::CLI11
+target_link_libraries(psm PRIVATE psm::engine psm::io psm::render TBB::tbb CLI11::CLI11
                       nlohmann_json::nlohmann_json)

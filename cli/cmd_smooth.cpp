@@ -91,36 +91,36 @@ void run(const Opts& o) {
     BaselineStats s;
     if (o.method == "laplacian") {
       LaplacianParams p;
-      set_control(p, o, o.iterations.value_or(kDefaultLaplacianIterations));
+      set_control(p, o, o.iterations.value_or(LaplacianParams{}.iterations));
       if (o.step) p.lambda = *o.step;
       s = laplacian_smooth(v, p, ox, oy, oz);
     } else if (o.method == "taubin") {
       TaubinParams p;
-      set_control(p, o, o.iterations.value_or(kDefaultLaplacianIterations));
+      set_control(p, o, o.iterations.value_or(TaubinParams{}.iterations));
       if (o.step) p.lambda = *o.step;
       if (o.mu) p.mu = *o.mu;
       s = taubin_smooth(v, p, ox, oy, oz);
     } else if (o.method == "hc") {
       HcParams p;
-      set_control(p, o, o.iterations.value_or(kDefaultLaplacianIterations));
+      set_control(p, o, o.iterations.value_or(HcParams{}.iterations));
       if (o.hc_alpha) p.alpha = *o.hc_alpha;
       if (o.hc_beta) p.beta = *o.hc_beta;
       s = hc_smooth(v, p, ox, oy, oz);
     } else if (o.method == "bilateral") {
       BilateralParams p;
-      set_control(p, o, o.iterations.value_or(kDefaultBilateralIterations));
+      set_control(p, o, o.iterations.value_or(BilateralParams{}.iterations));
       p.sigma_c_rel = o.sigma_c_rel;
       p.sigma_s_rel = o.sigma_s_rel;
       s = bilateral_smooth(v, p, ox, oy, oz);
     } else if (o.method == "nim") {
       NimParams p;
-      set_control(p, o, o.iterations.value_or(1));
+      set_control(p, o, o.iterations.value_or(NimParams{}.iterations));
       if (o.sigma_f_rel) p.sigma_f_rel = *o.sigma_f_rel;
       if (o.sigma_g_rel) p.sigma_g_rel = *o.sigma_g_rel;
       s = nim_smooth(v, p, ox, oy, oz);
     } else if (o.method == "mcf") {
       McfParams p;
-      set_control(p, o, o.iterations.value_or(kDefaultMcfIterations));
+      set_control(p, o, o.iterations.value_or(McfParams{}.iterations));
       if (o.dt_rel) p.time_step_rel = *o.dt_rel;
       s = mcf_smooth(v, p, ox, oy, oz);
     }
@@ -151,8 +151,14 @@ void add_smooth(CLI::App& app) {
   sub->add_option("--method", o->method, "Smoother")
       ->check(CLI::IsMember({"psm", "laplacian", "taubin", "hc", "bilateral", "nim", "mcf"}))
       ->capture_default_str();
-  sub->add_option("-n,--iterations", o->iterations,
-                  "Iterations (default: psm 8, laplacian/taubin/hc/mcf 10, bilateral 5, nim 1)");
+  const std::string defaults =
+      "Iterations (default: psm " + std::to_string(SmoothParams{}.iterations) + ", laplacian " +
+      std::to_string(LaplacianParams{}.iterations) + ", taubin " +
+      std::to_string(TaubinParams{}.iterations) + ", hc " + std::to_string(HcParams{}.iterations) +
+      ", bilateral " + std::to_string(BilateralParams{}.iterations) + ", nim " +
+      std::to_string(NimParams{}.iterations) + ", mcf " + std::to_string(McfParams{}.iterations) +
+      ")";
+  sub->add_option("-n,--iterations", o->iterations, defaults);
   auto* tr = sub->add_option("--tau-rel", o->tau_rel, "psm: tau in mean edge lengths^2 (0.5)");
   auto* ta = sub->add_option("--tau", o->tau, "psm: absolute tau (mesh units^2)");
   tr->excludes(ta);

@@ -38,5 +38,6 @@ void add_demo(CLI::App& app);
 void add_smooth(CLI::App& app);
 void add_noise(CLI::App& app);
 void add_eval(CLI::App& app);
+void add_render(CLI::App& app);
 
 }  // namespace psm::cli

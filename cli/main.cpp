@@ -12,6 +12,7 @@ int main(int argc, char** argv) {
   psm::cli::add_smooth(app);
   psm::cli::add_noise(app);
   psm::cli::add_eval(app);
+  psm::cli::add_render(app);
   psm::cli::add_info(app);
   psm::cli::add_convert(app);
   psm::cli::add_demo(app);

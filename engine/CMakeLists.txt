@@ -32,3 +32,9 @@ target_compile_options(psm_engine PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-ffp-co
 if(PSM_NATIVE)
   target_compile_options(psm_engine PRIVATE -march=native)
 endif()
+# The PSM and curvature kernels: -fno-math-errno lets std::sqrt compile to the instruction (and
+# vectorise), -fno-trapping-math lets GCC if-convert float selects. Neither changes a value (no
+# -ffast-math; -ffp-contract=off above still applies).
+set_source_files_properties(psm.cpp curvature.cpp detail/curvature_kernels.cpp
+    detail/psm_kernels.cpp
+    PROPERTIES COMPILE_OPTIONS "$<$<CXX_COMPILER_ID:GNU,Clang>:-fno-math-errno;-fno-trapping-math>")

@@ -13,8 +13,11 @@
 // vf_slots) in increasing face order. Slot (i, j) and slot (j, i) therefore add the same numbers
 // in the same order: W is exactly symmetric. The matrix is written straight into Eigen's
 // compressed column storage (its pattern is the CSR ring plus the diagonal, restricted to the
-// moving vertices), in parallel; only the solve is serial.
+// moving vertices), in parallel; only the solve is serial. Large arrays are Buffer<T> (huge
+// pages, no zero fill): first-touch page faults were most of the first iteration's time.
 #include "engine/mcf.hpp"
+
+#include "engine/buffer.hpp"
 
 #include <Eigen/IterativeLinearSolvers>
 #include <Eigen/SparseCholesky>
@@ -66,7 +69,8 @@ class McfSystem {
                       [&](const auto& r) { vertex_range(r.begin(), r.end()); });
     // The moving set: movable and with area. Its pattern changes only when a ring's area
     // appears or vanishes, so the symbolic analysis is usually done once.
-    std::vector<Index> col(nv);
+    Buffer<Index>& col = col_next_;  // reused: no allocation in later iterations
+    col.resize(nv);
     Index n = 0;
     std::uint64_t left_out = 0;
     for (Index i = 0; i < nv; ++i) {
@@ -75,7 +79,7 @@ class McfSystem {
       col[i] = moving ? n++ : kNone;
     }
     if (col != col_ || !have_pattern_) {
-      col_ = std::move(col);
+      col_.swap(col);
       n_ = n;
       build_pattern();
       have_pattern_ = true;
@@ -97,7 +101,12 @@ class McfSystem {
     std::uint64_t bad = 0;
     if (n_ > 0) {
       // Right-hand side A X plus the known (kept) neighbours moved over: + dt w_ij X_j.
-      Eigen::MatrixXd rhs(n_, 3), guess(n_, 3);
+      // Members, resized only when the moving set changes: large fresh allocations would be
+      // page-faulted in again every iteration.
+      Eigen::MatrixXd& rhs = rhs_;
+      Eigen::MatrixXd& guess = guess_;
+      Eigen::MatrixXd& sol = sol_;
+      rhs.resize(n_, 3), guess.resize(n_, 3), sol.resize(n_, 3);
       tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kGrain), [&](const auto& r) {
         for (Index i = r.begin(); i < r.end(); ++i) {
           const Index c = col_[i];
@@ -113,7 +122,6 @@ class McfSystem {
           }
         }
       });
-      Eigen::MatrixXd sol;
       bool ok = false;
       if (solver_ == McfSolver::ldlt) {
         if (ldlt_.info() == Eigen::Success) {
@@ -121,7 +129,6 @@ class McfSystem {
           ok = ldlt_.info() == Eigen::Success;
         }
       } else {
-        sol.resize(n_, 3);
         for (int d = 0; d < 3; ++d) sol.col(d) = cg_.solveWithGuess(rhs.col(d), guess.col(d));
         ok = true;  // a capped CG run still returns its (finite-checked) iterate
       }
@@ -285,15 +292,17 @@ class McfSystem {
   const MeshView& m_;
   const std::uint8_t* keep_;
   McfSolver solver_;
-  std::vector<double> cot_, farea_;  // 3 #F, #F
-  std::vector<double> w_;            // #E2 half cotangent sums per ring slot
-  std::vector<double> wsum_, area_;  // #V
-  std::vector<Index> col_;           // #V: column of a moving vertex, or kNone
-  Index n_ = 0;                      // moving vertices
+  Buffer<double> cot_, farea_;    // 3 #F, #F
+  Buffer<double> w_;              // #E2 half cotangent sums per ring slot
+  Buffer<double> wsum_, area_;    // #V
+  Buffer<Index> col_;             // #V: column of a moving vertex, or kNone
+  Buffer<Index> col_next_;        // #V: the same, being rebuilt
+  Eigen::MatrixXd rhs_, guess_, sol_;  // #moving x 3
+  Index n_ = 0;                        // moving vertices
   bool have_pattern_ = false, analyzed_ = false;
   SpMat mat_;
-  std::vector<Index> entry_slot_;        // per stored entry
-  std::vector<Index> entry_col_vertex_;  // per column: its vertex
+  Buffer<Index> entry_slot_;        // per stored entry
+  Buffer<Index> entry_col_vertex_;  // per column: its vertex
   Eigen::SimplicialLDLT<SpMat, Eigen::Lower> ldlt_;
   Eigen::ConjugateGradient<SpMat, Eigen::Lower | Eigen::Upper> cg_;
 };

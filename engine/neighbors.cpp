@@ -6,6 +6,8 @@
 // (index, distance) pairs to allocate and sort by distance), then they are sorted by index.
 #include "engine/neighbors.hpp"
 
+#include "engine/buffer.hpp"
+
 #include <nanoflann.hpp>
 
 #include <algorithm>
@@ -19,7 +21,7 @@ namespace {
 
 // nanoflann's dataset interface over SoA coordinates (float storage, double arithmetic).
 struct SoaCloud {
-  std::vector<Real> x, y, z;
+  Buffer<Real> x, y, z;  // huge pages, no zero fill
   std::size_t kdtree_get_point_count() const { return x.size(); }
   double kdtree_get_pt(Index i, std::size_t d) const {
     return d == 0 ? double(x[i]) : d == 1 ? double(y[i]) : double(z[i]);

@@ -16,6 +16,7 @@
 // a fixed order and the result does not depend on the thread count.
 #include "engine/nim.hpp"
 
+#include "engine/buffer.hpp"
 #include "engine/neighbors.hpp"
 
 #include <tbb/blocked_range.h>
@@ -35,10 +36,10 @@ namespace {
 
 constexpr Index kGrain = 1024;  // vertices per task (each runs a kd-tree query)
 
-struct Faces {
-  std::vector<Real> cx, cy, cz;  // #F centroids
-  std::vector<Real> area;        // #F
-  std::vector<Real> nx, ny, nz;  // #F unit normals (mollified or own), 0 when undefined
+struct Faces {  // Buffer: huge pages, no zero fill (every entry is written by a face pass)
+  Buffer<Real> cx, cy, cz;  // #F centroids
+  Buffer<Real> area;        // #F
+  Buffer<Real> nx, ny, nz;  // #F unit normals (mollified or own), 0 when undefined
 
   void resize(Index nf) {
     for (auto* v : {&cx, &cy, &cz, &area, &nx, &ny, &nz}) v->resize(nf);
@@ -182,7 +183,7 @@ BaselineStats nim_smooth(const MeshView& mesh, const NimParams& params, Span<Rea
 
   const Index nv = mesh.num_vertices(), nf = mesh.num_faces();
   Faces faces;
-  std::vector<Real> moll;  // 3 #V mollified positions
+  Buffer<Real> moll;  // 3 #V mollified positions
   tbb::enumerable_thread_specific<Scratch> scratch;
   detail::run_jacobi(
       mesh, params.iterations, params, out_x, out_y, out_z,

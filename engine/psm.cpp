@@ -13,7 +13,8 @@
 //   1. vertex normals and frames (vertices; curvature_kernels)
 //   2. face records              (faces;    curvature_kernels, vectorised over blocks of faces)
 //   3. curvature, metric, alpha  (vertices; psm_kernels::metric_range)
-//   4. Jacobi update             (vertices; psm_kernels::update_range)
+//   4. Jacobi update             (vertices; psm_kernels::update_range), run on each chunk right
+//                                after pass 3 on the same chunk (one parallel loop for both)
 // Each pass reads the previous passes and iteration k's positions and writes only its own slots,
 // so the result is bitwise identical for any thread count and equal to the serial reference,
 // which calls the same range functions once over the whole range.
@@ -44,7 +45,7 @@ struct StepWorkspace::Impl {
   Buffer<detail::FaceRecord> faces;     // #F
   Buffer<detail::VertexMetric> metric;  // #V
   Buffer<Real> alpha;                   // #E2
-  tbb::affinity_partitioner ap_frames, ap_faces, ap_metric, ap_update;
+  tbb::affinity_partitioner ap_frames, ap_faces, ap_metric;
 
   void size_for(const MeshView& m) {
     frames.resize(m.num_vertices());
@@ -143,9 +144,9 @@ Index sum_range(bool parallel, Index n, tbb::affinity_partitioner& ap, F&& f) {
       [](Index a, Index b) { return a + b; }, ap);
 }
 
-// Passes 1-3 (everything the update needs) at positions p.
-Index prepare(const MeshView& topo, const detail::StepConsts& c, const std::uint8_t* pinned,
-              const detail::Coords& p, StepWorkspace::Impl& w, bool parallel) {
+// Passes 1-2 (frames, face records) at positions p.
+void prepare_faces(const MeshView& topo, const detail::StepConsts& c, const detail::Coords& p,
+                   StepWorkspace::Impl& w, bool parallel) {
   const Index nv = topo.num_vertices(), nf = topo.num_faces();
   w.size_for(topo);
   detail::FramesOut fo = w.frames.data();
@@ -155,9 +156,17 @@ Index prepare(const MeshView& topo, const detail::StepConsts& c, const std::uint
   detail::FaceRecord* faces = w.faces.data();
   for_range(parallel, nf, w.ap_faces,
             [&](Index b, Index e) { detail::faces_range(topo, fr, c.s, b, e, faces); });
+}
+
+// Passes 1-3 (everything the update needs) at positions p.
+Index prepare(const MeshView& topo, const detail::StepConsts& c, const std::uint8_t* pinned,
+              const detail::Coords& p, StepWorkspace::Impl& w, bool parallel) {
+  prepare_faces(topo, c, p, w, parallel);
+  const detail::Frames fr = w.frames.data();
+  const detail::FaceRecord* faces = w.faces.data();
   detail::VertexMetric* metric = w.metric.data();
   Real* alpha = w.alpha.data();
-  return sum_range(parallel, nv, w.ap_metric, [&](Index b, Index e) {
+  return sum_range(parallel, topo.num_vertices(), w.ap_metric, [&](Index b, Index e) {
     return detail::metric_range(topo, c, pinned, fr, faces, b, e, metric, alpha);
   });
 }
@@ -169,14 +178,23 @@ StepStats step(const MeshView& topo, const StepParams& params, Span<const std::u
   const detail::StepConsts c = detail::step_consts(params);
   const detail::Coords p{x.data(), y.data(), z.data()};
   StepStats st;
-  st.unusable = prepare(topo, c, pinned.empty() ? nullptr : pinned.data(), p, w, parallel);
-  const detail::VertexMetric* metric = w.metric.data();
-  const Real* alpha = w.alpha.data();
+  prepare_faces(topo, c, p, w, parallel);
+  // Passes 3 and 4 fused per chunk: the update of vertex i reads only i's own metric record and
+  // i's own ring of alpha slots, which metric_range writes for the same chunk just before, so
+  // the chunk's metric and alpha are still in cache (no round trip through memory) and the
+  // result is exactly that of two separate passes.
+  const detail::Frames fr = w.frames.data();
+  const detail::FaceRecord* faces = w.faces.data();
+  detail::VertexMetric* metric = w.metric.data();
+  Real* alpha = w.alpha.data();
+  const std::uint8_t* pin = pinned.empty() ? nullptr : pinned.data();
   Real* px = ox.data();
   Real* py = oy.data();
   Real* pz = oz.data();
-  for_range(parallel, topo.num_vertices(), w.ap_update, [&](Index b, Index e) {
+  st.unusable = sum_range(parallel, topo.num_vertices(), w.ap_metric, [&](Index b, Index e) {
+    const Index u = detail::metric_range(topo, c, pin, fr, faces, b, e, metric, alpha);
     detail::update_range(topo, c, metric, alpha, p, b, e, px, py, pz);
+    return u;
   });
   return st;
 }

@@ -24,6 +24,13 @@ psm_test_executable(psm_engine_tests
   mcf_test.cpp
 )
 
+# The quality experiment in small (bench/quality: its method table and driver, compiled in).
+psm_test_executable(psm_quality_tests
+  quality_test.cpp
+  ${PROJECT_SOURCE_DIR}/bench/quality/methods.cpp
+  ${PROJECT_SOURCE_DIR}/bench/quality/experiment.cpp
+)
+
 # IO: every reader and writer, real data, invalid files, corruption sweep.
 psm_test_executable(psm_io_tests
   io_roundtrip_test.cpp
@@ -42,6 +49,14 @@ find_package(nlohmann_json 3 REQUIRED)
 target_link_libraries(psm_cli_tests PRIVATE nlohmann_json::nlohmann_json)
 # The program under test (ctest also sets PSM_BINARY, which wins when present).
 target_compile_definitions(psm_cli_tests PRIVATE PSM_BINARY_PATH="$<TARGET_FILE:psm>")
+
+# Render: rasteriser, cameras, figures, PNG output (decoded with libpng) and `psm render`.
+psm_test_executable(psm_render_tests
+  render_test.cpp
+)
+add_dependencies(psm_render_tests psm)
+target_link_libraries(psm_render_tests PRIVATE psm::render PNG::PNG)
+target_compile_definitions(psm_render_tests PRIVATE PSM_BINARY_PATH="$<TARGET_FILE:psm>")
 
 # The exported CMake package: install into a scratch prefix, then configure and build a small
 # consumer project against it, so the export cannot silently break.

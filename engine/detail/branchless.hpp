@@ -11,10 +11,13 @@
 #include <bit>
 #include <cstdint>
 
-// The update pass is also compiled for AVX2 and picked at load time (GCC/Clang function
-// multiversioning on x86-64; measured 15-20% faster here). Results do not depend on the clone:
-// the loops use only IEEE-exact operations without contraction, whatever the vector width. (The
-// face pass is not cloned: its AVX2 and AVX-512 builds measured 3-4x slower than SSE2 here.)
+// The frames, face and update passes are also compiled for AVX2 and picked at load time (GCC/Clang
+// function multiversioning on x86-64). Results do not depend on the clone: the loops use only
+// IEEE-exact operations without contraction, whatever the vector width. The vectorised helpers
+// a cloned range function calls must be inlined into it ([[gnu::always_inline]]): an out-of-line
+// helper is compiled once, for the default target, and every clone would call that one.
+// Measured (callgrind, 100k-vertex torus): the face pass 718 -> 382 instructions per vertex, the
+// update 457 -> 349; Google Benchmark CPU time of the face pass at 1M vertices 62 -> 42 ms.
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__)) && !defined(PSM_NO_CLONES)
 #define PSM_VECTOR_CLONES __attribute__((target_clones("avx2", "default")))
 #else

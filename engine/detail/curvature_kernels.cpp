@@ -42,7 +42,7 @@ struct CornerBlock {
   alignas(64) float a[3][kCorners], b[3][kCorners], w[3][kCorners];
 };
 
-inline void corner_normals(CornerBlock& B, Index n, float s) {
+[[gnu::always_inline]] inline void corner_normals(CornerBlock& B, Index n, float s) {
   for (Index t = 0; t < n; ++t) {
     const float ax = B.a[0][t] * s, ay = B.a[1][t] * s, az = B.a[2][t] * s;
     const float bx = B.b[0][t] * s, by = B.b[1][t] * s, bz = B.b[2][t] * s;
@@ -97,6 +97,7 @@ inline void tangent_axis(const CornerBlock& B, Index t0, Index t1, float s, cons
 
 }  // namespace
 
+PSM_VECTOR_CLONES
 void frames_range(const MeshView& topo, const Coords& p, float s, Index begin, Index end,
                   FramesOut out) {
   const Index* tri = topo.triangles.data();
@@ -165,7 +166,7 @@ struct Block {
 };
 
 // SPEC 2.2, 2.4, 2.5 for face j of the block, everything in scaled units.
-inline void face_math(Block& B, int j, float s) {
+[[gnu::always_inline]] inline void face_math(Block& B, int j, float s) {
   const float(&in)[27][kBlock] = B.in;
   float p[3][3], nv[3][3], uv[3][3];
   for (int k = 0; k < 3; ++k)
@@ -276,6 +277,7 @@ inline void face_math(Block& B, int j, float s) {
 
 }  // namespace
 
+PSM_VECTOR_CLONES
 void faces_range(const MeshView& topo, Frames fr, float s, Index begin, Index end,
                  FaceRecord* faces) {
   const Index* tri = topo.triangles.data();

@@ -27,71 +27,156 @@ StepConsts step_consts(const StepParams& p) {
   return c;
 }
 
+namespace {
+
+// The metric pass runs over blocks of vertices: a scalar loop gathers each vertex's incident
+// corners (the sums of vertex_curvature and the alpha slots), a branch-free loop over the block
+// that the compiler vectorises diagonalises the tensors and forms the metrics, and a scalar loop
+// applies the keep rules. The per-vertex arithmetic is that of vertex_curvature() and of the
+// metric formula, operation for operation (branches become selects of values computed with the
+// same operations), so the result is bitwise that of a plain per-vertex loop.
+constexpr int kVertexBlock = 64;
+
+struct MetricBlock {
+  alignas(64) float P[kVertexBlock], ku[kVertexBlock], kuv[kVertexBlock], kv[kVertexBlock];
+  alignas(64) float n[3][kVertexBlock], u[3][kVertexBlock];
+  alignas(64) float m[6][kVertexBlock];
+  alignas(64) Mask bad[kVertexBlock];  ///< curvature unusable (vertex_curvature's flags != 0)
+};
+
+inline Mask finite_mask(float v) { return -Mask((bits(v) & 0x7f800000) != 0x7f800000); }
+
+// SPEC 2.5, 2.6 (as vertex_curvature) and SPEC 1.3 (the metric) for block vertex j.
+// Comparisons on bit patterns (branchless.hpp): each equals the float comparison of
+// vertex_curvature for every value that can reach the metric (a NaN makes the vertex unusable).
+[[gnu::always_inline]] inline void vertex_metric(MetricBlock& B, int j, float inv_lambda,
+                                                 Mask printed, float scale) {
+  const float P = B.P[j];
+  const float n[3] = {B.n[0][j], B.n[1][j], B.n[2][j]};
+  const float u[3] = {B.u[0][j], B.u[1][j], B.u[2][j]};
+  const Mask no_area = ~(positive(P) & finite_mask(P)) |
+                       -Mask(((bits(n[0]) | bits(n[1]) | bits(n[2])) & 0x7fffffff) == 0);
+  const float invP = 1.0f / P;
+  const float ku = B.ku[j] * invP, kuv = B.kuv[j] * invP, kv = B.kv[j] * invP;
+  const float w[3] = {n[1] * u[2] - n[2] * u[1], n[2] * u[0] - n[0] * u[2],
+                      n[0] * u[1] - n[1] * u[0]};
+  const float h = 0.5f * (ku - kv), mid = 0.5f * (ku + kv), rad = std::sqrt(h * h + kuv * kuv);
+  const Mask hpos = -Mask(bits(h) >= 0) | -Mask(bits(h) == INT32_MIN);  // h >= 0, -0 included
+  const float cu0 = sel(hpos, h + rad, kuv), cw0 = sel(hpos, kuv, rad - h);
+  const float l = 1.0f / std::sqrt(cu0 * cu0 + cw0 * cw0);
+  const Mask rpos = positive(rad);
+  const float cu = sel(rpos, cu0 * l, 1.0f), cw = sel(rpos, cw0 * l, 0.0f);
+  float e1[3] = {cu * u[0] + cw * w[0], cu * u[1] + cw * w[1], cu * u[2] + cw * w[2]};
+  const float l1 = 1.0f / std::sqrt(e1[0] * e1[0] + e1[1] * e1[1] + e1[2] * e1[2]);
+  for (float& v : e1) v *= l1;
+  const float e2[3] = {n[1] * e1[2] - n[2] * e1[1], n[2] * e1[0] - n[0] * e1[2],
+                       n[0] * e1[1] - n[1] * e1[0]};
+  const float k1 = mid + rad, k2 = mid - rad;
+  const Mask finite = finite_mask(k1) & finite_mask(k2) & finite_mask(e1[0]) &
+                      finite_mask(e1[1]) & finite_mask(e1[2]) & finite_mask(e2[0]) &
+                      finite_mask(e2[1]) & finite_mask(e2[2]);
+  B.bad[j] = no_area | ~finite;
+  // conductance_excess() without branches.
+  const float r1 = k1 * inv_lambda, r2 = k2 * inv_lambda;
+  const float t1 = r1 * r1, t2 = r2 * r2;
+  const Mask flat1 = printed & -Mask((bits(r1) & 0x7fffffff) <= bits(1.0f));  // |r1| <= 1
+  const Mask flat2 = printed & -Mask((bits(r2) & 0x7fffffff) <= bits(1.0f));
+  const float g1 = sel(flat1, 0.0f, sel(-Mask(bits(t1) < bits(1e12f)), t1, 1e12f));  // t >= 0
+  const float g2 = sel(flat2, 0.0f, sel(-Mask(bits(t2) < bits(1e12f)), t2, 1e12f));
+  const float* a = e1;
+  const float* b = e2;
+  B.m[0][j] = scale * (1.0f + (g1 * a[0] * a[0] + g2 * b[0] * b[0]));
+  B.m[1][j] = scale * (0.0f + (g1 * a[0] * a[1] + g2 * b[0] * b[1]));
+  B.m[2][j] = scale * (0.0f + (g1 * a[0] * a[2] + g2 * b[0] * b[2]));
+  B.m[3][j] = scale * (1.0f + (g1 * a[1] * a[1] + g2 * b[1] * b[1]));
+  B.m[4][j] = scale * (0.0f + (g1 * a[1] * a[2] + g2 * b[1] * b[2]));
+  B.m[5][j] = scale * (1.0f + (g1 * a[2] * a[2] + g2 * b[2] * b[2]));
+}
+
+}  // namespace
+
+PSM_VECTOR_CLONES
 Index metric_range(const MeshView& topo, const StepConsts& c, const std::uint8_t* pinned,
                    Frames fr, const FaceRecord* faces, Index begin, Index end,
                    VertexMetric* metric, Real* alpha) {
   const Index* vfs = topo.vf_slots.data();
   const Index* vvo = topo.vv_offsets.data();
+  const Index* vfo = topo.vf_offsets.data();
+  const Index* vf = topo.vf.data();
   const std::uint8_t* vflags = topo.vertex_flags.data();
   Index unusable = 0;
-  for (Index i = begin; i < end; ++i) {
-    VertexMetric& out = metric[i];
-    out = VertexMetric{};
-    // Zeroed for kept vertices too: the update's block gather reads every slot of a block.
-    std::fill(alpha + vvo[i], alpha + vvo[i + 1], Real(0));
-    const std::uint8_t fl = vflags[i];
-    // Kept by rule (SPEC 1): isolated, boundary under `fixed`, pinned. No estimate needed.
-    if ((fl & kIsolated) || (!c.free_boundary && (fl & kBoundary)) || (pinned && pinned[i])) {
-      out.keep = 1;
-      continue;
+  MetricBlock B;
+  enum : std::uint8_t { kCompute, kRule, kNoRingArea, kIsotropic };
+  std::uint8_t mode[kVertexBlock];
+  float ring_area[kVertexBlock];
+  for (Index i0 = begin; i0 < end; i0 += kVertexBlock) {
+    const int nb = int(std::min<Index>(kVertexBlock, end - i0));
+    for (int j = 0; j < nb; ++j) {  // gather (scalar, through the vf index)
+      const Index i = i0 + Index(j);
+      // Zeroed for kept vertices too: the update's block gather reads every slot of a block.
+      std::fill(alpha + vvo[i], alpha + vvo[i + 1], Real(0));
+      const std::uint8_t fl = vflags[i];
+      B.P[j] = 1, B.ku[j] = B.kuv[j] = B.kv[j] = 0;  // harmless stand-in for skipped lanes
+      for (int d = 0; d < 3; ++d) B.n[d][j] = B.u[d][j] = 0;
+      // Kept by rule (SPEC 1): isolated, boundary under `fixed`, pinned. No estimate needed.
+      if ((fl & kIsolated) || (!c.free_boundary && (fl & kBoundary)) || (pinned && pinned[i])) {
+        mode[j] = kRule;
+        continue;
+      }
+      // eq. (10): alpha_i = sum of the incident faces' |S| / 3; alpha_j (slot of j in i's ring)
+      // = sum of |S| / 3 over the faces containing i and j (each face reaches its two other
+      // corners). Gathered in the curvature loop over the incident corners. Float: a few
+      // positive terms. The tensor sums as in vertex_curvature (sorted vf order).
+      float ai = 0, P = 0, ku = 0, kuv = 0, kv = 0;
+      for (Index q = vfo[i]; q < vfo[i + 1]; ++q) {
+        const Index cn = vf[q], f = cn / 3;
+        const FaceRecord& r = faces[f];
+        const float* t = r.corner[cn - 3 * f];
+        P += t[0], ku += t[1], kuv += t[2], kv += t[3];
+        const float a3 = r.area * (1.0f / 3.0f);
+        ai += a3;
+        alpha[vfs[2 * std::size_t(q)]] += a3;
+        alpha[vfs[2 * std::size_t(q) + 1]] += a3;
+      }
+      ring_area[j] = ai;
+      if (!(ai > 0) || !std::isfinite(ai)) {  // no ring area: keep (SPEC 1, degenerate input)
+        mode[j] = kNoRingArea;
+        continue;
+      }
+      // `free`: isotropic metric at the boundary (no curvature needed).
+      mode[j] = (c.free_boundary && (fl & kBoundary)) ? kIsotropic : kCompute;
+      B.P[j] = P, B.ku[j] = ku, B.kuv[j] = kuv, B.kv[j] = kv;
+      for (int d = 0; d < 3; ++d) B.n[d][j] = fr[i].n[d], B.u[d][j] = fr[i].u[d];
     }
-    // eq. (10): alpha_i = sum of the incident faces' |S| / 3; alpha_j (slot of j in i's ring) =
-    // sum of |S| / 3 over the faces containing i and j (each face reaches its two other corners).
-    // Gathered in the curvature loop over the incident corners. Float: a few positive terms.
-    float ai = 0;
-    const VertexCurvature v =
-        vertex_curvature(topo, fr, faces, i, [&](Index q, const FaceRecord& r) {
-          const float a3 = r.area * (1.0f / 3.0f);
-          ai += a3;
-          alpha[vfs[2 * std::size_t(q)]] += a3;
-          alpha[vfs[2 * std::size_t(q) + 1]] += a3;
-        });
-    if (!(ai > 0) || !std::isfinite(ai)) {  // no ring area: keep (SPEC 1, degenerate input)
-      out.keep = 1;
-      ++unusable;
-      continue;
-    }
-    out.alpha = ai;
-    // Metric Q (SPEC 1.3, inverse of eq. 3): e1 e1^T / G(k1) + e2 e2^T / G(k2) + N N^T. With the
-    // orthonormal frame, e1 e1^T + e2 e2^T + N N^T = I, so Q = I + g1 e1 e1^T + g2 e2 e2^T with
-    // g = 1/G - 1: the same matrix, exactly the identity where no feature is detected.
-    float m[6] = {1, 0, 0, 1, 0, 1};
-    if (!(c.free_boundary && (fl & kBoundary))) {  // `free`: isotropic metric at the boundary
-      if (v.flags) {  // no normal, no area, or not finite: keep (SPEC 1)
+    for (int j = 0; j < nb; ++j)  // vectorised
+      vertex_metric(B, j, c.inv_lambda, c.continuous ? Mask(0) : Mask(-1), c.scale);
+    for (int j = 0; j < nb; ++j) {  // keep rules, store
+      VertexMetric& out = metric[i0 + Index(j)];
+      out = VertexMetric{};
+      if (mode[j] == kRule) {
         out.keep = 1;
+        continue;
+      }
+      if (mode[j] == kNoRingArea || (mode[j] == kCompute && B.bad[j])) {
+        out.keep = 1;  // no ring area, normal or curvature, or not finite: keep (SPEC 1)
         ++unusable;
         continue;
       }
-      const float g1 = conductance_excess(v.k1 * c.inv_lambda, c.continuous);
-      const float g2 = conductance_excess(v.k2 * c.inv_lambda, c.continuous);
-      const float* a = v.e1;
-      const float* b = v.e2;
-      m[0] += g1 * a[0] * a[0] + g2 * b[0] * b[0];
-      m[1] += g1 * a[0] * a[1] + g2 * b[0] * b[1];
-      m[2] += g1 * a[0] * a[2] + g2 * b[0] * b[2];
-      m[3] += g1 * a[1] * a[1] + g2 * b[1] * b[1];
-      m[4] += g1 * a[1] * a[2] + g2 * b[1] * b[2];
-      m[5] += g1 * a[2] * a[2] + g2 * b[2] * b[2];
-    }
-    bool ok = true;
-    for (int k = 0; k < 6; ++k) {
-      out.m[k] = c.scale * m[k];
-      ok = ok && std::isfinite(out.m[k]);
-    }
-    if (!ok) {
-      out = VertexMetric{};
-      out.keep = 1;
-      ++unusable;
+      out.alpha = ring_area[j];
+      // Metric Q (SPEC 1.3, inverse of eq. 3): e1 e1^T / G(k1) + e2 e2^T / G(k2) + N N^T. With
+      // the orthonormal frame, e1 e1^T + e2 e2^T + N N^T = I, so Q = I + g1 e1 e1^T + g2 e2 e2^T
+      // with g = 1/G - 1: the same matrix, exactly the identity where no feature is detected.
+      const float iso[6] = {1, 0, 0, 1, 0, 1};
+      bool ok = true;
+      for (int k = 0; k < 6; ++k) {
+        out.m[k] = mode[j] == kIsotropic ? c.scale * iso[k] : B.m[k][j];
+        ok = ok && std::isfinite(out.m[k]);
+      }
+      if (!ok) {
+        out = VertexMetric{};
+        out.keep = 1;
+        ++unusable;
+      }
     }
   }
   return unusable;
@@ -112,7 +197,7 @@ struct SlotBlock {
 };
 
 template <bool PaperKernel>
-inline void slot_weights(SlotBlock& b, Index n, float s) {
+[[gnu::always_inline]] inline void slot_weights(SlotBlock& b, Index n, float s) {
   for (Index t = 0; t < n; ++t) {
     const float x = b.dx[t] * s, y = b.dy[t] * s, z = b.dz[t] * s;
     float q = x * (b.m[0][t] * x + b.m[1][t] * y + b.m[2][t] * z) +
@@ -123,10 +208,13 @@ inline void slot_weights(SlotBlock& b, Index n, float s) {
   }
 }
 
+// Always inlined into update_range: the work must be compiled inside each target clone (an
+// out-of-line helper is compiled once, for the default target, and both clones would call it).
 template <bool PaperKernel>
-void update_impl(const MeshView& topo, const StepConsts& c, const VertexMetric* metric,
-                 const Real* alpha, const Coords& p, Index begin, Index end, Real* ox, Real* oy,
-                 Real* oz) {
+[[gnu::always_inline]] inline void update_impl(const MeshView& topo, const StepConsts& c,
+                                               const VertexMetric* metric, const Real* alpha,
+                                               const Coords& p, Index begin, Index end, Real* ox,
+                                               Real* oy, Real* oz) {
   const Index* vvo = topo.vv_offsets.data();
   const Index* vv = topo.vv.data();
   const Real* x = p.x;

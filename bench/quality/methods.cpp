@@ -1,0 +1,247 @@
+// The method table of the quality experiment (methods.hpp). Each entry is a smoother call through
+// the engine's public API plus how to walk its iterations cheaply:
+//   psm_entry  psm_step with one StepWorkspace (exactly what smooth() does per iteration);
+//   chained    stateless smoothers (the next iteration depends only on the current positions):
+//              one-iteration calls, each starting where the previous one stopped;
+//   captured   smoothers with state across iterations (HC keeps the input positions): one call
+//              for n and one for n - 1 iterations, reading the output buffer from the progress
+//              callback whenever it was just written (the Jacobi driver alternates buffers);
+//   swept      non-iterative filters: iteration i is one call with the i-th parameter value.
+// tests/quality_test.cpp checks every entry against a direct n-iteration call.
+#include "bench/quality/methods.hpp"
+
+#include "engine/bilateral.hpp"
+#include "engine/laplacian.hpp"
+#include "engine/mcf.hpp"
+#include "engine/nim.hpp"
+#include "engine/psm.hpp"
+
+#include <cstring>
+#include <limits>
+#include <sstream>
+#include <utility>
+
+namespace psm::quality {
+namespace {
+
+using Progress = std::function<void(int iteration, double seconds)>;
+
+/// Output positions, #V each.
+struct Out {
+  Span<Real> x, y, z;
+};
+
+/// A public smoother call: n iterations of the method on `start`, with its length parameters
+/// relative to `input` (the noisy mesh; start == input for a direct call).
+using Smoother = std::function<void(const MeshView& input, const MeshView& start, int n,
+                                    const Progress& progress, Out out)>;
+
+/// Three position arrays.
+struct Xyz {
+  std::vector<Real> x, y, z;
+  explicit Xyz(std::size_t n, Real v = 0) : x(n, v), y(n, v), z(n, v) {}
+  explicit Xyz(const MeshView& m)
+      : x(m.x.begin(), m.x.end()), y(m.y.begin(), m.y.end()), z(m.z.begin(), m.z.end()) {}
+  Out out() { return {x, y, z}; }
+  Positions pos() const { return {x, y, z}; }
+  bool operator==(const Xyz& o) const {
+    const auto same = [](const std::vector<Real>& a, const std::vector<Real>& b) {
+      return std::memcmp(a.data(), b.data(), a.size() * sizeof(Real)) == 0;
+    };
+    return same(x, o.x) && same(y, o.y) && same(z, o.z);
+  }
+};
+
+Variant psm_entry(std::string name, std::string description, const SmoothParams& params) {
+  Variant v;
+  v.method = "psm";
+  v.name = std::move(name);
+  v.description = std::move(description);
+  v.default_iterations = params.iterations;
+  v.run = [params](const MeshView& m, int n, const Emit& emit) {
+    // As smooth(): tau and lambda from the mean edge of the input, fixed for all iterations.
+    const StepParams sp = resolve_step_params(params, mean_edge_length(m));
+    Xyz a(m), b(m.num_vertices());
+    StepWorkspace ws;
+    for (int k = 1; k <= n; ++k) {
+      psm_step(m, sp, params.pinned, a.x, a.y, a.z, b.x, b.y, b.z, ws);
+      std::swap(a, b);
+      emit(k, a.pos());
+    }
+  };
+  v.direct = [params](const MeshView& m, int n, Span<Real> x, Span<Real> y, Span<Real> z) {
+    SmoothParams p = params;
+    p.iterations = n;
+    smooth(m, p, x, y, z);
+  };
+  return v;
+}
+
+Variant chained(std::string method, std::string description, int default_iterations,
+                Smoother s) {
+  Variant v{std::move(method), "default", std::move(description), default_iterations, {}, {}, {}};
+  v.run = [s](const MeshView& m, int n, const Emit& emit) {
+    Xyz a(m), b(m.num_vertices());
+    for (int k = 1; k <= n; ++k) {
+      s(m, with_positions(m, a.x, a.y, a.z), 1, {}, b.out());
+      std::swap(a, b);
+      emit(k, a.pos());
+    }
+  };
+  v.direct = [s](const MeshView& m, int n, Span<Real> x, Span<Real> y, Span<Real> z) {
+    s(m, m, n, {}, {x, y, z});
+  };
+  return v;
+}
+
+Variant captured(std::string method, std::string description, int default_iterations,
+                 Smoother s) {
+  Variant v{std::move(method), "default", std::move(description), default_iterations, {}, {}, {}};
+  v.run = [s](const MeshView& m, int n, const Emit& emit) {
+    const std::size_t nv = m.num_vertices();
+    std::vector<char> done(std::size_t(n) + 1, 0);
+    for (const int calls : {n, n - 1}) {
+      if (calls < 1) continue;
+      Xyz out(nv, std::numeric_limits<Real>::quiet_NaN()), seen = out;
+      s(m, m, calls, [&](int k, double) {
+        if (!(out == seen)) {  // written by iteration k: it holds iteration k
+          if (!done[k]) emit(k, out.pos());
+          done[k] = 1;
+          seen = out;
+        }
+      }, out.out());
+    }
+    for (int k = 1; k <= n; ++k) {  // not expected; keeps the curve complete if the driver changes
+      if (done[k]) continue;
+      Xyz out(nv);
+      s(m, m, k, {}, out.out());
+      emit(k, out.pos());
+    }
+  };
+  v.direct = [s](const MeshView& m, int n, Span<Real> x, Span<Real> y, Span<Real> z) {
+    s(m, m, n, {}, {x, y, z});
+  };
+  return v;
+}
+
+/// filter(input, i, out): the filter with its i-th parameter value.
+Variant swept(std::string method, std::string name, std::string description, std::string axis,
+              int default_index,
+              std::function<void(const MeshView& input, int i, Out out)> filter) {
+  Variant v{std::move(method), std::move(name), std::move(description), default_index,
+            std::move(axis), {}, {}};
+  v.run = [filter](const MeshView& m, int n, const Emit& emit) {
+    Xyz out(m.num_vertices());
+    for (int i = 1; i <= n; ++i) {
+      filter(m, i, out.out());
+      emit(i, out.pos());
+    }
+  };
+  v.direct = [filter](const MeshView& m, int n, Span<Real> x, Span<Real> y, Span<Real> z) {
+    filter(m, n, {x, y, z});
+  };
+  return v;
+}
+
+std::string fmt(double v) {
+  std::ostringstream s;
+  s << v;
+  return s.str();
+}
+
+}  // namespace
+
+MeshView with_positions(const MeshView& mesh, Span<const Real> x, Span<const Real> y,
+                        Span<const Real> z) {
+  MeshView v = mesh;
+  v.x = x, v.y = y, v.z = z;
+  return v;
+}
+
+std::vector<Variant> main_table() {
+  std::vector<Variant> t;
+  const SmoothParams psm_defaults;
+  t.push_back(psm_entry("default",
+                        "tau_rel " + fmt(psm_defaults.tau_rel) + ", lambda_rel " +
+                            fmt(psm_defaults.lambda_rel) + ", kernel heat, conductance printed " +
+                            "(engine defaults, psm.hpp)",
+                        psm_defaults));
+
+  t.push_back(chained("laplacian", "l = 0.5", kDefaultLaplacianIterations,
+                      [](const MeshView&, const MeshView& start, int n, const Progress& pr, Out o) {
+                        LaplacianParams p;
+                        p.iterations = n, p.progress = pr;
+                        laplacian_smooth(start, p, o.x, o.y, o.z);
+                      }));
+  t.push_back(chained("taubin", "l 0.5, mu -0.53 (one pair per iteration)",
+                      kDefaultTaubinIterations,
+                      [](const MeshView&, const MeshView& start, int n, const Progress& pr, Out o) {
+                        TaubinParams p;
+                        p.iterations = n, p.progress = pr;
+                        taubin_smooth(start, p, o.x, o.y, o.z);
+                      }));
+  // HC pulls towards the input positions: not stateless, so its iterations are captured.
+  t.push_back(captured("hc", "alpha 0.1, beta 0.5", kDefaultHcIterations,
+                       [](const MeshView&, const MeshView& start, int n, const Progress& pr,
+                          Out o) {
+                         HcParams p;
+                         p.iterations = n, p.progress = pr;
+                         hc_smooth(start, p, o.x, o.y, o.z);
+                       }));
+  // Default sigmas are per vertex from the current ring (stateless).
+  t.push_back(chained("bilateral", "sigma_c = shortest ring edge, sigma_s = std dev of offsets",
+                      kDefaultBilateralIterations,
+                      [](const MeshView&, const MeshView& start, int n, const Progress& pr, Out o) {
+                        BilateralParams p;
+                        p.iterations = n, p.progress = pr;
+                        bilateral_smooth(start, p, o.x, o.y, o.z);
+                      }));
+  // Non-iterative: the axis is sigma_f = sigma_g = 0.1 i e (i = 10: the SPEC 4 default 1.0 e).
+  t.push_back(swept("nim", "default", "one pass, sigma_g = sigma_f, mollified normals",
+                    "sigma_f = sigma_g = 0.1 i e", 10,
+                    [](const MeshView& input, int i, Out o) {
+                      NimParams p;
+                      p.sigma_f_rel = p.sigma_g_rel = 0.1 * i;
+                      nim_smooth(input, p, o.x, o.y, o.z);
+                    }));
+  // dt relative to the input's mean edge, as mcf_smooth() resolves it, so chaining keeps it.
+  // SPEC 4's dt = 0.01 e^2 is still improving at 40 steps; 5x that reaches its minimum in range.
+  for (const double dt : {kDefaultMcfTimeStepRel, 0.05}) {
+    Variant v = chained("mcf",
+                        "dt = " + fmt(dt) + " e^2, operator rebuilt every step, Cholesky",
+                        dt == kDefaultMcfTimeStepRel ? kDefaultMcfIterations : 0,
+                        [dt](const MeshView& input, const MeshView& start, int n,
+                             const Progress& pr, Out o) {
+                          const double e = mean_edge_length(input);
+                          McfParams p;
+                          p.iterations = n, p.progress = pr;
+                          p.time_step = dt * e * e;
+                          mcf_smooth(start, p, o.x, o.y, o.z);
+                        });
+    if (dt != kDefaultMcfTimeStepRel) v.name = "dt=" + fmt(dt);
+    t.push_back(std::move(v));
+  }
+  return t;
+}
+
+std::vector<Variant> sweep_table() {
+  std::vector<Variant> t;
+  // Conductance continuous is tried with the heat kernel only, to keep the sweep's cost down: it
+  // differs little from printed there (docs/QUALITY.md, calibration), so the paper kernel gets
+  // only the printed one.
+  for (const auto& [kernel, cond] : {std::pair{Kernel::heat, Conductance::printed},
+                                     std::pair{Kernel::heat, Conductance::continuous},
+                                     std::pair{Kernel::paper, Conductance::printed}})
+    for (const double tau : {0.25, 0.5, 1.0, 2.0, 4.0})
+      for (const double lambda : {0.07, 0.1, 0.14, 0.2, 0.28, 0.4, 0.8}) {
+        SmoothParams p;
+        p.tau_rel = tau, p.lambda_rel = lambda, p.kernel = kernel, p.conductance = cond;
+        const std::string name = "tau=" + fmt(tau) + ",lambda=" + fmt(lambda) + ",kernel=" +
+                                 (kernel == Kernel::heat ? "heat" : "paper") + ",cond=" +
+                                 (cond == Conductance::printed ? "printed" : "continuous");
+        t.push_back(psm_entry(name, name, p));
+      }
+  return t;
+}
+
+}  // namespace psm::quality

@@ -1,0 +1,387 @@
+#!/usr/bin/env python3
+"""Writes docs/QUALITY.md from the quality experiment's CSV files (python3 stdlib only).
+
+Usage: report.py RESULTS_DIR [--out docs/QUALITY.md]
+
+Reads, in RESULTS_DIR (written by psm_quality and run.sh):
+  main.csv, main_methods.csv, main_meshes.csv, main_timing.csv   the comparison (required)
+  sweep.csv, sweep_meshes.csv                                    PSM's calibration grid (optional)
+  run_info.txt                                                   "key: value" lines (optional)
+"""
+import argparse
+import csv
+import os
+from collections import defaultdict
+
+# What each mesh of ../shared/data is (data/README.md); other meshes print without a kind.
+KINDS = {
+    "fandisk": "CAD", "block": "CAD", "octa_flower": "CAD", "trim_star": "CAD",
+    "casting": "CAD, uneven sampling", "bunny": "scan, open", "bunny_small": "scan",
+    "igea": "scan, large", "venus": "scan, low-poly",
+}
+MESH_ORDER = list(KINDS)
+DEFAULT_PSM = "tau=0.5,lambda=0.2,kernel=heat,cond=printed"  # engine/psm.hpp, as a sweep name
+
+
+def read_csv(path):
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+def read_curves(path):
+    """(mesh, level, method, variant) -> {iteration: (ev_rel, normal_deg)}."""
+    curves = defaultdict(dict)
+    for r in read_csv(path):
+        curves[(r["mesh"], r["level"], r["method"], r["variant"])][int(r["iteration"])] = (
+            float(r["ev_rel"]), float(r["normal_error_deg"]))
+    return curves
+
+
+def best(curve, m):
+    """(value, iteration) of the lowest metric m (0: Ev/e, 1: normal) over iterations >= 1;
+    the earliest on ties."""
+    return min((v[m], k) for k, v in curve.items() if k >= 1)
+
+
+def mesh_key(name):
+    return (MESH_ORDER.index(name) if name in MESH_ORDER else len(MESH_ORDER), name)
+
+
+def ev(v):
+    return f"{v:.4f}"
+
+
+def deg(v):
+    return f"{v:.2f}"
+
+
+def table(header, rows):
+    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return out + [""]
+
+
+class Results:
+    def __init__(self, d):
+        self.curves = read_curves(os.path.join(d, "main.csv"))
+        self.methods = read_csv(os.path.join(d, "main_methods.csv"))
+        self.meshes = {r["mesh"]: r for r in read_csv(os.path.join(d, "main_meshes.csv"))}
+        self.timing = read_csv(os.path.join(d, "main_timing.csv"))
+        sweep = os.path.join(d, "sweep.csv")
+        self.sweep = read_curves(sweep) if os.path.exists(sweep) else {}
+        info = os.path.join(d, "run_info.txt")
+        self.info = {}
+        if os.path.exists(info):
+            for line in open(info):
+                k, _, v = line.partition(":")
+                self.info[k.strip()] = v.strip()
+        self.cells = sorted({(m, l) for m, l, _, _ in self.curves},
+                            key=lambda c: (mesh_key(c[0]), float(c[1])))
+        self.levels = sorted({l for _, l in self.cells}, key=float)
+        self.n = max(max(c) for c in self.curves.values())
+        self.default_n = {(r["method"], r["variant"]): int(r["default_iterations"])
+                          for r in self.methods}
+
+    def variants(self):
+        return [(r["method"], r["variant"]) for r in self.methods]
+
+    def label(self, method, variant):
+        return method if variant == "default" else f"{method} {variant}"
+
+
+def protocol(R):
+    out = ["## Protocol", ""]
+    out += [
+        f"- **Meshes**: the real meshes of `../shared/data` (binary PLY; `data/README.md`), clean"
+        " meshes as the reference:", ""]
+    out += table(["mesh", "kind", "vertices", "faces", "mean edge e", "boundary edges"],
+                 [(m, KINDS.get(m, ""), r["vertices"], r["faces"], r["mean_edge"],
+                   r["boundary_edges"]) for m, r in sorted(R.meshes.items(),
+                                                           key=lambda x: mesh_key(x[0]))])
+    out += [
+        "- **Noise** (SPEC 3, `psm::add_noise`): Gaussian, sigma = level x e (e: mean edge length"
+        " of the clean mesh), along the area-weighted unit vertex normal, seed 1. The draw at"
+        " vertex i is a pure function of (seed, i), so every level uses the same pattern scaled,"
+        f" and any thread count gives the same input. Levels: {', '.join(R.levels)} e"
+        " (0.1 is the paper's).",
+        "- **Metrics** (SPEC 3, `psm::Evaluator`, one per clean mesh; one-sided, since Hausdorff"
+        " is not reported): **Ev/e**, Belyaev and Ohtake's Ev (area-weighted RMS of the exact"
+        " distance from each smoothed vertex to the closest point of the clean triangles) divided"
+        " by e; **normal error**, the mean over faces (matched by index) of the angle between the"
+        " smoothed and the clean face normal, in degrees.",
+        f"- **Curves**: every variant runs iterations 1..{R.n} on the same noisy input and is"
+        " measured after each iteration (iteration 0 is the noisy input). Iterative methods are"
+        " stepped incrementally (n iterations cost n steps): PSM through `psm_step`, the"
+        " stateless baselines by chaining one-iteration calls, HC (which keeps its input) by"
+        " reading its output at each progress callback; `tests/quality_test.cpp` checks that each"
+        " reproduces a direct n-iteration call bitwise. NIM is not iterative: its axis is a"
+        " parameter sweep (below).",
+        "- **Best iteration**: for each metric separately, the iteration in 1..n with the lowest"
+        " value (the earliest on ties); the two metrics may peak at different iterations. It is an"
+        " oracle: choosing it needs the clean mesh. **At default n** is what a user gets without"
+        " tuning: the method's engine default iteration count (PSM: `kDefaultIterations`).",
+        "",
+    ]
+    out += ["Methods and variants (the table in `bench/quality/methods.cpp`; SPEC 4 defaults):",
+            ""]
+    out += table(["method", "variant", "parameters", "default n", "iteration axis"],
+                 [(r["method"], r["variant"], r["description"],
+                   r["default_iterations"] if r["default_iterations"] != "0" else "-",
+                   r["axis"] or "iterations") for r in R.methods])
+    return out
+
+
+def summary(R):
+    out = ["## Summary: PSM against the best baseline", "",
+           "Per mesh and level: the noisy input; PSM with its defaults at its default iteration"
+           " count and at its best iteration; the best baseline (lowest error of any non-PSM"
+           " variant at its best iteration) for each metric. Cells read Ev/e / normal error"
+           " (deg); *iteration* in italics.", ""]
+    psm_n = R.default_n.get(("psm", "default"), 0)
+    for level in R.levels:
+        rows = []
+        for mesh, l in R.cells:
+            if l != level:
+                continue
+            psm = R.curves.get((mesh, level, "psm", "default"))
+            if not psm:
+                continue
+            base = [(R.label(m, v), R.curves[(mesh, level, m, v)]) for m, v in R.variants()
+                    if m != "psm" and (mesh, level, m, v) in R.curves]
+            be = min((best(c, 0) + (n,) for n, c in base))
+            bn = min((best(c, 1) + (n,) for n, c in base))
+            pe, pn = best(psm, 0), best(psm, 1)
+            d = psm.get(psm_n, (float("nan"),) * 2)
+            rows.append((mesh, f"{ev(psm[0][0])} / {deg(psm[0][1])}",
+                         f"{ev(d[0])} / {deg(d[1])}",
+                         f"{ev(pe[0])} *{pe[1]}* / {deg(pn[0])} *{pn[1]}*",
+                         f"{ev(be[0])} ({be[2]} *{be[1]}*)", f"{deg(bn[0])} ({bn[2]} *{bn[1]}*)",
+                         f"{be[0] / d[0]:.2f} / {bn[0] / d[1]:.2f}"))
+        out += [f"### Noise {level} e", ""]
+        out += table(["mesh", "input", f"PSM default, n = {psm_n}", "PSM best", "best baseline Ev/e",
+                      "best baseline normal", "baseline / PSM(n) ratio"], rows)
+    out += ["A ratio above 1: PSM at its default count beats the best baseline even with the"
+            " baseline's iteration chosen by the oracle.", ""]
+    return out
+
+
+def full(R):
+    out = ["## All results", "",
+           "Per mesh: each variant's best Ev/e and best normal error with the iteration where it"
+           " is reached, and both errors at the variant's default iteration count. **Bold**: the"
+           " lowest best value at that level.", ""]
+    for mesh in sorted({m for m, _ in R.cells}, key=mesh_key):
+        out += [f"### {mesh}", ""]
+        rows = []
+        for level in R.levels:
+            present = [(m, v) for m, v in R.variants() if (mesh, level, m, v) in R.curves]
+            if not present:
+                continue
+            c0 = R.curves[(mesh, level) + present[0]][0]
+            rows.append((level, "input", ev(c0[0]), deg(c0[1]), "", ""))
+            bests = {k: (best(R.curves[(mesh, level) + k], 0), best(R.curves[(mesh, level) + k], 1))
+                     for k in present}
+            lo_e = min(b[0][0] for b in bests.values())
+            lo_n = min(b[1][0] for b in bests.values())
+            for k in present:
+                (e, ie), (n, iN) = bests[k]
+                dn = R.default_n[k]
+                c = R.curves[(mesh, level) + k]
+                at = f"{ev(c[dn][0])} / {deg(c[dn][1])} (n = {dn})" if dn and dn in c else "-"
+                rows.append((level, R.label(*k),
+                             (f"**{ev(e)}**" if e == lo_e else ev(e)) + f" ({ie})",
+                             (f"**{deg(n)}**" if n == lo_n else deg(n)) + f" ({iN})", at))
+        out += table(["level", "variant", "best Ev/e (it)", "best normal deg (it)",
+                      "at default n: Ev/e / normal"], rows)
+    return out
+
+
+def parse_name(name):
+    return dict(p.split("=", 1) for p in name.split(","))
+
+
+def calibration(R):
+    if not R.sweep:
+        return ["## Calibration", "", "No sweep.csv: run `bench/quality/run.sh` without"
+                " `--no-sweep`.", ""]
+    S = R.sweep
+    cells = sorted({(m, l) for m, l, _, _ in S}, key=lambda c: (mesh_key(c[0]), float(c[1])))
+    # Settings with a curve on every (mesh, level) (a partial sweep file is tolerated).
+    names = sorted(v for v in {v for _, _, _, v in S}
+                   if all(c + ("psm", v) in S for c in cells))
+    ns = sorted({k for c in S.values() for k in c if k >= 1})
+    # Reference per (mesh, level, metric): the lowest value any variant of either table reached.
+    ref = {}
+    for cell in cells:
+        cs = [c for k, c in S.items() if k[:2] == cell]
+        cs += [c for k, c in R.curves.items() if k[:2] == cell]
+        ref[cell] = tuple(min(best(c, m)[0] for c in cs) for m in (0, 1))
+
+    def ratios(name, n):
+        return [(S[cell + ("psm", name)][n][0] / ref[cell][0],
+                 S[cell + ("psm", name)][n][1] / ref[cell][1]) for cell in cells]
+
+    score = {}
+    for name in names:
+        for n in ns:
+            r = ratios(name, n)
+            score[(name, n)] = (sum(a + b for a, b in r) / (2 * len(r)),
+                                sum(a for a, _ in r) / len(r), sum(b for _, b in r) / len(r),
+                                max(max(a, b) for a, b in r))
+    ranked = sorted(score, key=lambda k: score[k][0])
+    top = ranked[0]
+    psm_n = R.default_n.get(("psm", "default"), 8)
+    cur = (DEFAULT_PSM, psm_n)
+    meshes = sorted({m for m, _ in cells}, key=mesh_key)
+    levels = sorted({l for _, l in cells}, key=float)
+    out = ["## Calibration of PSM's defaults", "",
+           f"**Sweep**: kernel x conductance x tau_rel x lambda_rel as in the grids below,"
+           f" {len(names)} settings, each run for"
+           f" iterations 1..{max(ns)} on {', '.join(meshes)} at noise {', '.join(levels)} e"
+           " (the protocol above; the larger bunny and igea are kept out as a check).",
+           "",
+           "**Objective**: for a setting and an iteration count n, the score is the mean over"
+           " meshes and levels of (Ev/e / Ev*  +  normal / normal*) / 2, where Ev* and normal* are"
+           " the lowest values reached on that mesh and level by anything in the experiment (any"
+           " baseline, any sweep setting, any iteration). 1.00 would be the oracle on every mesh;"
+           " *worst* is the largest single ratio. One setting and one n for every mesh and level:"
+           " no per-mesh tuning.", ""]
+    # The full grid: best score over n for each setting.
+    for kernel in ("heat", "paper"):
+        for cond in ("printed", "continuous"):
+            grid = defaultdict(dict)
+            for name in names:
+                p = parse_name(name)
+                if p["kernel"] != kernel or p["cond"] != cond:
+                    continue
+                b = min((score[(name, n)][0], n) for n in ns)
+                grid[float(p["tau"])][float(p["lambda"])] = b
+            if not grid:
+                continue
+            lambdas = sorted({l for row in grid.values() for l in row})
+            out += [f"Kernel {kernel}, conductance {cond}: best score over n (its n), rows"
+                    " tau_rel, columns lambda_rel:", ""]
+            out += table(["tau \\ lambda"] + [f"{l:g}" for l in lambdas],
+                         [[f"{t:g}"] + [f"{grid[t][l][0]:.3f} ({grid[t][l][1]})"
+                                        if l in grid[t] else "-" for l in lambdas]
+                          for t in sorted(grid)])
+    # Conductance: continuous against printed for the same (kernel, tau, lambda).
+    diffs = []
+    for name in names:
+        p = parse_name(name)
+        if p["cond"] == "continuous":
+            twin = name.replace("cond=continuous", "cond=printed")
+            if twin in names:
+                a, b = (min(score[(x, n)][0] for n in ns) for x in (name, twin))
+                diffs.append(abs(a - b) / b)
+    if diffs:
+        out += [f"Conductance continuous against printed (same kernel, tau, lambda; best over n):"
+                f" the score differs by {100 * sum(diffs) / len(diffs):.1f}% on average, at most"
+                f" {100 * max(diffs):.1f}%.", ""]
+    out += ["Best 10 (setting, n), and the current engine defaults:", ""]
+    rows = []
+    for k in ranked[:10] + ([cur] if cur not in ranked[:10] and cur in score else []):
+        s = score[k]
+        rows.append((ranked.index(k) + 1, k[0].replace(",", ", "), k[1], f"{s[0]:.3f}",
+                     f"{s[1]:.3f}", f"{s[2]:.3f}", f"{s[3]:.2f}"))
+    out += table(["rank", "setting", "n", "score", "Ev part", "normal part", "worst"], rows)
+    # Default against the best, mesh by mesh.
+    out += [f"Current defaults ({DEFAULT_PSM.replace(',', ', ')}, n = {psm_n}) against the best"
+            f" setting ({top[0].replace(',', ', ')}, n = {top[1]}), Ev/e / normal deg:", ""]
+    rows = []
+    for cell in cells:
+        a = S.get(cell + ("psm", DEFAULT_PSM), {}).get(psm_n)
+        b = S[cell + ("psm", top[0])][top[1]]
+        if a:
+            rows.append((cell[0], cell[1], f"{ev(a[0])} / {deg(a[1])}", f"{ev(b[0])} / {deg(b[1])}",
+                         f"{a[0] / b[0]:.2f} / {a[1] / b[1]:.2f}"))
+    out += table(["mesh", "level", "current defaults", "best setting", "gain (current / best)"],
+                 rows)
+    if cur in score:
+        c, t = score[cur], score[top]
+        out += [f"Score {c[0]:.3f} -> {t[0]:.3f} (Ev part {c[1]:.3f} -> {t[1]:.3f}, normal part"
+                f" {c[2]:.3f} -> {t[2]:.3f}, worst {c[3]:.2f} -> {t[3]:.2f}); the current defaults"
+                f" rank {ranked.index(cur) + 1} of {len(ranked)}.", ""]
+    # The verdict, and the check on every mesh of the comparison (bunny and igea included).
+    if cur in score and score[cur][0] - score[top][0] < 0.01 * score[cur][0]:
+        out += ["**Choice**: the best setting scores within 1% of the current defaults: keep"
+                " them.", ""]
+    else:
+        out += [f"**Choice**: recommended defaults {top[0].replace(',', ', ')}, n = {top[1]}"
+                " (engine/psm.hpp is not changed here; the comparison runs them as variant"
+                " `psm calibrated` when methods.cpp has that entry).", ""]
+    if any(k[2:] == ("psm", "calibrated") for k in R.curves):
+        n_cal = R.default_n[("psm", "calibrated")]
+        rows = []
+        for mesh, level in R.cells:
+            a = R.curves.get((mesh, level, "psm", "default"), {}).get(psm_n)
+            b = R.curves.get((mesh, level, "psm", "calibrated"), {}).get(n_cal)
+            if a and b:
+                rows.append((mesh, level, f"{ev(a[0])} / {deg(a[1])}", f"{ev(b[0])} / {deg(b[1])}",
+                             f"{a[0] / b[0]:.2f} / {a[1] / b[1]:.2f}"))
+        out += [f"Check on every mesh of the comparison (the sweep's meshes plus the held-out"
+                f" ones): `psm default` at n = {psm_n} against `psm calibrated` at n = {n_cal},"
+                " Ev/e / normal deg:", ""]
+        out += table(["mesh", "level", "default", "calibrated", "gain (default / calibrated)"],
+                     rows)
+    # How sensitive the best setting is to n, and which n each level would want.
+    per_level = []
+    for level in levels:
+        lc = [c for c in cells if c[1] == level]
+        bn = min((sum(S[c + ("psm", top[0])][n][0] / ref[c][0] + S[c + ("psm", top[0])][n][1] /
+                      ref[c][1] for c in lc) / (2 * len(lc)), n) for n in ns)
+        per_level.append(f"{level} e: n = {bn[1]} (score {bn[0]:.3f})")
+    out += [f"The best setting by n: " + ", ".join(f"n = {n}: {score[(top[0], n)][0]:.3f}"
+                                                      for n in ns if abs(n - top[1]) <= 3) +
+            ". Best n per level alone: " + "; ".join(per_level) + ".", ""]
+    return out
+
+
+def timing(R):
+    t, cnt = defaultdict(float), defaultdict(int)
+    for r in R.timing:
+        k = (r["mesh"], (r["method"], r["variant"]))
+        t[k] += float(r["smooth_seconds"])
+        cnt[k] += 1
+    keys = R.variants()
+    out = ["## Time", "",
+           "Milliseconds per iteration in each smoother (mean over the levels; evaluation"
+           f" excluded; NIM: per filter call, averaged over its {R.n} sweep values; HC: its"
+           f" captured walk costs 2n - 1 steps for n iterations), {R.info.get('threads', '?')}"
+           " threads, wall time on a machine shared with other builds (indicative only;"
+           " bench/ has the benchmarks):", ""]
+    rows = [[m] + [f"{1000 * t[(m, k)] / (cnt[(m, k)] * R.n):.2f}" if cnt[(m, k)] else "-"
+                   for k in keys]
+            for m in sorted({m for m, _ in t}, key=mesh_key)]
+    return out + table(["mesh"] + [R.label(*k) for k in keys], rows)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("results")
+    ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "..", "..", "docs",
+                                                  "QUALITY.md"))
+    a = ap.parse_args()
+    R = Results(a.results)
+    I = R.info
+    head = ["# Smoothing quality: PSM against the classic smoothers", "",
+            "Generated by `bench/quality/report.py` from the CSV of `psm_quality`; do not edit"
+            " by hand. Regenerate everything (build, experiment, calibration sweep, plots, this"
+            " page) with `bench/quality/run.sh`.", ""]
+    if I:
+        head += [f"Last full run: {I.get('date', '?')}, {I.get('cpu', '?')}, {I.get('threads', '?')}"
+                 f" threads: {I.get('total_seconds', '?')} s in all (build"
+                 f" {I.get('build_seconds', '?')} s, calibration sweep"
+                 f" {I.get('sweep_seconds', '?')} s, comparison {I.get('main_seconds', '?')} s,"
+                 f" plots and report {I.get('plot_seconds', '?')} s).", ""]
+    head += ["Plots (the paper's Figure 6 for every mesh and level: Ev/e and normal error against"
+             " the iteration, one curve per variant) are written to `<results>/plots/"
+             "<mesh>_<level>.png` (default results folder `build-quality/quality`).", ""]
+    lines = head + protocol(R) + summary(R) + calibration(R) + full(R) + timing(R)
+    with open(a.out, "w") as f:
+        f.write("\n".join(lines).rstrip() + "\n")
+    print(f"report.py: wrote {os.path.normpath(a.out)}")
+
+
+if __name__ == "__main__":
+    main()

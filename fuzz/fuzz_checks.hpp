@@ -1,0 +1,284 @@
+#pragma once
+// The properties every fuzz target checks, one function per target, shared by the libFuzzer
+// entry points (fuzz_*.cpp) and by the unit test that replays the committed regression corpus
+// (tests/fuzz_regression_test.cpp), so a crash found once stays a failing test.
+//
+// Expected outcomes are a result or psm::IoError (readers) / psm::InvalidInput (mesh building,
+// smoothing). Anything else - another exception, a sanitizer report, a violated property - is a
+// finding: PSM_FUZZ_CHECK prints what was violated and aborts.
+
+#include "engine/laplacian.hpp"
+#include "engine/mesh.hpp"
+#include "engine/psm.hpp"
+#include "engine/types.hpp"
+#include "io/mesh_io.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#define PSM_FUZZ_CHECK(cond, ...)                                                    \
+  do {                                                                               \
+    if (!(cond)) {                                                                   \
+      std::fprintf(stderr, "psm fuzz: %s:%d: check failed: %s: ", __FILE__, __LINE__, #cond); \
+      std::fprintf(stderr, __VA_ARGS__);                                             \
+      std::fprintf(stderr, "\n");                                                    \
+      std::abort();                                                                  \
+    }                                                                                \
+  } while (0)
+
+namespace psm::fuzz {
+
+// ---- readers ----------------------------------------------------------------------------------
+
+/// What a reader returned must be a valid mesh: equal coordinate sizes, finite positions,
+/// indices in range, no face repeating an index, attributes of #V values.
+inline void check_mesh_data(const io::MeshData& d, const char* what) {
+  const std::size_t nv = d.x.size();
+  PSM_FUZZ_CHECK(d.y.size() == nv && d.z.size() == nv, "%s: coordinate sizes differ", what);
+  PSM_FUZZ_CHECK(d.triangles.size() % 3 == 0, "%s: %zu corner indices", what,
+                 d.triangles.size());
+  for (std::size_t i = 0; i < nv; ++i)
+    PSM_FUZZ_CHECK(std::isfinite(d.x[i]) && std::isfinite(d.y[i]) && std::isfinite(d.z[i]),
+                   "%s: vertex %zu is not finite", what, i);
+  for (std::size_t f = 0; f < d.triangles.size() / 3; ++f) {
+    const Index a = d.triangles[3 * f], b = d.triangles[3 * f + 1], c = d.triangles[3 * f + 2];
+    PSM_FUZZ_CHECK(a < nv && b < nv && c < nv, "%s: face %zu index out of range", what, f);
+    PSM_FUZZ_CHECK(a != b && b != c && a != c, "%s: face %zu repeats an index", what, f);
+  }
+  for (const auto& a : d.vertex_attributes)
+    PSM_FUZZ_CHECK(a.data.size() == nv * io::scalar_size(a.type),
+                   "%s: attribute '%s' has %zu bytes for %zu vertices", what, a.name.c_str(),
+                   a.data.size(), nv);
+}
+
+inline bool same_floats(const std::vector<Real>& a, const std::vector<Real>& b) {
+  return a.size() == b.size() && (a.empty() || std::memcmp(a.data(), b.data(),
+                                                           a.size() * sizeof(Real)) == 0);
+}
+
+/// read(write(d)) == d, bit for bit (positions, faces, attributes).
+inline void check_round_trip(const io::MeshData& d, io::Format out, const char* what) {
+  std::vector<std::byte> bytes;
+  try {
+    bytes = io::write_mesh_to_memory(out, d);
+  } catch (const IoError& e) {
+    PSM_FUZZ_CHECK(false, "%s: a mesh the reader returned cannot be written: %s", what, e.what());
+  }
+  io::MeshData r;
+  try {
+    r = io::read_mesh_from_memory(Span<const std::byte>(bytes), out, "round-trip");
+  } catch (const IoError& e) {
+    // An empty mesh writes a file the readers refuse as "no faces" only when it has vertices;
+    // a reader result with vertices always has faces, so any error here is a finding.
+    PSM_FUZZ_CHECK(false, "%s: written mesh does not read back: %s", what, e.what());
+  }
+  PSM_FUZZ_CHECK(same_floats(d.x, r.x) && same_floats(d.y, r.y) && same_floats(d.z, r.z),
+                 "%s: positions change in a round trip", what);
+  PSM_FUZZ_CHECK(d.triangles == r.triangles, "%s: faces change in a round trip", what);
+  if (out == io::Format::ply_binary || out == io::Format::ply_ascii) {
+    PSM_FUZZ_CHECK(d.vertex_attributes.size() == r.vertex_attributes.size(),
+                   "%s: attribute count changes in a round trip", what);
+    for (std::size_t k = 0; k < d.vertex_attributes.size(); ++k) {
+      const auto &a = d.vertex_attributes[k], &b = r.vertex_attributes[k];
+      PSM_FUZZ_CHECK(a.name == b.name && a.type == b.type && a.data == b.data,
+                     "%s: attribute '%s' changes in a round trip", what, a.name.c_str());
+    }
+  }
+}
+
+/// One input for a reader: IoError is an expected outcome; otherwise the result is a valid
+/// mesh that build_mesh accepts and that survives a write/read round trip.
+inline void reader_one_input(const std::uint8_t* data, std::size_t size, io::Format format) {
+  io::MeshData d;
+  try {
+    d = io::read_mesh_from_memory(
+        Span<const std::byte>(reinterpret_cast<const std::byte*>(data), size), format, "fuzz");
+  } catch (const IoError&) {
+    return;
+  }
+  check_mesh_data(d, "reader");
+  try {
+    const Mesh m = build_mesh(Span<const Real>(d.x), Span<const Real>(d.y),
+                              Span<const Real>(d.z), Span<const Index>(d.triangles));
+    PSM_FUZZ_CHECK(m.num_vertices() == d.x.size(), "build_mesh changed the vertex count");
+  } catch (const InvalidInput& e) {
+    PSM_FUZZ_CHECK(false, "build_mesh rejects what a reader returned: %s", e.what());
+  }
+  // A reader result with vertices has faces (point clouds are rejected); an empty one is not
+  // a mesh any writer/reader pair is meant to carry.
+  if (d.triangles.empty()) return;
+  check_round_trip(d, io::Format::ply_binary, "ply binary");
+  check_round_trip(d, io::Format::ply_ascii, "ply ascii");
+  if (format == io::Format::obj || format == io::Format::off) check_round_trip(d, format, "same");
+}
+
+// ---- build_mesh + smoothing from arbitrary bytes ------------------------------------------------
+
+/// A small vertex/face list and smoothing parameters decoded from bytes (every byte string is
+/// some input; missing bytes read as 0):
+///   [0] flags: bits 0-1 coordinate encoding (0: int8, 1: float32 bits, 2: int16, 3: int8 with
+///       every 4th vertex duplicated from the previous one: coincident vertices), bit 2 boundary
+///       free, bit 3 kernel paper, bit 4 conductance continuous, bit 5 pin vertex 0
+///   [1] scale exponent s: integer coordinates are multiplied by 2^(s - 128) (float overflow to
+///       inf is possible and must be rejected by build_mesh)
+///   [2] tau_rel = 10^((b - 128) / 10), [3] lambda_rel the same (about 1e-13 to 1e13)
+///   [4] vertex count nv (0..255), [5] laplacian step (b + 1) / 256 in (0, 1]
+///   then nv * 3 coordinates, then faces as 3 bytes each (indices may be out of range).
+struct FuzzMesh {
+  std::vector<Real> x, y, z;
+  std::vector<Index> tri;
+  SmoothParams psm;
+  double laplacian_step = 0.5;
+  std::vector<std::uint8_t> pinned;
+};
+
+inline FuzzMesh decode_mesh(const std::uint8_t* data, std::size_t size) {
+  std::size_t pos = 0;
+  auto byte = [&]() -> std::uint8_t { return pos < size ? data[pos++] : 0; };
+  FuzzMesh fm;
+  const std::uint8_t flags = byte(), sexp = byte(), tau_b = byte(), lambda_b = byte();
+  const std::size_t nv = byte();
+  fm.laplacian_step = (double(byte()) + 1.0) / 256.0;
+  const int enc = flags & 3;
+  const double scale = std::ldexp(1.0, int(sexp) - 128);
+  auto coord = [&]() -> Real {
+    if (enc == 1) {
+      std::uint32_t bits = 0;
+      for (int k = 0; k < 4; ++k) bits |= std::uint32_t(byte()) << (8 * k);
+      Real v;
+      std::memcpy(&v, &bits, sizeof v);
+      return v;
+    }
+    if (enc == 2) {
+      const std::uint16_t lo = byte(), hi = byte();
+      return Real(double(std::int16_t(std::uint16_t(lo | (hi << 8)))) * scale);
+    }
+    return Real(double(std::int8_t(byte())) * scale);
+  };
+  for (std::size_t i = 0; i < nv; ++i) {
+    if (enc == 3 && i % 4 == 3) {
+      fm.x.push_back(fm.x.back());
+      fm.y.push_back(fm.y.back());
+      fm.z.push_back(fm.z.back());
+      continue;
+    }
+    fm.x.push_back(coord());
+    fm.y.push_back(coord());
+    fm.z.push_back(coord());
+  }
+  while (pos + 3 <= size) {
+    fm.tri.push_back(data[pos]);
+    fm.tri.push_back(data[pos + 1]);
+    fm.tri.push_back(data[pos + 2]);
+    pos += 3;
+  }
+  fm.psm.iterations = 1;
+  fm.psm.tau_rel = std::pow(10.0, (double(tau_b) - 128.0) / 10.0);
+  fm.psm.lambda_rel = std::pow(10.0, (double(lambda_b) - 128.0) / 10.0);
+  fm.psm.boundary = flags & 4 ? Boundary::free : Boundary::fixed;
+  fm.psm.kernel = flags & 8 ? Kernel::paper : Kernel::heat;
+  fm.psm.conductance = flags & 16 ? Conductance::continuous : Conductance::printed;
+  if ((flags & 32) && nv > 0) {
+    fm.pinned.assign(nv, 0);
+    fm.pinned[0] = 1;
+  }
+  return fm;
+}
+
+/// Encodes a mesh of at most 255 vertices with int16 coordinates (the inverse of decode_mesh
+/// for encoding 2; seeds). Coordinates are rounded to multiples of 2^(s - 128).
+inline std::vector<std::uint8_t> encode_mesh(const std::vector<Real>& x, const std::vector<Real>& y,
+                                             const std::vector<Real>& z,
+                                             const std::vector<Index>& tri, std::uint8_t flags,
+                                             std::uint8_t scale_exp, std::uint8_t tau_b = 128,
+                                             std::uint8_t lambda_b = 121) {
+  std::vector<std::uint8_t> b = {std::uint8_t((flags & ~3u) | 2u), scale_exp, tau_b, lambda_b,
+                                 std::uint8_t(std::min<std::size_t>(x.size(), 255)), 127};
+  const double inv = std::ldexp(1.0, 128 - int(scale_exp));
+  auto put = [&](Real v) {
+    const long q = std::lround(std::clamp(double(v) * inv, -32768.0, 32767.0));
+    const auto u = std::uint16_t(std::int16_t(q));
+    b.push_back(std::uint8_t(u & 0xff));
+    b.push_back(std::uint8_t(u >> 8));
+  };
+  for (std::size_t i = 0; i < x.size() && i < 255; ++i) put(x[i]), put(y[i]), put(z[i]);
+  for (const Index v : tri) b.push_back(std::uint8_t(v));
+  return b;
+}
+
+/// out[i] must lie in the bounding box of the closed ring of i at the input positions (a convex
+/// combination of them), up to float rounding.
+inline void check_in_ring_box(const MeshView& m, const std::vector<Real>& ox,
+                              const std::vector<Real>& oy, const std::vector<Real>& oz,
+                              const char* who) {
+  const Index nv = m.num_vertices();
+  const Span<const Real> in[3] = {m.x, m.y, m.z};
+  const std::vector<Real>* out[3] = {&ox, &oy, &oz};
+  for (Index i = 0; i < nv; ++i)
+    for (int c = 0; c < 3; ++c) {
+      const double v = (*out[c])[i];
+      PSM_FUZZ_CHECK(std::isfinite(v), "%s: vertex %u coordinate %d is not finite", who, i, c);
+      double lo = in[c][i], hi = lo, mag = std::abs(lo);
+      for (Index s = m.vv_offsets[i]; s < m.vv_offsets[i + 1]; ++s) {
+        const double w = in[c][m.vv[s]];
+        lo = std::min(lo, w);
+        hi = std::max(hi, w);
+        mag = std::max(mag, std::abs(w));
+      }
+      const double tol = 4e-7 * mag + 1e-37;  // a few float ulps of the ring's magnitude
+      PSM_FUZZ_CHECK(v >= lo - tol && v <= hi + tol,
+                     "%s: vertex %u coordinate %d = %.9g outside its ring's range [%.9g, %.9g]",
+                     who, i, c, v, lo, hi);
+    }
+}
+
+/// One input for build_mesh + one PSM iteration + one Laplacian iteration.
+inline void smooth_one_input(const std::uint8_t* data, std::size_t size) {
+  FuzzMesh fm = decode_mesh(data, size);
+  Mesh mesh;
+  try {
+    mesh = build_mesh(fm.x, fm.y, fm.z, fm.tri);
+  } catch (const InvalidInput&) {
+    return;
+  }
+  const MeshView v = view(mesh);
+  const Index nv = mesh.num_vertices();
+  PSM_FUZZ_CHECK(nv == fm.x.size(), "build_mesh changed the vertex count");
+  PSM_FUZZ_CHECK(mesh.vv_offsets.size() == std::size_t(nv) + 1 &&
+                     mesh.vv_offsets.back() == mesh.vv.size(),
+                 "CSR offsets inconsistent");
+  for (Index i = 0; i < nv; ++i)
+    for (Index s = mesh.vv_offsets[i]; s < mesh.vv_offsets[i + 1]; ++s) {
+      PSM_FUZZ_CHECK(mesh.vv[s] < nv && mesh.vv[s] != i, "ring of %u has a bad entry", i);
+      PSM_FUZZ_CHECK(s == mesh.vv_offsets[i] || mesh.vv[s - 1] < mesh.vv[s],
+                     "ring of %u not sorted and unique", i);
+    }
+  (void)mesh_stats(v);
+
+  std::vector<Real> ox(nv), oy(nv), oz(nv);
+  fm.psm.pinned = fm.pinned;
+  try {
+    const SmoothStats st = smooth(v, fm.psm, ox, oy, oz);
+    PSM_FUZZ_CHECK(std::isfinite(st.max_displacement), "psm: max_displacement not finite");
+    check_in_ring_box(v, ox, oy, oz, "psm");
+  } catch (const InvalidInput&) {
+    // A clear refusal (e.g. tau_rel * e^2 outside the double range) is an expected outcome.
+  }
+  LaplacianParams lp;
+  lp.iterations = 1;
+  lp.lambda = fm.laplacian_step;
+  lp.boundary = fm.psm.boundary;
+  lp.pinned = fm.pinned;
+  const BaselineStats ls = laplacian_smooth(v, lp, ox, oy, oz);
+  PSM_FUZZ_CHECK(std::isfinite(ls.max_displacement), "laplacian: max_displacement not finite");
+  check_in_ring_box(v, ox, oy, oz, "laplacian");
+}
+
+}  // namespace psm::fuzz
