@@ -1,5 +1,6 @@
-// Benchmarks of the PSM engine: each pass of one iteration, the curvature estimate, a whole
-// iteration (psm_step) and smooth() with the default 8 iterations, on jittered tori of 100k, 1M
+// Benchmarks of the PSM engine: each pass of one iteration (and metric + update fused per chunk,
+// as psm_step runs them), the curvature estimate, a whole iteration (psm_step) and smooth() with
+// the default 8 iterations, on jittered tori of 100k, 1M
 // and 4M vertices in generator order (grid locality), and at 1M with a shuffled vertex order (no
 // locality: every gather misses), with 1 and 2 threads.
 // items_per_second = vertex-iterations per second. Peak memory: BM_PeakMemory reports ru_maxrss
@@ -112,6 +113,16 @@ struct PassFixture {
                                 alpha.data());
     });
   }
+  // Passes 3 and 4 fused per chunk, as psm_step runs them.
+  void metric_update() {
+    const psm::detail::Frames f = fr();
+    each(m.num_vertices(), ap[2], [&](Index b, Index e) {
+      psm::detail::metric_range(v, c, nullptr, f, faces.data(), b, e, metric.data(),
+                                alpha.data());
+      psm::detail::update_range(v, c, metric.data(), alpha.data(), p(), b, e, ox.data(),
+                                oy.data(), oz.data());
+    });
+  }
   void update() {
     each(m.num_vertices(), ap[3], [&](Index b, Index e) {
       psm::detail::update_range(v, c, metric.data(), alpha.data(), p(), b, e, ox.data(),
@@ -120,7 +131,7 @@ struct PassFixture {
   }
 };
 
-enum Pass { kFrames, kFaces, kMetric, kUpdate };
+enum Pass { kFrames, kFaces, kMetric, kUpdate, kMetricUpdate };
 
 void BM_Pass(benchmark::State& state, Pass pass) {
   const psm::Mesh& m = mesh_for(state.range(0), state.range(2) != 0);
@@ -135,6 +146,7 @@ void BM_Pass(benchmark::State& state, Pass pass) {
       case kFaces: f.face_pass(); break;
       case kMetric: f.metric_pass(); break;
       case kUpdate: f.update(); break;
+      case kMetricUpdate: f.metric_update(); break;
     }
     benchmark::ClobberMemory();
   }
@@ -219,6 +231,7 @@ BENCHMARK_CAPTURE(BM_Pass, frames, kFrames)->Apply(sizes);
 BENCHMARK_CAPTURE(BM_Pass, faces, kFaces)->Apply(sizes);
 BENCHMARK_CAPTURE(BM_Pass, metric, kMetric)->Apply(sizes);
 BENCHMARK_CAPTURE(BM_Pass, update, kUpdate)->Apply(sizes);
+BENCHMARK_CAPTURE(BM_Pass, metric_update, kMetricUpdate)->Apply(sizes);
 BENCHMARK(BM_Curvature)->Apply(sizes);
 BENCHMARK(BM_Iteration)->Apply(sizes);
 BENCHMARK(BM_Smooth)->Apply(smooth_sizes);

@@ -41,6 +41,10 @@ inline Mask non_positive(float v) { return -Mask(bits(v) <= 0); }
 inline Mask greater_than_positive(float a, float b) { return -Mask(bits(a) > bits(b)); }
 /// NaN of either sign.
 inline Mask is_nan(float v) { return -Mask((bits(v) & 0x7fffffff) > 0x7f800000); }
+/// Finite (not NaN, not +-inf).
+inline Mask finite_mask(float v) { return -Mask((bits(v) & 0x7f800000) != 0x7f800000); }
+/// +0 or -0.
+inline Mask is_zero(float v) { return -Mask((bits(v) & 0x7fffffff) == 0); }
 
 /// 1 / sqrt(x) for x > 0 in the normal range: bit-level seed and three Newton steps (~1 ulp).
 /// Scaling x by 4^k scales the result by exactly 2^-k.

@@ -95,6 +95,40 @@ inline void tangent_axis(const CornerBlock& B, Index t0, Index t1, float s, cons
   u[0] = cx * ic, u[1] = cy * ic, u[2] = cz * ic;
 }
 
+// Per-vertex part of the frames pass, for a block of whole stars: the summed area vector S and
+// the first tangent candidate g (the first corner's next edge) of each vertex in, its unit normal
+// and tangent axis out, branch-free so that the compiler vectorises it. The same operations as
+// unit_normal() and the first step of tangent_axis(); a vertex whose first candidate is
+// (nearly) parallel to N is flagged and finished by tangent_axis() itself.
+constexpr int kStars = 128;
+
+struct StarBlock {
+  alignas(64) float S[3][kStars], g[3][kStars], n[3][kStars], u[3][kStars];
+  alignas(64) Mask retry[kStars];
+};
+
+[[gnu::always_inline]] inline void star_frame(StarBlock& F, int j) {
+  const float sx = F.S[0][j], sy = F.S[1][j], sz = F.S[2][j];
+  const float l2 = sx * sx + sy * sy + sz * sz;
+  const Mask ok = positive(l2) & finite_mask(l2);
+  const float il = 1.0f / std::sqrt(l2);
+  const float n[3] = {sel(ok, sx * il, 0.0f), sel(ok, sy * il, 0.0f), sel(ok, sz * il, 0.0f)};
+  const Mask has_n = ~(is_zero(n[0]) & is_zero(n[1]) & is_zero(n[2]));
+  const float gx = F.g[0][j], gy = F.g[1][j], gz = F.g[2][j];
+  const float cx = gy * n[2] - gz * n[1], cy = gz * n[0] - gx * n[2], cz = gx * n[1] - gy * n[0];
+  const float lc = cx * cx + cy * cy + cz * cz, lg = gx * gx + gy * gy + gz * gz;
+  // lc > 1e-6 lg && isfinite(lc): both are sums of squares, so >= 0 or NaN, and a NaN lg
+  // implies a NaN lc (then rejected by finite_mask).
+  const Mask take = finite_mask(lc) & -Mask(bits(lc) > bits(1e-6f * lg));
+  const float ic = 1.0f / std::sqrt(lc);
+  const Mask use = has_n & take;
+  for (int d = 0; d < 3; ++d) F.n[d][j] = n[d];
+  F.u[0][j] = sel(use, cx * ic, 0.0f);
+  F.u[1][j] = sel(use, cy * ic, 0.0f);
+  F.u[2][j] = sel(use, cz * ic, 0.0f);
+  F.retry[j] = has_n & ~take;
+}
+
 }  // namespace
 
 PSM_VECTOR_CLONES
@@ -104,6 +138,7 @@ void frames_range(const MeshView& topo, const Coords& p, float s, Index begin, I
   const Index* vfo = topo.vf_offsets.data();
   const Index* vf = topo.vf.data();
   CornerBlock B;
+  StarBlock F;
   auto gather = [&](Index i, Index q0, Index q1, Index t0) {
     const float px = p.x[i], py = p.y[i], pz = p.z[i];
     for (Index q = q0; q < q1; ++q) {
@@ -138,17 +173,23 @@ void frames_range(const MeshView& topo, const Coords& p, float s, Index begin, I
       ++i;
       continue;
     }
-    Index i1 = i + 1;  // whole stars [i, i1), at most kCorners corners
-    while (i1 < end && vfo[i1 + 1] - q0 <= kCorners) ++i1;
+    Index i1 = i + 1;  // whole stars [i, i1), at most kCorners corners and kStars stars
+    while (i1 < end && i1 - i < Index(kStars) && vfo[i1 + 1] - q0 <= kCorners) ++i1;
     for (Index v = i; v < i1; ++v) gather(v, vfo[v], vfo[v + 1], vfo[v] - q0);
     corner_normals(B, vfo[i1] - q0, s);  // vectorised
-    for (Index v = i; v < i1; ++v) {
-      const Index t0 = vfo[v] - q0, t1 = vfo[v + 1] - q0;
+    const int nb = int(i1 - i);
+    for (int j = 0; j < nb; ++j) {  // each star's sum in vf order, and its first edge
+      const Index t0 = vfo[i + j] - q0, t1 = vfo[i + j + 1] - q0;
       float sx = 0, sy = 0, sz = 0;
       for (Index t = t0; t < t1; ++t) sx += B.w[0][t], sy += B.w[1][t], sz += B.w[2][t];
-      unit_normal(sx, sy, sz, n);
-      tangent_axis(B, t0, t1, s, n, u);
-      store(v, n, u);
+      F.S[0][j] = sx, F.S[1][j] = sy, F.S[2][j] = sz;
+      for (int d = 0; d < 3; ++d) F.g[d][j] = t1 > t0 ? B.a[d][t0] * s : 0.0f;
+    }
+    for (int j = 0; j < nb; ++j) star_frame(F, j);  // vectorised
+    for (int j = 0; j < nb; ++j) {
+      for (int d = 0; d < 3; ++d) n[d] = F.n[d][j], u[d] = F.u[d][j];
+      if (F.retry[j]) tangent_axis(B, vfo[i + j] - q0, vfo[i + j + 1] - q0, s, n, u);
+      store(i + j, n, u);
     }
     i = i1;
   }

@@ -44,8 +44,6 @@ struct MetricBlock {
   alignas(64) Mask bad[kVertexBlock];  ///< curvature unusable (vertex_curvature's flags != 0)
 };
 
-inline Mask finite_mask(float v) { return -Mask((bits(v) & 0x7f800000) != 0x7f800000); }
-
 // SPEC 2.5, 2.6 (as vertex_curvature) and SPEC 1.3 (the metric) for block vertex j.
 // Comparisons on bit patterns (branchless.hpp): each equals the float comparison of
 // vertex_curvature for every value that can reach the metric (a NaN makes the vertex unusable).
@@ -111,10 +109,11 @@ Index metric_range(const MeshView& topo, const StepConsts& c, const std::uint8_t
   float ring_area[kVertexBlock];
   for (Index i0 = begin; i0 < end; i0 += kVertexBlock) {
     const int nb = int(std::min<Index>(kVertexBlock, end - i0));
+    // The block's rings are contiguous in CSR order: one fill. Zeroed for kept vertices too: the
+    // update's block gather reads every slot of a block.
+    std::fill(alpha + vvo[i0], alpha + vvo[i0 + Index(nb)], Real(0));
     for (int j = 0; j < nb; ++j) {  // gather (scalar, through the vf index)
       const Index i = i0 + Index(j);
-      // Zeroed for kept vertices too: the update's block gather reads every slot of a block.
-      std::fill(alpha + vvo[i], alpha + vvo[i + 1], Real(0));
       const std::uint8_t fl = vflags[i];
       B.P[j] = 1, B.ku[j] = B.kuv[j] = B.kv[j] = 0;  // harmless stand-in for skipped lanes
       for (int d = 0; d < 3; ++d) B.n[d][j] = B.u[d][j] = 0;
@@ -193,7 +192,8 @@ namespace {
 constexpr Index kSlots = 512;
 
 struct SlotBlock {
-  alignas(64) float dx[kSlots], dy[kSlots], dz[kSlots], m[6][kSlots], a[kSlots], w[kSlots];
+  alignas(64) float dx[kSlots], dy[kSlots], dz[kSlots], m[6][kSlots], a[kSlots];
+  alignas(64) float w[kSlots][4];  ///< per slot: w, w dx, w dy, w dz (summed as one 4-vector)
 };
 
 template <bool PaperKernel>
@@ -204,7 +204,8 @@ template <bool PaperKernel>
               y * (b.m[1][t] * x + b.m[3][t] * y + b.m[4][t] * z) +
               z * (b.m[2][t] * x + b.m[4][t] * y + b.m[5][t] * z);
     if constexpr (PaperKernel) q = q * q;
-    b.w[t] = b.a[t] * exp_neg(q);
+    const float w = b.a[t] * exp_neg(q);
+    b.w[t][0] = w, b.w[t][1] = w * b.dx[t], b.w[t][2] = w * b.dy[t], b.w[t][3] = w * b.dz[t];
   }
 }
 
@@ -239,14 +240,12 @@ template <bool PaperKernel>
   struct Sums {
     float w, x, y, z;
   };
+  // The four sums side by side: one 4-wide add per slot, each lane still summed in slot order.
   auto accumulate = [&](Sums& a, Index t0, Index t1) {
-    for (Index t = t0; t < t1; ++t) {
-      const float w = b.w[t];
-      a.w += w;
-      a.x += w * b.dx[t];
-      a.y += w * b.dy[t];
-      a.z += w * b.dz[t];
-    }
+    float acc[4] = {a.w, a.x, a.y, a.z};
+    for (Index t = t0; t < t1; ++t)
+      for (int k = 0; k < 4; ++k) acc[k] += b.w[t][k];
+    a.w = acc[0], a.x = acc[1], a.y = acc[2], a.z = acc[3];
   };
   auto finish = [&](Index v, const Sums& a) {
     const float xi = x[v], yi = y[v], zi = z[v];
