@@ -83,6 +83,11 @@ void validate(const MeshView& m, const NoiseParams& p, Span<Real> ox, Span<Real>
       throw InvalidInput(std::string("add_noise: ") + names[d] +
                          " overlaps the mesh positions; write to separate arrays");
   }
+  // The view may not come from build_mesh: a non-finite position (even of an isolated vertex,
+  // which is copied unchanged) must not reach the output.
+  for (std::size_t i = 0; i < n; ++i)
+    if (!std::isfinite(m.x[i]) || !std::isfinite(m.y[i]) || !std::isfinite(m.z[i]))
+      throw InvalidInput("add_noise: vertex " + std::to_string(i) + " has a non-finite coordinate");
   if (!(p.level >= 0) || !std::isfinite(p.level))
     throw InvalidInput("add_noise: level is " + std::to_string(p.level) +
                        "; expected a finite value >= 0 (mean edge lengths)");

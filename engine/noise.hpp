@@ -42,8 +42,9 @@ struct NoiseStats {
 /// Noise is drawn in double from a counter-based generator (splitmix64 of (seed, i, k), then
 /// Box-Muller), so the output does not depend on the thread count or the vertex order of work.
 /// out_x/out_y/out_z: #V each, must not overlap mesh.x/y/z. O(V + F), parallel.
-/// \throws InvalidInput if an output size differs from #V, outputs overlap the input, level or
-///         sigma is negative or not finite, or the resolved sigma is not finite.
+/// \throws InvalidInput if an output size differs from #V, outputs overlap the input, a position
+///         is not finite, level or sigma is negative or not finite, or the resolved sigma is not
+///         finite.
 NoiseStats add_noise(const MeshView& mesh, const NoiseParams& params, Span<Real> out_x,
                      Span<Real> out_y, Span<Real> out_z);
 

@@ -58,6 +58,35 @@ add_dependencies(psm_render_tests psm)
 target_link_libraries(psm_render_tests PRIVATE psm::render PNG::PNG)
 target_compile_definitions(psm_render_tests PRIVATE PSM_BINARY_PATH="$<TARGET_FILE:psm>")
 
+# Robustness (issue 5): bad geometry, extreme parameters and the committed fuzz regressions
+# (library); determinism as a property test (1, 2, 8 threads); the psm program on bad geometry,
+# huge headers, kill -9 during a write, full disks and unwritable folders. One label per
+# executable: robustness, determinism, robustness_cli.
+function(psm_robustness_tests name label)
+  add_executable(${name} ${ARGN})
+  psm_target(${name})
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/fuzz)
+  target_compile_definitions(${name} PRIVATE
+      PSM_FUZZ_REGRESSIONS="${PROJECT_SOURCE_DIR}/fuzz/regressions"
+      PSM_BINARY_PATH="$<TARGET_FILE:psm>")
+  target_link_libraries(${name} PRIVATE psm_test_support psm::engine psm::io TBB::tbb
+                        GTest::gtest GTest::gmock GTest::gtest_main)
+  gtest_discover_tests(${name} DISCOVERY_MODE PRE_TEST
+                       PROPERTIES ENVIRONMENT "PSM_BINARY=$<TARGET_FILE:psm>"
+                                  LABELS ${label} TIMEOUT 600)
+endfunction()
+psm_robustness_tests(psm_robustness_tests robustness
+  robustness_test.cpp
+  fuzz_regression_test.cpp
+)
+psm_robustness_tests(psm_determinism_tests determinism
+  determinism_property_test.cpp
+)
+psm_robustness_tests(psm_robustness_cli_tests robustness_cli
+  robustness_cli_test.cpp
+)
+add_dependencies(psm_robustness_cli_tests psm)
+
 # The exported CMake package: install into a scratch prefix, then configure and build a small
 # consumer project against it, so the export cannot silently break.
 add_test(NAME install_consumer

@@ -6,6 +6,8 @@
 #include "shapes.hpp"
 
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <string>
 #include <utility>
 #include <vector>
@@ -181,6 +183,32 @@ inline std::vector<std::pair<std::string, Soup>> bad_geometry_cases() {
   c.emplace_back("triangle_dust", tetra_dust(3000, 0.3, true));
   c.emplace_back("mixed_scales", mixed_scales());
   return c;
+}
+
+// Files of about 1 kB whose headers declare about 4e9 faces or 10 GB of vertices.
+inline std::vector<std::pair<std::string, std::string>> huge_header_files() {
+  std::vector<std::pair<std::string, std::string>> f;
+  const std::string pad(900, '0');
+  auto ply = [&](const std::string& fmt, const std::string& nv, const std::string& nf) {
+    return "ply\nformat " + fmt + " 1.0\nelement vertex " + nv +
+           "\nproperty float x\nproperty float y\nproperty float z\nelement face " + nf +
+           "\nproperty list uchar int vertex_indices\nend_header\n" + pad;
+  };
+  f.emplace_back("faces_4e9_binary.ply", ply("binary_little_endian", "3", "4000000000"));
+  f.emplace_back("faces_4e9_ascii.ply", ply("ascii", "3", "4000000000"));
+  f.emplace_back("faces_2p32m2_binary.ply", ply("binary_little_endian", "3", "4294967294"));
+  f.emplace_back("vertices_10GB_binary.ply", ply("binary_big_endian", "900000000", "1"));
+  f.emplace_back("vertices_2p64_ascii.ply", ply("ascii", "18446744073709551615", "1"));
+  f.emplace_back("faces_4e9.off", "OFF\n3 4000000000 0\n0 0 0\n1 0 0\n0 1 0\n" + pad);
+  f.emplace_back("vertices_10GB.off", "OFF\n1000000000 1 0\n0 0 0\n1 0 0\n0 1 0\n" + pad);
+  {
+    std::string stl(84, '\0');  // binary STL: 80-byte header, then the count
+    const std::uint32_t n = 0xFFFFFFFFu;
+    std::memcpy(&stl[80], &n, 4);
+    stl += std::string(1000, '\x01');
+    f.emplace_back("triangles_2p32.stl", stl);
+  }
+  return f;
 }
 
 }  // namespace psm::robust

@@ -7,10 +7,17 @@
 #include "robustness_util.hpp"
 
 #include "engine/psm.hpp"
+#include "io/mesh_io.hpp"
+#include "test_support.hpp"
 
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
 #include <limits>
 #include <string>
 #include <vector>
@@ -95,6 +102,27 @@ TEST(BadGeometry, EveryMethodRefusesNonFinitePositionsInTheView) {
   }
 }
 
+// The same with the NaN on a vertex no face uses: nothing reads it for the geometry, but it must
+// still not reach the output (every method copies isolated vertices).
+TEST(BadGeometry, EveryMethodRefusesANonFiniteIsolatedVertex) {
+  Soup s = shapes::icosphere(2);
+  s.add(0, 0, 0);
+  Mesh m = shapes::mesh(s);
+  const Index iso = m.num_vertices() - 1;
+  m.z[iso] = std::numeric_limits<Real>::infinity();
+  for (const Method& meth : methods()) {
+    Positions out(m.num_vertices());
+    try {
+      meth.run(view(m), Boundary::fixed, out.x, out.y, out.z);
+      ADD_FAILURE() << meth.name << " accepted an infinite isolated vertex; wrote z = "
+                    << out.z[iso];
+    } catch (const InvalidInput& e) {
+      EXPECT_NE(std::string(e.what()).find("vertex " + std::to_string(iso)), std::string::npos)
+          << meth.name << ": " << e.what();
+    }
+  }
+}
+
 TEST(BadGeometry, IndicesNear32BitLimitAreRefused) {
   Soup s = one_triangle();
   for (const Index bad : {Index(3), Index(0x7FFFFFFF), Index(0xFFFFFFFE), Index(0xFFFFFFFF)}) {
@@ -105,6 +133,64 @@ TEST(BadGeometry, IndicesNear32BitLimitAreRefused) {
     } catch (const InvalidInput& e) {
       EXPECT_NE(std::string(e.what()).find("out of range"), std::string::npos) << e.what();
     }
+  }
+}
+
+// ---- resource limits ----------------------------------------------------------------------
+
+// Resident-set high-water mark of this process in kB after resetting it to the current RSS
+// (/proc/self/clear_refs "5"); -1 where that is not possible.
+long reset_peak_rss() {
+  std::ofstream f("/proc/self/clear_refs");
+  f << "5";
+  f.close();
+  return f ? 0 : -1;
+}
+long status_kb(const char* key) {
+  std::ifstream f("/proc/self/status");
+  for (std::string line; std::getline(f, line);)
+    if (line.rfind(key, 0) == 0) return std::atol(line.c_str() + std::strlen(key));
+  return -1;
+}
+
+// Headers declaring ~4e9 faces or ~10 GB of vertices in a 1 kB file fail before allocating:
+// the peak RSS grows by less than 4 MB while reading each, and the error is immediate.
+TEST(ResourceLimits, HugeHeadersFailBeforeAllocating) {
+  using psm::io::Format;
+  for (const auto& [name, bytes] : huge_header_files()) {
+    const Format f = name.ends_with(".ply") ? Format::ply_binary
+                     : name.ends_with(".off") ? Format::off
+                                              : Format::stl;
+    const bool measured = reset_peak_rss() == 0;
+    const long rss0 = status_kb("VmRSS:");
+    const auto t0 = std::chrono::steady_clock::now();
+    try {
+      (void)psm::io::read_mesh_from_memory(std::string_view(bytes), f, name);
+      ADD_FAILURE() << name << " was read";
+    } catch (const psm::IoError& e) {
+      const std::string msg = e.what();
+      EXPECT_EQ(msg.rfind(name, 0), 0u) << msg;
+      std::printf("%s: %s\n", name.c_str(), msg.c_str());
+    }
+    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    EXPECT_LT(s, 0.5) << name;
+    if (measured) {
+      const long grew = status_kb("VmHWM:") - rss0;
+      EXPECT_LT(grew, 4096) << name << ": peak RSS grew by " << grew << " kB";
+    }
+  }
+  if (reset_peak_rss() != 0) std::printf("note: /proc/self/clear_refs not writable: RSS unmeasured\n");
+}
+
+// The assimp OutOfMemory.off of the shared data (353535235358 vertices declared).
+TEST(ResourceLimits, OutOfMemoryOffFromTheSharedData) {
+  PSM_REQUIRE_DATA();
+  const bool measured = reset_peak_rss() == 0;
+  const long rss0 = status_kb("VmRSS:");
+  const auto p = psm::test::data_dir() / "invalid" / "OutOfMemory.off";
+  EXPECT_THROW((void)psm::io::read_mesh(p.string()), psm::IoError);
+  if (measured) {
+    EXPECT_LT(status_kb("VmHWM:") - rss0, 4096);
   }
 }
 
@@ -202,8 +288,15 @@ TEST(ExtremeParams, BaselinesStayFinite) {
         continue;
       }
       EXPECT_TRUE(all_finite(out)) << meth.name << " at " << r;
-      expect_no_blow_up(view(m), out, meth.name + " at " + std::to_string(r));
-      if (meth.convex) expect_in_ring_boxes(view(m), out, meth.name + " " + std::to_string(r));
+      // mcf-cg is exempt from the bound beyond dt = 100 e^2: there CG stops at its iteration
+      // cap with an iterate that is finite, as documented, but not near the solution.
+      if (!(meth.name == "mcf-cg" && r > 1e2))
+        expect_no_blow_up(view(m), out, meth.name + " at " + std::to_string(r));
+      if (meth.convex) {
+        Positions one(m.num_vertices());
+        meth.one_step(view(m), Boundary::free, one.x, one.y, one.z);
+        expect_in_ring_boxes(view(m), one, meth.name + " " + std::to_string(r));
+      }
     }
   }
 }

@@ -19,6 +19,7 @@
 #include <cstring>
 #include <functional>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace psm::robust {
@@ -45,10 +46,17 @@ inline bool same_bits(const Positions& a, const Positions& b) {
 
 /// A smoothing method (or add_noise) with the library's output convention.
 struct Method {
+  using Fn = std::function<void(const MeshView&, Boundary, Span<Real>, Span<Real>, Span<Real>)>;
+  Method(std::string n, Fn r, bool c = false, bool k = true, Fn one = {})
+      : name(std::move(n)), run(std::move(r)), convex(c), keeps_boundary(k),
+        one_step(std::move(one)) {}
   std::string name;
-  std::function<void(const MeshView&, Boundary, Span<Real>, Span<Real>, Span<Real>)> run;
-  bool convex = false;  ///< each output is a convex combination of the input ring (PSM, Laplacian)
+  Fn run;
+  /// Each output of ONE iteration is a convex combination of the input ring (PSM; Laplacian
+  /// with step <= 1): then `one_step` runs a single iteration for that check.
+  bool convex = false;
   bool keeps_boundary = true;  ///< Boundary::fixed keeps boundary vertices (add_noise: no)
+  Fn one_step;
 };
 
 /// PSM and every baseline with their defaults (few iterations), and add_noise.
@@ -59,13 +67,25 @@ inline std::vector<Method> methods() {
                  p.iterations = 3;
                  p.boundary = b;
                  smooth(v, p, x, y, z);
-               }, true});
+               }, true, true,
+               [](const MeshView& v, Boundary b, Span<Real> x, Span<Real> y, Span<Real> z) {
+                 SmoothParams p;
+                 p.iterations = 1;
+                 p.boundary = b;
+                 smooth(v, p, x, y, z);
+               }});
   m.push_back({"laplacian", [](const MeshView& v, Boundary b, Span<Real> x, Span<Real> y,
                                Span<Real> z) {
                  LaplacianParams p;
                  p.boundary = b;
                  laplacian_smooth(v, p, x, y, z);
-               }, true});
+               }, true, true,
+               [](const MeshView& v, Boundary b, Span<Real> x, Span<Real> y, Span<Real> z) {
+                 LaplacianParams p;
+                 p.iterations = 1;
+                 p.boundary = b;
+                 laplacian_smooth(v, p, x, y, z);
+               }});
   m.push_back({"taubin", [](const MeshView& v, Boundary b, Span<Real> x, Span<Real> y,
                             Span<Real> z) {
                  TaubinParams p;
@@ -125,7 +145,14 @@ inline std::vector<Method> extreme_methods(double r) {
                  p.lambda = step;
                  p.boundary = b;
                  laplacian_smooth(v, p, x, y, z);
-               }, true});
+               }, true, true,
+               [step](const MeshView& v, Boundary b, Span<Real> x, Span<Real> y, Span<Real> z) {
+                 LaplacianParams p;
+                 p.iterations = 1;
+                 p.lambda = step;
+                 p.boundary = b;
+                 laplacian_smooth(v, p, x, y, z);
+               }});
   m.push_back({"bilateral", [r](const MeshView& v, Boundary b, Span<Real> x, Span<Real> y,
                                 Span<Real> z) {
                  BilateralParams p;
@@ -304,7 +331,11 @@ inline void run_matrix(const std::string& label, const shapes::Soup& s) {
           break;
         }
       }
-      if (meth.convex) expect_in_ring_boxes(v, out, what);
+      if (meth.convex) {
+        Positions one(nv);
+        meth.one_step(v, b, one.x, one.y, one.z);
+        expect_in_ring_boxes(v, one, what + " (one iteration)");
+      }
     }
 }
 

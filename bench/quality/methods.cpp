@@ -166,6 +166,14 @@ std::vector<Variant> main_table() {
                             fmt(psm_defaults.lambda_rel) + ", kernel heat, conductance printed " +
                             "(engine defaults, psm.hpp)",
                         psm_defaults));
+  // The setting the calibration sweep recommends (docs/QUALITY.md) while engine/psm.hpp still has
+  // the old defaults: drop this entry once they are the engine's.
+  SmoothParams calibrated;
+  calibrated.tau_rel = 2.0, calibrated.lambda_rel = 0.1, calibrated.iterations = 5;
+  t.push_back(psm_entry("calibrated",
+                        "tau_rel 2, lambda_rel 0.1, kernel heat, conductance printed (the"
+                        " calibration's recommendation)",
+                        calibrated));
 
   t.push_back(chained("laplacian", "l = 0.5", kDefaultLaplacianIterations,
                       [](const MeshView&, const MeshView& start, int n, const Progress& pr, Out o) {

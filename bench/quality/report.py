@@ -229,9 +229,16 @@ def calibration(R):
                                 sum(a for a, _ in r) / len(r), sum(b for _, b in r) / len(r),
                                 max(max(a, b) for a, b in r))
     ranked = sorted(score, key=lambda k: score[k][0])
-    top = ranked[0]
     psm_n = R.default_n.get(("psm", "default"), 8)
     cur = (DEFAULT_PSM, psm_n)
+    # The choice: the best setting, unless one keeping the current kernel and conductance is
+    # within 1% of it (then that one: fewer changes for no measurable loss).
+    best_all = ranked[0]
+    same = [k for k in ranked if parse_name(k[0])["kernel"] == parse_name(DEFAULT_PSM)["kernel"]
+            and parse_name(k[0])["cond"] == parse_name(DEFAULT_PSM)["cond"]]
+    top = same[0] if same and score[same[0]][0] <= 1.01 * score[best_all][0] else best_all
+    only_n = min((k for k in score if k[0] == DEFAULT_PSM), key=lambda k: score[k][0],
+                 default=None)
     meshes = sorted({m for m, _ in cells}, key=mesh_key)
     levels = sorted({l for _, l in cells}, key=float)
     out = ["## Calibration of PSM's defaults", "",
@@ -278,7 +285,14 @@ def calibration(R):
         out += [f"Conductance continuous against printed (same kernel, tau, lambda; best over n):"
                 f" the score differs by {100 * sum(diffs) / len(diffs):.1f}% on average, at most"
                 f" {100 * max(diffs):.1f}%.", ""]
-    out += ["Best 10 (setting, n), and the current engine defaults:", ""]
+    tl = [float(parse_name(k[0])["tau"]) * float(parse_name(k[0])["lambda"]) ** 2
+          for k in ranked[:10] if parse_name(k[0])["kernel"] == "heat"]
+    out += [f"With the heat kernel the good settings lie along a valley: tau_rel x lambda_rel^2"
+            f" is {min(tl):.3g} to {max(tl):.3g} for those among the best 10 below (a larger"
+            " lambda lets more"
+            " curvature through as non-feature, a larger tau smooths more per step), with the"
+            " iteration count taking up the rest.", "",
+            "Best 10 (setting, n), and the current engine defaults:", ""]
     rows = []
     for k in ranked[:10] + ([cur] if cur not in ranked[:10] and cur in score else []):
         s = score[k]
@@ -286,8 +300,9 @@ def calibration(R):
                      f"{s[1]:.3f}", f"{s[2]:.3f}", f"{s[3]:.2f}"))
     out += table(["rank", "setting", "n", "score", "Ev part", "normal part", "worst"], rows)
     # Default against the best, mesh by mesh.
-    out += [f"Current defaults ({DEFAULT_PSM.replace(',', ', ')}, n = {psm_n}) against the best"
-            f" setting ({top[0].replace(',', ', ')}, n = {top[1]}), Ev/e / normal deg:", ""]
+    out += [f"Current defaults ({DEFAULT_PSM.replace(',', ', ')}, n = {psm_n}) against the chosen"
+            f" setting ({top[0].replace(',', ', ')}, n = {top[1]}; the choice is explained below),"
+            " Ev/e / normal deg; a gain above 1: the chosen setting is better:", ""]
     rows = []
     for cell in cells:
         a = S.get(cell + ("psm", DEFAULT_PSM), {}).get(psm_n)
@@ -295,7 +310,7 @@ def calibration(R):
         if a:
             rows.append((cell[0], cell[1], f"{ev(a[0])} / {deg(a[1])}", f"{ev(b[0])} / {deg(b[1])}",
                          f"{a[0] / b[0]:.2f} / {a[1] / b[1]:.2f}"))
-    out += table(["mesh", "level", "current defaults", "best setting", "gain (current / best)"],
+    out += table(["mesh", "level", "current defaults", "chosen setting", "gain (current / chosen)"],
                  rows)
     if cur in score:
         c, t = score[cur], score[top]
@@ -303,13 +318,18 @@ def calibration(R):
                 f" {c[2]:.3f} -> {t[2]:.3f}, worst {c[3]:.2f} -> {t[3]:.2f}); the current defaults"
                 f" rank {ranked.index(cur) + 1} of {len(ranked)}.", ""]
     # The verdict, and the check on every mesh of the comparison (bunny and igea included).
+    def say(k):
+        return f"{k[0].replace(',', ', ')}, n = {k[1]} (score {score[k][0]:.3f})"
+    out += [f"Best of the whole sweep: {say(best_all)}. Best with the current kernel and"
+            f" conductance: {say(same[0]) if same else '-'}." +
+            (f" Changing only n: {say(only_n)}." if only_n else ""), ""]
     if cur in score and score[cur][0] - score[top][0] < 0.01 * score[cur][0]:
         out += ["**Choice**: the best setting scores within 1% of the current defaults: keep"
                 " them.", ""]
     else:
-        out += [f"**Choice**: recommended defaults {top[0].replace(',', ', ')}, n = {top[1]}"
-                " (engine/psm.hpp is not changed here; the comparison runs them as variant"
-                " `psm calibrated` when methods.cpp has that entry).", ""]
+        out += [f"**Choice** (the best, or the best with the current kernel and conductance when"
+                f" that is within 1% of it): {say(top)}. engine/psm.hpp is not changed here; the"
+                " comparison runs this setting as variant `psm calibrated`.", ""]
     if any(k[2:] == ("psm", "calibrated") for k in R.curves):
         n_cal = R.default_n[("psm", "calibrated")]
         rows = []

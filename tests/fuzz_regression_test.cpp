@@ -1,0 +1,79 @@
+// The committed fuzz regression corpus (fuzz/regressions/<target>/) as a unit test in every
+// build, sanitized or not and with any compiler: each file goes through the same checks as its
+// libFuzzer target (fuzz/fuzz_checks.hpp), which abort on a violated property, so a crash that
+// was found and fixed fails this test if it comes back.
+#include "fuzz_checks.hpp"
+#include "shapes.hpp"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <string>
+#include <vector>
+
+namespace {
+
+namespace fs = std::filesystem;
+
+std::vector<std::uint8_t> slurp(const fs::path& p) {
+  std::ifstream f(p, std::ios::binary);
+  return {std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>()};
+}
+
+// Runs every file of fuzz/regressions/<target>; returns how many there were.
+template <class Fn>
+int replay(const std::string& target, Fn&& fn) {
+  const fs::path dir = fs::path(PSM_FUZZ_REGRESSIONS) / target;
+  int n = 0;
+  if (!fs::is_directory(dir)) return 0;
+  for (const auto& e : fs::directory_iterator(dir)) {
+    if (!e.is_regular_file() || e.path().filename().string().starts_with(".")) continue;
+    SCOPED_TRACE(e.path().string());
+    const std::vector<std::uint8_t> bytes = slurp(e.path());
+    fn(bytes.data(), bytes.size());
+    ++n;
+  }
+  return n;
+}
+
+TEST(FuzzRegressions, Readers) {
+  using psm::io::Format;
+  const std::pair<const char*, Format> targets[] = {
+      {"ply", Format::ply_binary}, {"obj", Format::obj}, {"off", Format::off}, {"stl", Format::stl}};
+  int n = 0;
+  for (const auto& [name, format] : targets)
+    n += replay(name, [format = format](const std::uint8_t* d, std::size_t s) {
+      psm::fuzz::reader_one_input(d, s, format);
+    });
+  std::printf("replayed %d reader regression input(s)\n", n);
+}
+
+TEST(FuzzRegressions, Smooth) {
+  const int n = replay("smooth", [](const std::uint8_t* d, std::size_t s) {
+    psm::fuzz::smooth_one_input(d, s);
+  });
+  std::printf("replayed %d smooth regression input(s)\n", n);
+}
+
+// The harness itself: a decoded seed round-trips, and its checks reject what they should.
+TEST(FuzzRegressions, HarnessDecodesWhatItEncodes) {
+  const auto s = psm::shapes::icosphere(1);
+  const auto bytes = psm::fuzz::encode_mesh(s.x, s.y, s.z, s.tri, 0, 128 - 12);
+  const psm::fuzz::FuzzMesh m = psm::fuzz::decode_mesh(bytes.data(), bytes.size());
+  ASSERT_EQ(m.x.size(), s.x.size());
+  EXPECT_EQ(m.tri, s.tri);
+  for (std::size_t i = 0; i < s.x.size(); ++i) EXPECT_NEAR(m.x[i], s.x[i], 1.0 / 4096);
+  psm::fuzz::smooth_one_input(bytes.data(), bytes.size());  // a valid mesh passes every check
+  GTEST_FLAG_SET(death_test_style, "threadsafe");
+  EXPECT_DEATH(
+      {
+        const psm::Mesh mesh = psm::shapes::mesh(psm::shapes::icosphere(1));
+        std::vector<psm::Real> far(mesh.num_vertices(), 100.0f);
+        psm::fuzz::check_in_ring_box(psm::view(mesh), far, far, far, "test");
+      },
+      "outside its ring's range");
+}
+
+}  // namespace
