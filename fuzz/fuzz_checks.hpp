@@ -87,8 +87,25 @@ inline void check_round_trip(const io::MeshData& d, io::Format out, const char* 
                    "%s: attribute count changes in a round trip", what);
     for (std::size_t k = 0; k < d.vertex_attributes.size(); ++k) {
       const auto &a = d.vertex_attributes[k], &b = r.vertex_attributes[k];
-      PSM_FUZZ_CHECK(a.name == b.name && a.type == b.type && a.data == b.data,
+      PSM_FUZZ_CHECK(a.name == b.name && a.type == b.type && a.data.size() == b.data.size(),
                      "%s: attribute '%s' changes in a round trip", what, a.name.c_str());
+      // Text cannot carry a NaN's sign and payload bits: there any NaN reads back as NaN.
+      const bool text = out == io::Format::ply_ascii;
+      const std::size_t sz = io::scalar_size(a.type);
+      for (std::size_t i = 0; i < a.data.size(); i += sz) {
+        bool same = std::memcmp(a.data.data() + i, b.data.data() + i, sz) == 0;
+        if (!same && text && a.type == io::ScalarType::f32) {
+          float u, v;
+          std::memcpy(&u, a.data.data() + i, 4), std::memcpy(&v, b.data.data() + i, 4);
+          same = std::isnan(u) && std::isnan(v);
+        } else if (!same && text && a.type == io::ScalarType::f64) {
+          double u, v;
+          std::memcpy(&u, a.data.data() + i, 8), std::memcpy(&v, b.data.data() + i, 8);
+          same = std::isnan(u) && std::isnan(v);
+        }
+        PSM_FUZZ_CHECK(same, "%s: attribute '%s' value %zu changes in a round trip", what,
+                       a.name.c_str(), i / sz);
+      }
     }
   }
 }

@@ -5,7 +5,9 @@
 
 #include "engine/shapes.hpp"
 
+#include <cstdint>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -26,6 +28,9 @@ void put(const fs::path& dir, const std::string& name, const std::string& s) {
   put(dir, name, s.data(), s.size());
 }
 void put(const fs::path& dir, const std::string& name, const std::vector<std::byte>& b) {
+  put(dir, name, b.data(), b.size());
+}
+void put(const fs::path& dir, const std::string& name, const std::vector<std::uint8_t>& b) {
   put(dir, name, b.data(), b.size());
 }
 
@@ -62,7 +67,9 @@ int main(int argc, char** argv) {
   }
   const fs::path out = argv[1];
   using psm::io::Format;
-  for (const auto& [name, s] : shapes()) {
+  for (const auto& named : shapes()) {
+    const std::string& name = named.first;
+    const Soup& s = named.second;
     auto bytes = [&](Format f) { return psm::io::write_mesh_to_memory(f, s.x, s.y, s.z, s.tri); };
     put(out / "ply", name + "_binary.ply", bytes(Format::ply_binary));
     put(out / "ply", name + "_ascii.ply", bytes(Format::ply_ascii));

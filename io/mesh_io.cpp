@@ -247,8 +247,11 @@ void validate(const std::string& name, const detail::MeshRef& m) {
                     " vertices");
   std::set<std::string> names;
   for (const auto& a : m.attributes) {
+    // One token: no blank or control byte (bytes >= 0x80, e.g. UTF-8, are kept: the PLY reader
+    // accepts them, so what it read can be written back).
     const bool token = !a.name.empty() && std::all_of(a.name.begin(), a.name.end(), [](char c) {
-      return c > ' ' && c < 0x7f;
+      const auto u = static_cast<unsigned char>(c);
+      return u > ' ' && u != 0x7f;
     });
     if (!token || a.name == "x" || a.name == "y" || a.name == "z")
       throw IoError(name + ": attribute name " + detail::quote(a.name) +

@@ -209,6 +209,10 @@ private:
     if (!parse_type(w, p.type)) s_.fail("unknown property type " + quote(w));
     p.name = std::string(s_.word());
     if (p.name.empty()) s_.fail("property without a name");
+    // Control bytes cannot be written back (write_mesh refuses them in attribute names).
+    for (const char c : p.name)
+      if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f)
+        s_.fail("property name " + quote(p.name) + " contains a control character");
     if (e.find(p.name) >= 0)
       s_.fail("property '" + p.name + "' is declared twice in element '" + e.name + "'");
     e.props.push_back(std::move(p));

@@ -194,6 +194,43 @@ TEST(ResourceLimits, OutOfMemoryOffFromTheSharedData) {
   }
 }
 
+// ---- fuzz findings turned into unit tests ---------------------------------------------------
+
+// fuzz_ply found that the PLY reader kept a vertex property named 'qual\xa9ity' that
+// write_mesh then refused ("attribute name is not usable"): psm smooth read such a file, smoothed
+// it and failed only when writing. Bytes >= 0x80 (UTF-8 names) now round-trip; control bytes
+// are refused by the reader with a clear error.
+TEST(FuzzFindings, PlyAttributeNamesTheReaderAcceptsCanBeWrittenBack) {
+  auto ply = [](const std::string& name) {
+    return "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+           "property float z\nproperty uchar " + name +
+           "\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n"
+           "0 0 0 1\n1 0 0 2\n0 1 0 3\n3 0 1 2\n";
+  };
+  using psm::io::Format;
+  for (const std::string name : {"qualit\xc3\xa9", "qual\xa9ity", "\xff"}) {
+    const psm::io::MeshData d = psm::io::read_mesh_from_memory(ply(name), Format::ply_ascii, "a");
+    ASSERT_EQ(d.vertex_attributes.size(), 1u);
+    for (const Format f : {Format::ply_ascii, Format::ply_binary}) {
+      std::vector<std::byte> b;
+      ASSERT_NO_THROW(b = psm::io::write_mesh_to_memory(f, d)) << name;
+      const psm::io::MeshData r = psm::io::read_mesh_from_memory(Span<const std::byte>(b), f, "b");
+      ASSERT_EQ(r.vertex_attributes.size(), 1u);
+      EXPECT_EQ(r.vertex_attributes[0].name, name);
+      EXPECT_EQ(r.vertex_attributes[0].data, d.vertex_attributes[0].data);
+    }
+  }
+  for (const std::string& name : {std::string("a\x01" "b"), std::string("del\x7f"), std::string("n\0l", 3)}) {
+    try {
+      (void)psm::io::read_mesh_from_memory(ply(name), Format::ply_ascii, "c.ply");
+      ADD_FAILURE() << "accepted a control byte in a property name";
+    } catch (const psm::IoError& e) {
+      EXPECT_NE(std::string(e.what()).find("control character"), std::string::npos) << e.what();
+      EXPECT_EQ(std::string(e.what()).rfind("c.ply: line 7: ", 0), 0u) << e.what();
+    }
+  }
+}
+
 // ---- extreme parameters ------------------------------------------------------------------
 
 const double kExtremes[] = {1e-12, 1e-6, 1e-2, 1.0, 1e2, 1e6, 1e12};
