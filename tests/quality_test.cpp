@@ -65,7 +65,9 @@ TEST(QualityFandisk, PsmBeatsLaplacian) {
     if (v.method == "psm" || v.method == "laplacian")
       curves[v.method] = q::run_curve(v, evaluator, noisy.view(cv), 12);
   ASSERT_EQ(curves.size(), 2u);
-  const auto best = [](const std::vector<double>& e) { return *std::min_element(e.begin(), e.end()); };
+  const auto best = [](const std::vector<double>& e) {
+    return *std::min_element(e.begin(), e.end());
+  };
   const q::Curve &p = curves["psm"], &l = curves["laplacian"];
   std::printf("[ fandisk 0.3 ] input Ev %.4f e, %.2f deg; best PSM %.4f e, %.2f deg; "
               "best Laplacian %.4f e, %.2f deg\n",

@@ -43,7 +43,8 @@ Curve run_curve(const Variant& v, const Evaluator& clean, const MeshView& noisy,
   c.eval_seconds = eval;
   eval = 0;
   const auto t0 = clock::now();
-  v.run(noisy, n, [&](int k, const Positions& p) { record(k, with_positions(noisy, p.x, p.y, p.z)); });
+  v.run(noisy, n,
+        [&](int k, const Positions& p) { record(k, with_positions(noisy, p.x, p.y, p.z)); });
   const double total = std::chrono::duration<double>(clock::now() - t0).count();
   for (int k = 0; k <= n; ++k)
     if (c.ev_rel[k] < 0)

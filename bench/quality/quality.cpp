@@ -103,7 +103,8 @@ int main(int argc, char** argv) {
 
     const auto t_start = std::chrono::steady_clock::now();
     for (const std::string& name : meshes) {
-      const psm::Mesh clean = q::load_mesh((std::filesystem::path(data) / (name + ".ply")).string());
+      const psm::Mesh clean =
+          q::load_mesh((std::filesystem::path(data) / (name + ".ply")).string());
       const psm::MeshView cv = psm::view(clean);
       const psm::MeshStats st = psm::mesh_stats(cv);
       *mesh_info << name << "," << st.vertices << "," << st.faces << "," << num(st.mean_edge)

@@ -158,8 +158,9 @@ def summary(R):
                          f"{ev(be[0])} ({be[2]} *{be[1]}*)", f"{deg(bn[0])} ({bn[2]} *{bn[1]}*)",
                          f"{be[0] / d[0]:.2f} / {bn[0] / d[1]:.2f}"))
         out += [f"### Noise {level} e", ""]
-        out += table(["mesh", "input", f"PSM default, n = {psm_n}", "PSM best", "best baseline Ev/e",
-                      "best baseline normal", "baseline / PSM(n) ratio"], rows)
+        out += table(["mesh", "input", f"PSM default, n = {psm_n}", "PSM best",
+                      "best baseline Ev/e", "best baseline normal", "baseline / PSM(n) ratio"],
+                     rows)
     out += ["A ratio above 1: PSM at its default count beats the best baseline even with the"
             " baseline's iteration chosen by the oracle.", ""]
     return out
@@ -178,7 +179,7 @@ def full(R):
             if not present:
                 continue
             c0 = R.curves[(mesh, level) + present[0]][0]
-            rows.append((level, "input", ev(c0[0]), deg(c0[1]), "", ""))
+            rows.append((level, "input", ev(c0[0]), deg(c0[1]), ""))
             bests = {k: (best(R.curves[(mesh, level) + k], 0), best(R.curves[(mesh, level) + k], 1))
                      for k in present}
             lo_e = min(b[0][0] for b in bests.values())
@@ -333,17 +334,31 @@ def calibration(R):
     if any(k[2:] == ("psm", "calibrated") for k in R.curves):
         n_cal = R.default_n[("psm", "calibrated")]
         rows = []
-        for mesh, level in R.cells:
+        held_out = [c for c in R.cells if c[0] not in meshes]
+        for mesh, level in held_out:
             a = R.curves.get((mesh, level, "psm", "default"), {}).get(psm_n)
             b = R.curves.get((mesh, level, "psm", "calibrated"), {}).get(n_cal)
             if a and b:
                 rows.append((mesh, level, f"{ev(a[0])} / {deg(a[1])}", f"{ev(b[0])} / {deg(b[1])}",
                              f"{a[0] / b[0]:.2f} / {a[1] / b[1]:.2f}"))
-        out += [f"Check on every mesh of the comparison (the sweep's meshes plus the held-out"
-                f" ones): `psm default` at n = {psm_n} against `psm calibrated` at n = {n_cal},"
-                " Ev/e / normal deg:", ""]
-        out += table(["mesh", "level", "default", "calibrated", "gain (default / calibrated)"],
-                     rows)
+        if rows:
+            out += [f"Check on the meshes the sweep did not see: `psm default` at n = {psm_n}"
+                    f" against `psm calibrated` (methods.cpp, set to the choice) at n = {n_cal},"
+                    " Ev/e / normal deg:", ""]
+            out += table(["mesh", "level", "default", "calibrated",
+                          "gain (default / calibrated)"], rows)
+            # The same score there, against the best any variant of the comparison reached.
+            sc = {}
+            for v, n in (("default", psm_n), ("calibrated", n_cal)):
+                r = []
+                for c in held_out:
+                    cs = [x for k, x in R.curves.items() if k[:2] == c]
+                    ref_c = [min(best(x, m)[0] for x in cs) for m in (0, 1)]
+                    e = R.curves[c + ("psm", v)][n]
+                    r.append((e[0] / ref_c[0] + e[1] / ref_c[1]) / 2)
+                sc[v] = sum(r) / len(r)
+            out += [f"Score there (reference: the best of the comparison): default"
+                    f" {sc['default']:.3f}, calibrated {sc['calibrated']:.3f}.", ""]
     # How sensitive the best setting is to n, and which n each level would want.
     per_level = []
     for level in levels:
@@ -389,8 +404,8 @@ def main():
             " by hand. Regenerate everything (build, experiment, calibration sweep, plots, this"
             " page) with `bench/quality/run.sh`.", ""]
     if I:
-        head += [f"Last full run: {I.get('date', '?')}, {I.get('cpu', '?')}, {I.get('threads', '?')}"
-                 f" threads: {I.get('total_seconds', '?')} s in all (build"
+        head += [f"Last full run: {I.get('date', '?')}, {I.get('cpu', '?')},"
+                 f" {I.get('threads', '?')} threads: {I.get('total_seconds', '?')} s in all (build"
                  f" {I.get('build_seconds', '?')} s, calibration sweep"
                  f" {I.get('sweep_seconds', '?')} s, comparison {I.get('main_seconds', '?')} s,"
                  f" plots and report {I.get('plot_seconds', '?')} s).", ""]

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Regenerates the quality experiment end to end: builds psm_quality (Release, build-quality/),
 # runs PSM's calibration sweep and the comparison of every method, plots the error curves and
-# writes docs/QUALITY.md. About an hour on 2 cores (docs/QUALITY.md gives the last run's times).
+# writes docs/QUALITY.md. About 80 minutes on 2 shared cores (sweep 43, comparison 35;
+# docs/QUALITY.md gives the last run's times).
 #
 # Usage: bench/quality/run.sh [--no-sweep] [--meshes a,b,...] [--threads N] [--out DIR]
 #   --no-sweep  keep the existing sweep.csv (the calibration part takes about half the time)
@@ -37,7 +38,8 @@ bin=$build/bench/quality/psm_quality
 t1=$(now)
 
 if ((sweep)); then
-  "$bin" --table sweep --meshes "$sweep_meshes" --iterations 30 --threads "$threads" --out "$out" 2> "$out/sweep.log"
+  "$bin" --table sweep --meshes "$sweep_meshes" --iterations 30 --threads "$threads" \
+    --out "$out" 2> "$out/sweep.log"
   tail -n 1 "$out/sweep.log"
 fi
 t2=$(now)
@@ -48,7 +50,8 @@ t3=$(now)
 python3 "$root/bench/quality/plot.py" "$out"
 t4=$(now)
 # The sweep's own time, from its log (also when this run reused it).
-sweep_s=$(sed -n 's/^psm_quality: .*, \([0-9]*\) s; results.*/\1/p' "$out/sweep.log" 2>/dev/null || true)
+sweep_s=$(sed -n 's/^psm_quality: .*, \([0-9]*\) s; results.*/\1/p' "$out/sweep.log" 2>/dev/null \
+  || true)
 cat > "$info" <<INFO
 date: $(date -u +%Y-%m-%d)
 cpu: $(nproc) cores, $(sed -n 's/^model name\s*: //p' /proc/cpuinfo | head -n 1)
