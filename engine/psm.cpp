@@ -23,6 +23,7 @@
 #include "engine/buffer.hpp"
 #include "engine/detail/curvature_kernels.hpp"
 #include "engine/detail/psm_kernels.hpp"
+#include "engine/smoother.hpp"  // detail::check_view, detail::check_outputs (shared checks)
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -71,56 +72,9 @@ std::string num(double v) {
   return s;
 }
 
-bool overlaps(const void* a, std::size_t abytes, const void* b, std::size_t bbytes) {
-  if (abytes == 0 || bbytes == 0) return false;
-  const auto pa = reinterpret_cast<std::uintptr_t>(a), pb = reinterpret_cast<std::uintptr_t>(b);
-  return pa < pb + bbytes && pb < pa + abytes;
-}
-
 void check_positive(const char* who, const char* name, double v) {
   if (!(v > 0) || !std::isfinite(v))
     throw InvalidInput(std::string(who) + ": " + name + " must be > 0 and finite, got " + num(v));
-}
-
-void check_view(const char* who, const MeshView& m) {
-  const std::size_t nv = m.x.size(), nc = m.triangles.size();
-  auto bad = [&](const char* what, std::size_t got, std::size_t want) {
-    throw InvalidInput(std::string(who) + ": mesh view is inconsistent: " + what + " has " +
-                       std::to_string(got) + " elements, expected " + std::to_string(want));
-  };
-  if (m.y.size() != nv) bad("y", m.y.size(), nv);
-  if (m.z.size() != nv) bad("z", m.z.size(), nv);
-  if (nc % 3) bad("triangles", nc, nc - nc % 3);
-  if (m.vv_offsets.size() != nv + 1) bad("vv_offsets", m.vv_offsets.size(), nv + 1);
-  if (m.vf_offsets.size() != nv + 1) bad("vf_offsets", m.vf_offsets.size(), nv + 1);
-  if (m.vertex_flags.size() != nv) bad("vertex_flags", m.vertex_flags.size(), nv);
-  if (m.vv_offsets.back() != m.vv.size()) bad("vv", m.vv.size(), m.vv_offsets.back());
-  if (m.edge_faces.size() != m.vv.size()) bad("edge_faces", m.edge_faces.size(), m.vv.size());
-  if (m.vf.size() != nc) bad("vf", m.vf.size(), nc);
-  if (m.vf_offsets.back() != nc) bad("vf_offsets.back()", m.vf_offsets.back(), nc);
-  if (m.vf_slots.size() != 2 * nc) bad("vf_slots", m.vf_slots.size(), 2 * nc);
-}
-
-void check_outputs(const char* who, std::size_t nv, Span<const Real> x, Span<const Real> y,
-                   Span<const Real> z, Span<Real> ox, Span<Real> oy, Span<Real> oz) {
-  const char* names[3] = {"out_x", "out_y", "out_z"};
-  const Span<Real> outs[3] = {ox, oy, oz};
-  const Span<const Real> ins[3] = {x, y, z};
-  const char* in_names[3] = {"x", "y", "z"};
-  for (int a = 0; a < 3; ++a)
-    if (outs[a].size() != nv)
-      throw InvalidInput(std::string(who) + ": " + names[a] + " has " +
-                         std::to_string(outs[a].size()) + " elements, mesh has " +
-                         std::to_string(nv) + " vertices");
-  for (int a = 0; a < 3; ++a) {
-    for (int b = 0; b < 3; ++b)
-      if (overlaps(outs[a].data(), outs[a].size_bytes(), ins[b].data(), ins[b].size_bytes()))
-        throw InvalidInput(std::string(who) + ": " + names[a] + " overlaps the input positions (" +
-                           in_names[b] + "); the output must be separate storage");
-    for (int b = a + 1; b < 3; ++b)
-      if (overlaps(outs[a].data(), outs[a].size_bytes(), outs[b].data(), outs[b].size_bytes()))
-        throw InvalidInput(std::string(who) + ": " + names[a] + " overlaps " + names[b]);
-  }
 }
 
 // Runs f(begin, end) over [0, n): one call (serial reference) or TBB chunks.
@@ -203,7 +157,7 @@ void check_step_args(const MeshView& topo, const StepParams& params,
                      Span<const std::uint8_t> pinned, Span<const Real> x, Span<const Real> y,
                      Span<const Real> z, Span<Real> ox, Span<Real> oy, Span<Real> oz) {
   const char* who = "psm_step";
-  check_view(who, topo);
+  detail::check_view(who, topo);
   const std::size_t nv = topo.num_vertices();
   if (x.size() != nv || y.size() != nv || z.size() != nv)
     throw InvalidInput(std::string(who) + ": x, y, z have " + std::to_string(x.size()) + ", " +
@@ -212,7 +166,7 @@ void check_step_args(const MeshView& topo, const StepParams& params,
   if (!pinned.empty() && pinned.size() != nv)
     throw InvalidInput(std::string(who) + ": pinned has " + std::to_string(pinned.size()) +
                        " elements, expected 0 or " + std::to_string(nv));
-  check_outputs(who, nv, x, y, z, ox, oy, oz);
+  detail::check_outputs(who, nv, x, y, z, ox, oy, oz);
   check_positive(who, "tau", params.tau);
   check_positive(who, "lambda", params.lambda);
   check_positive(who, "mean_edge", params.mean_edge);
@@ -239,7 +193,7 @@ double max_displacement(Span<const Real> x, Span<const Real> y, Span<const Real>
 
 // Validation shared by smooth() and ring_weights(): everything before any work.
 void check_smooth_args(const char* who, const MeshView& mesh, const SmoothParams& p) {
-  check_view(who, mesh);
+  detail::check_view(who, mesh);
   if (p.iterations < 0)
     throw InvalidInput(std::string(who) + ": iterations must be >= 0, got " +
                        std::to_string(p.iterations));
@@ -285,7 +239,7 @@ SmoothStats smooth_impl(const MeshView& mesh, const SmoothParams& params, Span<R
   const auto t0 = clock::now();
   const char* who = "smooth";
   check_smooth_args(who, mesh, params);
-  check_outputs(who, mesh.num_vertices(), mesh.x, mesh.y, mesh.z, out_x, out_y, out_z);
+  detail::check_outputs(who, mesh.num_vertices(), mesh.x, mesh.y, mesh.z, out_x, out_y, out_z);
 
   SmoothStats st;
   const Index nv = mesh.num_vertices();

@@ -77,11 +77,15 @@ void check_view(const char* who, const MeshView& m) {
 
 void check_outputs(const char* who, const MeshView& m, Span<Real> ox, Span<Real> oy,
                    Span<Real> oz) {
-  const std::size_t nv = m.num_vertices();
+  check_outputs(who, m.num_vertices(), m.x, m.y, m.z, ox, oy, oz);
+}
+
+void check_outputs(const char* who, std::size_t nv, Span<const Real> x, Span<const Real> y,
+                   Span<const Real> z, Span<Real> ox, Span<Real> oy, Span<Real> oz) {
   const char* names[3] = {"out_x", "out_y", "out_z"};
   const char* in_names[3] = {"x", "y", "z"};
   const Span<Real> outs[3] = {ox, oy, oz};
-  const Span<const Real> ins[3] = {m.x, m.y, m.z};
+  const Span<const Real> ins[3] = {x, y, z};
   for (int a = 0; a < 3; ++a)
     if (outs[a].size() != nv)
       throw InvalidInput(std::string(who) + ": " + names[a] + " has " +

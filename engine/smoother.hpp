@@ -68,6 +68,10 @@ void check_view(const char* who, const MeshView& mesh);
 /// InvalidInput unless out_x/y/z have #V elements and overlap neither each other nor the input.
 void check_outputs(const char* who, const MeshView& mesh, Span<Real> out_x, Span<Real> out_y,
                    Span<Real> out_z);
+/// The same against explicit input positions x, y, z (psm_step reads positions other than the
+/// view's): out_* have nv elements and overlap neither each other nor x, y, z.
+void check_outputs(const char* who, std::size_t nv, Span<const Real> x, Span<const Real> y,
+                   Span<const Real> z, Span<Real> out_x, Span<Real> out_y, Span<Real> out_z);
 /// check_view, iterations >= 0, a known boundary rule, the pinned mask's size, and finite input
 /// positions (O(V), parallel): everything common, before any work.
 void check_common(const char* who, const MeshView& mesh, int iterations,
