@@ -31,6 +31,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -99,6 +100,12 @@ public:
     if (pid_ > 0) wait();
   }
   pid_t pid() const { return pid_; }
+  /// The caller reaped the child itself (waitpid): nothing left to wait for.
+  void forget() {
+    pid_ = -1;
+    fs::remove(out_);
+    fs::remove(err_);
+  }
   void kill9() {
     if (pid_ > 0) ::kill(pid_, SIGKILL);
   }
@@ -276,10 +283,16 @@ const fs::path& big_input() {
   return p;
 }
 
+// Where a kill -9 landed.
+enum class Kill {
+  mid_write,    ///< while the temporary output existed
+  outside,      ///< before the write began or after the rename
+  too_late,     ///< the child had already finished (a fast machine): nothing was killed
+};
+
 // Starts `args`, waits until the temporary output beside `out` has at least `min_bytes` (or
-// `delay` seconds when min_bytes is 0), then sends SIGKILL. Returns whether the kill landed
-// while a temporary file existed (a kill in the middle of a write).
-bool kill_during_write(const std::vector<std::string>& args, const fs::path& out, double delay,
+// `delay` seconds when min_bytes is 0), then sends SIGKILL.
+Kill kill_during_write(const std::vector<std::string>& args, const fs::path& out, double delay,
                        std::uintmax_t min_bytes) {
   Child c(args);
   const auto t0 = std::chrono::steady_clock::now();
@@ -299,69 +312,139 @@ bool kill_during_write(const std::vector<std::string>& args, const fs::path& out
     }
     int st = 0;
     if (::waitpid(c.pid(), &st, WNOHANG) == c.pid()) {  // finished before we struck
-      ADD_FAILURE() << "child ended before the kill at " << t << " s; status " << st;
-      return false;
+      c.forget();
+      EXPECT_TRUE(WIFEXITED(st) && WEXITSTATUS(st) == 0) << "child status " << st;
+      return Kill::too_late;
     }
-    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
   }
   c.kill9();
   const ChildRun r = c.wait();
-  EXPECT_EQ(r.signal, SIGKILL);
-  return mid_write;
+  // The child may have exited on its own between the last poll and the signal.
+  if (r.signal != SIGKILL) {
+    EXPECT_EQ(r.status, 0) << describe(r);
+    return Kill::too_late;
+  }
+  return mid_write ? Kill::mid_write : Kill::outside;
+}
+
+// A short, readable account of how two byte strings differ (never the 70 MB themselves).
+std::string differ(const std::string& got, const std::string& want) {
+  std::size_t i = 0;
+  while (i < got.size() && i < want.size() && got[i] == want[i]) ++i;
+  return std::to_string(got.size()) + " bytes against " + std::to_string(want.size()) +
+         ", first difference at byte " + std::to_string(i);
 }
 
 TEST(RobustCli, KillDuringWriteLeavesOldFileOrNone) {
   const fs::path in = big_input();
   const fs::path dir = psm::test::scratch_dir("robust_cli_kill");
   const std::string in_bytes = slurp(in);
-  int mid_writes = 0;
+  const fs::path out = dir / "out.ply";
+  auto clean = [&] {
+    fs::remove(out);
+    for (const auto& t : temp_files(dir)) fs::remove(t);
+  };
+  auto args_for = [&](const std::string& cmd) {
+    std::vector<std::string> args = {cmd, in.string(), "-o", out.string(), "--ascii"};
+    if (cmd == "smooth") args.insert(args.end(), {"--method", "laplacian", "-n", "1", "-q"});
+    return args;
+  };
+  // The complete outputs and how long an uninterrupted run takes on this machine now, so the
+  // timed kills below land inside the run whatever the machine's speed.
+  std::map<std::string, std::string> full;
+  std::map<std::string, double> seconds;
+  for (const std::string cmd : {"convert", "smooth"}) {
+    clean();
+    const ChildRun r = psm_run(args_for(cmd));
+    ASSERT_EQ(r.status, 0) << describe(r);
+    full[cmd] = slurp(out);
+    seconds[cmd] = r.seconds;
+    ASSERT_GT(full[cmd].size(), 40u << 20) << cmd << ": output too small for the kill tests";
+  }
   struct Attempt {
     const char* cmd;
     bool old_file;
-    double delay;
-    std::uintmax_t min_bytes;
+    double at;                ///< kill at this fraction of the uninterrupted run time, or
+    std::uintmax_t min_bytes; ///< when the temporary output has reached this size
   };
-  // Kills when the temporary output has reached a size (certainly mid-write), and at fixed
-  // delays (wherever the child is then: reading, smoothing or writing).
+  // Kills when the temporary output has reached a size (certainly mid-write), and at fractions of
+  // the run time (wherever the child is then: reading, smoothing or writing).
   const Attempt attempts[] = {{"convert", false, 0, 1 << 20}, {"convert", true, 0, 24 << 20},
-                              {"convert", true, 0.4, 0},      {"smooth", false, 0, 4 << 20},
-                              {"smooth", true, 0, 40 << 20}};
+                              {"convert", true, 0.3, 0},      {"convert", true, 0.7, 0},
+                              {"smooth", false, 0, 4 << 20},  {"smooth", true, 0, 40 << 20},
+                              {"smooth", true, 0.5, 0}};
+  int mid_writes = 0, sized = 0;
   for (const Attempt& a : attempts) {
-    const fs::path out = dir / "out.ply";
-    fs::remove(out);
-    for (const auto& t : temp_files(dir)) fs::remove(t);
     const std::string old = "old output, must survive\n";
-    if (a.old_file) spit(out, old);
-    std::vector<std::string> args = {a.cmd, in.string(), "-o", out.string(), "--ascii"};
-    if (std::string(a.cmd) == "smooth") args.insert(args.end(), {"--method", "laplacian", "-n", "1", "-q"});
     const std::string what = std::string(a.cmd) + (a.old_file ? " over an old file" : "") +
-                             " killed at " + std::to_string(a.delay) + " s / " +
+                             " killed at " + std::to_string(a.at) + " of the run / " +
                              std::to_string(a.min_bytes) + " bytes";
-    mid_writes += kill_during_write(args, out, a.delay, a.min_bytes);
-    if (a.old_file) {
-      EXPECT_EQ(slurp(out), old) << what << ": the old output was damaged";
-    } else if (fs::exists(out)) {  // the kill came after the rename: it must then be complete
-      EXPECT_NO_THROW((void)psm::io::read_mesh(out.string())) << what << ": partial output";
+    // A size-triggered kill can miss when the machine writes faster than the test polls; it is
+    // retried, and every one must land mid-write at least once.
+    const int tries = a.min_bytes > 0 ? 4 : 1;
+    bool landed = false;
+    for (int k = 0; k < tries && !landed; ++k) {
+      clean();
+      if (a.old_file) spit(out, old);
+      const Kill kill = kill_during_write(args_for(a.cmd), out, a.at * seconds[a.cmd], a.min_bytes);
+      landed = kill == Kill::mid_write;
+      mid_writes += landed;
+      // Whatever the moment: the output is the old file (or none), or the complete new one.
+      if (fs::exists(out)) {
+        const std::string got = slurp(out);
+        if (got != old || !a.old_file) {
+          EXPECT_TRUE(got == full[a.cmd])
+              << what << ": partial output, " << differ(got, full[a.cmd]);
+        }
+      } else {
+        EXPECT_FALSE(a.old_file) << what << ": the old output was removed";
+      }
+      if (kill == Kill::too_late) {
+        EXPECT_TRUE(slurp(out) == full[a.cmd]) << what;
+      }
+      // What a kill -9 can leave is the hidden temporary file (nothing can remove it), never a
+      // partial file under the output's name.
+      for (const auto& t : temp_files(dir))
+        EXPECT_EQ(t.filename().string().rfind(".out.ply.tmp.", 0), 0u) << t;
+      EXPECT_TRUE(slurp(in) == in_bytes) << what << ": the input changed";
     }
-    // What a kill -9 can leave is the hidden temporary file (nothing can remove it), never a
-    // partial file under the output's name.
-    for (const auto& t : temp_files(dir))
-      EXPECT_EQ(t.filename().string().rfind(".out.ply.tmp.", 0), 0u) << t;
-    EXPECT_EQ(slurp(in), in_bytes) << what << ": the input changed";
+    if (a.min_bytes > 0) {
+      ++sized;
+      EXPECT_TRUE(landed) << what << ": no kill landed in the middle of the write in " << tries
+                          << " tries";
+    }
   }
-  EXPECT_GE(mid_writes, 4) << "too few kills landed in the middle of a write";
-  std::printf("kill -9: %d of %zu kills landed in the middle of a write\n", mid_writes,
-              std::size(attempts));
+  std::printf("kill -9: %d kills landed in the middle of a write (%d size-triggered attempts)\n",
+              mid_writes, sized);
 }
 
 TEST(RobustCli, KillDuringOverwriteInputKeepsTheOldOrTheNewInput) {
   const fs::path dir = psm::test::scratch_dir("robust_cli_kill_inplace");
   const fs::path in = dir / "big.ply";
-  fs::copy_file(big_input(), in);
-  const std::string old = slurp(in);
-  kill_during_write({"convert", in.string(), "-o", in.string(), "--overwrite-input", "--ascii"},
-                    in, 0, 4 << 20);
-  EXPECT_EQ(slurp(in), old) << "the input was touched before the new file was complete";
+  std::string converted;  // what an uninterrupted in-place convert leaves
+  {
+    fs::copy_file(big_input(), in, fs::copy_options::overwrite_existing);
+    const ChildRun r =
+        psm_run({"convert", in.string(), "-o", in.string(), "--overwrite-input", "--ascii"});
+    ASSERT_EQ(r.status, 0) << describe(r);
+    converted = slurp(in);
+  }
+  bool landed = false;
+  for (int k = 0; k < 4 && !landed; ++k) {
+    fs::copy_file(big_input(), in, fs::copy_options::overwrite_existing);
+    const std::string old = slurp(in);
+    const Kill kill = kill_during_write(
+        {"convert", in.string(), "-o", in.string(), "--overwrite-input", "--ascii"}, in, 0,
+        4 << 20);
+    landed = kill == Kill::mid_write;
+    const std::string now = slurp(in);
+    // A kill can land between the last look at the temporary file and the rename, so the
+    // complete new file is as good as the old one; anything else is damage.
+    EXPECT_TRUE(now == old || now == converted)
+        << "the input is neither the old nor the new file: " << differ(now, converted);
+  }
+  EXPECT_TRUE(landed) << "no kill landed in the middle of the write in 4 tries";
 }
 
 TEST(RobustCli, OutputEqualToInputNeedsOverwriteInputOnEveryWritingCommand) {
