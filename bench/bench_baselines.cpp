@@ -1,5 +1,5 @@
-// Baseline smoothers on a ~1M-vertex generated mesh (jittered torus, 1000 x 1000), 1 and 2
-// threads. items = vertex-iterations (Taubin: one lambda/mu pair = one iteration), so
+// Baseline smoothers on the 1M scan-scale input (bench/scan_meshes.hpp: igea split 3-fold,
+// scanner order; MCF's Cholesky also on a 100k jittered torus), 1 and 2 threads. items = vertex-iterations (Taubin: one lambda/mu pair = one iteration), so
 // items_per_second compares directly with psm's smoother and with OpenMesh's uniform Laplacian
 // (1.42e7 vertex-iterations/s on 2 threads, the figure the issue quotes).
 #include "engine/bilateral.hpp"
@@ -7,11 +7,13 @@
 #include "engine/mcf.hpp"
 #include "engine/nim.hpp"
 
+#include "scan_meshes.hpp"
 #include "shapes.hpp"
 
 #include <benchmark/benchmark.h>
 #include <tbb/global_control.h>
 
+#include <cmath>
 #include <cstdint>
 #include <map>
 #include <vector>
@@ -21,9 +23,13 @@ namespace {
 namespace shapes = psm::shapes;
 using psm::Real;
 
-// side x side torus (side 1000: 1M vertices), noise 0.1 e per coordinate (e ~ 2 pi / side
-// around the tube); built once per side.
-const psm::Mesh& torus(int side) {
+// The scan-scale input of about n vertices when n is one of kScanSizes; otherwise a
+// sqrt(n) x sqrt(n) torus, noise 0.1 e per coordinate (e ~ 2 pi / side around the tube). Built
+// once per n.
+const psm::Mesh& mesh_for(long n) {
+  for (const long scan : psm::bench::kScanSizes)
+    if (n == scan) return psm::bench::scan_mesh(n);
+  const int side = int(std::lround(std::sqrt(double(n))));
   static std::map<int, psm::Mesh> cache;
   auto it = cache.find(side);
   if (it != cache.end()) return it->second;
@@ -33,10 +39,10 @@ const psm::Mesh& torus(int side) {
 }
 
 // Runs fn(view, ox, oy, oz) per benchmark iteration; `iters` smoothing iterations per call.
-// Arguments: (side, threads).
+// Arguments: (vertices, threads).
 template <class Fn>
 void run(benchmark::State& state, int iters, Fn fn) {
-  const psm::Mesh& m = torus(int(state.range(0)));
+  const psm::Mesh& m = mesh_for(state.range(0));
   tbb::global_control threads(tbb::global_control::max_allowed_parallelism,
                               std::size_t(state.range(1)));
   std::vector<Real> ox(m.num_vertices()), oy(ox.size()), oz(ox.size());
@@ -94,14 +100,14 @@ void BM_McfCg(benchmark::State& state) {
 }
 
 void one_million(benchmark::internal::Benchmark* b) {
-  b->ArgsProduct({{1000}, {1, 2}})->ArgNames({"side", "threads"});
+  b->ArgsProduct({{psm::bench::kScanSizes[0]}, {1, 2}})->ArgNames({"V", "threads"});
   b->UseRealTime()->Unit(benchmark::kMillisecond);
 }
 // Sparse Cholesky's fill-in grows faster than V (about 2 s per factorisation at 100k vertices
 // and 80 s at 1M on the shared 2-core VM this was written on), so 100k vertices are measured
 // too.
 void hundred_k_and_one_million(benchmark::internal::Benchmark* b) {
-  b->ArgsProduct({{316, 1000}, {1, 2}})->ArgNames({"side", "threads"});
+  b->ArgsProduct({{100'000, psm::bench::kScanSizes[0]}, {1, 2}})->ArgNames({"V", "threads"});
   b->UseRealTime()->Unit(benchmark::kMillisecond);
 }
 

@@ -1,14 +1,19 @@
-// Benchmarks of the PSM engine: each pass of one iteration (and metric + update fused per chunk,
-// as psm_step runs them), the curvature estimate, a whole iteration (psm_step) and smooth() with
-// the default 8 iterations, on jittered tori of 100k, 1M
-// and 4M vertices in generator order (grid locality), and at 1M with a shuffled vertex order (no
-// locality: every gather misses), with 1 and 2 threads.
-// items_per_second = vertex-iterations per second. Peak memory: BM_PeakMemory reports ru_maxrss
-// per vertex; run it alone (--benchmark_filter=PeakMemory/<size>) so the figure is its own.
+// Benchmarks of the PSM engine on the scan-scale inputs (bench/scan_meshes.hpp: igea split to
+// about 1M, 4M and 16M vertices, in scanner order), with 1 and 2 threads: each pass of one
+// iteration (and metric + update fused per chunk, as psm_step runs them), the curvature estimate,
+// a whole iteration (psm_step) and smooth() with the default 8 iterations; at 1M also with a
+// shuffled vertex order (order 1: no locality, every gather misses) and Morton-reordered (order 2).
+// items_per_second = vertex-iterations per second. The update pass also reports the bytes it must
+// move per vertex (update_bytes_per_vertex) for the roofline against bench_stream's triad.
+// Peak memory: BM_PeakMemory reports ru_maxrss per vertex; run it alone
+// (--benchmark_filter=PeakMemory/<size>) so the figure is its own.
 #include "engine/curvature.hpp"
 #include "engine/detail/curvature_kernels.hpp"
 #include "engine/detail/psm_kernels.hpp"
 #include "engine/psm.hpp"
+#include "engine/reorder.hpp"
+#include "io/mesh_io.hpp"
+#include "scan_meshes.hpp"
 #include "shapes.hpp"
 
 #include <benchmark/benchmark.h>
@@ -19,6 +24,7 @@
 #include <tbb/partitioner.h>
 
 #include <cmath>
+#include <filesystem>
 #include <map>
 #include <memory>
 #include <numeric>
@@ -31,40 +37,44 @@ using psm::Index;
 using psm::Real;
 namespace shapes = psm::shapes;
 
-// Torus with about n vertices (aspect 5:2 like R : r), jittered by 5% of an edge; `shuffled`
-// permutes the vertex indices by a fixed pseudo-random permutation.
-psm::Mesh make_torus(long n, bool shuffled) {
-  const int nv = int(std::lround(std::sqrt(double(n) * 2 / 5))), nu = int(n / nv);
-  shapes::Soup s = shapes::torus(1.0, 0.4, nu, nv);
-  shapes::jitter(s, 0.05 * 2 * 3.14159 * 0.4 / nv, 7);
-  if (shuffled) {
-    const Index V = s.num_vertices();
-    std::vector<Index> perm(V);
-    std::iota(perm.begin(), perm.end(), Index(0));
-    for (Index i = V - 1; i > 0; --i) {  // Fisher-Yates on hash_unit
-      const Index j = Index((shapes::hash_unit(99, i) * 0.5 + 0.5) * (i + 1)) % (i + 1);
-      std::swap(perm[i], perm[j]);
-    }
-    shapes::Soup t;
-    t.x.resize(V), t.y.resize(V), t.z.resize(V);
-    for (Index i = 0; i < V; ++i) t.x[perm[i]] = s.x[i], t.y[perm[i]] = s.y[i], t.z[perm[i]] = s.z[i];
-    t.tri = s.tri;
-    for (Index& c : t.tri) c = perm[c];
-    s = std::move(t);
+// The scan-scale input of about n vertices (scan_meshes.hpp: igea split k-fold, scanner order);
+// order 1 permutes its vertex indices by a fixed pseudo-random permutation (no locality: the
+// worst order a file can have).
+// Order 2: the scan input renumbered along a Morton curve (psm::reorder, what smooth() does to a
+// poorly ordered input).
+const psm::Mesh& mesh_for(long n, long order) {
+  if (order == 0) return psm::bench::scan_mesh(n);
+  static std::map<std::pair<long, long>, std::unique_ptr<psm::Mesh>> cache;
+  auto& slot = cache[{n, order}];
+  if (slot) return *slot;
+  if (order == 2) {
+    const psm::Mesh& m = psm::bench::scan_mesh(n);
+    psm::Reordered r = psm::reorder(psm::view(m), psm::spatial_order(m.x, m.y, m.z));
+    slot = std::make_unique<psm::Mesh>(std::move(r.mesh));
+    return *slot;
   }
-  return shapes::mesh(std::move(s));
-}
-
-const psm::Mesh& mesh_for(long n, bool shuffled) {
-  static std::map<std::pair<long, bool>, std::unique_ptr<psm::Mesh>> cache;
-  auto& slot = cache[{n, shuffled}];  // all six meshes stay (about 2 GB): built once each
-  if (!slot) slot = std::make_unique<psm::Mesh>(make_torus(n, shuffled));
+  const shapes::Soup& s = psm::bench::scan_soup(n);
+  const Index V = s.num_vertices();
+  std::vector<Index> perm(V);
+  std::iota(perm.begin(), perm.end(), Index(0));
+  for (Index i = V - 1; i > 0; --i) {  // Fisher-Yates on hash_unit
+    const Index j = Index((shapes::hash_unit(99, i) * 0.5 + 0.5) * (i + 1)) % (i + 1);
+    std::swap(perm[i], perm[j]);
+  }
+  shapes::Soup t;
+  t.x.resize(V), t.y.resize(V), t.z.resize(V);
+  for (Index i = 0; i < V; ++i) t.x[perm[i]] = s.x[i], t.y[perm[i]] = s.y[i], t.z[perm[i]] = s.z[i];
+  t.tri = s.tri;
+  for (Index& c : t.tri) c = perm[c];
+  slot = std::make_unique<psm::Mesh>(shapes::mesh(std::move(t)));
   return *slot;
 }
 
 void set_counters(benchmark::State& state, const psm::Mesh& m, int iterations_per_op) {
   state.SetItemsProcessed(state.iterations() * int64_t(m.num_vertices()) * iterations_per_op);
   state.counters["V"] = double(m.num_vertices());
+  // What Reorder::automatic looks at (over 0.2: smooth() renumbers).
+  state.counters["far_fraction"] = psm::far_neighbour_fraction(psm::view(m));
 }
 
 // Everything one iteration needs, for the per-pass benchmarks: the same range functions and the
@@ -134,7 +144,7 @@ struct PassFixture {
 enum Pass { kFrames, kFaces, kMetric, kUpdate, kMetricUpdate };
 
 void BM_Pass(benchmark::State& state, Pass pass) {
-  const psm::Mesh& m = mesh_for(state.range(0), state.range(2) != 0);
+  const psm::Mesh& m = mesh_for(state.range(0), state.range(2));
   tbb::global_control gc(tbb::global_control::max_allowed_parallelism, std::size_t(state.range(1)));
   PassFixture f(m);
   f.frames();
@@ -151,10 +161,21 @@ void BM_Pass(benchmark::State& state, Pass pass) {
     benchmark::ClobberMemory();
   }
   set_counters(state, m, 1);
+  if (pass == kUpdate) {
+    // Compulsory traffic of the update pass per vertex (each array streamed once; neighbour
+    // positions are reused from cache): its metric record, ring offset, ring entries and alphas,
+    // its position read and its output written (write-allocate not counted, as STREAM does).
+    const double slots = double(m.vv.size()) / m.num_vertices();
+    const double bytes = sizeof(psm::detail::VertexMetric) + sizeof(Index) +
+                         slots * (sizeof(Index) + sizeof(Real)) + 2 * 3 * sizeof(Real);
+    state.counters["update_bytes_per_vertex"] = bytes;
+    state.counters["update_bytes_per_second"] = benchmark::Counter(
+        bytes * double(m.num_vertices()) * double(state.iterations()), benchmark::Counter::kIsRate);
+  }
 }
 
 void BM_Curvature(benchmark::State& state) {
-  const psm::Mesh& m = mesh_for(state.range(0), state.range(2) != 0);
+  const psm::Mesh& m = mesh_for(state.range(0), state.range(2));
   tbb::global_control gc(tbb::global_control::max_allowed_parallelism, std::size_t(state.range(1)));
   psm::CurvatureFields out;
   psm::compute_curvature(psm::view(m), m.x, m.y, m.z, out);
@@ -166,7 +187,7 @@ void BM_Curvature(benchmark::State& state) {
 }
 
 void BM_Iteration(benchmark::State& state) {
-  const psm::Mesh& m = mesh_for(state.range(0), state.range(2) != 0);
+  const psm::Mesh& m = mesh_for(state.range(0), state.range(2));
   tbb::global_control gc(tbb::global_control::max_allowed_parallelism, std::size_t(state.range(1)));
   const psm::StepParams sp =
       psm::resolve_step_params(psm::SmoothParams{}, psm::mean_edge_length(psm::view(m)));
@@ -181,7 +202,7 @@ void BM_Iteration(benchmark::State& state) {
 }
 
 void BM_Smooth(benchmark::State& state) {
-  const psm::Mesh& m = mesh_for(state.range(0), state.range(2) != 0);
+  const psm::Mesh& m = mesh_for(state.range(0), state.range(2));
   tbb::global_control gc(tbb::global_control::max_allowed_parallelism, std::size_t(state.range(1)));
   const psm::SmoothParams params;
   std::vector<Real> ox(m.num_vertices()), oy(ox.size()), oz(ox.size());
@@ -192,37 +213,49 @@ void BM_Smooth(benchmark::State& state) {
   set_counters(state, m, params.iterations);
 }
 
-// Peak resident memory of building the mesh and smoothing it once, per vertex (ru_maxrss is the
-// process's high-water mark: run this benchmark alone for a meaningful figure).
+// Peak resident memory of a whole smooth through the library: read the binary PLY, build the
+// mesh, smooth it with the defaults, per vertex (ru_maxrss is the process's high-water mark: run
+// this benchmark alone, --benchmark_filter=PeakMemory/<size>, for a meaningful figure). The
+// input's own size (its PLY file) is reported next to it.
 void BM_PeakMemory(benchmark::State& state) {
-  const psm::Mesh& m = mesh_for(state.range(0), false);
-  std::vector<Real> ox(m.num_vertices()), oy(ox.size()), oz(ox.size());
-  for (auto _ : state) psm::smooth(psm::view(m), psm::SmoothParams{}, ox, oy, oz);
+  const auto file = psm::bench::scan_mesh_file(state.range(0));
+  Index V = 0;
+  for (auto _ : state) {
+    psm::io::MeshData d = psm::io::read_mesh(file.string());
+    psm::Mesh m = psm::build_mesh(std::move(d.x), std::move(d.y), std::move(d.z),
+                                  std::move(d.triangles));
+    V = m.num_vertices();
+    std::vector<Real> ox(V), oy(V), oz(V);
+    psm::smooth(psm::view(m), psm::SmoothParams{}, ox, oy, oz);
+    benchmark::DoNotOptimize(ox.data());
+  }
   rusage ru{};
   getrusage(RUSAGE_SELF, &ru);
-  state.counters["peak_bytes_per_vertex"] = double(ru.ru_maxrss) * 1024.0 / m.num_vertices();
-  state.counters["mesh_bytes_per_vertex"] =
-      double((m.x.size() * 3) * sizeof(Real) +
-             (m.triangles.size() + m.vv_offsets.size() + m.vv.size() + m.edge_faces.size() +
-              m.vf_offsets.size() + m.vf.size() + m.vf_slots.size()) *
-                 sizeof(Index) +
-             m.vertex_flags.size()) /
-      m.num_vertices();
+  state.counters["V"] = double(V);
+  state.counters["peak_bytes_per_vertex"] = double(ru.ru_maxrss) * 1024.0 / V;
+  state.counters["input_bytes_per_vertex"] = double(std::filesystem::file_size(file)) / V;
 }
 
-// Generator order at 100k, 1M and 4M vertices; shuffled order at 1M. 1 and 2 threads.
+// Scanner order (0) at each scan size; shuffled (1) and Morton-reordered (2) at 1M. 1 and 2
+// threads.
 void sizes(benchmark::internal::Benchmark* b) {
-  for (const long n : {100'000L, 1'000'000L, 4'000'000L})
+  // 100k: the source scan itself (k = 1, scanner order): its working set fits in L3, the
+  // reference for what memory costs the larger inputs.
+  for (const long threads : {1L, 2L}) b->Args({100'000, threads, 0});
+  for (const long n : psm::bench::kScanSizes)
     for (const long threads : {1L, 2L}) b->Args({n, threads, 0});
-  for (const long threads : {1L, 2L}) b->Args({1'000'000L, threads, 1});
-  b->ArgNames({"V", "threads", "shuffled"})->UseRealTime()->Unit(benchmark::kMillisecond);
+  for (const long order : {1L, 2L})
+    for (const long threads : {1L, 2L}) b->Args({psm::bench::kScanSizes[0], threads, order});
+  b->ArgNames({"V", "threads", "order"})->UseRealTime()->Unit(benchmark::kMillisecond);
 }
 
-// smooth() runs 8 iterations: 100k and 1M only.
+// smooth() runs 8 iterations: every size in scanner order, and the shuffled 1M (which smooth()
+// renumbers itself: Reorder::automatic).
 void smooth_sizes(benchmark::internal::Benchmark* b) {
-  for (const long n : {100'000L, 1'000'000L})
+  for (const long n : psm::bench::kScanSizes)
     for (const long threads : {1L, 2L}) b->Args({n, threads, 0});
-  b->ArgNames({"V", "threads", "shuffled"})->UseRealTime()->Unit(benchmark::kMillisecond);
+  for (const long threads : {1L, 2L}) b->Args({psm::bench::kScanSizes[0], threads, 1});
+  b->ArgNames({"V", "threads", "order"})->UseRealTime()->Unit(benchmark::kMillisecond);
 }
 
 }  // namespace
@@ -236,8 +269,9 @@ BENCHMARK(BM_Curvature)->Apply(sizes);
 BENCHMARK(BM_Iteration)->Apply(sizes);
 BENCHMARK(BM_Smooth)->Apply(smooth_sizes);
 BENCHMARK(BM_PeakMemory)
-    ->Arg(1'000'000)
-    ->Arg(4'000'000)
+    ->Arg(psm::bench::kScanSizes[0])
+    ->Arg(psm::bench::kScanSizes[1])
+    ->Arg(psm::bench::kScanSizes[2])
     ->Iterations(1)
     ->UseRealTime()
     ->Unit(benchmark::kMillisecond);

@@ -19,11 +19,22 @@
 namespace psm::cli {
 namespace {
 
+std::string fmt_num(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%g", v);
+  return b;
+}
+
 struct Opts {
   std::string input, output, method = "psm";
   std::optional<int> iterations;
   std::optional<double> tau_rel, tau, lambda_rel, lambda;
-  std::string variant = "paper", kernel = "heat", conductance = "printed", boundary = "fixed";
+  // psm smooth defaults to the robust variant: it beats the paper's method at its default n on
+  // scans and most CAD parts (docs/QUALITY.md); --variant paper is the SGP 2008 method.
+  std::string variant = "robust", kernel = "heat", conductance = "printed", boundary = "fixed";
+  // psm variant robust
+  std::optional<double> lambda_factor, back_step, stop;
+  std::optional<int> mollify;
   // baselines
   std::optional<double> step, mu, hc_alpha, hc_beta, sigma_c_rel, sigma_s_rel, sigma_f_rel,
       sigma_g_rel, dt_rel;
@@ -72,7 +83,14 @@ void run(const Opts& o) {
                       {"vertices", n},    {"faces", l.mesh.num_faces()}, {"threads", threads}};
   if (o.method == "psm") {
     SmoothParams p;
-    p.iterations = o.iterations.value_or(kDefaultIterations);
+    p.variant = o.variant == "robust" ? Variant::robust : Variant::paper;
+    // The paper's n, or robust's maximum (its automatic stop usually ends earlier).
+    p.iterations = o.iterations.value_or(p.variant == Variant::robust ? kDefaultRobustMaxIterations
+                                                                      : kDefaultIterations);
+    if (o.lambda_factor) p.lambda_factor = *o.lambda_factor;
+    if (o.back_step) p.back_step = *o.back_step;
+    if (o.mollify) p.mollify = *o.mollify;
+    if (o.stop) p.stop_ratio = *o.stop;
     if (o.tau_rel) p.tau_rel = *o.tau_rel;
     if (o.lambda_rel) p.lambda_rel = *o.lambda_rel;
     p.tau = o.tau;
@@ -80,13 +98,15 @@ void run(const Opts& o) {
     p.kernel = o.kernel == "paper" ? Kernel::paper : Kernel::heat;
     p.conductance = o.conductance == "continuous" ? Conductance::continuous : Conductance::printed;
     p.boundary = o.boundary == "free" ? Boundary::free : Boundary::fixed;
-    p.variant = Variant::paper;
     p.progress = progress_printer(p.iterations, o.quiet);
     const SmoothStats s = smooth(v, p, ox, oy, oz);
+    if (!o.quiet && s.stopped && ::isatty(STDERR_FILENO)) std::fprintf(stderr, "\n");
     j.update({{"iterations", s.iterations_run}, {"seconds", s.seconds}, {"variant", o.variant},
               {"kernel", o.kernel}, {"tau", s.tau}, {"lambda", s.lambda},
               {"mean_edge", s.mean_edge}, {"max_displacement", s.max_displacement},
               {"fixed_vertices", s.fixed_vertices}, {"unusable", s.unusable}});
+    if (p.variant == Variant::robust)
+      j.update({{"stopped", s.stopped}, {"last_lambda", s.last_lambda}});
   } else {
     BaselineStats s;
     if (o.method == "laplacian") {
@@ -152,7 +172,8 @@ void add_smooth(CLI::App& app) {
       ->check(CLI::IsMember({"psm", "laplacian", "taubin", "hc", "bilateral", "nim", "mcf"}))
       ->capture_default_str();
   const std::string defaults =
-      "Iterations (default: psm " + std::to_string(SmoothParams{}.iterations) + ", laplacian " +
+      "Iterations (default: psm paper " + std::to_string(kDefaultIterations) +
+      ", psm robust at most " + std::to_string(kDefaultRobustMaxIterations) + ", laplacian " +
       std::to_string(LaplacianParams{}.iterations) + ", taubin " +
       std::to_string(TaubinParams{}.iterations) + ", hc " + std::to_string(HcParams{}.iterations) +
       ", bilateral " + std::to_string(BilateralParams{}.iterations) + ", nim " +
@@ -166,9 +187,26 @@ void add_smooth(CLI::App& app) {
                              "psm: curvature threshold lambda times the mean edge length (0.2)");
   auto* la = sub->add_option("--lambda", o->lambda, "psm: absolute lambda (1/mesh units)");
   lr->excludes(la);
-  sub->add_option("--variant", o->variant, "psm: variant")
-      ->check(CLI::IsMember({"paper"}))
+  sub->add_option("--variant", o->variant,
+                  "psm: paper (the SGP 2008 method as SPEC 1) or robust (data-driven lambda, "
+                  "back step, automatic stop)")
+      ->check(CLI::IsMember({"paper", "robust"}))
       ->capture_default_str();
+  sub->add_option("--lambda-factor", o->lambda_factor,
+                  "psm robust: lambda = this x median max|k| of the current mesh, every "
+                  "iteration; 0: the fixed --lambda-rel (" + fmt_num(kDefaultLambdaFactor) + ")")
+      ->check(CLI::NonNegativeNumber);
+  sub->add_option("--back-step", o->back_step,
+                  "psm robust: Taubin-style back step factor in [0, 1), 0: off (" +
+                      fmt_num(kDefaultBackStep) + ")");
+  sub->add_option("--mollify", o->mollify,
+                  "psm robust: umbrella steps of the copy the curvature is read on, 0..10 (" +
+                      std::to_string(kDefaultMollify) + ")");
+  sub->add_option("--stop", o->stop,
+                  "psm robust: automatic stop once the back step undoes this fraction of the "
+                  "forward step, in [0, 1]; "
+                  "0: run all -n iterations (" + fmt_num(kDefaultStopRatio) + ")")
+      ->check(CLI::NonNegativeNumber);
   sub->add_option("--kernel", o->kernel, "psm: heat exp(-Q/4tau) or paper exp(-Q^2/4tau)")
       ->check(CLI::IsMember({"heat", "paper"}))
       ->capture_default_str();

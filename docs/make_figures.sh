@@ -5,8 +5,8 @@
 #                                Figure 5)
 #   docs/img/fandisk_error.png   distance to the reference, one colour range for all panels
 # The fandisk gets Gaussian noise of 0.3 mean edge lengths along the vertex normals (seed 1),
-# then is smoothed by PSM and by $OTHER_METHOD (default: the uniform Laplacian), each with the
-# defaults of `psm smooth`. Every step is deterministic, so the PNGs are reproducible byte for
+# then is smoothed by PSM (the paper's method, `--variant paper`, its defaults) and by
+# $OTHER_METHOD (default: the uniform Laplacian) with the defaults of `psm smooth`. Every step is deterministic, so the PNGs are reproducible byte for
 # byte with the same psm build.
 #
 # Usage: docs/make_figures.sh            (after building psm into build/)
@@ -35,7 +35,7 @@ mkdir -p "$out"
 
 ref="$data/fandisk.ply"
 "$psm" noise "$ref" -o "$tmp/noisy.ply" --sigma 0.3 --direction normal --seed 1
-"$psm" smooth "$tmp/noisy.ply" -o "$tmp/psm.ply" --quiet
+"$psm" smooth "$tmp/noisy.ply" -o "$tmp/psm.ply" --variant paper --quiet
 "$psm" smooth "$tmp/noisy.ply" -o "$tmp/other.ply" --method "$other" --quiet
 for m in noisy psm other; do
   echo "make_figures: $m against the reference:"

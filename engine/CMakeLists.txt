@@ -5,6 +5,7 @@ add_library(psm_engine
   psm.cpp
   detail/curvature_kernels.cpp
   detail/psm_kernels.cpp
+  detail/psm_robust_kernels.cpp
   metrics.cpp
   noise.cpp
   triangle_locator.cpp
@@ -14,6 +15,7 @@ add_library(psm_engine
   neighbors.cpp
   nim.cpp
   mcf.cpp
+  reorder.cpp
 )
 add_library(psm::engine ALIAS psm_engine)
 set_target_properties(psm_engine PROPERTIES EXPORT_NAME engine OUTPUT_NAME psm_engine)
@@ -36,5 +38,5 @@ endif()
 # vectorise), -fno-trapping-math lets GCC if-convert float selects. Neither changes a value (no
 # -ffast-math; -ffp-contract=off above still applies).
 set_source_files_properties(psm.cpp curvature.cpp detail/curvature_kernels.cpp
-    detail/psm_kernels.cpp
+    detail/psm_kernels.cpp detail/psm_robust_kernels.cpp
     PROPERTIES COMPILE_OPTIONS "$<$<CXX_COMPILER_ID:GNU,Clang>:-fno-math-errno;-fno-trapping-math>")

@@ -20,9 +20,12 @@
 // which calls the same range functions once over the whole range.
 #include "engine/psm.hpp"
 
+#include "engine/reorder.hpp"
+
 #include "engine/buffer.hpp"
 #include "engine/detail/curvature_kernels.hpp"
 #include "engine/detail/psm_kernels.hpp"
+#include "engine/detail/psm_robust_kernels.hpp"
 #include "engine/smoother.hpp"  // detail::check_view, detail::check_outputs (shared checks)
 
 #include <tbb/blocked_range.h>
@@ -45,8 +48,15 @@ struct StepWorkspace::Impl {
   Buffer<detail::VertexFrame> frames;   // #V: position, normal, tangent u
   Buffer<detail::FaceRecord> faces;     // #F
   Buffer<detail::VertexMetric> metric;  // #V
-  Buffer<Real> alpha;                   // #E2
+  Buffer<Real> alpha;                   // #E2 (robust: then the normalised slot weights)
   tbb::affinity_partitioner ap_frames, ap_faces, ap_metric;
+  // Variant::robust only (sized on its first step).
+  Buffer<detail::RobustVertex> robust;  // #V
+  Buffer<float> kabs;                   // #V: max |k| sample (-1: not sampled)
+  Buffer<float> w_self;                 // #V
+  Buffer<Real> front;                   // 3 #V: positions after the forward step
+  Buffer<Real> moll;                    // 6 #V: two mollified copies (ping-pong)
+  std::vector<float> sample;            // the median's scratch
 
   void size_for(const MeshView& m) {
     frames.resize(m.num_vertices());
@@ -125,9 +135,16 @@ Index prepare(const MeshView& topo, const detail::StepConsts& c, const std::uint
   });
 }
 
+StepStats robust_step(const MeshView& topo, const StepParams& params,
+                      Span<const std::uint8_t> pinned, Span<const Real> x, Span<const Real> y,
+                      Span<const Real> z, Span<Real> ox, Span<Real> oy, Span<Real> oz,
+                      StepWorkspace& ws, bool parallel);
+
 StepStats step(const MeshView& topo, const StepParams& params, Span<const std::uint8_t> pinned,
                Span<const Real> x, Span<const Real> y, Span<const Real> z, Span<Real> ox,
                Span<Real> oy, Span<Real> oz, StepWorkspace& ws, bool parallel) {
+  if (params.variant == Variant::robust)
+    return robust_step(topo, params, pinned, x, y, z, ox, oy, oz, ws, parallel);
   StepWorkspace::Impl& w = ws.impl();
   const detail::StepConsts c = detail::step_consts(params);
   const detail::Coords p{x.data(), y.data(), z.data()};
@@ -153,6 +170,128 @@ StepStats step(const MeshView& topo, const StepParams& params, Span<const std::u
   return st;
 }
 
+
+// Mean over vertices of |o - v| in double: fixed chunks summed serially, the chunk sums added in
+// order (as mean_edge_length), so any thread count gives the same bits.
+double mean_displacement(const detail::Coords& a, const Real* ox, const Real* oy, const Real* oz,
+                         Index n, bool parallel) {
+  if (n == 0) return 0;
+  constexpr Index kChunk = 8192;
+  const Index chunks = (n + kChunk - 1) / kChunk;
+  std::vector<double> part(chunks, 0.0);
+  auto f = [&](Index c) {
+    double s = 0;
+    const Index end = std::min(n, (c + 1) * kChunk);
+    for (Index i = c * kChunk; i < end; ++i) {
+      const double dx = double(ox[i]) - a.x[i], dy = double(oy[i]) - a.y[i],
+                   dz = double(oz[i]) - a.z[i];
+      s += std::sqrt(dx * dx + dy * dy + dz * dz);
+    }
+    part[c] = s;
+  };
+  if (parallel) tbb::parallel_for(Index(0), chunks, f);
+  else
+    for (Index c = 0; c < chunks; ++c) f(c);
+  double s = 0;
+  for (const double v : part) s += v;
+  return s / double(n);
+}
+
+// One Variant::robust iteration (psm.hpp): [mollify] -> frames, faces -> curvature + alpha ->
+// lambda from the median |k| -> weights + forward step -> [back step]. Each pass reads only
+// what earlier passes completed, so the result is that of the serial reference.
+StepStats robust_step(const MeshView& topo, const StepParams& params,
+                      Span<const std::uint8_t> pinned, Span<const Real> x, Span<const Real> y,
+                      Span<const Real> z, Span<Real> ox, Span<Real> oy, Span<Real> oz,
+                      StepWorkspace& ws, bool parallel) {
+  StepWorkspace::Impl& w = ws.impl();
+  const detail::StepConsts c = detail::step_consts(params);
+  const Index nv = topo.num_vertices();
+  const detail::Coords p{x.data(), y.data(), z.data()};
+  StepStats st;
+  // (c) Curvature on a mollified copy: umbrella steps ping-ponging between two buffers.
+  detail::Coords pc = p;
+  if (params.mollify > 0) {
+    w.moll.resize(6 * std::size_t(nv));
+    for (int m = 0; m < params.mollify; ++m) {
+      Real* d = w.moll.data() + std::size_t(m % 2) * 3 * nv;
+      Real *dx = d, *dy = d + nv, *dz = d + 2 * std::size_t(nv);
+      const detail::Coords src = pc;
+      for_range(parallel, nv, w.ap_frames,
+                [&](Index b, Index e) { detail::mollify_range(topo, src, b, e, dx, dy, dz); });
+      pc = detail::Coords{dx, dy, dz};
+    }
+  }
+  prepare_faces(topo, c, pc, w, parallel);
+  w.robust.resize(nv), w.kabs.resize(nv), w.w_self.resize(nv);
+  const detail::Frames fr = w.frames.data();
+  const detail::FaceRecord* faces = w.faces.data();
+  detail::RobustVertex* rec = w.robust.data();
+  Real* alpha = w.alpha.data();
+  float* kabs = w.kabs.data();
+  const std::uint8_t* pin = pinned.empty() ? nullptr : pinned.data();
+  st.unusable = sum_range(parallel, nv, w.ap_metric, [&](Index b, Index e) {
+    return detail::robust_curvature_range(topo, c.free_boundary, pin, fr, faces, b, e, rec,
+                                          alpha, kabs);
+  });
+  // (a) lambda from the median of the sampled |k| (the lower median: a value of the sample, the
+  // same for any order of selection). Floored at 1e-3 / e: a plane has median 0.
+  w.sample.clear();
+  for (Index i = 0; i < nv; ++i)
+    if (kabs[i] >= 0) w.sample.push_back(kabs[i]);
+  double med = 0;
+  if (!w.sample.empty()) {
+    const auto mid = w.sample.begin() + std::ptrdiff_t((w.sample.size() - 1) / 2);
+    std::nth_element(w.sample.begin(), mid, w.sample.end());
+    med = double(*mid) * c.s;  // scaled curvature back to 1 / mesh length
+  }
+  st.lambda = params.lambda_factor > 0
+                  ? std::max(params.lambda_factor * med, 1e-3 / params.mean_edge)
+                  : params.lambda;  // data-driven lambda off: the paper's fixed lambda
+  detail::RobustConsts rc;
+  rc.s = c.s, rc.scale = c.scale, rc.continuous = c.continuous;
+  rc.free_boundary = c.free_boundary;
+  rc.inv_lambda = float(double(c.s) / st.lambda);
+  // Forward step into `front` when a back step follows, else straight into the output.
+  const bool back = params.back_step > 0;
+  Real *fx = ox.data(), *fy = oy.data(), *fz = oz.data();
+  if (back) {
+    w.front.resize(3 * std::size_t(nv));
+    fx = w.front.data(), fy = fx + nv, fz = fx + 2 * std::size_t(nv);
+  }
+  float* wself = w.w_self.data();
+  st.unusable += sum_range(parallel, nv, w.ap_faces, [&](Index b, Index e) {
+    return detail::robust_weights_range(topo, rc, rec, p, b, e, alpha, wself, fx, fy, fz);
+  });
+  if (back) {
+    // (b) The same weights applied to the forward result, with a negative factor.
+    const detail::Coords f{fx, fy, fz};
+    const float mu = float(-params.back_step);
+    Real *px = ox.data(), *py = oy.data(), *pz = oz.data();
+    for_range(parallel, nv, w.ap_frames, [&](Index b, Index e) {
+      detail::back_step_range(topo, mu, alpha, f, b, e, px, py, pz);
+    });
+  }
+  st.mean_displacement = mean_displacement(p, ox.data(), oy.data(), oz.data(), nv, parallel);
+  if (back) {
+    st.forward_displacement = mean_displacement(p, fx, fy, fz, nv, parallel);
+    st.back_displacement =
+        mean_displacement(detail::Coords{fx, fy, fz}, ox.data(), oy.data(), oz.data(), nv, parallel);
+  }
+  return st;
+}
+
+void check_robust(const char* who, double lambda_factor, double back_step, int mollify) {
+  if (!(lambda_factor >= 0) || !std::isfinite(lambda_factor))
+    throw InvalidInput(std::string(who) + ": lambda_factor must be >= 0 and finite, got " +
+                       num(lambda_factor));
+  if (!(back_step >= 0 && back_step < 1))
+    throw InvalidInput(std::string(who) + ": back_step must be in [0, 1), got " + num(back_step));
+  if (mollify < 0 || mollify > 10)
+    throw InvalidInput(std::string(who) + ": mollify must be in [0, 10], got " +
+                       std::to_string(mollify));
+}
+
 void check_step_args(const MeshView& topo, const StepParams& params,
                      Span<const std::uint8_t> pinned, Span<const Real> x, Span<const Real> y,
                      Span<const Real> z, Span<Real> ox, Span<Real> oy, Span<Real> oz) {
@@ -170,6 +309,13 @@ void check_step_args(const MeshView& topo, const StepParams& params,
   check_positive(who, "tau", params.tau);
   check_positive(who, "lambda", params.lambda);
   check_positive(who, "mean_edge", params.mean_edge);
+  if (params.variant != Variant::paper && params.variant != Variant::robust)
+    throw InvalidInput(std::string(who) + ": unknown variant " + std::to_string(int(params.variant)));
+  if (params.variant == Variant::robust) {
+    if (params.kernel != Kernel::heat)
+      throw InvalidInput(std::string(who) + ": variant robust needs kernel heat");
+    check_robust(who, params.lambda_factor, params.back_step, params.mollify);
+  }
 }
 
 // Largest |a - b| over vertices, in double; max is order-free, so parallel is deterministic.
@@ -201,8 +347,16 @@ void check_smooth_args(const char* who, const MeshView& mesh, const SmoothParams
   else check_positive(who, "tau_rel", p.tau_rel);
   if (p.lambda) check_positive(who, "lambda", *p.lambda);
   else check_positive(who, "lambda_rel", p.lambda_rel);
-  if (p.variant != Variant::paper)
+  if (p.variant != Variant::paper && p.variant != Variant::robust)
     throw InvalidInput(std::string(who) + ": unknown variant " + std::to_string(int(p.variant)));
+  if (p.variant == Variant::robust) {
+    if (p.kernel != Kernel::heat)
+      throw InvalidInput(std::string(who) + ": variant robust needs kernel heat");
+    check_robust(who, p.lambda_factor, p.back_step, p.mollify);
+    if (!(p.stop_ratio >= 0 && p.stop_ratio <= 1))
+      throw InvalidInput(std::string(who) + ": stop_ratio must be in [0, 1], got " +
+                         num(p.stop_ratio));
+  }
   if (p.kernel != Kernel::heat && p.kernel != Kernel::paper)
     throw InvalidInput(std::string(who) + ": unknown kernel " + std::to_string(int(p.kernel)));
   if (p.conductance != Conductance::printed && p.conductance != Conductance::continuous)
@@ -284,9 +438,22 @@ SmoothStats smooth_impl(const MeshView& mesh, const SmoothParams& params, Span<R
     const Span<Real> tx = to_out ? out_x : sx, ty = to_out ? out_y : sy, tz = to_out ? out_z : sz;
     const StepStats s = step(mesh, sp, params.pinned, cx, cy, cz, tx, ty, tz, ws, parallel);
     st.unusable += s.unusable;
+    if (params.variant == Variant::robust) {
+      if (k == 0) st.lambda = s.lambda;
+      st.last_lambda = s.lambda;
+    }
     cx = tx, cy = ty, cz = tz;
     st.iterations_run = k + 1;
     if (params.progress) params.progress(k + 1, elapsed());
+    if (k + 1 < n && auto_stop(params, s, st.mean_edge)) {
+      st.stopped = true;
+      if (cx.data() != out_x.data()) {  // stopped with the result in scratch
+        std::copy(cx.begin(), cx.end(), out_x.begin());
+        std::copy(cy.begin(), cy.end(), out_y.begin());
+        std::copy(cz.begin(), cz.end(), out_z.begin());
+      }
+      break;
+    }
   }
   st.max_displacement = max_displacement(mesh.x, mesh.y, mesh.z, out_x, out_y, out_z, parallel);
   st.seconds = elapsed();
@@ -307,6 +474,9 @@ StepParams resolve_step_params(const SmoothParams& p, double mean_edge) {
   // Relative units (SPEC 1): tau = tau_rel e^2, lambda = lambda_rel / e. With kernel paper, tau
   // has units length^4 (eq. 13 squares Q), so tau_rel scales with e^4 to stay scale-free.
   const double e2 = mean_edge * mean_edge;
+  s.lambda_factor = p.lambda_factor;
+  s.back_step = p.back_step;
+  s.mollify = p.mollify;
   s.tau = p.tau ? *p.tau : p.tau_rel * (p.kernel == Kernel::paper ? e2 * e2 : e2);
   s.lambda = p.lambda ? *p.lambda : p.lambda_rel / mean_edge;
   check_positive(who, "tau", s.tau);
@@ -322,8 +492,73 @@ StepStats psm_step(const MeshView& topo, const StepParams& params,
   return step(topo, params, pinned, x, y, z, ox, oy, oz, ws, true);
 }
 
+bool auto_stop(const SmoothParams& params, const StepStats& step, double mean_edge) {
+  // Why: the back step reuses the forward step's weights, so it gives back what the forward step
+  // took from the low frequencies (shape) and not from the high ones (noise). Once it gives back
+  // nearly all (the ratio tends to 1), the noise is gone and further iterations only erode the
+  // shape; the error curves (docs/QUALITY.md) have their minimum about there (see SmoothParams).
+  if (params.variant != Variant::robust || !(params.stop_ratio > 0) || !(params.back_step > 0))
+    return false;
+  if (!(step.forward_displacement > 1e-9 * mean_edge)) return true;  // nothing moves any more
+  return step.back_displacement > params.stop_ratio * params.back_step * step.forward_displacement;
+}
+
+namespace {
+
+bool wants_reorder(const MeshView& mesh, const SmoothParams& p) {
+  if (p.reorder == Reorder::never || p.iterations == 0 || mesh.num_faces() == 0) return false;
+  if (p.reorder == Reorder::always) return true;
+  // Below ~64k vertices everything fits in L2 anyway; above, a poor order costs ~4x per
+  // iteration (bench_psm order:1 vs order:0), the renumbering about one iteration.
+  return mesh.num_vertices() >= (1u << 16) && far_neighbour_fraction(mesh) > 0.2;
+}
+
+// smooth() on a Morton-renumbered copy (engine/reorder.hpp); the result goes back to the
+// caller's numbering, also when cancelled.
+SmoothStats smooth_reordered(const MeshView& mesh, const SmoothParams& params, Span<Real> out_x,
+                             Span<Real> out_y, Span<Real> out_z) {
+  const auto t0 = std::chrono::steady_clock::now();
+  check_smooth_args("smooth", mesh, params);
+  detail::check_outputs("smooth", mesh.num_vertices(), mesh.x, mesh.y, mesh.z, out_x, out_y,
+                        out_z);
+  const Reordered r = reorder(mesh, spatial_order(mesh.x, mesh.y, mesh.z));
+  const Index nv = mesh.num_vertices();
+  std::vector<std::uint8_t> pinned;
+  SmoothParams p = params;
+  p.reorder = Reorder::never;
+  if (!params.pinned.empty()) {
+    pinned.resize(nv);
+    for (Index n = 0; n < nv; ++n) pinned[n] = params.pinned[r.order[n]];
+    p.pinned = pinned;
+  }
+  Buffer<Real> o(3 * std::size_t(nv));
+  const Span<Real> ox(o.data(), nv), oy(o.data() + nv, nv), oz(o.data() + 2 * std::size_t(nv), nv);
+  auto scatter = [&] {
+    tbb::parallel_for(tbb::blocked_range<Index>(0, nv, 1 << 14),
+                      [&](const tbb::blocked_range<Index>& b) {
+                        for (Index n = b.begin(); n != b.end(); ++n) {
+                          const Index i = r.order[n];
+                          out_x[i] = ox[n], out_y[i] = oy[n], out_z[i] = oz[n];
+                        }
+                      });
+  };
+  SmoothStats st;
+  try {
+    st = smooth_impl(view(r.mesh), p, ox, oy, oz, true);
+  } catch (const Cancelled&) {
+    scatter();  // the last completed iteration, as without renumbering
+    throw;
+  }
+  scatter();
+  st.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return st;
+}
+
+}  // namespace
+
 SmoothStats smooth(const MeshView& mesh, const SmoothParams& params, Span<Real> out_x,
                    Span<Real> out_y, Span<Real> out_z) {
+  if (wants_reorder(mesh, params)) return smooth_reordered(mesh, params, out_x, out_y, out_z);
   return smooth_impl(mesh, params, out_x, out_y, out_z, true);
 }
 
@@ -339,6 +574,15 @@ RingWeights ring_weights(const MeshView& mesh, const SmoothParams& params) {
   const detail::StepConsts c = detail::step_consts(sp);
   StepWorkspace ws;
   StepWorkspace::Impl& w = ws.impl();
+  if (params.variant == Variant::robust) {
+    // The forward step's weights, as robust_step leaves them (the back step reuses them).
+    std::vector<Real> o(3 * std::size_t(nv));
+    const Span<Real> ox(o.data(), nv), oy(o.data() + nv, nv), oz(o.data() + 2 * std::size_t(nv), nv);
+    robust_step(mesh, sp, params.pinned, mesh.x, mesh.y, mesh.z, ox, oy, oz, ws, true);
+    for (Index i = 0; i < nv; ++i) rw.self[i] = w.w_self[i];
+    std::copy(w.alpha.data(), w.alpha.data() + mesh.vv.size(), rw.neighbor.begin());
+    return rw;
+  }
   const detail::Coords p{mesh.x.data(), mesh.y.data(), mesh.z.data()};
   prepare(mesh, c, params.pinned.empty() ? nullptr : params.pinned.data(), p, w, true);
   // The same weight function as update_range, normalised over the closed ring (eq. 13).

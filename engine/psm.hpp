@@ -27,9 +27,15 @@
 
 namespace psm {
 
-/// Which smoother. Later issues add improved variants; `paper` stays the method exactly as SPEC 1.
+/// Which smoother. `paper` stays the method exactly as SPEC 1.
 enum class Variant : std::uint8_t {
-  paper,  ///< SPEC section 1: the paper's eqs. 3, 10, 13, 14, 15, Rusinkiewicz curvature
+  paper,   ///< SPEC section 1: the paper's eqs. 3, 10, 13, 14, 15, Rusinkiewicz curvature
+  /// Beyond the paper (issue 8): the paper's iteration with (a) lambda re-estimated every
+  /// iteration from robust statistics of the current curvature field (lambda_factor), (b) a
+  /// Taubin-style back step with the iteration's own anisotropic weights against shrinkage
+  /// (back_step), (c) optionally, curvature read on a mollified copy (mollify), and (d) an
+  /// automatic stop (stop_ratio). Kernel heat only.
+  robust,
 };
 
 /// The transition kernel of eq. 13.
@@ -54,13 +60,30 @@ enum class Boundary : std::uint8_t {
 inline constexpr int kDefaultIterations = 8;      ///< SPEC 1 (paper Table 1 uses 6 on fandisk)
 inline constexpr double kDefaultTauRel = 0.5;     ///< SPEC 1 starting default
 inline constexpr double kDefaultLambdaRel = 0.2;  ///< SPEC 1 starting default
+inline constexpr double kDefaultLambdaFactor = 1.4;       ///< Variant::robust: lambda / median |k|
+inline constexpr double kDefaultBackStep = 0.9;           ///< Variant::robust: Taubin mu magnitude
+inline constexpr int kDefaultMollify = 0;                 ///< Variant::robust: umbrella steps
+inline constexpr double kDefaultStopRatio = 0.9;   ///< Variant::robust: stop threshold
+inline constexpr int kDefaultRobustMaxIterations = 40;    ///< Variant::robust: `iterations` cap
+
+/// Whether smooth() renumbers the vertices for memory locality while it works (engine/reorder.hpp;
+/// the output is in the caller's order either way).
+enum class Reorder : std::uint8_t {
+  automatic,  ///< when the input's order is poor (over 20% of ring neighbours more than 16384
+              ///< indices apart, 65536 vertices or more): a shuffled scan runs about 4x faster.
+              ///< Default.
+  never,
+  always,
+};
 
 /// Parameters of smooth(). Units are relative to e, the mean edge length of the input mesh
 /// (computed once, before the first iteration), so the defaults fit any scale; the absolute
 /// fields, when set, override the relative ones (to reproduce the paper's absolute values).
 struct SmoothParams {
   /// n in Algorithm 1; >= 0 (0 is the identity). The error falls, reaches a minimum, then grows
-  /// (paper Fig. 6): the count is a real parameter.
+  /// (paper Fig. 6): the count is a real parameter. Variant::robust with its automatic stop: a
+  /// maximum; set it to kDefaultRobustMaxIterations (40, what `psm smooth` uses), since the
+  /// default 8 is the paper's count and too few for robust on CAD parts.
   int iterations = kDefaultIterations;
   /// Diffusion time, relative: tau = tau_rel * e^2 (kernel heat) or tau_rel * e^4 (kernel paper,
   /// whose tau has units length^4). > 0, finite.
@@ -75,6 +98,39 @@ struct SmoothParams {
   Kernel kernel = Kernel::heat;
   Conductance conductance = Conductance::printed;
   Boundary boundary = Boundary::fixed;
+  // ---- Variant::robust only (ignored by Variant::paper) ----
+  /// Data-driven lambda: every iteration, lambda = lambda_factor * median over the moving
+  /// vertices of max(|k1|, |k2|) of the current mesh (lambda_rel and lambda are ignored). Noise
+  /// sets the median, so a fixed fraction of the vertices counts as "feature" whatever the noise
+  /// level and the scale; on a scan most detail falls under lambda instead of all of it counting
+  /// as features (the paper's fixed lambda_rel / e does that on scans), and lambda falls as the
+  /// noise goes. Dimensionless; >= 0, finite; 0: off (the fixed lambda of lambda_rel / lambda, as
+  /// the paper). lambda is floored at 1e-3 / e (a plane: median 0).
+  double lambda_factor = kDefaultLambdaFactor;
+  /// Back step (Taubin 1995 lambda|mu with lambda = 1): after each step, v <- v - back_step *
+  /// (W v - v) with the same normalised weights W of that step; it undoes the low-frequency part
+  /// of the step (shrinkage) and leaves the high-frequency part removed. Dimensionless, in
+  /// [0, 1); 0: off.
+  double back_step = kDefaultBackStep;
+  /// Curvature (and the metric) read on a mollified copy: this many uniform umbrella steps of
+  /// factor 0.5 applied to the current positions before the curvature estimate; the weights and
+  /// the update still use the current positions. In [0, 10]; 0: off.
+  int mollify = kDefaultMollify;
+  /// Automatic stop: smoothing ends after the first iteration whose back step moves the
+  /// vertices back by more than stop_ratio of what it could, b > stop_ratio * back_step * f (f, b:
+  /// mean vertex displacement of the forward and of the back step), or whose forward step moves
+  /// nothing; `iterations` is then a maximum. Why: the back step applies the same weights W to
+  /// the forward result, so it undoes the low frequencies of the forward step and not the high
+  /// ones; while noise (high frequency) is being removed b << back_step * f, and b/(back_step f)
+  /// tends to 1 once only the shape itself is moving (which is then eroded). Self-normalised: no
+  /// length, curvature or noise level enters. Needs back_step > 0 (else never fires). Weakest at
+  /// low noise on coarse scans (stops late) and on unevenly sampled CAD at high noise (early).
+  /// Dimensionless, in [0, 1]; 0: off (always `iterations`).
+  double stop_ratio = kDefaultStopRatio;
+  /// Memory-locality renumbering while smoothing. A renumbered run sums each ring in another
+  /// order, so its result differs from a run without in the last bits (it stays independent of
+  /// the thread count: the decision depends on the mesh only).
+  Reorder reorder = Reorder::automatic;
   /// Optional per-vertex mask, empty or #V entries: a nonzero entry pins the vertex (it keeps its
   /// position; it still serves as a neighbour of others). Not copied: must outlive the call.
   Span<const std::uint8_t> pinned;
@@ -99,6 +155,12 @@ struct SmoothStats {
   /// Vertex-iterations in which a vertex kept its position because its estimate was unusable
   /// (no ring area, zero normal, non-finite curvature, metric or result).
   std::uint64_t unusable = 0;
+  /// Variant::robust: lambda of the last iteration (absolute, 1 / mesh length); `lambda` above
+  /// is then that of the first. 0 for Variant::paper.
+  double last_lambda = 0;
+  /// Variant::robust with stop_ratio > 0: true if the rule ended smoothing before
+  /// `iterations`.
+  bool stopped = false;
 };
 
 /// Smooths the mesh at its positions mesh.x/y/z, writing the result to out_x/out_y/out_z
@@ -127,6 +189,10 @@ struct StepParams {
   Kernel kernel = Kernel::heat;
   Conductance conductance = Conductance::printed;
   Boundary boundary = Boundary::fixed;
+  // Variant::robust (see SmoothParams): lambda above is used only if lambda_factor is 0.
+  double lambda_factor = kDefaultLambdaFactor;  ///< >= 0 (0: the fixed lambda above)
+  double back_step = kDefaultBackStep;          ///< [0, 1)
+  int mollify = kDefaultMollify;                ///< [0, 10]
 };
 
 /// tau and lambda for mean edge length `mean_edge` (> 0).
@@ -151,12 +217,27 @@ private:
 /// Counts of one step.
 struct StepStats {
   Index unusable = 0;  ///< vertices kept because their estimate was unusable (see SmoothStats)
+  /// Variant::robust: the lambda this step used (absolute, 1 / mesh length) and the mean over
+  /// vertices of |o - v| (mesh units; summed in fixed chunks in order: thread-count independent).
+  /// 0 for Variant::paper (not computed there).
+  double lambda = 0;
+  double mean_displacement = 0;
+  /// Mean vertex displacement of the forward step and of the back step (mesh units; both 0
+  /// without a back step): the automatic stop's inputs.
+  double forward_displacement = 0, back_displacement = 0;
 };
+
+/// Whether the automatic stop of Variant::robust ends smoothing after a step with these stats
+/// (`mean_edge`: e of the input). Always false for Variant::paper or stop_ratio == 0.
+bool auto_stop(const SmoothParams& params, const StepStats& step, double mean_edge);
 
 /// One PSM iteration (Algorithm 1, one pass of the outer loop): reads x, y, z (#V each, the
 /// positions of iteration k; topo.x/y/z are not read), writes ox, oy, oz (#V each, iteration k+1;
 /// must not overlap x, y, z). `pinned`: empty or #V entries (nonzero: vertex kept). A partition
 /// of a distributed mesh runs this on its local mesh with its halo vertices pinned.
+/// Variant::robust: one robust iteration (lambda from this step's own curvature field, forward
+/// and back step); the automatic stop is the caller's (auto_stop() on the returned stats). Its
+/// median is global: a partition estimates lambda from its own vertices only.
 /// \throws InvalidInput on wrong sizes or non-positive tau / lambda / mean_edge (O(1) checks).
 StepStats psm_step(const MeshView& topo, const StepParams& params,
                    Span<const std::uint8_t> pinned, Span<const Real> x, Span<const Real> y,

@@ -1,7 +1,17 @@
 #!/usr/bin/env bash
 # Installs exactly what psm needs to build, test and benchmark on Debian 12 (idempotent).
-# Usage: sudo scripts/setup.sh   (or as root)
+# Usage: sudo scripts/setup.sh           (or as root)
+#        sudo scripts/setup.sh --peers   also the optional benchmark peers (OpenMesh, VTK)
 set -euo pipefail
+
+with_peers=0
+for arg in "$@"; do
+  case "$arg" in
+    --peers) with_peers=1 ;;
+    -h|--help) sed -n '2,4p' "$0"; exit 0 ;;
+    *) echo "setup: unknown argument: $arg (try --help)" >&2; exit 2 ;;
+  esac
+done
 
 packages=(
   build-essential cmake ninja-build pkg-config   # toolchain
@@ -10,6 +20,16 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev     # tests, benchmarks
   gnuplot-nox                                    # plots of the quality experiment (bench/quality/plot.py)
 )
+
+# Optional, only with --peers: the peer smoothers of bench/bench_peers.cpp (configure with
+# -DPSM_BENCH_PEERS=ON). Heavy (VTK pulls in a few hundred packages), so never by default.
+peer_packages=(
+  libopenmesh-dev   # OpenMesh::Smoother::JacobiLaplaceSmootherT
+  libvtk9-dev       # vtkWindowedSincPolyDataFilter, vtkSmoothPolyDataFilter
+)
+if ((with_peers)); then
+  packages+=("${peer_packages[@]}")
+fi
 
 missing=()
 for p in "${packages[@]}"; do

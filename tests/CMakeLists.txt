@@ -15,6 +15,7 @@ psm_test_executable(psm_engine_tests
   mesh_test.cpp
   curvature_test.cpp
   psm_test.cpp
+  psm_variants_test.cpp
   metrics_test.cpp
   noise_test.cpp
   laplacian_test.cpp
@@ -22,6 +23,7 @@ psm_test_executable(psm_engine_tests
   neighbors_test.cpp
   nim_test.cpp
   mcf_test.cpp
+  reorder_test.cpp
 )
 
 # The quality experiment in small (bench/quality: its method table and driver, compiled in).
@@ -29,6 +31,7 @@ psm_test_executable(psm_quality_tests
   quality_test.cpp
   ${PROJECT_SOURCE_DIR}/bench/quality/methods.cpp
   ${PROJECT_SOURCE_DIR}/bench/quality/experiment.cpp
+  ${PROJECT_SOURCE_DIR}/bench/quality/best.cpp
 )
 
 # IO: every reader and writer, real data, invalid files, corruption sweep.

@@ -177,10 +177,27 @@ TEST(Cli, SmoothNoiseEvalPipeline) {
   for (const char* key : {"vertices", "faces", "iterations", "seconds", "threads"})
     EXPECT_TRUE(j.contains(key)) << key;
   EXPECT_EQ(j["threads"], 1);
-  EXPECT_EQ(j["iterations"], 8);
-  r = psm_run("smooth " + noisy + " -o " + s2 + " --threads 2 -n 8 --json");
+  // The default is variant robust: an automatic stop within at most 40 iterations.
+  EXPECT_EQ(j["variant"], "robust");
+  EXPECT_GE(j["iterations"].get<int>(), 1);
+  EXPECT_LE(j["iterations"].get<int>(), 40);
+  r = psm_run("smooth " + noisy + " -o " + s2 + " --threads 2 --json");
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_EQ(slurp(s1), slurp(s2));
+  // The paper's method: its default n = 8, thread-count independent too.
+  const std::string p1 = (dir / "p1.ply").string(), p2 = (dir / "p2.ply").string();
+  r = psm_run("smooth " + noisy + " -o " + p1 + " --variant paper --threads 1 --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(nlohmann::json::parse(r.out)["iterations"], 8);
+  r = psm_run("smooth " + noisy + " -o " + p2 + " --variant paper --threads 2 -n 8 --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(slurp(p1), slurp(p2));
+  r = psm_run("smooth " + noisy + " -o " + p2 + " --back-step 0 --lambda-factor 1 --mollify 1"
+              " --stop 0 -n 3 --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(nlohmann::json::parse(r.out)["iterations"], 3);
+  r = psm_run("smooth " + noisy + " -o " + p2 + " --back-step 1");
+  EXPECT_NE(r.status, 0);
 
   // Smoothing brings the mesh closer to the clean one than the noise left it.
   r = psm_run("eval " + clean + " " + noisy + " --json");

@@ -1,7 +1,9 @@
 // The quality experiment (bench/quality, docs/QUALITY.md) in small: its per-iteration runners
 // reproduce the engine's direct calls bitwise, and on the fandisk at 0.3 e of normal noise PSM with
-// its defaults beats the uniform Laplacian on both metrics, each at its best iteration. The full
+// its defaults beats the uniform Laplacian on both metrics, each at its best iteration; the meshes
+// psm_quality --save-best writes for the renders are the curve points it picked. The full
 // experiment and the calibration sweep are bench/quality/run.sh, not part of ctest.
+#include "bench/quality/best.hpp"
 #include "bench/quality/experiment.hpp"
 #include "bench/quality/methods.hpp"
 
@@ -12,6 +14,7 @@
 
 #include <algorithm>
 #include <cstring>
+#include <filesystem>
 #include <map>
 #include <vector>
 
@@ -76,6 +79,52 @@ TEST(QualityFandisk, PsmBeatsLaplacian) {
   EXPECT_GT(p.normal_error_deg[0], 25);  // the noise is there
   EXPECT_LT(best(p.ev_rel), best(l.ev_rel));
   EXPECT_LT(best(p.normal_error_deg), best(l.normal_error_deg));
+}
+
+// psm_quality --save-best: the picks are the noisy input, PSM default at its default n and the
+// non-PSM curve point with the lowest normal error; each saved PLY reads back with the errors
+// the curve recorded (to float rounding: the files store float positions).
+TEST(QualityBest, PicksAndSavedMeshesMatchTheCurves) {
+  shapes::Soup soup = shapes::plane(10, 0.3);
+  const psm::Mesh clean = shapes::mesh(std::move(soup));
+  const psm::MeshView cv = psm::view(clean);
+  const psm::Evaluator evaluator(cv);
+  const q::Noisy noisy = q::make_noisy(cv, 0.3, 1);
+  const psm::MeshView nv = noisy.view(cv);
+  const int n = 10;
+  std::vector<q::Variant> table = q::main_table();
+  std::vector<q::Curve> curves;
+  for (const q::Variant& v : table) curves.push_back(q::run_curve(v, evaluator, nv, n));
+  const std::vector<q::Pick> picks = q::pick_best(table, curves);
+  ASSERT_EQ(picks.size(), 3u);
+  EXPECT_EQ(picks[0].role, "noisy");
+  EXPECT_EQ(picks[0].variant, nullptr);
+  EXPECT_EQ(picks[0].normal_error_deg, curves[0].normal_error_deg[0]);
+  ASSERT_EQ(picks[1].role, "psm");
+  EXPECT_EQ(picks[1].variant->method, "psm");
+  EXPECT_EQ(picks[1].variant->name, "default");
+  EXPECT_EQ(picks[1].iteration, std::min(n, picks[1].variant->default_iterations));
+  ASSERT_EQ(picks[2].role, "other");
+  EXPECT_NE(picks[2].variant->method, "psm");
+  for (std::size_t i = 0; i < table.size(); ++i) {
+    if (table[i].method == "psm") continue;
+    for (int k = 1; k <= n; ++k)
+      EXPECT_LE(picks[2].normal_error_deg, curves[i].normal_error_deg[k])
+          << table[i].method << "/" << table[i].name << " iteration " << k;
+  }
+  const std::string dir = psm::test::scratch_dir("quality_best").string();
+  for (const q::Pick& p : picks) {
+    const q::Saved s = q::save_pick(p, evaluator, nv, dir, "plane_0.3");
+    EXPECT_TRUE(std::filesystem::exists(s.file)) << s.file;
+    EXPECT_EQ(q::load_mesh(s.file).num_faces(), clean.num_faces());
+    EXPECT_NEAR(s.file_ev_rel, p.ev_rel, 1e-4 * p.ev_rel + 1e-9) << p.role;
+    EXPECT_NEAR(s.file_normal_deg, p.normal_error_deg, 1e-3 * p.normal_error_deg + 1e-6)
+        << p.role;
+  }
+  EXPECT_TRUE(std::filesystem::exists(std::filesystem::path(dir) / "plane_0.3_noisy.ply"));
+  EXPECT_TRUE(std::filesystem::exists(
+      std::filesystem::path(dir) /
+      ("plane_0.3_psm-default_" + std::to_string(picks[1].iteration) + ".ply")));
 }
 
 }  // namespace

@@ -273,14 +273,22 @@ TEST(RobustCli, HugeDeclaredCountsFailFastWithoutAllocating) {
 // A 1M-vertex grid written as binary PLY (the input of the kill tests; its ASCII output is 70 MB
 // and takes about half a second to write).
 const fs::path& big_input() {
-  static const fs::path p = [] {
-    const fs::path dir = psm::test::scratch_dir("robust_cli_big");
-    const Soup s = psm::shapes::plane(1000);  // 1001^2 = 1,002,001 vertices, 2M faces
-    const fs::path in = dir / "big.ply";
-    psm::io::write_mesh(in.string(), s.x, s.y, s.z, s.tri);
-    return in;
-  }();
-  return p;
+  // One folder per process: ctest -j runs the kill tests in parallel processes, and a shared
+  // folder would be re-created under a running child's input. Removed when the process exits.
+  struct Input {
+    fs::path dir, file;
+    Input() : dir(psm::test::scratch_dir("robust_cli_big_" + std::to_string(::getpid()))) {
+      const Soup s = psm::shapes::plane(1000);  // 1001^2 = 1,002,001 vertices, 2M faces
+      file = dir / "big.ply";
+      psm::io::write_mesh(file.string(), s.x, s.y, s.z, s.tri);
+    }
+    ~Input() {
+      std::error_code ec;
+      fs::remove_all(dir, ec);
+    }
+  };
+  static const Input input;
+  return input.file;
 }
 
 // Where a kill -9 landed.

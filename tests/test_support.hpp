@@ -1,6 +1,8 @@
 #pragma once
 // Helpers shared by the test executables: where the real meshes are, and skipping without them.
 
+#include "data_dir.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cstdlib>
@@ -8,14 +10,6 @@
 #include <string>
 
 namespace psm::test {
-
-/// ../shared/data (or $PSM_DATA_DIR); empty when the folder does not exist.
-inline std::filesystem::path data_dir() {
-  const char* env = std::getenv("PSM_DATA_DIR");
-  std::filesystem::path p = env ? env : PSM_TEST_DATA_DIR;
-  std::error_code ec;
-  return std::filesystem::is_directory(p, ec) ? p : std::filesystem::path();
-}
 
 /// A fresh, empty scratch folder for one test (removed and re-created).
 inline std::filesystem::path scratch_dir(const std::string& name) {

@@ -3,7 +3,7 @@
 find_package(CLI11 REQUIRED)
 
 # The method table and the per-curve driver, shared with tests/quality_test.cpp.
-add_library(psm_quality_lib STATIC methods.cpp experiment.cpp)
+add_library(psm_quality_lib STATIC methods.cpp experiment.cpp best.cpp)
 psm_target(psm_quality_lib)
 target_link_libraries(psm_quality_lib PUBLIC psm::engine psm::io)
 

@@ -60,13 +60,20 @@ Variant psm_entry(std::string name, std::string description, const SmoothParams&
   v.default_iterations = params.iterations;
   v.run = [params](const MeshView& m, int n, const Emit& emit) {
     // As smooth(): tau and lambda from the mean edge of the input, fixed for all iterations.
-    const StepParams sp = resolve_step_params(params, mean_edge_length(m));
+    const double e = mean_edge_length(m);
+    const StepParams sp = resolve_step_params(params, e);
     Xyz a(m), b(m.num_vertices());
     StepWorkspace ws;
     for (int k = 1; k <= n; ++k) {
-      psm_step(m, sp, params.pinned, a.x, a.y, a.z, b.x, b.y, b.z, ws);
+      const StepStats s = psm_step(m, sp, params.pinned, a.x, a.y, a.z, b.x, b.y, b.z, ws);
       std::swap(a, b);
       emit(k, a.pos());
+      // Automatic stop (Variant::robust): smooth() with a maximum of k' > k iterations returns
+      // these positions, so the rest of the curve is flat.
+      if (auto_stop(params, s, e)) {
+        for (int r = k + 1; r <= n; ++r) emit(r, a.pos());
+        break;
+      }
     }
   };
   v.direct = [params](const MeshView& m, int n, Span<Real> x, Span<Real> y, Span<Real> z) {
@@ -151,6 +158,67 @@ std::string fmt(double v) {
 
 }  // namespace
 
+std::vector<Variant> robust_entries() {
+  std::vector<Variant> t;
+  SmoothParams r;
+  r.variant = psm::Variant::robust;
+  r.iterations = kDefaultRobustMaxIterations;
+  const auto describe = [](const SmoothParams& p) {
+    return "variant robust: tau_rel " + fmt(p.tau_rel) + ", lambda " +
+           (p.lambda_factor > 0 ? fmt(p.lambda_factor) + " x median |k|"
+                                : "fixed, lambda_rel " + fmt(p.lambda_rel)) +
+           ", back step " + fmt(p.back_step) + ", mollify " + std::to_string(p.mollify) +
+           ", auto stop " + (p.stop_ratio > 0 ? fmt(p.stop_ratio) : "off") +
+           " (max n " + std::to_string(p.iterations) + ")";
+  };
+  const auto add = [&](const std::string& name, SmoothParams p) {
+    t.push_back(psm_entry(name, describe(p), p));
+  };
+  add("robust", r);
+  SmoothParams a = r;
+  a.lambda_factor = 0;
+  add("robust-no-data-lambda", a);
+  a = r;
+  a.back_step = 0;
+  add("robust-no-back-step", a);
+  a = r;
+  a.mollify = r.mollify > 0 ? 0 : 1;
+  add(r.mollify > 0 ? "robust-no-mollify" : "robust+mollify1", a);
+  a = r;
+  a.stop_ratio = 0;
+  if (r.stop_ratio > 0) add("robust-no-stop", a);
+  // Two settings next to the defaults in the robust grid (robust_sweep_table): a weaker back
+  // step and a longer diffusion time, and the automatic stop at a lower and a higher threshold.
+  a = r;
+  a.back_step = 0.5;
+  add("robust,back=0.5", a);
+  a = r;
+  a.tau_rel = 1.0;
+  add("robust,tau=1", a);
+  for (const double st : {0.85, 0.95}) {
+    a = r;
+    a.stop_ratio = st;
+    add("robust,stop=" + fmt(st), a);
+  }
+  return t;
+}
+
+std::vector<Variant> robust_sweep_table() {
+  std::vector<Variant> t;
+  for (const double tau : {0.5, 1.0})
+    for (const double back : {0.8, 0.9})
+      for (const double lf : {0.5, 0.7, 1.0, 1.4}) {
+        SmoothParams p;
+        p.variant = psm::Variant::robust;
+        p.tau_rel = tau, p.back_step = back, p.lambda_factor = lf, p.stop_ratio = 0;
+        p.iterations = kDefaultRobustMaxIterations;
+        const std::string name =
+            "robust:lf=" + fmt(lf) + ",back=" + fmt(back) + ",tau=" + fmt(tau);
+        t.push_back(psm_entry(name, name, p));
+      }
+  return t;
+}
+
 MeshView with_positions(const MeshView& mesh, Span<const Real> x, Span<const Real> y,
                         Span<const Real> z) {
   MeshView v = mesh;
@@ -160,20 +228,27 @@ MeshView with_positions(const MeshView& mesh, Span<const Real> x, Span<const Rea
 
 std::vector<Variant> main_table() {
   std::vector<Variant> t;
-  const SmoothParams psm_defaults;
+  // The paper's method (Variant::paper) at its defaults: the reference row of docs/QUALITY.md.
+  SmoothParams psm_defaults;
+  psm_defaults.variant = psm::Variant::paper;
+  psm_defaults.iterations = kDefaultIterations;
   t.push_back(psm_entry("default",
-                        "tau_rel " + fmt(psm_defaults.tau_rel) + ", lambda_rel " +
+                        "variant paper: tau_rel " + fmt(psm_defaults.tau_rel) + ", lambda_rel " +
                             fmt(psm_defaults.lambda_rel) + ", kernel heat, conductance printed " +
-                            "(engine defaults, psm.hpp)",
+                            "(the paper's defaults, psm.hpp)",
                         psm_defaults));
   // The setting the calibration sweep recommends (docs/QUALITY.md) while engine/psm.hpp still has
   // the old defaults: drop this entry once they are the engine's.
   SmoothParams calibrated;
+  calibrated.variant = psm::Variant::paper;
   calibrated.tau_rel = 2.0, calibrated.lambda_rel = 0.1, calibrated.iterations = 5;
   t.push_back(psm_entry("calibrated",
                         "tau_rel 2, lambda_rel 0.1, kernel heat, conductance printed (the"
                         " calibration's recommendation)",
                         calibrated));
+
+  // Variant::robust (issue 8) and its ablations: each part off in turn, at the robust defaults.
+  for (const Variant& r : robust_entries()) t.push_back(r);
 
   t.push_back(chained("laplacian", "l = 0.5", kDefaultLaplacianIterations,
                       [](const MeshView&, const MeshView& start, int n, const Progress& pr, Out o) {
@@ -243,6 +318,7 @@ std::vector<Variant> sweep_table() {
     for (const double tau : {0.25, 0.5, 1.0, 2.0, 4.0})
       for (const double lambda : {0.07, 0.1, 0.14, 0.2, 0.28, 0.4, 0.8}) {
         SmoothParams p;
+        p.variant = psm::Variant::paper;
         p.tau_rel = tau, p.lambda_rel = lambda, p.kernel = kernel, p.conductance = cond;
         const std::string name = "tau=" + fmt(tau) + ",lambda=" + fmt(lambda) + ",kernel=" +
                                  (kernel == Kernel::heat ? "heat" : "paper") + ",cond=" +

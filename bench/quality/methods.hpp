@@ -54,6 +54,14 @@ std::vector<Variant> main_table();
 /// count is the curve's axis). Names read "tau=0.5,lambda=0.2,kernel=heat,cond=printed".
 std::vector<Variant> sweep_table();
 
+/// Variant::robust at its defaults and its ablations (each part off in turn) and a few settings
+/// around the defaults; part of main_table().
+std::vector<Variant> robust_entries();
+
+/// The calibration grid of Variant::robust: lambda_factor x back_step x tau_rel, automatic stop
+/// off (the iteration count is the curve's axis). Names read "robust:lf=1,back=0.8,tau=0.5".
+std::vector<Variant> robust_sweep_table();
+
 /// `mesh` viewed with other positions (same topology); x, y, z: #V each.
 MeshView with_positions(const MeshView& mesh, Span<const Real> x, Span<const Real> y,
                         Span<const Real> z);

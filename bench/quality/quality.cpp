@@ -6,7 +6,13 @@
 //   <table>_methods.csv  method,variant,default_iterations,axis,description
 //   <table>_timing.csv   mesh,level,method,variant,smooth_seconds,eval_seconds
 //   <table>_meshes.csv   mesh,vertices,faces,mean_edge,boundary_edges
-// <table> is "main" (the comparison) or "sweep" (PSM's calibration grid).
+//   <table>_best.csv     with --save-best: mesh,level,role,method,variant,iteration,ev_rel,
+//                        normal_error_deg,file_ev_rel,file_normal_error_deg,file; the meshes that
+//                        render.py shows (best.hpp), written to meshes/ (file: relative to --out;
+//                        the reference row names the clean mesh), file_*: re-measured from the file
+// <table> is "main" (the comparison), "sweep" (PSM's calibration grid) or "robust" (the grid of
+// Variant::robust's parameters).
+#include "bench/quality/best.hpp"
 #include "bench/quality/experiment.hpp"
 #include "bench/quality/methods.hpp"
 
@@ -66,19 +72,26 @@ int main(int argc, char** argv) {
   app.add_option("--methods", methods, "Methods to run (default: all of the table)")
       ->delimiter(',');
   app.add_option("--variants", variants, "Variant names to run (default: all)")->delimiter(',');
-  app.add_option("--table", table, "main (the comparison) or sweep (PSM calibration grid)")
-      ->check(CLI::IsMember({"main", "sweep"}))->capture_default_str();
+  app.add_option("--table", table,
+                 "main (the comparison), sweep (PSM calibration grid) or robust (robust grid)")
+      ->check(CLI::IsMember({"main", "sweep", "robust"}))->capture_default_str();
   app.add_option("--iterations", iterations, "Iterations per curve")
       ->check(CLI::Range(1, 1000))->capture_default_str();
   app.add_option("--out", out, "Output folder")->capture_default_str();
   app.add_option("--threads", threads, "Worker threads")->check(CLI::Range(1, 256))
       ->capture_default_str();
   app.add_option("--seed", seed, "Noise seed")->capture_default_str();
+  bool save_best = false;
+  app.add_flag("--save-best", save_best,
+               "Also write, per mesh and level, the noisy input, PSM default at its default n and "
+               "the best other method by normal error as PLY in <out>/meshes (<table>_best.csv)");
   CLI11_PARSE(app, argc, argv);
 
   try {
     tbb::global_control tc(tbb::global_control::max_allowed_parallelism, std::size_t(threads));
-    std::vector<q::Variant> all = table == "main" ? q::main_table() : q::sweep_table();
+    std::vector<q::Variant> all = table == "main"    ? q::main_table()
+                                  : table == "sweep" ? q::sweep_table()
+                                                     : q::robust_sweep_table();
     std::vector<q::Variant> chosen;
     for (auto& v : all)
       if (selected(methods, v.method) && selected(variants, v.name)) chosen.push_back(v);
@@ -101,6 +114,11 @@ int main(int argc, char** argv) {
               << csv_field(v.axis) << "," << csv_field(v.description) << "\n";
     }
 
+    std::unique_ptr<std::ofstream> best_csv;
+    if (save_best)
+      best_csv = open("_best.csv", "mesh,level,role,method,variant,iteration,ev_rel,"
+                                   "normal_error_deg,file_ev_rel,file_normal_error_deg,file");
+
     const auto t_start = std::chrono::steady_clock::now();
     for (const std::string& name : meshes) {
       const psm::Mesh clean =
@@ -112,8 +130,10 @@ int main(int argc, char** argv) {
       const psm::Evaluator evaluator(cv);  // one kd-tree per clean mesh
       for (const double level : levels) {
         const q::Noisy noisy = q::make_noisy(cv, level, seed);
+        std::vector<q::Curve> level_curves;
         for (const q::Variant& v : chosen) {
-          const q::Curve c = q::run_curve(v, evaluator, noisy.view(cv), iterations);
+          const q::Curve& c =
+              level_curves.emplace_back(q::run_curve(v, evaluator, noisy.view(cv), iterations));
           const std::string key =
               name + "," + num(level) + "," + v.method + "," + csv_field(v.name) + ",";
           for (int k = 0; k <= iterations; ++k)
@@ -131,6 +151,25 @@ int main(int argc, char** argv) {
                        "%.2f s + eval %.2f s\n",
                        name.c_str(), level, v.method.c_str(), v.name.c_str(), c.ev_rel[be], be,
                        c.normal_error_deg[bn], bn, c.smooth_seconds, c.eval_seconds);
+        }
+        if (best_csv) {
+          const std::string stem = name + "_" + num(level);
+          for (const q::Pick& p : q::pick_best(chosen, level_curves)) {
+            const q::Saved s = q::save_pick(p, evaluator, noisy.view(cv),
+                                            (std::filesystem::path(out) / "meshes").string(), stem);
+            *best_csv << name << "," << num(level) << "," << p.role << ","
+                      << (p.variant ? p.variant->method : "") << ","
+                      << (p.variant ? csv_field(p.variant->name) : "") << "," << p.iteration
+                      << "," << num(p.ev_rel) << "," << num(p.normal_error_deg) << ","
+                      << num(s.file_ev_rel) << "," << num(s.file_normal_deg) << ","
+                      << csv_field(std::filesystem::relative(s.file, out).string()) << "\n";
+          }
+          *best_csv << name << "," << num(level) << ",reference,,,0,0,0,0,0,"
+                    << csv_field(std::filesystem::absolute(std::filesystem::path(data) /
+                                                           (name + ".ply")).lexically_normal()
+                                     .string())
+                    << "\n";
+          best_csv->flush();
         }
       }
     }

@@ -7,6 +7,7 @@ Reads, in RESULTS_DIR (written by psm_quality and run.sh):
   main.csv, main_methods.csv, main_meshes.csv, main_timing.csv   the comparison (required)
   sweep.csv, sweep_meshes.csv                                    PSM's calibration grid (optional)
   run_info.txt                                                   "key: value" lines (optional)
+  plots/<mesh>_<level>[_best|_best_error].png   plot.py, render.py: linked when present
 """
 import argparse
 import csv
@@ -166,6 +167,81 @@ def summary(R):
     return out
 
 
+def stop_iteration(curve, n):
+    """The iteration an automatically stopped variant ended at: its curve is flat from there
+    (the runner repeats the stopped positions); n if it never stopped."""
+    k = n
+    while k > 1 and curve[k - 1] == curve[n]:
+        k -= 1
+    return k
+
+
+def robust_section(R):
+    """Variant::robust (issue 8) against the paper's method and the best baseline, then what
+    each part buys (the ablations, each at its own default / automatic stop)."""
+    rob = [v for m, v in R.variants() if m == "psm" and v.startswith("robust")]
+    if "robust" not in rob:
+        return []
+    desc = {(r["method"], r["variant"]): r["description"] for r in R.methods}
+    psm_n = R.default_n.get(("psm", "default"), 0)
+    out = ["## Beyond the paper: variant robust and its ablations", "",
+           "`Variant::robust` (engine/psm.hpp, `psm smooth --variant robust`) is the paper's"
+           " iteration plus a data-driven lambda (re-estimated every iteration from the median"
+           " |k| of the current mesh), a Taubin-style back step with the iteration's own"
+           " anisotropic weights, optionally curvature on a mollified copy, and an automatic stop"
+           " (its default n is a maximum; the curve is flat after the stop). It is the default of"
+           " `psm smooth`; `psm default` in the sections above and below is the paper's method"
+           " (`--variant paper`, `SmoothParams{}`). Variants:", ""]
+    out += table(["variant", "parameters"], [(v, desc[("psm", v)]) for v in rob])
+    for level in R.levels:
+        rows = []
+        for mesh, l in R.cells:
+            c = R.curves.get((mesh, level, "psm", "robust"))
+            p = R.curves.get((mesh, level, "psm", "default"))
+            if l != level or not c or not p:
+                continue
+            base = [(R.label(m, v), R.curves[(mesh, level, m, v)]) for m, v in R.variants()
+                    if m != "psm" and (mesh, level, m, v) in R.curves]
+            n = R.default_n[("psm", "robust")]
+            k = stop_iteration(c, n)
+            pe, pn = best(c, 0), best(c, 1)
+            row = [mesh, f"{ev(p[psm_n][0])} / {deg(p[psm_n][1])}",
+                   f"{ev(c[n][0])} / {deg(c[n][1])} *{k}*",
+                   f"{ev(pe[0])} *{pe[1]}* / {deg(pn[0])} *{pn[1]}*"]
+            if base:
+                be = min((best(b, 0) + (nm,) for nm, b in base))
+                bn = min((best(b, 1) + (nm,) for nm, b in base))
+                row += [f"{ev(be[0])} ({be[2]}) / {deg(bn[0])} ({bn[2]})",
+                        f"{be[0] / c[n][0]:.2f} / {bn[0] / c[n][1]:.2f}"]
+            else:
+                row += ["-", "-"]
+            rows.append(row)
+        out += [f"### Noise {level} e", ""]
+        out += table(["mesh", f"paper default, n = {psm_n}", "robust, automatic stop *at n*",
+                      "robust best (oracle)", "best baseline (oracle)",
+                      "baseline / robust ratio"], rows)
+        abl = [v for v in rob if v != "robust"]
+        rows = []
+        for mesh, l in R.cells:
+            if l != level or (mesh, level, "psm", "robust") not in R.curves:
+                continue
+            row = [mesh]
+            for v in ["robust"] + abl:
+                c = R.curves.get((mesh, level, "psm", v))
+                n = R.default_n[("psm", v)]
+                row.append(f"{ev(c[n][0])} / {deg(c[n][1])} *{stop_iteration(c, n)}*"
+                           f" ({ev(best(c, 0)[0])} / {deg(best(c, 1)[0])})"
+                           if c and n in c else "-")
+            rows.append(row)
+        out += [f"Ablations at noise {level} e: each variant at its automatic stop (*the"
+                " iteration it stopped at*; 40 if it never did) and, in brackets, at its best"
+                " iteration (oracle). Ev/e / normal deg:", ""]
+        out += table(["mesh", "robust"] + abl, rows)
+    out += ["A ratio above 1: robust at its automatic stop beats the best baseline even with the"
+            " baseline's iteration chosen by the oracle.", ""]
+    return out
+
+
 def full(R):
     out = ["## All results", "",
            "Per mesh: each variant's best Ev/e and best normal error with the iteration where it"
@@ -211,11 +287,12 @@ def calibration(R):
     names = sorted(v for v in {v for _, _, _, v in S}
                    if all(c + ("psm", v) in S for c in cells))
     ns = sorted({k for c in S.values() for k in c if k >= 1})
-    # Reference per (mesh, level, metric): the lowest value any variant of either table reached.
+    # Reference per (mesh, level, metric): the lowest value any variant of either table reached
+    # (variant robust excluded: this calibrates the paper's method against the same references).
     ref = {}
     for cell in cells:
         cs = [c for k, c in S.items() if k[:2] == cell]
-        cs += [c for k, c in R.curves.items() if k[:2] == cell]
+        cs += [c for k, c in R.curves.items() if k[:2] == cell and not k[3].startswith("robust")]
         ref[cell] = tuple(min(best(c, m)[0] for c in cs) for m in (0, 1))
 
     def ratios(name, n):
@@ -352,7 +429,8 @@ def calibration(R):
             for v, n in (("default", psm_n), ("calibrated", n_cal)):
                 r = []
                 for c in held_out:
-                    cs = [x for k, x in R.curves.items() if k[:2] == c]
+                    cs = [x for k, x in R.curves.items()
+                          if k[:2] == c and not k[3].startswith("robust")]
                     ref_c = [min(best(x, m)[0] for x in cs) for m in (0, 1)]
                     e = R.curves[c + ("psm", v)][n]
                     r.append((e[0] / ref_c[0] + e[1] / ref_c[1]) / 2)
@@ -391,6 +469,29 @@ def timing(R):
     return out + table(["mesh"] + [R.label(*k) for k in keys], rows)
 
 
+def pictures(R, results, report_dir):
+    """Links to the plots and renders of each mesh and level that exist in RESULTS_DIR/plots,
+    relative to the report's folder; none of them is committed."""
+    plots = os.path.join(results, "plots")
+    rows = []
+    for mesh in sorted({m for m, _ in R.cells}, key=mesh_key):
+        row = [mesh]
+        for level in R.levels:
+            links = []
+            for suffix, text in (("", "curves"), ("_best", "best"), ("_best_error", "error")):
+                f = os.path.join(plots, f"{mesh}_{level}{suffix}.png")
+                if os.path.exists(f):
+                    links.append(f"[{text}]({os.path.relpath(f, report_dir)})")
+            row.append(" / ".join(links) or "-")
+        rows.append(row)
+    if all(c == "-" for r in rows for c in r[1:]):
+        return []
+    return (["The pictures of the run this page was made from (links into the results folder,"
+             " which is not in git: they work in the checkout where `bench/quality/run.sh` ran;"
+             " `docs/make_figures.sh` makes the committed fandisk figures of README.md):", ""] +
+            table(["mesh"] + [f"noise {l} e" for l in R.levels], rows))
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("results")
@@ -408,11 +509,18 @@ def main():
                  f" {I.get('threads', '?')} threads: {I.get('total_seconds', '?')} s in all (build"
                  f" {I.get('build_seconds', '?')} s, calibration sweep"
                  f" {I.get('sweep_seconds', '?')} s, comparison {I.get('main_seconds', '?')} s,"
-                 f" plots and report {I.get('plot_seconds', '?')} s).", ""]
+                 f" plots, renders and report {I.get('plot_seconds', '?')} s).", ""]
     head += ["Plots (the paper's Figure 6 for every mesh and level: Ev/e and normal error against"
              " the iteration, one curve per variant) are written to `<results>/plots/"
-             "<mesh>_<level>.png` (default results folder `build-quality/quality`).", ""]
-    lines = head + protocol(R) + summary(R) + calibration(R) + full(R) + timing(R)
+             "<mesh>_<level>.png` (default results folder `build-quality/quality`), and next to"
+             " them renders of the best results (`bench/quality/render.py`):"
+             " `<mesh>_<level>_best.png` shows noisy | PSM default at its default n | the best"
+             " other method at its best iteration by normal error | the clean reference, flat"
+             " shaded with one camera, and `<mesh>_<level>_best_error.png` the two results"
+             " coloured by the distance to the clean mesh.", ""]
+    head += pictures(R, a.results, os.path.dirname(os.path.abspath(a.out)))
+    lines = (head + protocol(R) + summary(R) + robust_section(R) + calibration(R) + full(R) +
+             timing(R))
     with open(a.out, "w") as f:
         f.write("\n".join(lines).rstrip() + "\n")
     print(f"report.py: wrote {os.path.normpath(a.out)}")
