@@ -201,6 +201,29 @@ void BM_Iteration(benchmark::State& state) {
   set_counters(state, m, 1);
 }
 
+// One iteration of the variant robust (beyond the paper: data-driven lambda, back step), and with
+// each part switched off or on, at the 1M input: what each part costs against BM_Iteration
+// (the paper's step). Argument 3: 0 robust defaults, 1 no data-driven lambda, 2 no back step,
+// 3 mollify 1.
+void BM_IterationRobust(benchmark::State& state) {
+  const psm::Mesh& m = mesh_for(state.range(0), 0);
+  tbb::global_control gc(tbb::global_control::max_allowed_parallelism, std::size_t(state.range(1)));
+  psm::SmoothParams params;
+  params.variant = psm::Variant::robust;
+  if (state.range(2) == 1) params.lambda_factor = 0;
+  if (state.range(2) == 2) params.back_step = 0;
+  if (state.range(2) == 3) params.mollify = 1;
+  const psm::StepParams sp = psm::resolve_step_params(params, psm::mean_edge_length(psm::view(m)));
+  psm::StepWorkspace ws;
+  std::vector<Real> ox(m.num_vertices()), oy(ox.size()), oz(ox.size());
+  psm::psm_step(psm::view(m), sp, {}, m.x, m.y, m.z, ox, oy, oz, ws);
+  for (auto _ : state) {
+    psm::psm_step(psm::view(m), sp, {}, m.x, m.y, m.z, ox, oy, oz, ws);
+    benchmark::DoNotOptimize(ox.data());
+  }
+  set_counters(state, m, 1);
+}
+
 void BM_Smooth(benchmark::State& state) {
   const psm::Mesh& m = mesh_for(state.range(0), state.range(2));
   tbb::global_control gc(tbb::global_control::max_allowed_parallelism, std::size_t(state.range(1)));
@@ -268,6 +291,15 @@ BENCHMARK_CAPTURE(BM_Pass, metric_update, kMetricUpdate)->Apply(sizes);
 BENCHMARK(BM_Curvature)->Apply(sizes);
 BENCHMARK(BM_Iteration)->Apply(sizes);
 BENCHMARK(BM_Smooth)->Apply(smooth_sizes);
+BENCHMARK(BM_IterationRobust)
+    ->Args({psm::bench::kScanSizes[0], 1, 0})
+    ->Args({psm::bench::kScanSizes[0], 2, 0})
+    ->Args({psm::bench::kScanSizes[0], 1, 1})
+    ->Args({psm::bench::kScanSizes[0], 1, 2})
+    ->Args({psm::bench::kScanSizes[0], 1, 3})
+    ->ArgNames({"V", "threads", "ablation"})
+    ->UseRealTime()
+    ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PeakMemory)
     ->Arg(psm::bench::kScanSizes[0])
     ->Arg(psm::bench::kScanSizes[1])

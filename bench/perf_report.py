@@ -189,6 +189,26 @@ for key, label in passes:
     w(row)
 w("")
 
+# ---- variant robust
+if sizes and find(psm, "BM_IterationRobust", V=sizes[0], threads=1, ablation=0):
+    n = sizes[0]
+    paper1 = ips(find(psm, "BM_Iteration", V=n, threads=1, order=0))
+    w("### Beyond the paper: the cost of variant robust\n")
+    w(f"One step of `psm_step` at {mlabel(n)} (scanner order) with the variant robust (the default "
+      "of `psm smooth`: data-driven lambda, back step) and with one part changed, against the "
+      "paper's step of the same run. Robust also stops by itself, so a whole smooth runs as many "
+      "steps as it needs (docs/QUALITY.md gives the iterations where it stopped).\n")
+    w("| step | threads | vertex-iterations/s | cost / paper step (1 thread) |")
+    w("|---|---|---|---|")
+    w(f"| paper (BM_Iteration) | 1 | {fmt_rate(paper1)} | 1.00 |")
+    for ab, label in ((0, "robust (defaults)"), (1, "robust, fixed lambda (lambda_factor 0)"),
+                      (2, "robust, no back step"), (3, "robust + mollify 1")):
+        for t in (1, 2):
+            r = ips(find(psm, "BM_IterationRobust", V=n, threads=t, ablation=ab))
+            if r:
+                w(f"| {label} | {t} | {fmt_rate(r)} | {fmt(ratio(paper1, r)) if t == 1 else ''} |")
+    w("")
+
 # ---- roofline fraction of the update
 w("### The update pass against the bandwidth bound\n")
 w("The bytes the update must move per vertex (its metric record, ring offset, ring entries and "

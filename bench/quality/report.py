@@ -437,6 +437,27 @@ def calibration(R):
                 sc[v] = sum(r) / len(r)
             out += [f"Score there (reference: the best of the comparison): default"
                     f" {sc['default']:.3f}, calibrated {sc['calibrated']:.3f}.", ""]
+        # The decision for the paper variant's defaults, from the same figures: where the
+        # calibrated setting loses in normal error, and what it does to the fandisk at 0.3 e.
+        worse = [(c[0], c[1]) for c in R.cells
+                 if (c + ("psm", "default")) in R.curves and (c + ("psm", "calibrated")) in R.curves
+                 and R.curves[c + ("psm", "calibrated")][n_cal][1] >
+                 R.curves[c + ("psm", "default")][psm_n][1]]
+        fd = R.curves.get(("fandisk", "0.3", "psm", "calibrated"), {}).get(n_cal)
+        fd0 = R.curves.get(("fandisk", "0.3", "psm", "default"), {}).get(psm_n)
+        hi = [c for c in worse if float(c[1]) >= 0.3]
+        out += [f"**Decision** for the paper variant (`Variant::paper`, `--variant paper`): its"
+                f" defaults stay those of SPEC 1 (tau_rel 0.5, lambda_rel 0.2, n = {psm_n}). The"
+                f" calibrated setting wins the score, mostly through Ev at low noise, but its"
+                f" normal error is worse in {len(worse)} of {len(R.cells)} mesh-level cells"
+                f" ({len(hi)} of them at 0.3 and 0.5 e), and it would break the acceptance"
+                f" figure of the engine issue on the fandisk at 0.3 e (normal error"
+                + (f" {deg(fd0[1])} -> {deg(fd[1])}," if fd and fd0 else "")
+                + " where below 5 degrees is required). The calibrated setting remains one flag"
+                f" away (`--variant paper --tau-rel 2 --lambda-rel 0.1 -n {n_cal}`). What the"
+                " calibration showed instead, that no fixed setting and count serves every noise"
+                " level, is what the variant `robust` (below) addresses with its data-driven"
+                " lambda and its automatic stop; it is the default of `psm smooth`.", ""]
     # How sensitive the best setting is to n, and which n each level would want.
     per_level = []
     for level in levels:
@@ -509,7 +530,8 @@ def main():
                  f" {I.get('threads', '?')} threads: {I.get('total_seconds', '?')} s in all (build"
                  f" {I.get('build_seconds', '?')} s, calibration sweep"
                  f" {I.get('sweep_seconds', '?')} s, comparison {I.get('main_seconds', '?')} s,"
-                 f" plots, renders and report {I.get('plot_seconds', '?')} s).", ""]
+                 f" plots, renders and report {I.get('plot_seconds', '?')} s)." +
+                 (f" {I['note']}" if I.get("note") else ""), ""]
     head += ["Plots (the paper's Figure 6 for every mesh and level: Ev/e and normal error against"
              " the iteration, one curve per variant) are written to `<results>/plots/"
              "<mesh>_<level>.png` (default results folder `build-quality/quality`), and next to"
