@@ -24,10 +24,10 @@ void advise_huge_pages(void* p, std::size_t bytes) {
 #endif
 }
 
-void* allocate_zeroed(std::size_t bytes) {
+void* allocate_uninitialized(std::size_t bytes) {
   constexpr std::size_t huge = std::size_t(1) << 21;
   if (bytes < 2 * huge) {
-    void* p = std::calloc(bytes ? bytes : 1, 1);
+    void* p = std::malloc(bytes ? bytes : 1);
     if (!p) throw std::bad_alloc();
     return p;
   }
@@ -35,6 +35,11 @@ void* allocate_zeroed(std::size_t bytes) {
   void* p = std::aligned_alloc(huge, rounded);
   if (!p) throw std::bad_alloc();
   advise_huge_pages(p, rounded);
+  return p;
+}
+
+void* allocate_zeroed(std::size_t bytes) {
+  void* p = allocate_uninitialized(bytes);
   std::memset(p, 0, bytes);
   return p;
 }

@@ -90,13 +90,15 @@ Duplicates find_duplicate_faces(const std::vector<Index>& t, std::size_t nv, Ind
     sum += n;
   }
   const Index* tri = t.data();
+  // Without branches (min, max, and the middle one by xor): the order of a face's indices is
+  // effectively random, so a compare-and-swap network mispredicted about every other face.
   auto sorted = [&](std::size_t f, Index& a, Index& b, Index& c) {
-    a = tri[3 * f], b = tri[3 * f + 1], c = tri[3 * f + 2];
-    if (a > b) std::swap(a, b);
-    if (b > c) std::swap(b, c);
-    if (a > b) std::swap(a, b);
+    const Index x = tri[3 * f], y = tri[3 * f + 1], z = tri[3 * f + 2];
+    a = std::min(x, std::min(y, z));
+    c = std::max(x, std::max(y, z));
+    b = x ^ y ^ z ^ a ^ c;
   };
-  Scratch<std::uint64_t> key(nf);
+  Scratch<std::uint64_t> key(nf, Uninitialized{});  // every slot is written below
   for (std::size_t f = 0; f < nf; ++f) {
     Index a, b, c;
     sorted(f, a, b, c);

@@ -9,7 +9,13 @@
 #include "io/detail/common.hpp"
 #include "io/detail/text_scanner.hpp"
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
+#include <atomic>
+#include <bit>
+#include <cstring>
 #include <cmath>
 #include <limits>
 #include <string_view>
@@ -80,6 +86,8 @@ bool parse_type(std::string_view w, ScalarType& t) {
 // Role of a vertex property: a coordinate, the k-th attribute, or skipped (a list).
 constexpr int kSkip = -1;
 constexpr int kAttr0 = 3;
+/// Records per parallel range of the binary fast paths (each range writes only its own slots).
+constexpr std::size_t kParallelGrain = std::size_t(1) << 16;
 
 class PlyReader {
 public:
@@ -354,14 +362,33 @@ private:
                            return p.type == ScalarType::f32;
                          });
       if (plain && !sw) {
-        // The layout of scans (x y z float, host order): one pass, three appends per record.
-        for (std::size_t i = 0; i < nv_; ++i) {
-          prefetch_ahead(base + 12 * i);
-          float v[3];
-          std::memcpy(v, base + 12 * i, 12);
-          m_.x.push_back(v[0]);
-          m_.y.push_back(v[1]);
-          m_.z.push_back(v[2]);
+        // The layout of scans (x y z float, host order): plain stores over parallel ranges
+        // (fixed-size records: every range knows where its input starts), the finiteness test
+        // folded in (an exponent of all ones is Inf or NaN). The serial search below only runs
+        // to name the first bad vertex, so the error does not depend on the thread count.
+        size_vertices();
+        Real* X = m_.x.data();
+        Real* Y = m_.y.data();
+        Real* Z = m_.z.data();
+        std::atomic<bool> non_finite{false};
+        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nv_, kParallelGrain),
+                          [&](const tbb::blocked_range<std::size_t>& r) {
+          std::uint32_t bad = 0;
+          for (std::size_t i = r.begin(); i != r.end(); ++i) {
+            std::uint32_t u[3];
+            std::memcpy(u, base + 12 * i, 12);
+            bad |= std::uint32_t((u[0] & 0x7f800000u) == 0x7f800000u) |
+                   std::uint32_t((u[1] & 0x7f800000u) == 0x7f800000u) |
+                   std::uint32_t((u[2] & 0x7f800000u) == 0x7f800000u);
+            X[i] = std::bit_cast<float>(u[0]);
+            Y[i] = std::bit_cast<float>(u[1]);
+            Z[i] = std::bit_cast<float>(u[2]);
+          }
+          if (bad) non_finite.store(true, std::memory_order_relaxed);
+        });
+        if (!non_finite.load()) {
+          p_ += nv_ * rs;
+          return;
         }
       } else {
         size_vertices();
@@ -472,7 +499,50 @@ private:
       // becomes >= 2^31 as unsigned, so one comparison rejects both.
       const char* p = p_;
       const std::uint64_t nv = nv_;
-      for (std::uint64_t f = 0; f < e.count; ++f) {
+      std::uint64_t f = 0;
+      // Triangles first, with plain stores into the array sized for them (cheaper than an
+      // append per index); the first polygon or short record hands over to the loop below.
+      const std::size_t t0 = tri.size();
+      tri.resize(t0 + std::size_t(3 * e.count));  // capacity reserved by setup_face
+      Index* T = tri.data() + t0;
+      // A file of triangles only is a table of 13-byte records: parsed over parallel ranges.
+      // Anything else in it (a polygon, an index out of range, a short file) sends the whole
+      // element to the serial loops below, which handle polygons and name the first error.
+      if (std::uint64_t(end_ - p) / 13 >= e.count) {
+        std::atomic<bool> irregular{false};
+        tbb::parallel_for(tbb::blocked_range<std::uint64_t>(0, e.count, kParallelGrain),
+                          [&](const tbb::blocked_range<std::uint64_t>& r) {
+          std::uint32_t bad = 0;
+          for (std::uint64_t g = r.begin(); g != r.end(); ++g) {
+            const char* q = p + 13 * g;
+            const std::uint32_t a = load<std::uint32_t>(bp(q + 1), sw);
+            const std::uint32_t b = load<std::uint32_t>(bp(q + 5), sw);
+            const std::uint32_t c = load<std::uint32_t>(bp(q + 9), sw);
+            bad |= std::uint32_t(*q != 3) | std::uint32_t(a >= nv) | std::uint32_t(b >= nv) |
+                   std::uint32_t(c >= nv);
+            T[3 * g] = a, T[3 * g + 1] = b, T[3 * g + 2] = c;
+          }
+          if (bad) irregular.store(true, std::memory_order_relaxed);
+        });
+        if (!irregular.load()) {
+          p_ = p + 13 * e.count;
+          return;
+        }
+      }
+      for (; f < e.count && end_ - p >= 13 && *p == 3; ++f, p += 13) {
+        prefetch_ahead(p);
+        const std::uint32_t a = load<std::uint32_t>(bp(p + 1), sw);
+        const std::uint32_t b = load<std::uint32_t>(bp(p + 5), sw);
+        const std::uint32_t c = load<std::uint32_t>(bp(p + 9), sw);
+        if ((a >= nv) | (b >= nv) | (c >= nv)) {
+          const std::uint32_t bad = a >= nv ? a : b >= nv ? b : c;
+          bad_index(at(p).c_str(), f,
+                    ip.type == ScalarType::i32 ? std::int64_t(std::int32_t(bad)) : bad);
+        }
+        T[3 * f] = a, T[3 * f + 1] = b, T[3 * f + 2] = c;
+      }
+      tri.resize(t0 + std::size_t(3 * f));
+      for (; f < e.count; ++f) {
         prefetch_ahead(p);
         if (end_ - p >= 13 && *p == 3) {
           const std::uint32_t a = load<std::uint32_t>(bp(p + 1), sw);

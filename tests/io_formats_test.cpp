@@ -4,6 +4,7 @@
 #include "io_test_helpers.hpp"
 
 #include <gmock/gmock.h>
+#include <tbb/global_control.h>
 
 namespace psm::test {
 namespace {
@@ -272,6 +273,62 @@ TEST(IoPly, PolygonsTriangulatedAsciiAndBinary) {
   auto want = kQuadAndPentagon;
   want.insert(want.end(), {6, 5, 4});
   EXPECT_EQ(read(b.str(), Format::ply_binary).triangles, want);
+}
+
+// The binary fast paths parse vertices and triangles over parallel ranges of 65536 records: a
+// mesh of several ranges with its defect in a late range reads, or fails, exactly as the serial
+// loops would, naming the first bad record, for any thread count.
+TEST(IoPly, BinaryFastPathsOverSeveralRangesMatchTheSerialReader) {
+  const int nv = 200000, nf = 2 * nv - 4;  // more than 3 ranges of each
+  auto ply = [&](int nan_vertex, int bad_face, int quad_face, std::size_t* offset) {
+    ByteWriter b;
+    const std::string header = "ply\nformat binary_little_endian 1.0\nelement vertex " +
+                               std::to_string(nv) +
+                               "\nproperty float x\nproperty float y\nproperty float z\n"
+                               "element face " + std::to_string(nf) +
+                               "\nproperty list uchar int vertex_indices\nend_header\n";
+    b.text(header);
+    for (int i = 0; i < nv; ++i)
+      b.put(i == nan_vertex ? std::numeric_limits<float>::quiet_NaN() : float(i % 997))
+          .put(float(i / 997))
+          .put(float((i * 7) % 13));
+    std::size_t at = header.size() + 12 * std::size_t(nv);
+    for (int f = 0; f < nf; ++f) {
+      if (f == quad_face) {
+        b.put(std::uint8_t(4)).put(f % nv).put((f + 1) % nv).put((f + 2) % nv).put((f + 3) % nv);
+        at += 17;
+        continue;
+      }
+      if (f == bad_face) *offset = at;
+      b.put(std::uint8_t(3)).put(f % nv).put(f == bad_face ? nv : (f + 1) % nv).put((f + 2) % nv);
+      at += 13;
+    }
+    if (nan_vertex >= 0) *offset = header.size() + 12 * std::size_t(nan_vertex);
+    return b.str();
+  };
+  std::size_t off = 0;
+  for (const int threads : {1, 2, 4}) {
+    SCOPED_TRACE(threads);
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
+    const io::MeshData m = read(ply(-1, -1, -1, &off), Format::ply_binary);
+    ASSERT_TRUE(valid_mesh(m));
+    ASSERT_EQ(m.triangles.size(), 3 * std::size_t(nf));
+    EXPECT_EQ(m.x[150001], float(150001 % 997));
+    EXPECT_EQ(m.triangles[3 * 140000 + 1], 140001u);
+    // A quad late in the element: the serial loops take over and triangulate it.
+    const io::MeshData q = read(ply(-1, -1, 170000, &off), Format::ply_binary);
+    ASSERT_EQ(q.triangles.size(), 3 * std::size_t(nf + 1));
+    EXPECT_EQ(q.triangles[3 * 170000 + 2], 170002u);
+    EXPECT_EQ(q.triangles[3 * 170001 + 2], 170003u);
+    EXPECT_EQ(q.triangles[3 * 170002], 170001u);  // face 170001 after the quad's two triangles
+    const std::string bad_vertex = ply(150000, -1, -1, &off);
+    EXPECT_THAT(error(bad_vertex, Format::ply_binary),
+                HasSubstr("byte " + std::to_string(off) + ": vertex 150000 has a non-finite"));
+    const std::string bad_face = ply(-1, 140000, -1, &off);
+    EXPECT_THAT(error(bad_face, Format::ply_binary),
+                HasSubstr("byte " + std::to_string(off) + ": face 140000 has vertex index " +
+                          std::to_string(nv)));
+  }
 }
 
 // ---- OBJ --------------------------------------------------------------------------------

@@ -38,13 +38,20 @@ void reserve_fresh(std::vector<T>& v, std::size_t n) {
 /// Zero-filled memory for a reader's own large temporaries: 2 MB-aligned and huge-page-advised
 /// when large (unlike std::vector's, the alignment here is ours to choose).
 void* allocate_zeroed(std::size_t bytes);  ///< \throws std::bad_alloc
+/// The same placement without the zero fill, for arrays written before they are read.
+void* allocate_uninitialized(std::size_t bytes);  ///< \throws std::bad_alloc
 void free_zeroed(void* p) noexcept;
 
-/// n zero-initialised T (T trivial) from allocate_zeroed.
+/// n T (T trivial), zero-initialised from allocate_zeroed unless asked otherwise.
+struct Uninitialized {};
+
 template <class T>
 class Scratch {
 public:
   explicit Scratch(std::size_t n) : data_(static_cast<T*>(allocate_zeroed(n * sizeof(T)))) {}
+  /// n T left uninitialised (every element is written before it is read).
+  Scratch(std::size_t n, Uninitialized)
+      : data_(static_cast<T*>(allocate_uninitialized(n * sizeof(T)))) {}
   ~Scratch() { free_zeroed(data_); }
   Scratch(const Scratch&) = delete;
   Scratch& operator=(const Scratch&) = delete;
