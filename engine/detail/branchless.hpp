@@ -11,15 +11,19 @@
 #include <bit>
 #include <cstdint>
 
-// The frames, face and update passes are also compiled for AVX2 and picked at load time (GCC/Clang
-// function multiversioning on x86-64). Results do not depend on the clone: the loops use only
-// IEEE-exact operations without contraction, whatever the vector width. The vectorised helpers
+// The frames, face, metric and update passes are also compiled for AVX2 and for x86-64-v4
+// (AVX-512) and picked at load time (GCC/Clang function multiversioning on x86-64). Results do not
+// depend on the clone: the loops use only IEEE-exact operations without contraction, whatever the
+// vector width (checked: psm smooth of fandisk, bunny_small and igea gives the same bytes from the
+// x86-64-v4 clone and from a build without clones). The vectorised helpers
 // a cloned range function calls must be inlined into it ([[gnu::always_inline]]): an out-of-line
 // helper is compiled once, for the default target, and every clone would call that one.
 // Measured (callgrind, 100k-vertex torus): the face pass 718 -> 382 instructions per vertex, the
-// update 457 -> 349; Google Benchmark CPU time of the face pass at 1M vertices 62 -> 42 ms.
+// update 457 -> 349; Google Benchmark CPU time of the face pass at 1M vertices 62 -> 42 ms. The
+// x86-64-v4 clone, on the AVX-512 machine of docs/PERFORMANCE.md: a whole iteration at 1M
+// vertices on 2 threads 92.2 -> 83.2 ms (median of 3, side by side), the face pass 31.2 -> 26.2.
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__)) && !defined(PSM_NO_CLONES)
-#define PSM_VECTOR_CLONES __attribute__((target_clones("avx2", "default")))
+#define PSM_VECTOR_CLONES __attribute__((target_clones("arch=x86-64-v4", "avx2", "default")))
 #else
 #define PSM_VECTOR_CLONES
 #endif
