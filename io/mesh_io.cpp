@@ -5,6 +5,8 @@
 #include "io/detail/common.hpp"
 #include "io/detail/text_scanner.hpp"
 
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
 #include <cctype>
 #include <charconv>
@@ -77,18 +79,17 @@ struct Duplicates {
   std::size_t earlier = 0, later = 0;  ///< the first such face (in file order) and its original
 };
 
-// Faces are bucketed by their smallest vertex (count / prefix sum / scatter, O(V + F)), so only
-// faces in one bucket (about two on average) are compared: far cheaper than hashing every face.
-// `start` holds, on entry, the number of faces whose smallest vertex is v at start[v] (and 0
-// at start[nv]).
-Duplicates find_duplicate_faces(const std::vector<Index>& t, std::size_t nv, Index* start) {
+// Faces are bucketed by their smallest vertex, so only faces of one bucket (about two on average)
+// are compared: far cheaper than hashing every face. The bucketing is a counting sort done in
+// parallel without atomics: face chunks count their faces per vertex part (kParts ranges of
+// vertices), a serial prefix gives every (chunk, part) its own output range, the chunks scatter
+// the sorted vertex triples into them, and each part sorts its faces by smallest vertex and
+// compares within buckets on its own. The count is a sum of integers (the same for any thread
+// count); the rare search that names the first repeat runs serially.
+Duplicates find_duplicate_faces(const std::vector<Index>& t, std::size_t nv) {
   const std::size_t nf = t.size() / 3;
-  Index sum = 0;
-  for (std::size_t v = 0; v <= nv; ++v) {
-    const Index n = start[v];
-    start[v] = sum;
-    sum += n;
-  }
+  Duplicates d;
+  if (nf < 2 || nv == 0) return d;
   const Index* tri = t.data();
   // Without branches (min, max, and the middle one by xor): the order of a face's indices is
   // effectively random, so a compare-and-swap network mispredicted about every other face.
@@ -98,36 +99,89 @@ Duplicates find_duplicate_faces(const std::vector<Index>& t, std::size_t nv, Ind
     c = std::max(x, std::max(y, z));
     b = x ^ y ^ z ^ a ^ c;
   };
-  Scratch<std::uint64_t> key(nf, Uninitialized{});  // every slot is written below
-  for (std::size_t f = 0; f < nf; ++f) {
-    Index a, b, c;
-    sorted(f, a, b, c);
-    key[start[a]++] = (std::uint64_t(b) << 32) | c;
-  }
-  // start[v] is now the end of bucket v.
-  Duplicates d;
-  std::size_t b = 0;
-  for (std::size_t v = 0; v < nv; ++v) {
-    const std::size_t e = start[v];
-    if (e - b <= 16) {
-      for (std::size_t i = b + 1; i < e; ++i)  // the usual tiny bucket: compare every pair
-        for (std::size_t j = b; j < i; ++j)
-          if (key[i] == key[j]) {
-            ++d.count;
-            break;
-          }
-    } else {  // a fan centre: sort, so a huge bucket stays O(k log k)
-      std::sort(key.data() + b, key.data() + e);
-      for (std::size_t i = b + 1; i < e; ++i) d.count += key[i] == key[i - 1];
+  constexpr std::size_t kParts = 64, kChunk = std::size_t(1) << 16;
+  const std::size_t parts = std::min(kParts, nv), chunks = (nf + kChunk - 1) / kChunk;
+  // Part p holds the vertices a with floor(a parts / nv) = p, i.e. [lo(p), lo(p + 1)).
+  auto part_of = [&](Index a) { return std::size_t(std::uint64_t(a) * parts / nv); };
+  auto part_lo = [&](std::size_t p) { return std::size_t((std::uint64_t(p) * nv + parts - 1) / parts); };
+  std::vector<std::uint32_t> hist(chunks * parts, 0);  // a chunk holds at most 2^16 faces
+  tbb::parallel_for(std::size_t(0), chunks, [&](std::size_t c) {
+    std::uint32_t* h = hist.data() + c * parts;
+    for (std::size_t f = c * kChunk, e = std::min(nf, f + kChunk); f < e; ++f) {
+      Index a, b, cc;
+      sorted(f, a, b, cc);
+      ++h[part_of(a)];
     }
-    b = e;
+  });
+  std::vector<std::size_t> offset(chunks * parts), part_begin(parts + 1);
+  std::size_t pos = 0;
+  for (std::size_t p = 0; p < parts; ++p) {
+    part_begin[p] = pos;
+    for (std::size_t c = 0; c < chunks; ++c) {
+      offset[c * parts + p] = pos;
+      pos += hist[c * parts + p];
+    }
   }
+  part_begin[parts] = pos;
+  Scratch<Index> smallest(nf, Uninitialized{});      // every slot is written by the scatter
+  Scratch<std::uint64_t> key(nf, Uninitialized{});   // (middle << 32) | largest
+  tbb::parallel_for(std::size_t(0), chunks, [&](std::size_t c) {
+    std::size_t* o = offset.data() + c * parts;  // this chunk's own cursors
+    for (std::size_t f = c * kChunk, e = std::min(nf, f + kChunk); f < e; ++f) {
+      Index a, b, cc;
+      sorted(f, a, b, cc);
+      const std::size_t q = o[part_of(a)]++;
+      smallest[q] = a;
+      key[q] = (std::uint64_t(b) << 32) | cc;
+    }
+  });
+  std::vector<std::size_t> repeats(parts, 0);
+  tbb::parallel_for(std::size_t(0), parts, [&](std::size_t p) {
+    const std::size_t lo = part_lo(p), n = part_lo(p + 1) - lo;
+    const std::size_t q0 = part_begin[p], q1 = part_begin[p + 1];
+    // The part's faces bucketed by smallest vertex in a buffer of its own (about 3 faces per
+    // part vertex: cache-sized, and no fresh pages to clear, unlike one more global array).
+    std::vector<std::size_t> end(n + 1, 0);  // per vertex of the part: its bucket's end
+    for (std::size_t q = q0; q < q1; ++q) ++end[smallest[q] - lo];
+    std::size_t sum = 0;
+    for (std::size_t v = 0; v < n; ++v) {
+      const std::size_t k = end[v];
+      end[v] = sum;
+      sum += k;
+    }
+    std::vector<std::uint64_t> bucketed(q1 - q0);
+    for (std::size_t q = q0; q < q1; ++q) bucketed[end[smallest[q] - lo]++] = key[q];
+    std::uint64_t* k = bucketed.data();
+    std::size_t count = 0, b = 0;
+    for (std::size_t v = 0; v < n; ++v) {
+      const std::size_t e = end[v];
+      if (e - b <= 16) {
+        for (std::size_t i = b + 1; i < e; ++i)  // the usual tiny bucket: compare every pair
+          for (std::size_t j = b; j < i; ++j)
+            if (k[i] == k[j]) {
+              ++count;
+              break;
+            }
+      } else {  // a fan centre: sort, so a huge bucket stays O(k log k)
+        std::sort(k + b, k + e);
+        for (std::size_t i = b + 1; i < e; ++i) count += k[i] == k[i - 1];
+      }
+      b = e;
+    }
+    repeats[p] = count;
+  });
+  for (const std::size_t r : repeats) d.count += r;
   if (d.count == 0) return d;
 
-  // Rare: name the first repeat. Bucket the face numbers the same way (so each bucket lists
-  // its faces in file order) and sort each bucket by (vertex set, face number).
-  for (std::size_t v = nv; v > 0; --v) start[v] = start[v - 1];
-  start[0] = 0;
+  // Rare: name the first repeat. Bucket the face numbers by smallest vertex (so each bucket
+  // lists its faces in file order) and sort each bucket by (vertex set, face number).
+  std::vector<Index> start(nv + 1, 0);
+  for (std::size_t f = 0; f < nf; ++f) {
+    Index a, bb, c;
+    sorted(f, a, bb, c);
+    ++start[a + 1];
+  }
+  for (std::size_t v = 0; v < nv; ++v) start[v + 1] += start[v];
   Scratch<Index> id(nf);
   for (std::size_t f = 0; f < nf; ++f) {
     Index a, bb, c;
@@ -136,7 +190,7 @@ Duplicates find_duplicate_faces(const std::vector<Index>& t, std::size_t nv, Ind
   }
   d.later = nf;
   std::vector<std::pair<std::uint64_t, Index>> bucket;
-  b = 0;
+  std::size_t b = 0;
   for (std::size_t v = 0; v < nv; ++v) {
     const std::size_t e = start[v];
     bucket.clear();
@@ -168,9 +222,7 @@ std::string face_text(const std::vector<Index>& t, std::size_t f) {
 void finish_mesh(MeshData& m, const std::string& name) {
   auto& t = m.triangles;
   const std::size_t nf = t.size() / 3, nv = m.x.size();
-  // One pass: drop faces repeating an index, and count faces per smallest vertex for the
-  // duplicate search.
-  Scratch<Index> start(nv + 1);
+  // One pass: drop faces repeating an index.
   Index* tri = t.data();
   std::size_t w = 0, dropped = 0, first = 0;
   Index fa = 0, fb = 0, fc = 0;
@@ -182,7 +234,6 @@ void finish_mesh(MeshData& m, const std::string& name) {
     }
     if (dropped) tri[3 * w] = a, tri[3 * w + 1] = b, tri[3 * w + 2] = c;  // compact after a drop
     ++w;
-    ++start[std::min(a, std::min(b, c))];
   }
   t.resize(3 * w);
   if (dropped)
@@ -194,7 +245,7 @@ void finish_mesh(MeshData& m, const std::string& name) {
     throw IoError(name + ": " + std::to_string(w) +
                   " triangles exceed 32-bit corner indices (at most " +
                   std::to_string(kMaxCount / 3) + ")");
-  const Duplicates d = find_duplicate_faces(t, nv, start.data());
+  const Duplicates d = find_duplicate_faces(t, nv);
   if (d.count)
     m.warnings.push_back(std::to_string(d.count) +
                          " face(s) repeat the vertices of an earlier face, kept (first: triangle " +

@@ -6,6 +6,8 @@
 #include <gmock/gmock.h>
 #include <tbb/global_control.h>
 
+#include <array>
+
 namespace psm::test {
 namespace {
 
@@ -328,6 +330,37 @@ TEST(IoPly, BinaryFastPathsOverSeveralRangesMatchTheSerialReader) {
     EXPECT_THAT(error(bad_face, Format::ply_binary),
                 HasSubstr("byte " + std::to_string(off) + ": face 140000 has vertex index " +
                           std::to_string(nv)));
+  }
+}
+
+// The duplicate-face search runs over parallel chunks of faces and parts of the vertex range: a
+// repeat across chunks (in another index order) is found, counted once per repeating face, and the
+// first repeat in file order is named, for any thread count; a mesh without repeats gets no
+// warning.
+TEST(IoPly, DuplicateFacesAcrossChunksAreCountedAndTheFirstIsNamed) {
+  const int nv = 100000;
+  auto ply = [&](const std::vector<std::array<int, 3>>& extra) {
+    const int nf = nv - 2 + int(extra.size());
+    ByteWriter b;
+    b.text("ply\nformat binary_little_endian 1.0\nelement vertex " + std::to_string(nv) +
+           "\nproperty float x\nproperty float y\nproperty float z\nelement face " +
+           std::to_string(nf) + "\nproperty list uchar int vertex_indices\nend_header\n");
+    for (int i = 0; i < nv; ++i) b.put(float(i)).put(float(i % 3)).put(0.0f);
+    for (int f = 0; f < nv - 2; ++f) b.put(std::uint8_t(3)).put(f).put(f + 1).put(f + 2);
+    for (const auto& t : extra) b.put(std::uint8_t(3)).put(t[0]).put(t[1]).put(t[2]);
+    return b.str();
+  };
+  const std::string clean = ply({}), dup = ply({{7, 5, 6}, {70002, 70000, 70001}, {6, 7, 5}});
+  for (const int threads : {1, 2, 4}) {
+    SCOPED_TRACE(threads);
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
+    EXPECT_TRUE(read(clean, Format::ply_binary).warnings.empty());
+    const io::MeshData m = read(dup, Format::ply_binary);
+    ASSERT_EQ(m.warnings.size(), 1u);
+    EXPECT_THAT(m.warnings[0], HasSubstr("3 face(s) repeat the vertices of an earlier face"));
+    EXPECT_THAT(m.warnings[0],
+                HasSubstr("first: triangle " + std::to_string(nv - 2) +
+                          " has the vertices of triangle 5: 5 6 7"));
   }
 }
 
