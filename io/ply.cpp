@@ -256,7 +256,7 @@ private:
     }
     if (!dropped.empty())
       m_.warnings.push_back("vertex list properties ignored: " + dropped);
-    // Reserved, not resized: the fast path appends, sparing a zero fill of every array.
+    // Reserved on huge-page-advised storage (detail/memory.hpp); the vertex reader sizes them.
     reserve_fresh(m_.x, nv_);
     reserve_fresh(m_.y, nv_);
     reserve_fresh(m_.z, nv_);
@@ -499,16 +499,14 @@ private:
       // becomes >= 2^31 as unsigned, so one comparison rejects both.
       const char* p = p_;
       const std::uint64_t nv = nv_;
-      std::uint64_t f = 0;
-      // Triangles first, with plain stores into the array sized for them (cheaper than an
-      // append per index); the first polygon or short record hands over to the loop below.
+      // A file of triangles only is a table of 13-byte records: parsed over parallel ranges
+      // with plain stores into the array sized for them. Anything else in it (a polygon, an
+      // index out of range, a short file) sends the whole element to the serial loop below,
+      // which handles polygons and names the first error.
       const std::size_t t0 = tri.size();
-      tri.resize(t0 + std::size_t(3 * e.count));  // capacity reserved by setup_face
-      Index* T = tri.data() + t0;
-      // A file of triangles only is a table of 13-byte records: parsed over parallel ranges.
-      // Anything else in it (a polygon, an index out of range, a short file) sends the whole
-      // element to the serial loops below, which handle polygons and name the first error.
       if (std::uint64_t(end_ - p) / 13 >= e.count) {
+        tri.resize(t0 + std::size_t(3 * e.count));  // capacity reserved by setup_face
+        Index* T = tri.data() + t0;
         std::atomic<bool> irregular{false};
         tbb::parallel_for(tbb::blocked_range<std::uint64_t>(0, e.count, kParallelGrain),
                           [&](const tbb::blocked_range<std::uint64_t>& r) {
@@ -528,21 +526,9 @@ private:
           p_ = p + 13 * e.count;
           return;
         }
+        tri.resize(t0);
       }
-      for (; f < e.count && end_ - p >= 13 && *p == 3; ++f, p += 13) {
-        prefetch_ahead(p);
-        const std::uint32_t a = load<std::uint32_t>(bp(p + 1), sw);
-        const std::uint32_t b = load<std::uint32_t>(bp(p + 5), sw);
-        const std::uint32_t c = load<std::uint32_t>(bp(p + 9), sw);
-        if ((a >= nv) | (b >= nv) | (c >= nv)) {
-          const std::uint32_t bad = a >= nv ? a : b >= nv ? b : c;
-          bad_index(at(p).c_str(), f,
-                    ip.type == ScalarType::i32 ? std::int64_t(std::int32_t(bad)) : bad);
-        }
-        T[3 * f] = a, T[3 * f + 1] = b, T[3 * f + 2] = c;
-      }
-      tri.resize(t0 + std::size_t(3 * f));
-      for (; f < e.count; ++f) {
+      for (std::uint64_t f = 0; f < e.count; ++f) {
         prefetch_ahead(p);
         if (end_ - p >= 13 && *p == 3) {
           const std::uint32_t a = load<std::uint32_t>(bp(p + 1), sw);

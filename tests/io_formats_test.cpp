@@ -323,6 +323,10 @@ TEST(IoPly, BinaryFastPathsOverSeveralRangesMatchTheSerialReader) {
     EXPECT_EQ(q.triangles[3 * 170000 + 2], 170002u);
     EXPECT_EQ(q.triangles[3 * 170001 + 2], 170003u);
     EXPECT_EQ(q.triangles[3 * 170002], 170001u);  // face 170001 after the quad's two triangles
+    // A quad as the last face: its first 13 bytes alone look like a valid triangle record.
+    const io::MeshData last = read(ply(-1, -1, nf - 1, &off), Format::ply_binary);
+    ASSERT_EQ(last.triangles.size(), 3 * std::size_t(nf + 1));
+    EXPECT_EQ(last.triangles.back(), Index((nf + 2) % nv));
     const std::string bad_vertex = ply(150000, -1, -1, &off);
     EXPECT_THAT(error(bad_vertex, Format::ply_binary),
                 HasSubstr("byte " + std::to_string(off) + ": vertex 150000 has a non-finite"));
