@@ -1,5 +1,6 @@
 // psm info INPUT [--json]: counts and topology of a mesh file.
 #include "cli/common.hpp"
+#include "engine/noise_level.hpp"
 
 #include <iostream>
 #include <memory>
@@ -20,6 +21,10 @@ void add_info(CLI::App& app) {
     const MeshStats s = mesh_stats(view(l.mesh));
     nlohmann::json j = stats_json(s);
     j["file"] = o->input;
+    // What `psm smooth --stop risk` assumes unless --noise-sigma is given (noise_level.hpp).
+    const double sigma = estimate_noise_sigma(view(l.mesh));
+    j["noise_sigma_estimate"] = sigma;
+    j["noise_sigma_estimate_rel"] = s.mean_edge > 0 ? sigma / s.mean_edge : 0.0;
     nlohmann::json attrs = nlohmann::json::array();
     for (const auto& a : l.data.vertex_attributes) attrs.push_back(a.name);
     j["vertex_attributes"] = attrs;

@@ -33,7 +33,8 @@ struct Opts {
   // scans and most CAD parts (docs/QUALITY.md); --variant paper is the SGP 2008 method.
   std::string variant = "robust", kernel = "heat", conductance = "printed", boundary = "fixed";
   // psm variant robust
-  std::optional<double> lambda_factor, back_step, stop;
+  std::optional<double> lambda_factor, back_step, stop_ratio, noise_sigma;
+  std::string stop = "risk";
   std::optional<int> mollify;
   // baselines
   std::optional<double> step, mu, hc_alpha, hc_beta, sigma_c_rel, sigma_s_rel, sigma_f_rel,
@@ -90,7 +91,11 @@ void run(const Opts& o) {
     if (o.lambda_factor) p.lambda_factor = *o.lambda_factor;
     if (o.back_step) p.back_step = *o.back_step;
     if (o.mollify) p.mollify = *o.mollify;
-    if (o.stop) p.stop_ratio = *o.stop;
+    p.stop = o.stop == "none"    ? StopRule::none
+             : o.stop == "ratio" ? StopRule::back_ratio
+                                 : StopRule::risk;
+    if (o.stop_ratio) p.stop_ratio = *o.stop_ratio;
+    p.noise_sigma = o.noise_sigma;
     if (o.tau_rel) p.tau_rel = *o.tau_rel;
     if (o.lambda_rel) p.lambda_rel = *o.lambda_rel;
     p.tau = o.tau;
@@ -106,7 +111,8 @@ void run(const Opts& o) {
               {"mean_edge", s.mean_edge}, {"max_displacement", s.max_displacement},
               {"fixed_vertices", s.fixed_vertices}, {"unusable", s.unusable}});
     if (p.variant == Variant::robust)
-      j.update({{"stopped", s.stopped}, {"last_lambda", s.last_lambda}});
+      j.update({{"stopped", s.stopped}, {"last_lambda", s.last_lambda}, {"stop", o.stop},
+                {"noise_sigma", s.noise_sigma}});
   } else {
     BaselineStats s;
     if (o.method == "laplacian") {
@@ -203,9 +209,20 @@ void add_smooth(CLI::App& app) {
                   "psm robust: umbrella steps of the copy the curvature is read on, 0..10 (" +
                       std::to_string(kDefaultMollify) + ")");
   sub->add_option("--stop", o->stop,
-                  "psm robust: automatic stop once the back step undoes this fraction of the "
-                  "forward step, in [0, 1]; "
-                  "0: run all -n iterations (" + fmt_num(kDefaultStopRatio) + ")")
+                  "psm robust: how smoothing ends (-n is then a maximum): risk (at the minimum "
+                  "of an unbiased estimate of the error, for the noise level --noise-sigma or "
+                  "its estimate), ratio (once the back step undoes --stop-ratio of the forward "
+                  "step) or none (all -n iterations)")
+      ->check(CLI::IsMember({"risk", "ratio", "none"}))
+      ->capture_default_str();
+  sub->add_option("--stop-ratio", o->stop_ratio,
+                  "psm robust, --stop ratio: the threshold in [0, 1] (" +
+                      fmt_num(kDefaultStopRatio) + ")")
+      ->check(CLI::Range(0.0, 1.0));
+  sub->add_option("--noise-sigma", o->noise_sigma,
+                  "psm robust, --stop risk: the noise level, standard deviation along the "
+                  "normals in mesh units (default: estimated from the input; `psm info` "
+                  "prints the estimate)")
       ->check(CLI::NonNegativeNumber);
   sub->add_option("--kernel", o->kernel, "psm: heat exp(-Q/4tau) or paper exp(-Q^2/4tau)")
       ->check(CLI::IsMember({"heat", "paper"}))

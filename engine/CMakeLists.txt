@@ -8,6 +8,8 @@ add_library(psm_engine
   detail/psm_robust_kernels.cpp
   metrics.cpp
   noise.cpp
+  noise_level.cpp
+  risk.cpp
   triangle_locator.cpp
   smoother.cpp
   laplacian.cpp

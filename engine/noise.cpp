@@ -9,6 +9,9 @@
 // in [-1, 1] and a uniform azimuth (Archimedes' hat-box theorem).
 #include "engine/noise.hpp"
 
+#include "engine/detail/random.hpp"
+#include "engine/detail/vertex_normal.hpp"
+
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
@@ -23,39 +26,12 @@
 namespace psm {
 namespace {
 
-constexpr std::uint64_t kGamma = 0x9E3779B97F4A7C15ull;  // splitmix64 increment (golden ratio)
+using detail::gaussian_pair;
+using detail::half_open_unit;
+using detail::vertex_normal;
+using detail::VertexRandom;
+
 constexpr std::size_t kGrain = 4096;
-
-inline std::uint64_t mix64(std::uint64_t z) {
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-  return z ^ (z >> 31);
-}
-
-// Four independent 64-bit words for vertex i.
-struct VertexRandom {
-  std::uint64_t start;
-  explicit VertexRandom(std::uint64_t seed) : start(mix64(seed + kGamma)) {}
-  std::uint64_t word(std::uint64_t i, unsigned k) const {
-    return mix64(start + (4 * i + k + 1) * kGamma);
-  }
-};
-
-// Uniform in (0, 1] (never 0: Box-Muller takes its log) and in [0, 1), 53 bits each.
-inline double open_unit(std::uint64_t w) {
-  return double((w >> 11) + 1) * 0x1p-53;
-}
-inline double half_open_unit(std::uint64_t w) {
-  return double(w >> 11) * 0x1p-53;
-}
-
-// Two independent N(0, 1) samples from two words (Box-Muller).
-inline void gaussian_pair(std::uint64_t w0, std::uint64_t w1, double& g0, double& g1) {
-  const double r = std::sqrt(-2.0 * std::log(open_unit(w0)));
-  const double a = 2.0 * std::numbers::pi * half_open_unit(w1);
-  g0 = r * std::cos(a);
-  g1 = r * std::sin(a);
-}
 
 bool overlaps(Span<const Real> a, Span<Real> b) {
   if (a.empty() || b.empty()) return false;
@@ -102,23 +78,6 @@ void validate(const MeshView& m, const NoiseParams& p, Span<Real> ox, Span<Real>
     default:
       throw InvalidInput("add_noise: direction " + std::to_string(int(p.direction)) +
                          " is not a NoiseDirection");
-  }
-}
-
-// Area-weighted vertex normal (not normalised): sum over incident faces, in their sorted order,
-// of (b - a) x (c - a).
-inline void vertex_normal(const MeshView& m, Index i, double n[3]) {
-  n[0] = n[1] = n[2] = 0;
-  for (Index p = m.vf_offsets[i]; p < m.vf_offsets[i + 1]; ++p) {
-    const std::size_t f = m.vf[p] / 3;
-    const Index a = m.triangles[3 * f], b = m.triangles[3 * f + 1], c = m.triangles[3 * f + 2];
-    const double ux = double(m.x[b]) - m.x[a], uy = double(m.y[b]) - m.y[a],
-                 uz = double(m.z[b]) - m.z[a];
-    const double vx = double(m.x[c]) - m.x[a], vy = double(m.y[c]) - m.y[a],
-                 vz = double(m.z[c]) - m.z[a];
-    n[0] += uy * vz - uz * vy;
-    n[1] += uz * vx - ux * vz;
-    n[2] += ux * vy - uy * vx;
   }
 }
 

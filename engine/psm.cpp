@@ -26,6 +26,8 @@
 #include "engine/detail/curvature_kernels.hpp"
 #include "engine/detail/psm_kernels.hpp"
 #include "engine/detail/psm_robust_kernels.hpp"
+#include "engine/noise_level.hpp"
+#include "engine/risk.hpp"
 #include "engine/smoother.hpp"  // detail::check_view, detail::check_outputs (shared checks)
 
 #include <tbb/blocked_range.h>
@@ -38,6 +40,7 @@
 #include <cmath>
 #include <cstdint>
 #include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -57,6 +60,7 @@ struct StepWorkspace::Impl {
   Buffer<Real> front;                   // 3 #V: positions after the forward step
   Buffer<Real> moll;                    // 6 #V: two mollified copies (ping-pong)
   std::vector<float> sample;            // the median's scratch
+  bool last_robust = false;             // the last step was robust: alpha holds its weights
 
   void size_for(const MeshView& m) {
     frames.resize(m.num_vertices());
@@ -149,6 +153,7 @@ StepStats step(const MeshView& topo, const StepParams& params, Span<const std::u
   const detail::StepConsts c = detail::step_consts(params);
   const detail::Coords p{x.data(), y.data(), z.data()};
   StepStats st;
+  w.last_robust = false;
   prepare_faces(topo, c, p, w, parallel);
   // Passes 3 and 4 fused per chunk: the update of vertex i reads only i's own metric record and
   // i's own ring of alpha slots, which metric_range writes for the same chunk just before, so
@@ -209,6 +214,7 @@ StepStats robust_step(const MeshView& topo, const StepParams& params,
   const Index nv = topo.num_vertices();
   const detail::Coords p{x.data(), y.data(), z.data()};
   StepStats st;
+  w.last_robust = false;  // until its weights are complete
   // (c) Curvature on a mollified copy: umbrella steps ping-ponging between two buffers.
   detail::Coords pc = p;
   if (params.mollify > 0) {
@@ -272,6 +278,7 @@ StepStats robust_step(const MeshView& topo, const StepParams& params,
       detail::back_step_range(topo, mu, alpha, f, b, e, px, py, pz);
     });
   }
+  w.last_robust = true;
   st.mean_displacement = mean_displacement(p, ox.data(), oy.data(), oz.data(), nv, parallel);
   if (back) {
     st.forward_displacement = mean_displacement(p, fx, fy, fz, nv, parallel);
@@ -356,6 +363,11 @@ void check_smooth_args(const char* who, const MeshView& mesh, const SmoothParams
     if (!(p.stop_ratio >= 0 && p.stop_ratio <= 1))
       throw InvalidInput(std::string(who) + ": stop_ratio must be in [0, 1], got " +
                          num(p.stop_ratio));
+    if (p.stop != StopRule::risk && p.stop != StopRule::back_ratio && p.stop != StopRule::none)
+      throw InvalidInput(std::string(who) + ": unknown stop rule " + std::to_string(int(p.stop)));
+    if (p.noise_sigma && !(*p.noise_sigma >= 0 && std::isfinite(*p.noise_sigma)))
+      throw InvalidInput(std::string(who) + ": noise_sigma must be >= 0 and finite, got " +
+                         num(*p.noise_sigma));
   }
   if (p.kernel != Kernel::heat && p.kernel != Kernel::paper)
     throw InvalidInput(std::string(who) + ": unknown kernel " + std::to_string(int(p.kernel)));
@@ -425,6 +437,21 @@ SmoothStats smooth_impl(const MeshView& mesh, const SmoothParams& params, Span<R
   const int n = params.iterations;
   Span<const Real> cx = mesh.x, cy = mesh.y, cz = mesh.z;
   StepWorkspace ws;
+  // StopRule::risk: the estimated error of each iterate; the first rise returns the iterate
+  // before it (still in `cx` when the rise is seen: double buffering keeps it).
+  std::optional<RiskTracker> risk;
+  double last_risk = 0;
+  if (params.variant == Variant::robust && params.stop == StopRule::risk) {
+    st.noise_sigma = params.noise_sigma ? *params.noise_sigma : estimate_noise_sigma(mesh);
+    risk.emplace(mesh, st.noise_sigma);
+    last_risk = risk->initial_risk();
+  }
+  const auto result_in = [&](Span<const Real> rx, Span<const Real> ry, Span<const Real> rz) {
+    if (rx.data() == out_x.data()) return;
+    std::copy(rx.begin(), rx.end(), out_x.begin());
+    std::copy(ry.begin(), ry.end(), out_y.begin());
+    std::copy(rz.begin(), rz.end(), out_z.begin());
+  };
   for (int k = 0; k < n; ++k) {
     if (params.cancel && params.cancel()) {
       if (cx.data() != out_x.data()) {  // leave the last completed iteration in out
@@ -437,21 +464,27 @@ SmoothStats smooth_impl(const MeshView& mesh, const SmoothParams& params, Span<R
     const bool to_out = ((n - k) % 2) == 1;  // the remaining count decides the parity
     const Span<Real> tx = to_out ? out_x : sx, ty = to_out ? out_y : sy, tz = to_out ? out_z : sz;
     const StepStats s = step(mesh, sp, params.pinned, cx, cy, cz, tx, ty, tz, ws, parallel);
-    st.unusable += s.unusable;
     if (params.variant == Variant::robust) {
       if (k == 0) st.lambda = s.lambda;
       st.last_lambda = s.lambda;
     }
+    if (risk) {
+      const double r = risk->advance(ws, sp.back_step, tx, ty, tz);
+      if (!(r <= last_risk)) {  // worse than the iterate before (or not a number): that one
+        st.stopped = true;
+        result_in(cx, cy, cz);
+        if (params.progress) params.progress(k + 1, elapsed());
+        break;
+      }
+      last_risk = r;
+    }
+    st.unusable += s.unusable;
     cx = tx, cy = ty, cz = tz;
     st.iterations_run = k + 1;
     if (params.progress) params.progress(k + 1, elapsed());
     if (k + 1 < n && auto_stop(params, s, st.mean_edge)) {
       st.stopped = true;
-      if (cx.data() != out_x.data()) {  // stopped with the result in scratch
-        std::copy(cx.begin(), cx.end(), out_x.begin());
-        std::copy(cy.begin(), cy.end(), out_y.begin());
-        std::copy(cz.begin(), cz.end(), out_z.begin());
-      }
+      result_in(cx, cy, cz);  // stopped with the result perhaps in scratch
       break;
     }
   }
@@ -497,7 +530,8 @@ bool auto_stop(const SmoothParams& params, const StepStats& step, double mean_ed
   // took from the low frequencies (shape) and not from the high ones (noise). Once it gives back
   // nearly all (the ratio tends to 1), the noise is gone and further iterations only erode the
   // shape; the error curves (docs/QUALITY.md) have their minimum about there (see SmoothParams).
-  if (params.variant != Variant::robust || !(params.stop_ratio > 0) || !(params.back_step > 0))
+  if (params.variant != Variant::robust || params.stop != StopRule::back_ratio ||
+      !(params.stop_ratio > 0) || !(params.back_step > 0))
     return false;
   if (!(step.forward_displacement > 1e-9 * mean_edge)) return true;  // nothing moves any more
   return step.back_displacement > params.stop_ratio * params.back_step * step.forward_displacement;
@@ -608,6 +642,14 @@ RingWeights ring_weights(const MeshView& mesh, const SmoothParams& params) {
 }
 
 namespace detail {
+
+const Real* robust_slot_weights(StepWorkspace& ws, const MeshView& mesh) {
+  const StepWorkspace::Impl& w = ws.impl();
+  if (!w.last_robust || w.alpha.size() != mesh.vv.size() ||
+      w.w_self.size() != std::size_t(mesh.num_vertices()))
+    return nullptr;
+  return w.alpha.data();
+}
 
 StepStats psm_step_reference(const MeshView& topo, const StepParams& params,
                              Span<const std::uint8_t> pinned, Span<const Real> x,

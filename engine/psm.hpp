@@ -34,7 +34,8 @@ enum class Variant : std::uint8_t {
   /// iteration from robust statistics of the current curvature field (lambda_factor), (b) a
   /// Taubin-style back step with the iteration's own anisotropic weights against shrinkage
   /// (back_step), (c) optionally, curvature read on a mollified copy (mollify), and (d) an
-  /// automatic stop (stop_ratio). Kernel heat only.
+  /// automatic stop (stop: by default at the minimum of an unbiased estimate of the error,
+  /// risk.hpp). Kernel heat only.
   robust,
 };
 
@@ -65,6 +66,20 @@ inline constexpr double kDefaultBackStep = 0.9;           ///< Variant::robust: 
 inline constexpr int kDefaultMollify = 0;                 ///< Variant::robust: umbrella steps
 inline constexpr double kDefaultStopRatio = 0.9;   ///< Variant::robust: stop threshold
 inline constexpr int kDefaultRobustMaxIterations = 40;    ///< Variant::robust: `iterations` cap
+
+/// How Variant::robust decides when to stop (SmoothParams::stop); `iterations` is then a maximum.
+enum class StopRule : std::uint8_t {
+  /// Default. Stop at the first iterate whose estimated error is larger than the previous one's,
+  /// and return the previous one: the error is Stein's unbiased risk estimate of the mean squared
+  /// error along the normals (risk.hpp), for the noise level noise_sigma (estimated from the input
+  /// by estimate_noise_sigma(), noise_level.hpp, when unset). On the experiment of
+  /// docs/QUALITY.md it stops within a few iterations of the oracle's best iteration on CAD parts
+  /// and scans alike. Costs about two sparse products per iteration and 40 bytes per vertex.
+  risk,
+  /// Stop once the back step undoes more than stop_ratio of what it could (see stop_ratio).
+  back_ratio,
+  none,  ///< always `iterations`
+};
 
 /// Whether smooth() renumbers the vertices for memory locality while it works (engine/reorder.hpp;
 /// the output is in the caller's order either way).
@@ -116,7 +131,13 @@ struct SmoothParams {
   /// factor 0.5 applied to the current positions before the curvature estimate; the weights and
   /// the update still use the current positions. In [0, 10]; 0: off.
   int mollify = kDefaultMollify;
-  /// Automatic stop: smoothing ends after the first iteration whose back step moves the
+  /// Variant::robust: how smoothing ends (StopRule). Default StopRule::risk.
+  StopRule stop = StopRule::risk;
+  /// StopRule::risk: the noise level, absolute (mesh units, standard deviation along the
+  /// normals); unset: estimate_noise_sigma() of the input. >= 0, finite (0: the input is clean,
+  /// and smoothing stops at once).
+  std::optional<double> noise_sigma;
+  /// StopRule::back_ratio: smoothing ends after the first iteration whose back step moves the
   /// vertices back by more than stop_ratio of what it could, b > stop_ratio * back_step * f (f, b:
   /// mean vertex displacement of the forward and of the back step), or whose forward step moves
   /// nothing; `iterations` is then a maximum. Why: the back step applies the same weights W to
@@ -124,8 +145,8 @@ struct SmoothParams {
   /// ones; while noise (high frequency) is being removed b << back_step * f, and b/(back_step f)
   /// tends to 1 once only the shape itself is moving (which is then eroded). Self-normalised: no
   /// length, curvature or noise level enters. Needs back_step > 0 (else never fires). Weakest at
-  /// low noise on coarse scans (stops late) and on unevenly sampled CAD at high noise (early).
-  /// Dimensionless, in [0, 1]; 0: off (always `iterations`).
+  /// low noise on coarse scans (stops late) and on CAD at high noise (early), which is why
+  /// StopRule::risk is the default. Dimensionless, in [0, 1]; 0: off (always `iterations`).
   double stop_ratio = kDefaultStopRatio;
   /// Memory-locality renumbering while smoothing. A renumbered run sums each ring in another
   /// order, so its result differs from a run without in the last bits (it stays independent of
@@ -158,9 +179,12 @@ struct SmoothStats {
   /// Variant::robust: lambda of the last iteration (absolute, 1 / mesh length); `lambda` above
   /// is then that of the first. 0 for Variant::paper.
   double last_lambda = 0;
-  /// Variant::robust with stop_ratio > 0: true if the rule ended smoothing before
-  /// `iterations`.
+  /// Variant::robust: true if the stop rule ended smoothing before `iterations` (StopRule::risk:
+  /// iterations_run is then the iterate returned, one before the one whose risk rose).
   bool stopped = false;
+  /// Variant::robust with StopRule::risk: the noise level used (params.noise_sigma or the
+  /// estimate), mesh units; 0 otherwise.
+  double noise_sigma = 0;
 };
 
 /// Smooths the mesh at its positions mesh.x/y/z, writing the result to out_x/out_y/out_z
@@ -227,8 +251,9 @@ struct StepStats {
   double forward_displacement = 0, back_displacement = 0;
 };
 
-/// Whether the automatic stop of Variant::robust ends smoothing after a step with these stats
-/// (`mean_edge`: e of the input). Always false for Variant::paper or stop_ratio == 0.
+/// Whether StopRule::back_ratio of Variant::robust ends smoothing after a step with these stats
+/// (`mean_edge`: e of the input). Always false for Variant::paper, another rule or
+/// stop_ratio == 0. (StopRule::risk needs the history of the run: RiskTracker, risk.hpp.)
 bool auto_stop(const SmoothParams& params, const StepStats& step, double mean_edge);
 
 /// One PSM iteration (Algorithm 1, one pass of the outer loop): reads x, y, z (#V each, the

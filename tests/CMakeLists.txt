@@ -24,6 +24,7 @@ psm_test_executable(psm_engine_tests
   nim_test.cpp
   mcf_test.cpp
   reorder_test.cpp
+  risk_test.cpp
 )
 
 # The quality experiment in small (bench/quality: its method table and driver, compiled in).

@@ -193,9 +193,25 @@ TEST(Cli, SmoothNoiseEvalPipeline) {
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_EQ(slurp(p1), slurp(p2));
   r = psm_run("smooth " + noisy + " -o " + p2 + " --back-step 0 --lambda-factor 1 --mollify 1"
-              " --stop 0 -n 3 --json");
+              " --stop none -n 3 --json");
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_EQ(nlohmann::json::parse(r.out)["iterations"], 3);
+  // The default stop is the risk estimate, with the noise level estimated from the input (as
+  // `psm info` prints it) unless given.
+  EXPECT_EQ(j["stop"], "risk");
+  r = psm_run("info " + noisy + " --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const double est = nlohmann::json::parse(r.out)["noise_sigma_estimate"].get<double>();
+  EXPECT_GT(est, 0.0);
+  EXPECT_DOUBLE_EQ(j["noise_sigma"].get<double>(), est);
+  r = psm_run("smooth " + noisy + " -o " + p2 + " --noise-sigma 0 --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(nlohmann::json::parse(r.out)["iterations"], 0);  // "clean": nothing to remove
+  r = psm_run("smooth " + noisy + " -o " + p2 + " --stop ratio --stop-ratio 0.9 --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(nlohmann::json::parse(r.out)["stop"], "ratio");
+  r = psm_run("smooth " + noisy + " -o " + p2 + " --stop 0.9");
+  EXPECT_NE(r.status, 0);
   r = psm_run("smooth " + noisy + " -o " + p2 + " --back-step 1");
   EXPECT_NE(r.status, 0);
 

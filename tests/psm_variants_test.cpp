@@ -101,7 +101,7 @@ TEST(PsmRobust, BackStepShrinksASphereLess) {
   paper.variant = psm::Variant::paper;
   paper.iterations = 10;
   SmoothParams with = robust(10), without = robust(10);
-  with.stop_ratio = without.stop_ratio = 0;
+  with.stop = without.stop = psm::StopRule::none;
   without.back_step = 0;
   const double r_paper = mean_radius(run(m, paper)), r_with = mean_radius(run(m, with)),
                r_without = mean_radius(run(m, without));
@@ -178,10 +178,16 @@ TEST(PsmRobust, MollifiedCurvatureIsLessNoisy) {
 
 // ---- (d) automatic stop --------------------------------------------------------------------
 
-TEST(PsmRobust, AutoStopEndsOnAPlaneAndNeverExceedsTheMaximum) {
+// StopRule::back_ratio (the rule before the risk estimate, risk_test.cpp pins that one).
+TEST(PsmRobust, BackRatioStopEndsOnAPlaneAndNeverExceedsTheMaximum) {
   shapes::Soup s = shapes::plane(30);
   const psm::Mesh flat = shapes::mesh(s);
   psm::SmoothStats st;
+  const auto robust = [](int n = psm::kDefaultRobustMaxIterations) {
+    SmoothParams p = ::robust(n);
+    p.stop = psm::StopRule::back_ratio;
+    return p;
+  };
   run(flat, robust(), &st);  // nothing to remove: the first iteration moves nothing
   EXPECT_EQ(st.iterations_run, 1);
   EXPECT_TRUE(st.stopped);
@@ -196,23 +202,27 @@ TEST(PsmRobust, AutoStopEndsOnAPlaneAndNeverExceedsTheMaximum) {
   EXPECT_TRUE(st.stopped);
   EXPECT_LT(st.iterations_run, 200);
   SmoothParams off = robust(7);
-  off.stop_ratio = 0;
+  off.stop_ratio = 0;  // the ratio 0 turns the rule off
   run(noisy, off, &st);
   EXPECT_EQ(st.iterations_run, 7);
   EXPECT_FALSE(st.stopped);
 }
 
-// Stopped at k: the result is that of k iterations without the rule (the stop only truncates).
+// Stopped at k: the result is that of k iterations without the rule (the stop only truncates),
+// for both rules.
 TEST(PsmRobust, AutoStopTruncates) {
   const psm::Mesh m = noisy_sphere(3, 0.03);
-  psm::SmoothStats st;
-  SmoothParams p0 = robust();
-  const Pos stopped = run(m, p0, &st);
-  ASSERT_TRUE(st.stopped);
-  ASSERT_GT(st.iterations_run, 1);
-  SmoothParams p = p0;
-  p.iterations = st.iterations_run, p.stop_ratio = 0;
-  EXPECT_TRUE(run(m, p) == stopped);
+  for (const psm::StopRule rule : {psm::StopRule::risk, psm::StopRule::back_ratio}) {
+    psm::SmoothStats st;
+    SmoothParams p0 = robust();
+    p0.stop = rule;
+    const Pos stopped = run(m, p0, &st);
+    ASSERT_TRUE(st.stopped) << int(rule);
+    ASSERT_GT(st.iterations_run, 1) << int(rule);
+    SmoothParams p = p0;
+    p.iterations = st.iterations_run, p.stop = psm::StopRule::none;
+    EXPECT_TRUE(run(m, p) == stopped) << int(rule);
+  }
 }
 
 // ---- determinism, composition, identity with the paper ------------------------------------------
@@ -237,7 +247,7 @@ TEST(PsmRobust, ThreadCountIndependent) {
 TEST(PsmRobust, StepComposesToSmooth) {
   const psm::Mesh m = noisy_sphere(3, 0.03);
   SmoothParams p = robust(3);
-  p.stop_ratio = 0;
+  p.stop = psm::StopRule::none;
   const Pos want = run(m, p);
   const psm::StepParams sp = psm::resolve_step_params(p, psm::mean_edge_length(psm::view(m)));
   psm::StepWorkspace ws;
@@ -259,7 +269,7 @@ TEST(PsmRobust, AllPartsOffIsThePaperMethod) {
   paper.variant = psm::Variant::paper;
   paper.iterations = 5;
   SmoothParams off = robust(5);
-  off.lambda_factor = 0, off.back_step = 0, off.mollify = 0, off.stop_ratio = 0;
+  off.lambda_factor = 0, off.back_step = 0, off.mollify = 0, off.stop = psm::StopRule::none;
   const Pos a = run(m, paper), b = run(m, off);
   const double e = psm::mean_edge_length(psm::view(m));
   double worst = 0;
@@ -298,6 +308,9 @@ TEST(PsmRobust, InvalidParametersThrow) {
   bad([](SmoothParams& p) { p.mollify = 11; }, "mollify");
   bad([](SmoothParams& p) { p.stop_ratio = -1; }, "stop_ratio");
   bad([](SmoothParams& p) { p.stop_ratio = 1.5; }, "stop_ratio");
+  bad([](SmoothParams& p) { p.noise_sigma = -1e-3; }, "noise_sigma");
+  bad([](SmoothParams& p) { p.noise_sigma = INFINITY; }, "noise_sigma");
+  bad([](SmoothParams& p) { p.stop = psm::StopRule(7); }, "stop rule");
   bad([](SmoothParams& p) { p.kernel = psm::Kernel::paper; }, "kernel");
 }
 

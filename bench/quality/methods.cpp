@@ -14,10 +14,13 @@
 #include "engine/laplacian.hpp"
 #include "engine/mcf.hpp"
 #include "engine/nim.hpp"
+#include "engine/noise_level.hpp"
 #include "engine/psm.hpp"
+#include "engine/risk.hpp"
 
 #include <cstring>
 #include <limits>
+#include <optional>
 #include <sstream>
 #include <utility>
 
@@ -64,8 +67,24 @@ Variant psm_entry(std::string name, std::string description, const SmoothParams&
     const StepParams sp = resolve_step_params(params, e);
     Xyz a(m), b(m.num_vertices());
     StepWorkspace ws;
+    // StopRule::risk as smooth() applies it: the first iterate whose estimated error rose is
+    // not taken; smooth() with any maximum from k on returns iterate k - 1.
+    std::optional<RiskTracker> risk;
+    double last = 0;
+    if (params.variant == psm::Variant::robust && params.stop == StopRule::risk) {
+      risk.emplace(m, params.noise_sigma ? *params.noise_sigma : estimate_noise_sigma(m));
+      last = risk->initial_risk();
+    }
     for (int k = 1; k <= n; ++k) {
       const StepStats s = psm_step(m, sp, params.pinned, a.x, a.y, a.z, b.x, b.y, b.z, ws);
+      if (risk) {
+        const double r = risk->advance(ws, sp.back_step, b.x, b.y, b.z);
+        if (!(r <= last)) {
+          for (int q = k; q <= n; ++q) emit(q, a.pos());
+          break;
+        }
+        last = r;
+      }
       std::swap(a, b);
       emit(k, a.pos());
       // Automatic stop (Variant::robust): smooth() with a maximum of k' > k iterations returns
@@ -164,12 +183,15 @@ std::vector<Variant> robust_entries() {
   r.variant = psm::Variant::robust;
   r.iterations = kDefaultRobustMaxIterations;
   const auto describe = [](const SmoothParams& p) {
+    const std::string stop =
+        p.stop == StopRule::risk         ? "stop at the risk minimum"
+        : p.stop == StopRule::back_ratio ? "stop by back-step ratio " + fmt(p.stop_ratio)
+                                         : "no stop";
     return "variant robust: tau_rel " + fmt(p.tau_rel) + ", lambda " +
            (p.lambda_factor > 0 ? fmt(p.lambda_factor) + " x median |k|"
                                 : "fixed, lambda_rel " + fmt(p.lambda_rel)) +
-           ", back step " + fmt(p.back_step) + ", mollify " + std::to_string(p.mollify) +
-           ", auto stop " + (p.stop_ratio > 0 ? fmt(p.stop_ratio) : "off") +
-           " (max n " + std::to_string(p.iterations) + ")";
+           ", back step " + fmt(p.back_step) + ", mollify " + std::to_string(p.mollify) + ", " +
+           stop + " (max n " + std::to_string(p.iterations) + ")";
   };
   const auto add = [&](const std::string& name, SmoothParams p) {
     t.push_back(psm_entry(name, describe(p), p));
@@ -185,21 +207,20 @@ std::vector<Variant> robust_entries() {
   a.mollify = r.mollify > 0 ? 0 : 1;
   add(r.mollify > 0 ? "robust-no-mollify" : "robust+mollify1", a);
   a = r;
-  a.stop_ratio = 0;
-  if (r.stop_ratio > 0) add("robust-no-stop", a);
+  a.stop = StopRule::none;
+  add("robust-no-stop", a);
+  // The stop rule before the risk estimate (the back-step ratio at its default threshold).
+  a = r;
+  a.stop = StopRule::back_ratio;
+  add("robust,stop=ratio", a);
   // Two settings next to the defaults in the robust grid (robust_sweep_table): a weaker back
-  // step and a longer diffusion time, and the automatic stop at a lower and a higher threshold.
+  // step and a longer diffusion time.
   a = r;
   a.back_step = 0.5;
   add("robust,back=0.5", a);
   a = r;
   a.tau_rel = 1.0;
   add("robust,tau=1", a);
-  for (const double st : {0.85, 0.95}) {
-    a = r;
-    a.stop_ratio = st;
-    add("robust,stop=" + fmt(st), a);
-  }
   return t;
 }
 
@@ -210,7 +231,7 @@ std::vector<Variant> robust_sweep_table() {
       for (const double lf : {0.5, 0.7, 1.0, 1.4}) {
         SmoothParams p;
         p.variant = psm::Variant::robust;
-        p.tau_rel = tau, p.back_step = back, p.lambda_factor = lf, p.stop_ratio = 0;
+        p.tau_rel = tau, p.back_step = back, p.lambda_factor = lf, p.stop = StopRule::none;
         p.iterations = kDefaultRobustMaxIterations;
         const std::string name =
             "robust:lf=" + fmt(lf) + ",back=" + fmt(back) + ",tau=" + fmt(tau);

@@ -17,7 +17,15 @@
 
 #include <cstdint>
 
+namespace psm {
+class StepWorkspace;
+}
+
 namespace psm::detail {
+
+/// The normalised slot weights W of the last psm_step run with `ws` if that step was of
+/// Variant::robust on a mesh of this size (its back step used them), else nullptr (psm.cpp).
+const Real* robust_slot_weights(StepWorkspace& ws, const MeshView& mesh);
 
 /// Per-vertex curvature record of the robust pass (scaled units, as VertexCurvature).
 struct RobustVertex {

@@ -1,0 +1,31 @@
+#pragma once
+// How noisy is a mesh? An estimate of the standard deviation of per-vertex noise along the
+// normals, from the mesh alone (no clean reference): what Variant::robust's risk-based stop
+// (risk.hpp) needs, and what a user may want to know before choosing parameters.
+
+#include "engine/mesh.hpp"
+
+namespace psm {
+
+/// Estimated sigma (mesh units) of independent per-vertex noise along the normals.
+///
+/// Method: r_i = n_i . (v_i - mean of the ring of i) (the normal part of the umbrella vector,
+/// n_i the unit area-weighted normal of the mesh as given), then the second difference
+/// s_i = r_i - mean over the ring of r_j. A smoothly curved surface gives a slowly varying r,
+/// which s cancels; noise does not cancel. sigma = median |s| / median |s'|, where s' is the same
+/// operator applied on the same mesh to unit Gaussian noise along the normals (counter-based, fixed
+/// seed): the calibration absorbs valence and sampling, so the estimate is scale-free and needs no
+/// constant. The medians ignore the minority of vertices on sharp features and fine detail.
+/// Only interior manifold vertices with a normal enter (boundary rings are one-sided).
+///
+/// Accuracy, measured on the nine meshes of docs/QUALITY.md with Gaussian noise of sigma = level
+/// * e along the normals: 1.03-1.31 sigma at 0.1 e (coarse sampling of curved detail reads as
+/// noise), 0.95-1.04 at 0.3 e, 0.87-0.97 at 0.5 e (the normals are read on the noisy mesh).
+/// A mesh without noise gives what its sampling cannot resolve (0 for a plane).
+///
+/// Returns 0 if no vertex qualifies (no faces, all boundary). Non-finite positions are skipped.
+/// O(V + F), parallel; the result does not depend on the thread count.
+/// \throws InvalidInput if the view is inconsistent (sizes).
+double estimate_noise_sigma(const MeshView& mesh);
+
+}  // namespace psm

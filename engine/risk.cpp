@@ -1,0 +1,125 @@
+// Unbiased risk estimate of the robust iterates (risk.hpp).
+#include "engine/risk.hpp"
+
+#include "engine/detail/psm_robust_kernels.hpp"
+#include "engine/detail/random.hpp"
+#include "engine/detail/vertex_normal.hpp"
+
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <string>
+
+namespace psm {
+namespace {
+
+constexpr Index kChunk = 8192;
+constexpr std::uint64_t kProbeSeed = 0x9e0be5;  // any fixed value
+
+// Sum of f(begin, end) over fixed chunks, combined in chunk order: the same bits for any thread
+// count.
+template <class F>
+double chunked_sum(Index n, F&& f) {
+  const Index chunks = (n + kChunk - 1) / kChunk;
+  std::vector<double> part(chunks, 0.0);
+  tbb::parallel_for(Index(0), chunks,
+                    [&](Index c) { part[c] = f(c * kChunk, std::min(n, (c + 1) * kChunk)); });
+  double s = 0;
+  for (const double v : part) s += v;
+  return s;
+}
+
+}  // namespace
+
+RiskTracker::RiskTracker(const MeshView& input, double sigma) : mesh_(input), sigma_(sigma) {
+  if (!(sigma >= 0) || !std::isfinite(sigma))
+    throw InvalidInput("RiskTracker: sigma is " + std::to_string(sigma) +
+                       "; expected a finite value >= 0 (mesh units)");
+  const Index n = input.num_vertices();
+  if (input.y.size() != std::size_t(n) || input.z.size() != std::size_t(n) ||
+      input.vf_offsets.size() != std::size_t(n) + 1 || input.vv_offsets.size() != std::size_t(n) + 1)
+    throw InvalidInput("RiskTracker: mesh view is inconsistent; build it with build_mesh()");
+  normal_.assign(3 * std::size_t(n), 0.0f);
+  probe_.assign(3 * std::size_t(n), Real(0));
+  front_.assign(3 * std::size_t(n), Real(0));
+  sign_.assign(n, 0.0f);
+  const detail::VertexRandom rng(kProbeSeed);
+  tbb::parallel_for(Index(0), n, [&](Index i) {
+    double v[3];
+    if (!std::isfinite(input.x[i]) || !std::isfinite(input.y[i]) || !std::isfinite(input.z[i]))
+      return;
+    if (!detail::unit_vertex_normal(input, i, v)) return;
+    const float p = (rng.word(i, 0) >> 63) ? 1.0f : -1.0f;
+    sign_[i] = p;
+    for (int d = 0; d < 3; ++d) {
+      normal_[3 * std::size_t(i) + d] = float(v[d]);
+      probe_[std::size_t(d) * n + i] = Real(p * float(v[d]));
+    }
+  });
+  Index with = 0;
+  for (const float p : sign_) with += p != 0;
+  probed_ = with;
+}
+
+double RiskTracker::initial_risk() const {
+  // p . J_0 p counts the probed vertices (each p_i n_i has unit length).
+  const Index n = mesh_.num_vertices();
+  return n == 0 ? 0.0 : sigma_ * sigma_ * (2.0 * double(probed_) / double(n) - 1.0);
+}
+
+double RiskTracker::advance(StepWorkspace& ws, double back_step, Span<const Real> x,
+                            Span<const Real> y, Span<const Real> z) {
+  const Index n = mesh_.num_vertices();
+  if (x.size() != std::size_t(n) || y.size() != std::size_t(n) || z.size() != std::size_t(n))
+    throw InvalidInput("RiskTracker::advance: the iterate has " + std::to_string(x.size()) +
+                       " vertices, the mesh " + std::to_string(n));
+  const Real* w = detail::robust_slot_weights(ws, mesh_);
+  if (!w)
+    throw InvalidInput("RiskTracker::advance: the workspace holds no Variant::robust step of "
+                       "this mesh");
+  if (n == 0) return initial_risk();
+  // J_k p = B W J_{k-1} p: the forward map is the back-step kernel with factor +1
+  // (v + (W v - v) = W v, the weights summing to 1), then the back step itself.
+  Real* px = probe_.data();
+  Real* fx = front_.data();
+  const detail::Coords p{px, px + n, px + 2 * std::size_t(n)};
+  const detail::Coords f{fx, fx + n, fx + 2 * std::size_t(n)};
+  tbb::parallel_for(tbb::blocked_range<Index>(0, n, kChunk), [&](const tbb::blocked_range<Index>& r) {
+    detail::back_step_range(mesh_, 1.0f, w, p, r.begin(), r.end(), fx, fx + n,
+                            fx + 2 * std::size_t(n));
+  });
+  if (back_step > 0)
+    tbb::parallel_for(tbb::blocked_range<Index>(0, n, kChunk),
+                      [&](const tbb::blocked_range<Index>& r) {
+                        detail::back_step_range(mesh_, float(-back_step), w, f, r.begin(),
+                                                r.end(), px, px + n, px + 2 * std::size_t(n));
+                      });
+  else
+    std::copy(front_.begin(), front_.end(), probe_.begin());
+  // sum_i (n_i . (y_k,i - y_i))^2 and p . J_k p, in double over fixed chunks.
+  const double res = chunked_sum(n, [&](Index b, Index e) {
+    double s = 0;
+    for (Index i = b; i < e; ++i) {
+      const float* ni = &normal_[3 * std::size_t(i)];
+      const double d = ni[0] * (double(x[i]) - mesh_.x[i]) + ni[1] * (double(y[i]) - mesh_.y[i]) +
+                       ni[2] * (double(z[i]) - mesh_.z[i]);
+      s += d * d;
+    }
+    return s;
+  });
+  const double div = chunked_sum(n, [&](Index b, Index e) {
+    double s = 0;
+    for (Index i = b; i < e; ++i) {
+      const float* ni = &normal_[3 * std::size_t(i)];
+      s += sign_[i] * (double(ni[0]) * px[i] + double(ni[1]) * px[n + i] +
+                       double(ni[2]) * px[2 * std::size_t(n) + i]);
+    }
+    return s;
+  });
+  const double s2 = sigma_ * sigma_;
+  return (res + 2.0 * s2 * div) / double(n) - s2;
+}
+
+}  // namespace psm

@@ -1,0 +1,62 @@
+#pragma once
+// When to stop smoothing: an unbiased estimate of the error of each iterate of Variant::robust,
+// computed from the noisy input alone (no clean reference), so the iteration can end at the
+// estimated minimum of the error curve (the curves of paper Fig. 6 and docs/QUALITY.md have one).
+//
+// Based on: Stein's unbiased risk estimate (C. Stein, "Estimation of the mean of a multivariate
+// normal distribution", Ann. Statist. 1981), with a Monte-Carlo divergence in the manner of
+// Ramani, Blu and Unser ("Monte-Carlo SURE", IEEE TIP 2008) and Hutchinson's trace estimator
+// (1989). Model: the input is y = x + sigma g n, x the unknown clean positions, g_i independent
+// N(0, 1), n_i the unit vertex normal. For the iterate y_k (a function of y), the mean squared
+// error along the normals, (1/V) sum_i (n_i . (y_k,i - x_i))^2, has the unbiased estimate
+//     R_k = (1/V) sum_i (n_i . (y_k,i - y_i))^2 + (2 sigma^2 / V) div_k - sigma^2,
+// div_k = sum_i d(n_i . y_k,i) / d(sigma g_i), the divergence of y -> y_k along the normals.
+// div_k is estimated with one Rademacher probe p (p_i = +-1 along n_i) as p . J_k p, J_k the
+// Jacobian of k iterations with each step's weights held fixed: a robust step is y <- B W y
+// (W its normalised eq. 13 weights, B = I - back_step (W - I) its back step), so J_k p is the
+// probe pushed through the same linear maps, two sparse products per iteration with the weights
+// the step has already computed. (Measured on the nine meshes of the experiment: within a few
+// per cent of the divergence of the nonlinear step by finite differences.)
+
+#include "engine/mesh.hpp"
+#include "engine/psm.hpp"
+#include "engine/types.hpp"
+
+#include <vector>
+
+namespace psm {
+
+/// Tracks R_k along one run of Variant::robust (psm_step after psm_step on the same mesh).
+/// Holds about 40 bytes per vertex. A partition of a distributed mesh can run it on its local
+/// mesh; the sums are then local (add them across partitions for the global risk).
+class RiskTracker {
+public:
+  /// `input`: the mesh at its noisy positions (iterate 0; the view must outlive the tracker).
+  /// `sigma`: the noise level along the normals, mesh units (estimate_noise_sigma() when unknown),
+  /// >= 0 and finite. Normals are those of the input. O(V + F).
+  /// \throws InvalidInput if sigma is out of range or the view is inconsistent.
+  RiskTracker(const MeshView& input, double sigma);
+
+  double sigma() const { return sigma_; }
+  /// R_0, the risk of the input itself: sigma^2 (less for vertices without a normal, whose
+  /// noise the model does not see).
+  double initial_risk() const;
+
+  /// After one psm_step of Variant::robust on this mesh with workspace `ws` and back step factor
+  /// `back_step` (StepParams::back_step), which wrote the iterate x, y, z: pushes the probe through
+  /// that step's weights and returns R_k (mesh units^2). Call once per step, in order.
+  /// \throws InvalidInput if the sizes differ or ws holds no robust step of this mesh.
+  double advance(StepWorkspace& ws, double back_step, Span<const Real> x, Span<const Real> y,
+                 Span<const Real> z);
+
+private:
+  MeshView mesh_;
+  double sigma_ = 0;
+  std::vector<float> normal_;  // 3 #V, unit (zero where there is none)
+  std::vector<Real> probe_;    // 3 #V: J_k p, p_i = +-1 along n_i at k = 0
+  std::vector<Real> front_;    // 3 #V: W J_{k-1} p (before the back step)
+  std::vector<float> sign_;    // #V: p_i (0: no normal)
+  Index probed_ = 0;           // vertices with p_i != 0
+};
+
+}  // namespace psm

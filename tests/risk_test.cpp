@@ -1,0 +1,256 @@
+// The noise-level estimate (engine/noise_level.hpp) and the risk-based stop of Variant::robust
+// (engine/risk.hpp, StopRule::risk): the estimate recovers a known sigma on analytic shapes and
+// scales with the mesh; the risk estimate tracks the true error along the normals iterate by
+// iterate; the stop returns the iterate before the first rise, near the true minimum.
+#include "engine/noise.hpp"
+#include "engine/noise_level.hpp"
+#include "engine/psm.hpp"
+#include "engine/risk.hpp"
+#include "engine/detail/vertex_normal.hpp"
+#include "shapes.hpp"
+
+#include <gtest/gtest.h>
+#include <tbb/global_control.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <vector>
+
+namespace {
+
+using psm::Index;
+using psm::Real;
+namespace shapes = psm::shapes;
+
+struct Noisy {
+  psm::Mesh clean;
+  std::vector<Real> x, y, z;
+  double sigma = 0;  // absolute
+  psm::MeshView view() const {
+    psm::MeshView v = psm::view(clean);
+    v.x = x, v.y = y, v.z = z;
+    return v;
+  }
+};
+
+Noisy noisy(shapes::Soup s, double level, std::uint64_t seed = 1) {
+  Noisy n;
+  n.clean = shapes::mesh(std::move(s));
+  const std::size_t nv = n.clean.num_vertices();
+  n.x.resize(nv), n.y.resize(nv), n.z.resize(nv);
+  psm::NoiseParams p;
+  p.level = level, p.seed = seed;
+  n.sigma = psm::add_noise(psm::view(n.clean), p, n.x, n.y, n.z).sigma;
+  return n;
+}
+
+psm::SmoothParams robust(int iterations = psm::kDefaultRobustMaxIterations) {
+  psm::SmoothParams p;
+  p.variant = psm::Variant::robust;
+  p.iterations = iterations;
+  return p;
+}
+
+// ---- the noise level ---------------------------------------------------------------------------
+
+TEST(NoiseLevel, RecoversGaussianNoiseOnAPlaneASphereAndACube) {
+  struct Case {
+    const char* name;
+    shapes::Soup soup;
+  };
+  const Case cases[] = {{"plane", shapes::plane(80)},
+                        {"sphere", shapes::icosphere(5)},
+                        {"cube", shapes::cube(30)}};
+  for (const Case& c : cases)
+    for (const double level : {0.1, 0.3}) {
+      const Noisy n = noisy(c.soup, level);
+      const double est = psm::estimate_noise_sigma(n.view());
+      std::printf("[ %s ] sigma %.3g e: estimate / true %.3f\n", c.name, level, est / n.sigma);
+      EXPECT_NEAR(est / n.sigma, 1.0, 0.15) << c.name << " " << level;
+    }
+}
+
+TEST(NoiseLevel, CleanShapesReadAsAlmostNoiseless) {
+  EXPECT_EQ(psm::estimate_noise_sigma(psm::view(shapes::mesh(shapes::plane(20)))), 0.0);
+  const psm::Mesh sphere = shapes::mesh(shapes::icosphere(5));
+  const double e = psm::mean_edge_length(psm::view(sphere));
+  // What the sampling does not resolve of a smooth sphere: far below any noise worth removing.
+  EXPECT_LT(psm::estimate_noise_sigma(psm::view(sphere)), 0.01 * e);
+}
+
+TEST(NoiseLevel, ScalesWithTheMeshAndIgnoresThreadCount) {
+  const Noisy n = noisy(shapes::icosphere(5), 0.2);
+  const double a = psm::estimate_noise_sigma(n.view());
+  Noisy big = n;
+  for (auto* c : {&big.x, &big.y, &big.z})
+    for (Real& v : *c) v *= 1024;  // a power of two: the float positions scale exactly
+  EXPECT_NEAR(psm::estimate_noise_sigma(big.view()), 1024 * a, 1e-9 * 1024 * a);
+  for (const std::size_t threads : {1u, 2u, 8u}) {
+    tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+    EXPECT_EQ(psm::estimate_noise_sigma(n.view()), a) << threads;
+  }
+}
+
+TEST(NoiseLevel, DegenerateInputs) {
+  psm::Mesh none = shapes::mesh(shapes::bowtie());  // only boundary / non-manifold vertices
+  EXPECT_EQ(psm::estimate_noise_sigma(psm::view(none)), 0.0);
+  Noisy n = noisy(shapes::icosphere(4), 0.2);
+  n.x[5] = NAN;  // a non-finite vertex is skipped, not propagated
+  const double s = psm::estimate_noise_sigma(n.view());
+  EXPECT_TRUE(std::isfinite(s));
+  EXPECT_NEAR(s / n.sigma, 1.0, 0.2);
+}
+
+// ---- the risk estimate ---------------------------------------------------------------------------
+
+// True mean squared error along the input normals: what R_k estimates.
+double true_risk(const Noisy& n, const std::vector<Real>& x, const std::vector<Real>& y,
+                 const std::vector<Real>& z) {
+  const psm::MeshView in = n.view();
+  double s = 0;
+  for (Index i = 0; i < in.num_vertices(); ++i) {
+    double nv[3];
+    psm::detail::unit_vertex_normal(in, i, nv);
+    const double d = nv[0] * (double(x[i]) - n.clean.x[i]) + nv[1] * (double(y[i]) - n.clean.y[i]) +
+                     nv[2] * (double(z[i]) - n.clean.z[i]);
+    s += d * d;
+  }
+  return s / double(in.num_vertices());
+}
+
+// Iterate by iterate, on a sphere and a cube at two noise levels: R_k (which never sees the
+// clean mesh) stays within 0.2 sigma^2 of the true error T_k (the normals are read on the noisy
+// input, so they see a little less of the noise than the true normals: a near-constant offset),
+// falls where T_k falls, and its minimum is an iterate whose true error is within 10% of the
+// best. R_0 = sigma^2.
+TEST(Risk, TracksTheTrueErrorIterateByIterate) {
+  for (const bool cube : {false, true})
+    for (const double level : {0.1, 0.4}) {
+      const Noisy n = noisy(cube ? shapes::cube(30) : shapes::icosphere(5), level);
+      const char* name = cube ? "cube" : "sphere";
+      const psm::MeshView in = n.view();
+      const double s2 = n.sigma * n.sigma;
+      psm::RiskTracker risk(in, n.sigma);
+      EXPECT_DOUBLE_EQ(risk.initial_risk(), s2);
+      const psm::StepParams sp =
+          psm::resolve_step_params(robust(), psm::mean_edge_length(in));
+      psm::StepWorkspace ws;
+      std::vector<Real> ax = n.x, ay = n.y, az = n.z, bx(ax.size()), by(ax.size()), bz(ax.size());
+      std::vector<double> r{risk.initial_risk()}, t{true_risk(n, n.x, n.y, n.z)};
+      for (int k = 1; k <= 30; ++k) {
+        psm::psm_step(in, sp, {}, ax, ay, az, bx, by, bz, ws);
+        r.push_back(risk.advance(ws, sp.back_step, bx, by, bz));
+        t.push_back(true_risk(n, bx, by, bz));
+        EXPECT_NEAR(r[k], t[k], 0.2 * s2) << name << " level " << level << " iteration " << k;
+        if (std::abs(t[k] - t[k - 1]) > 0.02 * s2)
+          EXPECT_EQ(r[k] < r[k - 1], t[k] < t[k - 1]) << name << " " << level << " " << k;
+        std::swap(ax, bx), std::swap(ay, by), std::swap(az, bz);
+      }
+      const auto kr = std::min_element(r.begin() + 1, r.end()) - r.begin();
+      const double best = *std::min_element(t.begin() + 1, t.end());
+      std::printf("[ %s %.1f e ] risk minimum at %d: true error %.3f sigma^2 (best %.3f)\n", name,
+                  level, int(kr), t[kr] / s2, best / s2);
+      EXPECT_LE(t[kr], 1.1 * best) << name << " " << level;
+    }
+}
+
+// The stop: the first iterate whose risk rose is not taken; the one returned is within 10% of
+// the best true error over 40 iterations. On the sphere the error has a minimum inside the 40
+// (the shape erodes after it); on the cube the flat faces keep improving, so the rule must not
+// stop early there.
+TEST(Risk, StopEndsNearTheTrueMinimum) {
+  for (const bool cube : {false, true}) {
+    const Noisy n = noisy(cube ? shapes::cube(24) : shapes::icosphere(4), 0.3);
+    const psm::MeshView in = n.view();
+    psm::SmoothStats st;
+    std::vector<Real> ox(n.x.size()), oy(ox.size()), oz(ox.size());
+    st = psm::smooth(in, robust(), ox, oy, oz);
+    if (!cube) EXPECT_TRUE(st.stopped);
+    EXPECT_GT(st.noise_sigma, 0.8 * n.sigma);
+    const double got = true_risk(n, ox, oy, oz);
+    double best = true_risk(n, n.x, n.y, n.z);
+    int best_k = 0;
+    for (int k = 1; k <= 40; ++k) {
+      psm::SmoothParams p = robust(k);
+      p.stop = psm::StopRule::none;
+      psm::smooth(in, p, ox, oy, oz);
+      const double t = true_risk(n, ox, oy, oz);
+      if (t < best) best = t, best_k = k;
+    }
+    std::printf("[ %s 0.3 e ] stopped at %d (true error %.4g), best %d (%.4g)\n",
+                cube ? "cube" : "sphere", st.iterations_run, got, best_k, best);
+    EXPECT_LE(got, 1.1 * best);
+  }
+}
+
+// The returned iterate is iterate k of a run without a stop (bytes), and the iterate after it
+// has a larger risk than it, every earlier one a smaller or equal one than its predecessor.
+TEST(Risk, StopReturnsTheIterateBeforeTheFirstRise) {
+  const Noisy n = noisy(shapes::icosphere(4), 0.2);
+  const psm::MeshView in = n.view();
+  std::vector<Real> ox(n.x.size()), oy(ox.size()), oz(ox.size());
+  const psm::SmoothStats st = psm::smooth(in, robust(), ox, oy, oz);
+  ASSERT_TRUE(st.stopped);
+  const int k = st.iterations_run;
+  ASSERT_GT(k, 0);
+  psm::SmoothParams p = robust(k);
+  p.stop = psm::StopRule::none;
+  std::vector<Real> px(ox.size()), py(ox.size()), pz(ox.size());
+  psm::smooth(in, p, px, py, pz);
+  EXPECT_TRUE(px == ox && py == oy && pz == oz);
+  psm::RiskTracker risk(in, st.noise_sigma);
+  const psm::StepParams sp = psm::resolve_step_params(p, psm::mean_edge_length(in));
+  psm::StepWorkspace ws;
+  std::vector<Real> ax = n.x, ay = n.y, az = n.z, bx(ax.size()), by(ax.size()), bz(ax.size());
+  double last = risk.initial_risk();
+  for (int j = 1; j <= k + 1; ++j) {
+    psm::psm_step(in, sp, {}, ax, ay, az, bx, by, bz, ws);
+    const double r = risk.advance(ws, sp.back_step, bx, by, bz);
+    if (j <= k)
+      EXPECT_LE(r, last) << j;
+    else
+      EXPECT_GT(r, last);
+    last = r;
+    std::swap(ax, bx), std::swap(ay, by), std::swap(az, bz);
+  }
+  // With a maximum below k the maximum ends it, not the rule.
+  psm::SmoothParams shorter = robust(k - 1 > 0 ? k - 1 : 1);
+  const psm::SmoothStats s2 = psm::smooth(in, shorter, px, py, pz);
+  EXPECT_EQ(s2.iterations_run, shorter.iterations);
+}
+
+TEST(Risk, KnownSigmaOverridesTheEstimateAndZeroKeepsTheInput) {
+  const Noisy n = noisy(shapes::icosphere(4), 0.2);
+  std::vector<Real> ox(n.x.size()), oy(ox.size()), oz(ox.size());
+  psm::SmoothParams p = robust();
+  p.noise_sigma = 0.5 * n.sigma;
+  const psm::SmoothStats half = psm::smooth(n.view(), p, ox, oy, oz);
+  EXPECT_EQ(half.noise_sigma, 0.5 * n.sigma);
+  p.noise_sigma.reset();
+  const psm::SmoothStats est = psm::smooth(n.view(), p, ox, oy, oz);
+  EXPECT_LT(half.iterations_run, est.iterations_run);  // less noise to remove: earlier
+  p.noise_sigma = 0.0;  // a clean input: any smoothing only adds error
+  const psm::SmoothStats zero = psm::smooth(n.view(), p, ox, oy, oz);
+  EXPECT_EQ(zero.iterations_run, 0);
+  EXPECT_TRUE(zero.stopped);
+  EXPECT_TRUE(ox == n.x && oy == n.y && oz == n.z);
+}
+
+TEST(Risk, RejectsBadArguments) {
+  const Noisy n = noisy(shapes::icosphere(2), 0.2);
+  EXPECT_THROW(psm::RiskTracker(n.view(), -1.0), psm::InvalidInput);
+  EXPECT_THROW(psm::RiskTracker(n.view(), NAN), psm::InvalidInput);
+  psm::RiskTracker risk(n.view(), n.sigma);
+  psm::StepWorkspace ws;
+  std::vector<Real> ox(n.x.size()), oy(ox.size()), oz(ox.size());
+  EXPECT_THROW(risk.advance(ws, 0.9, ox, oy, oz), psm::InvalidInput);  // no step yet
+  psm::SmoothParams paper;  // Variant::paper keeps no weights for the tracker
+  const psm::StepParams sp = psm::resolve_step_params(paper, psm::mean_edge_length(n.view()));
+  psm::psm_step(n.view(), sp, {}, n.x, n.y, n.z, ox, oy, oz, ws);
+  EXPECT_THROW(risk.advance(ws, 0.9, ox, oy, oz), psm::InvalidInput);
+  std::vector<Real> shorter(3);
+  EXPECT_THROW(risk.advance(ws, 0.9, shorter, shorter, shorter), psm::InvalidInput);
+}
+
+}  // namespace
