@@ -10,8 +10,10 @@
 #include "engine/curvature.hpp"
 #include "engine/detail/curvature_kernels.hpp"
 #include "engine/detail/psm_kernels.hpp"
+#include "engine/noise_level.hpp"
 #include "engine/psm.hpp"
 #include "engine/reorder.hpp"
+#include "engine/risk.hpp"
 #include "io/mesh_io.hpp"
 #include "scan_meshes.hpp"
 #include "shapes.hpp"
@@ -28,6 +30,7 @@
 #include <map>
 #include <memory>
 #include <numeric>
+#include <optional>
 #include <utility>
 #include <vector>
 
@@ -204,7 +207,8 @@ void BM_Iteration(benchmark::State& state) {
 // One iteration of the variant robust (beyond the paper: data-driven lambda, back step), and with
 // each part switched off or on, at the 1M input: what each part costs against BM_Iteration
 // (the paper's step). Argument 3: 0 robust defaults, 1 no data-driven lambda, 2 no back step,
-// 3 mollify 1.
+// 3 mollify 1, 4 robust defaults plus the risk estimate of StopRule::risk (RiskTracker::advance
+// after the step: what the default stop costs per iteration).
 void BM_IterationRobust(benchmark::State& state) {
   const psm::Mesh& m = mesh_for(state.range(0), 0);
   tbb::global_control gc(tbb::global_control::max_allowed_parallelism, std::size_t(state.range(1)));
@@ -217,10 +221,21 @@ void BM_IterationRobust(benchmark::State& state) {
   psm::StepWorkspace ws;
   std::vector<Real> ox(m.num_vertices()), oy(ox.size()), oz(ox.size());
   psm::psm_step(psm::view(m), sp, {}, m.x, m.y, m.z, ox, oy, oz, ws);
+  std::optional<psm::RiskTracker> risk;
+  if (state.range(2) == 4) risk.emplace(psm::view(m), 0.1 * sp.mean_edge);
   for (auto _ : state) {
     psm::psm_step(psm::view(m), sp, {}, m.x, m.y, m.z, ox, oy, oz, ws);
+    if (risk) benchmark::DoNotOptimize(risk->advance(ws, sp.back_step, ox, oy, oz));
     benchmark::DoNotOptimize(ox.data());
   }
+  set_counters(state, m, 1);
+}
+
+// The noise-level estimate StopRule::risk runs once per smooth() (noise_level.hpp).
+void BM_NoiseSigma(benchmark::State& state) {
+  const psm::Mesh& m = mesh_for(state.range(0), 0);
+  tbb::global_control gc(tbb::global_control::max_allowed_parallelism, std::size_t(state.range(1)));
+  for (auto _ : state) benchmark::DoNotOptimize(psm::estimate_noise_sigma(psm::view(m)));
   set_counters(state, m, 1);
 }
 
@@ -297,7 +312,15 @@ BENCHMARK(BM_IterationRobust)
     ->Args({psm::bench::kScanSizes[0], 1, 1})
     ->Args({psm::bench::kScanSizes[0], 1, 2})
     ->Args({psm::bench::kScanSizes[0], 1, 3})
+    ->Args({psm::bench::kScanSizes[0], 1, 4})
+    ->Args({psm::bench::kScanSizes[0], 2, 4})
     ->ArgNames({"V", "threads", "ablation"})
+    ->UseRealTime()
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_NoiseSigma)
+    ->Args({psm::bench::kScanSizes[0], 1})
+    ->Args({psm::bench::kScanSizes[0], 2})
+    ->ArgNames({"V", "threads"})
     ->UseRealTime()
     ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PeakMemory)

@@ -266,8 +266,9 @@ StepStats robust_step(const MeshView& topo, const StepParams& params,
     fx = w.front.data(), fy = fx + nv, fz = fx + 2 * std::size_t(nv);
   }
   float* wself = w.w_self.data();
+  detail::VertexMetric* metric = w.metric.data();
   st.unusable += sum_range(parallel, nv, w.ap_faces, [&](Index b, Index e) {
-    return detail::robust_weights_range(topo, rc, rec, p, b, e, alpha, wself, fx, fy, fz);
+    return detail::robust_weights_range(topo, rc, rec, p, b, e, metric, alpha, wself, fx, fy, fz);
   });
   if (back) {
     // (b) The same weights applied to the forward result, with a negative factor.

@@ -286,6 +286,42 @@ TEST(PsmRobust, AllPartsOffIsThePaperMethod) {
   }
 }
 
+// Rings larger than the update's slot block (512): the robust step stores its normalised weights
+// piece by piece. A double cone whose two apexes have 700 neighbours: with every extension off,
+// the stored weights are those the paper variant computes with its own scalar loop
+// (ring_weights), to float rounding, and they sum to 1.
+TEST(PsmRobust, WeightsOfRingsLargerThanABlock) {
+  shapes::Soup s;
+  const int n = 700;
+  const Index top = s.add(0, 0, 0.3), bottom = s.add(0, 0, -0.3);
+  for (int k = 0; k < n; ++k) {
+    const double a = 2 * 3.14159265358979 * k / n;
+    s.add(std::cos(a), std::sin(a), 0.02 * shapes::hash_unit(5, Index(k)));
+  }
+  for (int k = 0; k < n; ++k) {
+    const Index a = Index(2 + k), b = Index(2 + (k + 1) % n);
+    s.face(top, a, b);
+    s.face(bottom, b, a);
+  }
+  const psm::Mesh m = shapes::mesh(std::move(s));
+  ASSERT_GT(m.vv_offsets[top + 1] - m.vv_offsets[top], Index(512));
+  SmoothParams off = robust(1);
+  off.lambda_factor = 0, off.back_step = 0, off.mollify = 0, off.stop = psm::StopRule::none;
+  SmoothParams paper;
+  paper.variant = psm::Variant::paper;
+  const psm::RingWeights wr = psm::ring_weights(psm::view(m), off),
+                         wp = psm::ring_weights(psm::view(m), paper);
+  for (const Index v : {top, bottom}) {
+    double sum = wr.self[v];
+    EXPECT_NEAR(wr.self[v], wp.self[v], 1e-5 * wp.self[v]);
+    for (Index k = m.vv_offsets[v]; k < m.vv_offsets[v + 1]; ++k) {
+      sum += wr.neighbor[k];
+      EXPECT_NEAR(wr.neighbor[k], wp.neighbor[k], 1e-5 * wp.neighbor[k] + 1e-9) << v << " " << k;
+    }
+    EXPECT_NEAR(sum, 1.0, 1e-5);
+  }
+}
+
 // ---- parameters, degenerate input ------------------------------------------------------------
 
 TEST(PsmRobust, InvalidParametersThrow) {

@@ -189,12 +189,19 @@ def robust_section(R):
            " iteration plus a data-driven lambda (re-estimated every iteration from the median"
            " |k| of the current mesh), a Taubin-style back step with the iteration's own"
            " anisotropic weights, optionally curvature on a mollified copy, and an automatic stop"
-           " (its default n is a maximum; the curve is flat after the stop). It is the default of"
-           " `psm smooth`; `psm default` in the sections above and below is the paper's method"
+           " at the minimum of Stein's unbiased risk estimate of the error along the normals"
+           " (engine/risk.hpp; the noise level estimated from the input, engine/noise_level.hpp;"
+           " the iterate before the first rise is returned). Its default n is a maximum; the"
+           " curve is flat after the stop. `robust,stop=ratio` is the stop rule before it (the"
+           " back step's ratio, StopRule::back_ratio). It is the default of `psm smooth`;"
+           " `psm default` in the sections above and below is the paper's method"
            " (`--variant paper`, `SmoothParams{}`). Variants:", ""]
     out += table(["variant", "parameters"], [(v, desc[("psm", v)]) for v in rob])
+    wins_all = [0, 0]
+    losses = []
     for level in R.levels:
         rows = []
+        wins = [0, 0]
         for mesh, l in R.cells:
             c = R.curves.get((mesh, level, "psm", "robust"))
             p = R.curves.get((mesh, level, "psm", "default"))
@@ -213,6 +220,13 @@ def robust_section(R):
                 bn = min((best(b, 1) + (nm,) for nm, b in base))
                 row += [f"{ev(be[0])} ({be[2]}) / {deg(bn[0])} ({bn[2]})",
                         f"{be[0] / c[n][0]:.2f} / {bn[0] / c[n][1]:.2f}"]
+                wins[0] += c[n][0] <= be[0]
+                wins[1] += c[n][1] <= bn[0]
+                wins_all[1] += 2
+                if c[n][0] > be[0]:
+                    losses.append(f"{mesh} {level} e Ev {be[0] / c[n][0]:.2f}")
+                if c[n][1] > bn[0]:
+                    losses.append(f"{mesh} {level} e normal {bn[0] / c[n][1]:.2f}")
             else:
                 row += ["-", "-"]
             rows.append(row)
@@ -220,6 +234,10 @@ def robust_section(R):
         out += table(["mesh", f"paper default, n = {psm_n}", "robust, automatic stop *at n*",
                       "robust best (oracle)", "best baseline (oracle)",
                       "baseline / robust ratio"], rows)
+        wins_all[0] += wins[0] + wins[1]
+        out += [f"At {level} e robust at its automatic stop is at least as good as the best"
+                f" baseline at the baseline's best iteration in {wins[0]} of {len(rows)} meshes"
+                f" by Ev and {wins[1]} of {len(rows)} by normal error.", ""]
         abl = [v for v in rob if v != "robust"]
         rows = []
         for mesh, l in R.cells:
@@ -239,6 +257,12 @@ def robust_section(R):
         out += table(["mesh", "robust"] + abl, rows)
     out += ["A ratio above 1: robust at its automatic stop beats the best baseline even with the"
             " baseline's iteration chosen by the oracle.", ""]
+    if wins_all[1]:
+        out += [f"**In all**: robust at its automatic stop (no per-mesh tuning, no clean"
+                f" reference) is at least as good as the best baseline at that baseline's oracle"
+                f" iteration in {wins_all[0]} of {wins_all[1]} (mesh, level, metric) cells."
+                + (" Where it is not (best baseline / robust): " + "; ".join(losses) + "."
+                   if losses else ""), ""]
     return out
 
 

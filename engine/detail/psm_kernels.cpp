@@ -209,13 +209,24 @@ template <bool PaperKernel>
   }
 }
 
+// Where a step puts its normalised weights: nowhere (the paper's update), or per CSR slot and
+// per vertex (Variant::robust, whose back step and risk estimate reuse them).
+struct WeightSink {
+  Real* slot = nullptr;   ///< #E2: w_ij / sum (may be the alpha slots it reads: each slot is
+                          ///< read by its own ring's gather, before that ring stores)
+  float* self = nullptr;  ///< #V: w_ii / sum
+  Index bad = 0;          ///< vertices kept because their sum or result was not finite
+};
+
 // Always inlined into update_range: the work must be compiled inside each target clone (an
 // out-of-line helper is compiled once, for the default target, and both clones would call it).
-template <bool PaperKernel>
+// Store: also write the normalised weights into `sink` (the robust variant's forward step); the
+// positions it writes are the same function of the same inputs either way.
+template <bool PaperKernel, bool Store>
 [[gnu::always_inline]] inline void update_impl(const MeshView& topo, const StepConsts& c,
                                                const VertexMetric* metric, const Real* alpha,
                                                const Coords& p, Index begin, Index end, Real* ox,
-                                               Real* oy, Real* oz) {
+                                               Real* oy, Real* oz, WeightSink& sink) {
   const Index* vvo = topo.vv_offsets.data();
   const Index* vv = topo.vv.data();
   const Real* x = p.x;
@@ -247,16 +258,30 @@ template <bool PaperKernel>
       for (int k = 0; k < 4; ++k) acc[k] += b.w[t][k];
     a.w = acc[0], a.x = acc[1], a.y = acc[2], a.z = acc[3];
   };
+  // Writes v's new position; returns 1 / sum if v moved (its weights are then usable), else -1.
   auto finish = [&](Index v, const Sums& a) {
     const float xi = x[v], yi = y[v], zi = z[v];
-    float nx = xi, ny = yi, nz = zi;
+    float nx = xi, ny = yi, nz = zi, moved = -1;
     if (!metric[v].keep) {
       const float inv = 1.0f / a.w;  // a.w >= alpha_i > 0 (SPEC 1.5: never underflows)
       const float tx = xi + a.x * inv, ty = yi + a.y * inv, tz = zi + a.z * inv;
       // Nothing non-finite leaves: a NaN weight (overflowing quadratic form) keeps the vertex.
-      if (std::isfinite(tx) && std::isfinite(ty) && std::isfinite(tz)) nx = tx, ny = ty, nz = tz;
+      if (std::isfinite(tx) && std::isfinite(ty) && std::isfinite(tz) &&
+          (!Store || std::isfinite(inv)))
+        nx = tx, ny = ty, nz = tz, moved = inv;
+      else if (Store)
+        ++sink.bad;
     }
     ox[v] = nx, oy[v] = ny, oz[v] = nz;
+    return moved;
+  };
+  // Store: slots [k0, k1) of v from block positions from t0, scaled by inv (-1: kept: zero
+  // slots, self weight 1).
+  auto store = [&](Index v, Index k0, Index k1, Index t0, float inv) {
+    if constexpr (Store) {
+      for (Index k = k0; k < k1; ++k) sink.slot[k] = inv >= 0 ? b.w[t0 + (k - k0)][0] * inv : 0;
+      sink.self[v] = inv >= 0 ? metric[v].alpha * inv : 1.0f;
+    }
   };
   Index i = begin;
   while (i < end) {
@@ -269,7 +294,14 @@ template <bool PaperKernel>
         slot_weights<PaperKernel>(b, k1 - k0, s);
         accumulate(a, 0, k1 - k0);
       }
-      finish(i, a);
+      const float inv = finish(i, a);
+      if constexpr (Store)  // the weights again, piece by piece (each piece reads its own slots)
+        for (Index k0 = s0; k0 < vvo[i + 1]; k0 += kSlots) {
+          const Index k1 = std::min(vvo[i + 1], k0 + kSlots);
+          gather(i, k0, k1, 0);
+          slot_weights<PaperKernel>(b, k1 - k0, s);
+          store(i, k0, k1, 0, inv);
+        }
       ++i;
       continue;
     }
@@ -280,7 +312,8 @@ template <bool PaperKernel>
     for (Index v = i; v < i1; ++v) {
       Sums a{metric[v].alpha, 0, 0, 0};
       accumulate(a, vvo[v] - s0, vvo[v + 1] - s0);
-      finish(v, a);
+      const float inv = finish(v, a);
+      store(v, vvo[v], vvo[v + 1], vvo[v] - s0, inv);
     }
     i = i1;
   }
@@ -292,10 +325,20 @@ PSM_VECTOR_CLONES
 void update_range(const MeshView& topo, const StepConsts& c, const VertexMetric* metric,
                   const Real* alpha, const Coords& p, Index begin, Index end, Real* ox, Real* oy,
                   Real* oz) {
+  WeightSink none;
   if (c.paper_kernel)
-    update_impl<true>(topo, c, metric, alpha, p, begin, end, ox, oy, oz);
+    update_impl<true, false>(topo, c, metric, alpha, p, begin, end, ox, oy, oz, none);
   else
-    update_impl<false>(topo, c, metric, alpha, p, begin, end, ox, oy, oz);
+    update_impl<false, false>(topo, c, metric, alpha, p, begin, end, ox, oy, oz, none);
+}
+
+PSM_VECTOR_CLONES
+Index robust_update_range(const MeshView& topo, const StepConsts& c, const VertexMetric* metric,
+                          Real* alpha_to_w, float* w_self, const Coords& p, Index begin,
+                          Index end, Real* ox, Real* oy, Real* oz) {
+  WeightSink sink{alpha_to_w, w_self, 0};
+  update_impl<false, true>(topo, c, metric, alpha_to_w, p, begin, end, ox, oy, oz, sink);
+  return sink.bad;
 }
 
 }  // namespace psm::detail

@@ -76,6 +76,14 @@ void update_range(const MeshView& topo, const StepConsts& c, const VertexMetric*
                   const Real* alpha, const Coords& p, Index begin, Index end, Real* ox, Real* oy,
                   Real* oz);
 
+/// Variant::robust's forward step over [begin, end): update_range with kernel heat and the robust
+/// metric records, which also stores the normalised weights (w_ij / sum in place of the alpha
+/// slots it reads, w_ii / sum in w_self; a kept vertex gets zero slots and self weight 1).
+/// Returns the number of vertices kept because their sum or result was not finite.
+Index robust_update_range(const MeshView& topo, const StepConsts& c, const VertexMetric* metric,
+                          Real* alpha_to_w, float* w_self, const Coords& p, Index begin,
+                          Index end, Real* ox, Real* oy, Real* oz);
+
 /// Serial reference of psm_step: the same range functions, each called once over the whole
 /// range, no TBB. Defined in psm.cpp.
 StepStats psm_step_reference(const MeshView& topo, const StepParams& params,

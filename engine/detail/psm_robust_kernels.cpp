@@ -1,8 +1,8 @@
 // Range functions of one Variant::robust iteration (psm_robust_kernels.hpp).
 //
 // The per-vertex arithmetic of the metric and of the eq. 13 weights is that of the paper variant
-// (psm_kernels: conductance_excess, edge_weight), written as plain per-vertex loops: robust runs
-// more passes per iteration, and clarity beats the last factor of the vectorised paper kernels.
+// (psm_kernels: conductance_excess, and its vectorised update, which also stores the normalised
+// weights here); the curvature, back step and mollifier passes are plain per-vertex loops.
 #include "engine/detail/psm_robust_kernels.hpp"
 
 #include "engine/detail/psm_kernels.hpp"
@@ -54,20 +54,17 @@ Index robust_curvature_range(const MeshView& topo, bool free_boundary,
 }
 
 Index robust_weights_range(const MeshView& topo, const RobustConsts& c, const RobustVertex* rec,
-                           const Coords& p, Index begin, Index end, Real* alpha_to_w,
-                           float* w_self, Real* ox, Real* oy, Real* oz) {
-  const Index* vvo = topo.vv_offsets.data();
-  const Index* vv = topo.vv.data();
-  Index bad = 0;
+                           const Coords& p, Index begin, Index end, VertexMetric* metric,
+                           Real* alpha_to_w, float* w_self, Real* ox, Real* oy, Real* oz) {
   for (Index i = begin; i < end; ++i) {
     const RobustVertex& r = rec[i];
-    const float xi = p.x[i], yi = p.y[i], zi = p.z[i];
-    ox[i] = xi, oy[i] = yi, oz[i] = zi;
-    w_self[i] = 1;
+    VertexMetric& vm = metric[i];
+    vm = VertexMetric{};
+    vm.keep = r.keep;
+    vm.alpha = r.alpha;
     if (r.keep) continue;  // slots already zero (curvature pass)
     const float g1 = conductance_excess(r.k1 * c.inv_lambda, c.continuous);
     const float g2 = conductance_excess(r.k2 * c.inv_lambda, c.continuous);
-    VertexMetric vm{};
     const float* a = r.e1;
     const float* b = r.e2;
     vm.m[0] = c.scale * (1.0f + (g1 * a[0] * a[0] + g2 * b[0] * b[0]));
@@ -76,27 +73,12 @@ Index robust_weights_range(const MeshView& topo, const RobustConsts& c, const Ro
     vm.m[3] = c.scale * (1.0f + (g1 * a[1] * a[1] + g2 * b[1] * b[1]));
     vm.m[4] = c.scale * (0.0f + (g1 * a[1] * a[2] + g2 * b[1] * b[2]));
     vm.m[5] = c.scale * (1.0f + (g1 * a[2] * a[2] + g2 * b[2] * b[2]));
-    // Closed ring: self weight alpha_i (Q_ii = 0), sums in slot order (as update_range).
-    float ws = r.alpha, sx = 0, sy = 0, sz = 0;
-    for (Index k = vvo[i]; k < vvo[i + 1]; ++k) {
-      const Index j = vv[k];
-      const float dx = p.x[j] - xi, dy = p.y[j] - yi, dz = p.z[j] - zi;
-      const float w = edge_weight<false>(vm, alpha_to_w[k], dx * c.s, dy * c.s, dz * c.s);
-      alpha_to_w[k] = w;
-      ws += w, sx += w * dx, sy += w * dy, sz += w * dz;
-    }
-    const float inv = 1.0f / ws;
-    const float tx = xi + sx * inv, ty = yi + sy * inv, tz = zi + sz * inv;
-    if (!(std::isfinite(inv) && std::isfinite(tx) && std::isfinite(ty) && std::isfinite(tz))) {
-      std::fill(alpha_to_w + vvo[i], alpha_to_w + vvo[i + 1], Real(0));
-      ++bad;
-      continue;
-    }
-    for (Index k = vvo[i]; k < vvo[i + 1]; ++k) alpha_to_w[k] *= inv;
-    w_self[i] = r.alpha * inv;
-    ox[i] = tx, oy[i] = ty, oz[i] = tz;
   }
-  return bad;
+  // The weights and the update: the paper's vectorised update with the weights stored.
+  StepConsts sc;
+  sc.s = c.s, sc.scale = c.scale, sc.inv_lambda = c.inv_lambda;
+  sc.continuous = c.continuous, sc.free_boundary = c.free_boundary;
+  return robust_update_range(topo, sc, metric, alpha_to_w, w_self, p, begin, end, ox, oy, oz);
 }
 
 void back_step_range(const MeshView& topo, float mu, const Real* w, const Coords& p,

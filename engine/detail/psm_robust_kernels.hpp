@@ -12,6 +12,7 @@
 // reference and any TBB split give the same bits. Not installed.
 
 #include "engine/detail/curvature_kernels.hpp"
+#include "engine/detail/psm_kernels.hpp"
 #include "engine/mesh.hpp"
 #include "engine/types.hpp"
 
@@ -55,11 +56,12 @@ Index robust_curvature_range(const MeshView& topo, bool free_boundary,
 /// g2 e2 e2^T (g = 1/G - 1, eq. 15 with c.inv_lambda), the normalised closed-ring weights at
 /// positions p (w_self[i], w[slot]: overwrites alpha) and o = p_i + sum_j w_ij (p_j - p_i).
 /// Boundary vertices under free boundary use the identity metric. A kept vertex, or one whose
-/// result is not finite, is copied and gets w_self = 1, zero slot weights. Returns the number of
-/// vertices whose weights were not finite.
+/// result is not finite, is copied and gets w_self = 1, zero slot weights. `metric`: #V scratch
+/// (the per-vertex records the vectorised update reads). Returns the number of vertices whose
+/// weights were not finite.
 Index robust_weights_range(const MeshView& topo, const RobustConsts& c, const RobustVertex* rec,
-                           const Coords& p, Index begin, Index end, Real* alpha_to_w,
-                           float* w_self, Real* ox, Real* oy, Real* oz);
+                           const Coords& p, Index begin, Index end, VertexMetric* metric,
+                           Real* alpha_to_w, float* w_self, Real* ox, Real* oy, Real* oz);
 
 /// Back step over vertices [begin, end): o_i = p_i + mu sum_j w_ij (p_j - p_i) with the weights of
 /// robust_weights_range (a kept vertex has zero slot weights, so it is copied). mu < 0 inflates.
