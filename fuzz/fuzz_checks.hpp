@@ -142,7 +142,9 @@ inline void reader_one_input(const std::uint8_t* data, std::size_t size, io::For
 /// some input; missing bytes read as 0):
 ///   [0] flags: bits 0-1 coordinate encoding (0: int8, 1: float32 bits, 2: int16, 3: int8 with
 ///       every 4th vertex duplicated from the previous one: coincident vertices), bit 2 boundary
-///       free, bit 3 kernel paper, bit 4 conductance continuous, bit 5 pin vertex 0
+///       free, bit 3 kernel paper, bit 4 conductance continuous, bit 5 pin vertex 0, bit 6 (with
+///       bit 3 clear) Variant::robust for up to 3 iterations with its risk-based stop, bit 7
+///       its mollified curvature
 ///   [1] scale exponent s: integer coordinates are multiplied by 2^(s - 128) (float overflow to
 ///       inf is possible and must be rejected by build_mesh)
 ///   [2] tau_rel = 10^((b - 128) / 10), [3] lambda_rel the same (about 1e-13 to 1e13)
@@ -205,6 +207,11 @@ inline FuzzMesh decode_mesh(const std::uint8_t* data, std::size_t size) {
   if ((flags & 32) && nv > 0) {
     fm.pinned.assign(nv, 0);
     fm.pinned[0] = 1;
+  }
+  if ((flags & 64) && !(flags & 8)) {  // Variant::robust (kernel heat) with its risk-based stop
+    fm.psm.variant = Variant::robust;
+    fm.psm.iterations = 3;
+    fm.psm.mollify = flags & 128 ? 1 : 0;
   }
   return fm;
 }
@@ -284,7 +291,17 @@ inline void smooth_one_input(const std::uint8_t* data, std::size_t size) {
   try {
     const SmoothStats st = smooth(v, fm.psm, ox, oy, oz);
     PSM_FUZZ_CHECK(std::isfinite(st.max_displacement), "psm: max_displacement not finite");
-    check_in_ring_box(v, ox, oy, oz, "psm");
+    if (fm.psm.variant == Variant::paper) {
+      check_in_ring_box(v, ox, oy, oz, "psm");
+    } else {  // the back step leaves the ring's hull on purpose: finite, and the stop in range
+      for (Index i = 0; i < nv; ++i)
+        PSM_FUZZ_CHECK(std::isfinite(ox[i]) && std::isfinite(oy[i]) && std::isfinite(oz[i]),
+                       "psm robust: vertex %u not finite", i);
+      PSM_FUZZ_CHECK(st.iterations_run >= 0 && st.iterations_run <= fm.psm.iterations &&
+                         std::isfinite(st.noise_sigma) && st.noise_sigma >= 0,
+                     "psm robust: iterations_run %d, noise_sigma %g", st.iterations_run,
+                     st.noise_sigma);
+    }
   } catch (const InvalidInput&) {
     // A clear refusal (e.g. tau_rel * e^2 outside the double range) is an expected outcome.
   }

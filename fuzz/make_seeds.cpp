@@ -77,7 +77,7 @@ int main(int argc, char** argv) {
     put(out / "off", name + ".off", bytes(Format::off));
     put(out / "stl", name + "_binary.stl", bytes(Format::stl));
     // The smooth target's byte format, at two scales and with each flag.
-    const std::uint8_t flags[] = {0, 4, 8, 16, 32};
+    const std::uint8_t flags[] = {0, 4, 8, 16, 32, 64, 64 | 128 | 4};
     for (const std::uint8_t fl : flags)
       put(out / "smooth", name + "_f" + std::to_string(fl) + ".bin",
           psm::fuzz::encode_mesh(s.x, s.y, s.z, s.tri, fl, 128 - 12));

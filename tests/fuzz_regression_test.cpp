@@ -66,6 +66,12 @@ TEST(FuzzRegressions, HarnessDecodesWhatItEncodes) {
   EXPECT_EQ(m.tri, s.tri);
   for (std::size_t i = 0; i < s.x.size(); ++i) EXPECT_NEAR(m.x[i], s.x[i], 1.0 / 4096);
   psm::fuzz::smooth_one_input(bytes.data(), bytes.size());  // a valid mesh passes every check
+  // Flag bit 6: the robust variant with its risk-based stop (bit 7: mollified curvature).
+  for (const std::uint8_t fl : {std::uint8_t(64), std::uint8_t(64 | 128 | 4)}) {
+    const auto rb = psm::fuzz::encode_mesh(s.x, s.y, s.z, s.tri, fl, 128 - 12);
+    EXPECT_EQ(psm::fuzz::decode_mesh(rb.data(), rb.size()).psm.variant, psm::Variant::robust);
+    psm::fuzz::smooth_one_input(rb.data(), rb.size());
+  }
   GTEST_FLAG_SET(death_test_style, "threadsafe");
   EXPECT_DEATH(
       {
