@@ -202,12 +202,21 @@ if sizes and find(psm, "BM_IterationRobust", V=sizes[0], threads=1, ablation=0):
     w("|---|---|---|---|")
     w(f"| paper (BM_Iteration) | 1 | {fmt_rate(paper1)} | 1.00 |")
     for ab, label in ((0, "robust (defaults)"), (1, "robust, fixed lambda (lambda_factor 0)"),
-                      (2, "robust, no back step"), (3, "robust + mollify 1")):
+                      (2, "robust, no back step"), (3, "robust + mollify 1"),
+                      (4, "robust + the risk estimate of its stop (RiskTracker::advance)")):
         for t in (1, 2):
             r = ips(find(psm, "BM_IterationRobust", V=n, threads=t, ablation=ab))
             if r:
                 w(f"| {label} | {t} | {fmt_rate(r)} | {fmt(ratio(paper1, r)) if t == 1 else ''} |")
     w("")
+    ns = [(t, find(psm, "BM_NoiseSigma", V=n, threads=t)) for t in (1, 2)]
+    ns = [(t, b) for t, b in ns if b]
+    if ns:
+        w("The noise-level estimate the stop needs, once per smooth (BM_NoiseSigma): " +
+          ", ".join(f"{b['real_time']:.1f} {b.get('time_unit', 'ms')} on {t} thread"
+                    f"{'s' if t > 1 else ''}" for t, b in ns) +
+          f" at {mlabel(n)}, about " +
+          f"{fmt(ratio(paper1, ips(ns[0][1])))} paper steps (1 thread).\n")
 
 # ---- roofline fraction of the update
 w("### The update pass against the bandwidth bound\n")
