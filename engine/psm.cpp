@@ -36,6 +36,7 @@
 #include <tbb/partitioner.h>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
@@ -176,30 +177,37 @@ StepStats step(const MeshView& topo, const StepParams& params, Span<const std::u
 }
 
 
-// Mean over vertices of |o - v| in double: fixed chunks summed serially, the chunk sums added in
-// order (as mean_edge_length), so any thread count gives the same bits.
-double mean_displacement(const detail::Coords& a, const Real* ox, const Real* oy, const Real* oz,
-                         Index n, bool parallel) {
-  if (n == 0) return 0;
+// Means over vertices of |o - v| in double: fixed chunks summed serially, the chunk sums added
+// in order (as mean_edge_length), so any thread count gives the same bits. `Pairs` displacement
+// means in one pass over the vertices (each with its own sums: fusing changes no bit), pair k
+// from a[k] to o[k].
+template <int Pairs>
+std::array<double, Pairs> mean_displacements(const std::array<detail::Coords, Pairs>& a,
+                                             const std::array<detail::Coords, Pairs>& o, Index n,
+                                             bool parallel) {
+  std::array<double, Pairs> out{};
+  if (n == 0) return out;
   constexpr Index kChunk = 8192;
   const Index chunks = (n + kChunk - 1) / kChunk;
-  std::vector<double> part(chunks, 0.0);
+  std::vector<std::array<double, Pairs>> part(chunks);
   auto f = [&](Index c) {
-    double s = 0;
+    std::array<double, Pairs> s{};
     const Index end = std::min(n, (c + 1) * kChunk);
-    for (Index i = c * kChunk; i < end; ++i) {
-      const double dx = double(ox[i]) - a.x[i], dy = double(oy[i]) - a.y[i],
-                   dz = double(oz[i]) - a.z[i];
-      s += std::sqrt(dx * dx + dy * dy + dz * dz);
-    }
+    for (Index i = c * kChunk; i < end; ++i)
+      for (int k = 0; k < Pairs; ++k) {
+        const double dx = double(o[k].x[i]) - a[k].x[i], dy = double(o[k].y[i]) - a[k].y[i],
+                     dz = double(o[k].z[i]) - a[k].z[i];
+        s[k] += std::sqrt(dx * dx + dy * dy + dz * dz);
+      }
     part[c] = s;
   };
   if (parallel) tbb::parallel_for(Index(0), chunks, f);
   else
     for (Index c = 0; c < chunks; ++c) f(c);
-  double s = 0;
-  for (const double v : part) s += v;
-  return s / double(n);
+  for (const auto& v : part)
+    for (int k = 0; k < Pairs; ++k) out[k] += v[k];
+  for (double& v : out) v /= double(n);
+  return out;
 }
 
 // One Variant::robust iteration (psm.hpp): [mollify] -> frames, faces -> curvature + alpha ->
@@ -280,11 +288,13 @@ StepStats robust_step(const MeshView& topo, const StepParams& params,
     });
   }
   w.last_robust = true;
-  st.mean_displacement = mean_displacement(p, ox.data(), oy.data(), oz.data(), nv, parallel);
+  const detail::Coords o{ox.data(), oy.data(), oz.data()};
   if (back) {
-    st.forward_displacement = mean_displacement(p, fx, fy, fz, nv, parallel);
-    st.back_displacement =
-        mean_displacement(detail::Coords{fx, fy, fz}, ox.data(), oy.data(), oz.data(), nv, parallel);
+    const detail::Coords f{fx, fy, fz};
+    const auto d = mean_displacements<3>({p, p, f}, {o, f, o}, nv, parallel);
+    st.mean_displacement = d[0], st.forward_displacement = d[1], st.back_displacement = d[2];
+  } else {
+    st.mean_displacement = mean_displacements<1>({p}, {o}, nv, parallel)[0];
   }
   return st;
 }

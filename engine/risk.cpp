@@ -8,6 +8,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <string>
@@ -18,16 +19,16 @@ namespace {
 constexpr Index kChunk = 8192;
 constexpr std::uint64_t kProbeSeed = 0x9e0be5;  // any fixed value
 
-// Sum of f(begin, end) over fixed chunks, combined in chunk order: the same bits for any thread
-// count.
+// Sums of f(begin, end) (two of them) over fixed chunks, combined in chunk order: the same bits
+// for any thread count.
 template <class F>
-double chunked_sum(Index n, F&& f) {
+std::array<double, 2> chunked_sums(Index n, F&& f) {
   const Index chunks = (n + kChunk - 1) / kChunk;
-  std::vector<double> part(chunks, 0.0);
+  std::vector<std::array<double, 2>> part(chunks);
   tbb::parallel_for(Index(0), chunks,
                     [&](Index c) { part[c] = f(c * kChunk, std::min(n, (c + 1) * kChunk)); });
-  double s = 0;
-  for (const double v : part) s += v;
+  std::array<double, 2> s{0, 0};
+  for (const auto& v : part) s[0] += v[0], s[1] += v[1];
   return s;
 }
 
@@ -98,25 +99,18 @@ double RiskTracker::advance(StepWorkspace& ws, double back_step, Span<const Real
                       });
   else
     std::copy(front_.begin(), front_.end(), probe_.begin());
-  // sum_i (n_i . (y_k,i - y_i))^2 and p . J_k p, in double over fixed chunks.
-  const double res = chunked_sum(n, [&](Index b, Index e) {
-    double s = 0;
+  // sum_i (n_i . (y_k,i - y_i))^2 and p . J_k p, in double over fixed chunks, in one pass.
+  const auto [res, div] = chunked_sums(n, [&](Index b, Index e) {
+    double r = 0, d = 0;
     for (Index i = b; i < e; ++i) {
       const float* ni = &normal_[3 * std::size_t(i)];
-      const double d = ni[0] * (double(x[i]) - mesh_.x[i]) + ni[1] * (double(y[i]) - mesh_.y[i]) +
+      const double t = ni[0] * (double(x[i]) - mesh_.x[i]) + ni[1] * (double(y[i]) - mesh_.y[i]) +
                        ni[2] * (double(z[i]) - mesh_.z[i]);
-      s += d * d;
-    }
-    return s;
-  });
-  const double div = chunked_sum(n, [&](Index b, Index e) {
-    double s = 0;
-    for (Index i = b; i < e; ++i) {
-      const float* ni = &normal_[3 * std::size_t(i)];
-      s += sign_[i] * (double(ni[0]) * px[i] + double(ni[1]) * px[n + i] +
+      r += t * t;
+      d += sign_[i] * (double(ni[0]) * px[i] + double(ni[1]) * px[n + i] +
                        double(ni[2]) * px[2 * std::size_t(n) + i]);
     }
-    return s;
+    return std::array<double, 2>{r, d};
   });
   const double s2 = sigma_ * sigma_;
   return (res + 2.0 * s2 * div) / double(n) - s2;
