@@ -19,8 +19,9 @@ namespace psm {
 /// Only interior manifold vertices with a normal enter (boundary rings are one-sided).
 ///
 /// Accuracy, measured on the nine meshes of docs/QUALITY.md with Gaussian noise of sigma = level
-/// * e along the normals: 1.03-1.31 sigma at 0.1 e (coarse sampling of curved detail reads as
-/// noise), 0.95-1.04 at 0.3 e, 0.87-0.97 at 0.5 e (the normals are read on the noisy mesh).
+/// * e along the normals: 1.02-1.33 sigma at 0.1 e (coarse sampling of curved detail and sharp
+/// edges read as noise), 0.99-1.05 at 0.3 e, 0.90-1.00 at 0.5 e (the normals are read on the
+/// noisy mesh).
 /// A mesh without noise gives what its sampling cannot resolve (0 for a plane).
 ///
 /// Returns 0 if no vertex qualifies (no faces, all boundary). Non-finite positions are skipped.

@@ -73,8 +73,11 @@ enum class StopRule : std::uint8_t {
   /// and return the previous one: the error is Stein's unbiased risk estimate of the mean squared
   /// error along the normals (risk.hpp), for the noise level noise_sigma (estimated from the input
   /// by estimate_noise_sigma(), noise_level.hpp, when unset). On the experiment of
-  /// docs/QUALITY.md it stops within a few iterations of the oracle's best iteration on CAD parts
-  /// and scans alike. Costs about two sparse products per iteration and 40 bytes per vertex.
+  /// docs/QUALITY.md it stops early on scans at low noise and late on CAD parts, as the oracle
+  /// does (bunny_small 0.1 e: 4 against the oracle's 3; fandisk 0.3 e: 40 against 40), and too
+  /// early on unevenly sampled CAD at high noise (casting 0.5 e: 14 against 34-40). Costs two sparse products per iteration (about +15% on a robust iteration,
+  /// 1.2M vertices, 1 thread), one noise estimate (about one paper iteration) and 44 bytes per
+  /// vertex (docs/PERFORMANCE.md).
   risk,
   /// Stop once the back step undoes more than stop_ratio of what it could (see stop_ratio).
   back_ratio,

@@ -7,7 +7,10 @@
 #include "engine/psm.hpp"
 #include "engine/risk.hpp"
 #include "engine/detail/vertex_normal.hpp"
+#include "engine/metrics.hpp"
+#include "io/mesh_io.hpp"
 #include "shapes.hpp"
+#include "test_support.hpp"
 
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
@@ -259,6 +262,59 @@ TEST(Risk, RejectsBadArguments) {
   EXPECT_THROW(risk.advance(ws, 0.9, ox, oy, oz), psm::InvalidInput);
   std::vector<Real> shorter(3);
   EXPECT_THROW(risk.advance(ws, 0.9, shorter, shorter, shorter), psm::InvalidInput);
+}
+
+// ---- real meshes ---------------------------------------------------------------------------
+
+// A CAD part and a scan from ../shared/data with the protocol's noise: the default robust
+// smoother (risk stop) ends within 5% of its own best normal error and Ev over 40 iterations
+// (which needs the clean mesh to find), and beats the back-step ratio rule where that rule
+// stopped far from the minimum (bunny_small at 0.1 e: docs/QUALITY.md).
+TEST(RiskRealData, StopIsNearTheOracleOnACadPartAndAScan) {
+  PSM_REQUIRE_DATA();
+  struct Case {
+    const char* mesh;
+    double level;
+  };
+  for (const Case c : {Case{"fandisk", 0.3}, Case{"bunny_small", 0.1}}) {
+    const psm::io::MeshData d =
+        psm::io::read_mesh((psm::test::data_dir() / (std::string(c.mesh) + ".ply")).string());
+    Noisy n;
+    n.clean = psm::build_mesh(d.x, d.y, d.z, d.triangles);
+    const std::size_t nv = n.clean.num_vertices();
+    n.x.resize(nv), n.y.resize(nv), n.z.resize(nv);
+    psm::NoiseParams np;
+    np.level = c.level;
+    n.sigma = psm::add_noise(psm::view(n.clean), np, n.x, n.y, n.z).sigma;
+    const psm::Evaluator eval(psm::view(n.clean));
+    std::vector<Real> ox(nv), oy(nv), oz(nv);
+    const auto measure = [&](const psm::SmoothParams& p, psm::SmoothStats* st = nullptr) {
+      const psm::SmoothStats s = psm::smooth(n.view(), p, ox, oy, oz);
+      if (st) *st = s;
+      psm::MeshView v = psm::view(n.clean);
+      v.x = ox, v.y = oy, v.z = oz;
+      return eval.evaluate(v, {.two_sided_hausdorff = false});
+    };
+    psm::SmoothStats st;
+    const psm::QualityReport got = measure(robust(), &st);
+    double best_ne = 1e9, best_ev = 1e9;
+    for (int k = 1; k <= psm::kDefaultRobustMaxIterations; ++k) {
+      psm::SmoothParams p = robust(k);
+      p.stop = psm::StopRule::none;
+      const psm::QualityReport r = measure(p);
+      best_ne = std::min(best_ne, r.normal_error_deg), best_ev = std::min(best_ev, r.ev_rel);
+    }
+    psm::SmoothParams ratio = robust();
+    ratio.stop = psm::StopRule::back_ratio;
+    psm::SmoothStats sr;
+    const psm::QualityReport old = measure(ratio, &sr);
+    std::printf("[ %s %.1f e ] risk stop at %d: %.2f deg / %.4f e; best %.2f / %.4f; ratio rule "
+                "at %d: %.2f / %.4f\n", c.mesh, c.level, st.iterations_run, got.normal_error_deg,
+                got.ev_rel, best_ne, best_ev, sr.iterations_run, old.normal_error_deg, old.ev_rel);
+    EXPECT_LE(got.normal_error_deg, 1.05 * best_ne) << c.mesh;
+    EXPECT_LE(got.ev_rel, 1.05 * best_ev) << c.mesh;
+    EXPECT_LT(got.normal_error_deg, old.normal_error_deg) << c.mesh;
+  }
 }
 
 }  // namespace
