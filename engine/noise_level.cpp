@@ -3,6 +3,7 @@
 
 #include "engine/detail/random.hpp"
 #include "engine/detail/vertex_normal.hpp"
+#include "engine/smoother.hpp"  // detail::check_view
 #include "engine/types.hpp"
 
 #include <tbb/blocked_range.h>
@@ -38,13 +39,8 @@ double median_abs(std::vector<double>& v) {
 }  // namespace
 
 double estimate_noise_sigma(const MeshView& m) {
+  detail::check_view("estimate_noise_sigma", m);
   const Index n = m.num_vertices();
-  if (m.y.size() != std::size_t(n) || m.z.size() != std::size_t(n) ||
-      m.vv_offsets.size() != std::size_t(n) + 1 || m.vf_offsets.size() != std::size_t(n) + 1 ||
-      m.vertex_flags.size() != std::size_t(n))
-    throw InvalidInput("estimate_noise_sigma: mesh view is inconsistent (x " + std::to_string(n) +
-                       ", vv_offsets " + std::to_string(m.vv_offsets.size()) + ", vf_offsets " +
-                       std::to_string(m.vf_offsets.size()) + "); build it with build_mesh()");
   if (n == 0 || m.num_faces() == 0) return 0;
   // Unit normals (zero where there is none) and which vertices qualify.
   std::vector<double> nrm(3 * std::size_t(n));

@@ -465,11 +465,7 @@ SmoothStats smooth_impl(const MeshView& mesh, const SmoothParams& params, Span<R
   };
   for (int k = 0; k < n; ++k) {
     if (params.cancel && params.cancel()) {
-      if (cx.data() != out_x.data()) {  // leave the last completed iteration in out
-        std::copy(cx.begin(), cx.end(), out_x.begin());
-        std::copy(cy.begin(), cy.end(), out_y.begin());
-        std::copy(cz.begin(), cz.end(), out_z.begin());
-      }
+      result_in(cx, cy, cz);  // leave the last completed iteration in out
       throw Cancelled();
     }
     const bool to_out = ((n - k) % 2) == 1;  // the remaining count decides the parity

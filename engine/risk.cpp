@@ -4,6 +4,7 @@
 #include "engine/detail/psm_robust_kernels.hpp"
 #include "engine/detail/random.hpp"
 #include "engine/detail/vertex_normal.hpp"
+#include "engine/smoother.hpp"  // detail::check_view
 
 #include <tbb/parallel_for.h>
 
@@ -38,10 +39,8 @@ RiskTracker::RiskTracker(const MeshView& input, double sigma) : mesh_(input), si
   if (!(sigma >= 0) || !std::isfinite(sigma))
     throw InvalidInput("RiskTracker: sigma is " + std::to_string(sigma) +
                        "; expected a finite value >= 0 (mesh units)");
+  detail::check_view("RiskTracker", input);
   const Index n = input.num_vertices();
-  if (input.y.size() != std::size_t(n) || input.z.size() != std::size_t(n) ||
-      input.vf_offsets.size() != std::size_t(n) + 1 || input.vv_offsets.size() != std::size_t(n) + 1)
-    throw InvalidInput("RiskTracker: mesh view is inconsistent; build it with build_mesh()");
   normal_.assign(3 * std::size_t(n), 0.0f);
   probe_.assign(3 * std::size_t(n), Real(0));
   front_.assign(3 * std::size_t(n), Real(0));

@@ -15,8 +15,10 @@
 // Jacobian of k iterations with each step's weights held fixed: a robust step is y <- B W y
 // (W its normalised eq. 13 weights, B = I - back_step (W - I) its back step), so J_k p is the
 // probe pushed through the same linear maps, two sparse products per iteration with the weights
-// the step has already computed. (Measured on the nine meshes of the experiment: within a few
-// per cent of the divergence of the nonlinear step by finite differences.)
+// the step has already computed. (Against a finite-difference divergence of the nonlinear step
+// on the 27 noisy meshes of the experiment: median difference 2% at iteration 5, 6% at 40, at
+// most 22%; at most 0.05 sigma^2 on R_k. Weights that follow the positions are what it leaves
+// out.)
 
 #include "engine/mesh.hpp"
 #include "engine/psm.hpp"

@@ -248,6 +248,15 @@ TEST(Risk, KnownSigmaOverridesTheEstimateAndZeroKeepsTheInput) {
   EXPECT_TRUE(ox == n.x && oy == n.y && oz == n.z);
 }
 
+// Both refuse a view whose arrays do not fit together (the shared check of the smoothers).
+TEST(NoiseLevel, InconsistentViewIsAClearError) {
+  const Noisy n = noisy(shapes::icosphere(2), 0.2);
+  psm::MeshView v = n.view();
+  v.vertex_flags = v.vertex_flags.subspan(1);
+  EXPECT_THROW(psm::estimate_noise_sigma(v), psm::InvalidInput);
+  EXPECT_THROW(psm::RiskTracker(v, n.sigma), psm::InvalidInput);
+}
+
 TEST(Risk, RejectsBadArguments) {
   const Noisy n = noisy(shapes::icosphere(2), 0.2);
   EXPECT_THROW(psm::RiskTracker(n.view(), -1.0), psm::InvalidInput);
