@@ -4,6 +4,7 @@
 #include "engine/laplacian.hpp"
 #include "engine/mcf.hpp"
 #include "engine/nim.hpp"
+#include "engine/normal_filter.hpp"
 #include "engine/psm.hpp"
 
 #include <tbb/global_control.h>
@@ -35,7 +36,8 @@ struct Opts {
   // psm variant robust
   std::optional<double> lambda_factor, back_step, stop_ratio, noise_sigma;
   std::string stop = "risk";
-  std::optional<int> mollify;
+  std::optional<int> mollify, normal_filter_max;
+  std::optional<double> normal_sigma_s;
   // baselines
   std::optional<double> step, mu, hc_alpha, hc_beta, sigma_c_rel, sigma_s_rel, sigma_f_rel,
       sigma_g_rel, dt_rel;
@@ -96,6 +98,8 @@ void run(const Opts& o) {
                                  : StopRule::risk;
     if (o.stop_ratio) p.stop_ratio = *o.stop_ratio;
     p.noise_sigma = o.noise_sigma;
+    if (o.normal_filter_max) p.normal_filter_max = *o.normal_filter_max;
+    if (o.normal_sigma_s) p.normal_sigma_s = *o.normal_sigma_s;
     if (o.tau_rel) p.tau_rel = *o.tau_rel;
     if (o.lambda_rel) p.lambda_rel = *o.lambda_rel;
     p.tau = o.tau;
@@ -112,7 +116,7 @@ void run(const Opts& o) {
               {"fixed_vertices", s.fixed_vertices}, {"unusable", s.unusable}});
     if (p.variant == Variant::robust)
       j.update({{"stopped", s.stopped}, {"last_lambda", s.last_lambda}, {"stop", o.stop},
-                {"noise_sigma", s.noise_sigma}});
+                {"noise_sigma", s.noise_sigma}, {"normal_iterations", s.normal_iterations}});
   } else {
     BaselineStats s;
     if (o.method == "laplacian") {
@@ -144,6 +148,13 @@ void run(const Opts& o) {
       if (o.sigma_f_rel) p.sigma_f_rel = *o.sigma_f_rel;
       if (o.sigma_g_rel) p.sigma_g_rel = *o.sigma_g_rel;
       s = nim_smooth(v, p, ox, oy, oz);
+    } else if (o.method == "normal-filter") {
+      NormalFilterParams p;
+      p.boundary = o.boundary == "free" ? Boundary::free : Boundary::fixed;
+      p.normal_iterations = o.iterations.value_or(kDefaultNormalIterations);
+      p.progress = progress_printer(p.normal_iterations, o.quiet);
+      if (o.normal_sigma_s) p.sigma_s = *o.normal_sigma_s;
+      s = normal_filter_smooth(v, p, ox, oy, oz);
     } else if (o.method == "mcf") {
       McfParams p;
       set_control(p, o, o.iterations.value_or(McfParams{}.iterations));
@@ -175,7 +186,8 @@ void add_smooth(CLI::App& app) {
   sub->add_option("-o,--output", o->output, "Mesh file to write (format from its extension)")
       ->required();
   sub->add_option("--method", o->method, "Smoother")
-      ->check(CLI::IsMember({"psm", "laplacian", "taubin", "hc", "bilateral", "nim", "mcf"}))
+      ->check(CLI::IsMember(
+          {"psm", "laplacian", "taubin", "hc", "bilateral", "nim", "mcf", "normal-filter"}))
       ->capture_default_str();
   const std::string defaults =
       "Iterations (default: psm paper " + std::to_string(kDefaultIterations) +
@@ -184,7 +196,7 @@ void add_smooth(CLI::App& app) {
       std::to_string(TaubinParams{}.iterations) + ", hc " + std::to_string(HcParams{}.iterations) +
       ", bilateral " + std::to_string(BilateralParams{}.iterations) + ", nim " +
       std::to_string(NimParams{}.iterations) + ", mcf " + std::to_string(McfParams{}.iterations) +
-      ")";
+      ", normal-filter " + std::to_string(kDefaultNormalIterations) + " normal iterations)";
   sub->add_option("-n,--iterations", o->iterations, defaults);
   auto* tr = sub->add_option("--tau-rel", o->tau_rel, "psm: tau in mean edge lengths^2 (0.5)");
   auto* ta = sub->add_option("--tau", o->tau, "psm: absolute tau (mesh units^2)");
@@ -224,6 +236,15 @@ void add_smooth(CLI::App& app) {
                   "normals in mesh units (default: estimated from the input; `psm info` "
                   "prints the estimate)")
       ->check(CLI::NonNegativeNumber);
+  sub->add_option("--normal-filter", o->normal_filter_max,
+                  "psm robust, --stop risk: most normal iterations of the normal-filtering "
+                  "stage after the stop (the risk estimate chooses how many), 0..200, 0: off (" +
+                      std::to_string(kDefaultNormalFilterMax) + ")")
+      ->check(CLI::Range(0, 200));
+  sub->add_option("--normal-sigma-s", o->normal_sigma_s,
+                  "psm robust's normal-filtering stage and --method normal-filter: range scale "
+                  "on face-normal differences, > 0 (" + fmt_num(kDefaultNormalSigmaS) + ")")
+      ->check(CLI::PositiveNumber);
   sub->add_option("--kernel", o->kernel, "psm: heat exp(-Q/4tau) or paper exp(-Q^2/4tau)")
       ->check(CLI::IsMember({"heat", "paper"}))
       ->capture_default_str();

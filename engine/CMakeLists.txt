@@ -10,6 +10,7 @@ add_library(psm_engine
   noise.cpp
   noise_level.cpp
   risk.cpp
+  normal_filter.cpp
   triangle_locator.cpp
   smoother.cpp
   laplacian.cpp

@@ -27,6 +27,7 @@
 #include "engine/detail/psm_kernels.hpp"
 #include "engine/detail/psm_robust_kernels.hpp"
 #include "engine/noise_level.hpp"
+#include "engine/normal_filter.hpp"
 #include "engine/risk.hpp"
 #include "engine/smoother.hpp"  // detail::check_view, detail::check_outputs (shared checks)
 
@@ -376,6 +377,12 @@ void check_smooth_args(const char* who, const MeshView& mesh, const SmoothParams
                          num(p.stop_ratio));
     if (p.stop != StopRule::risk && p.stop != StopRule::back_ratio && p.stop != StopRule::none)
       throw InvalidInput(std::string(who) + ": unknown stop rule " + std::to_string(int(p.stop)));
+    if (!(p.normal_filter_max >= 0 && p.normal_filter_max <= 200))
+      throw InvalidInput(std::string(who) + ": normal_filter_max must be in [0, 200], got " +
+                         std::to_string(p.normal_filter_max));
+    if (!(p.normal_sigma_s > 0) || !std::isfinite(p.normal_sigma_s))
+      throw InvalidInput(std::string(who) + ": normal_sigma_s must be > 0 and finite, got " +
+                         num(p.normal_sigma_s));
     if (p.noise_sigma && !(*p.noise_sigma >= 0 && std::isfinite(*p.noise_sigma)))
       throw InvalidInput(std::string(who) + ": noise_sigma must be >= 0 and finite, got " +
                          num(*p.noise_sigma));
@@ -479,6 +486,7 @@ SmoothStats smooth_impl(const MeshView& mesh, const SmoothParams& params, Span<R
       const double r = risk->advance(ws, sp.back_step, tx, ty, tz);
       if (!(r <= last_risk)) {  // worse than the iterate before (or not a number): that one
         st.stopped = true;
+        risk->undo_last();
         result_in(cx, cy, cz);
         if (params.progress) params.progress(k + 1, elapsed());
         break;
@@ -494,6 +502,10 @@ SmoothStats smooth_impl(const MeshView& mesh, const SmoothParams& params, Span<R
       result_in(cx, cy, cz);  // stopped with the result perhaps in scratch
       break;
     }
+  }
+  if (risk && params.normal_filter_max > 0 && st.noise_sigma > 0 && st.iterations_run > 0) {
+    ws = StepWorkspace{};  // the iteration's buffers are done with: the stage reuses the memory
+    st.normal_iterations = normal_filter_stage(mesh, params, *risk, last_risk, out_x, out_y, out_z);
   }
   st.max_displacement = max_displacement(mesh.x, mesh.y, mesh.z, out_x, out_y, out_z, parallel);
   st.seconds = elapsed();

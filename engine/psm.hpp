@@ -65,6 +65,15 @@ inline constexpr double kDefaultLambdaFactor = 1.4;       ///< Variant::robust: 
 inline constexpr double kDefaultBackStep = 0.9;           ///< Variant::robust: Taubin mu magnitude
 inline constexpr int kDefaultMollify = 0;                 ///< Variant::robust: umbrella steps
 inline constexpr double kDefaultStopRatio = 0.9;   ///< Variant::robust: stop threshold
+/// Variant::robust: most normal iterations of its normal-filtering stage (see SmoothParams).
+inline constexpr int kDefaultNormalFilterMax = 40;
+/// Normal filtering (normal_filter.hpp), dimensionless range scale: about 11 degrees between
+/// neighbouring face normals. Lowest mean normal error over the meshes and noise levels of
+/// docs/QUALITY.md among 0.15, 0.2, 0.25, 0.3 with the risk-chosen count (research probe; the
+/// experiment's row robust shows the result).
+inline constexpr double kDefaultNormalSigmaS = 0.2;
+/// Normal filtering: vertex iterations fitting the positions to the filtered normals.
+inline constexpr int kDefaultVertexIterations = 10;
 inline constexpr int kDefaultRobustMaxIterations = 40;    ///< Variant::robust: `iterations` cap
 
 /// How Variant::robust decides when to stop (SmoothParams::stop); `iterations` is then a maximum.
@@ -151,6 +160,21 @@ struct SmoothParams {
   /// low noise on coarse scans (stops late) and on CAD at high noise (early), which is why
   /// StopRule::risk is the default. Dimensionless, in [0, 1]; 0: off (always `iterations`).
   double stop_ratio = kDefaultStopRatio;
+  /// StopRule::risk: after the iteration stops, a normal-filtering stage (normal_filter.hpp:
+  /// face normals of the result filtered bilaterally, the vertices fitted to them by
+  /// kDefaultVertexIterations fit iterations), its count of normal iterations chosen by the same
+  /// risk estimate: the counts 1, 2, 3, 5, 8, 12, 20, 30, 40 (up to this maximum) are tried in
+  /// turn and the last one before the risk rises is kept, 0 (no stage) if the first already
+  /// raises it. Why: PSM's smoothing is isotropic within a face's surroundings, so on CAD parts
+  /// it leaves normal noise on the flat faces next to sharp edges that the range weight of a
+  /// normal filter removes (fandisk at 0.3 e: 4.43 -> 2.3 degrees in docs/QUALITY.md), while on
+  /// scans the filter would flatten fine detail, which the risk sees and declines. The stage's
+  /// divergence is the tracker's probe pushed through it by a finite difference (one more run of
+  /// the stage on the result perturbed by 0.05 sigma along the probe). In [0, 200]; 0: off. Other
+  /// stop rules run no stage.
+  int normal_filter_max = kDefaultNormalFilterMax;
+  /// The stage's range scale on normal differences (NormalFilterParams::sigma_s); > 0, finite.
+  double normal_sigma_s = kDefaultNormalSigmaS;
   /// Memory-locality renumbering while smoothing. A renumbered run sums each ring in another
   /// order, so its result differs from a run without in the last bits (it stays independent of
   /// the thread count: the decision depends on the mesh only).
@@ -188,6 +212,9 @@ struct SmoothStats {
   /// Variant::robust with StopRule::risk: the noise level used (params.noise_sigma or the
   /// estimate), mesh units; 0 otherwise.
   double noise_sigma = 0;
+  /// Variant::robust with StopRule::risk: the normal iterations of the normal-filtering stage
+  /// (0: the stage declined, or it is off).
+  int normal_iterations = 0;
 };
 
 /// Smooths the mesh at its positions mesh.x/y/z, writing the result to out_x/out_y/out_z

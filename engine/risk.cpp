@@ -44,6 +44,7 @@ RiskTracker::RiskTracker(const MeshView& input, double sigma) : mesh_(input), si
   normal_.assign(3 * std::size_t(n), 0.0f);
   probe_.assign(3 * std::size_t(n), Real(0));
   front_.assign(3 * std::size_t(n), Real(0));
+  previous_.assign(3 * std::size_t(n), Real(0));
   sign_.assign(n, 0.0f);
   const detail::VertexRandom rng(kProbeSeed);
   tbb::parallel_for(Index(0), n, [&](Index i) {
@@ -82,12 +83,14 @@ double RiskTracker::advance(StepWorkspace& ws, double back_step, Span<const Real
   if (n == 0) return initial_risk();
   // J_k p = B W J_{k-1} p: the forward map is the back-step kernel with factor +1
   // (v + (W v - v) = W v, the weights summing to 1), then the back step itself.
-  Real* px = probe_.data();
+  // The new probe goes into previous_, then the two swap: previous_ keeps J_{k-1} p.
+  const Real* ox = probe_.data();
+  Real* px = previous_.data();
   Real* fx = front_.data();
-  const detail::Coords p{px, px + n, px + 2 * std::size_t(n)};
+  const detail::Coords o{ox, ox + n, ox + 2 * std::size_t(n)};
   const detail::Coords f{fx, fx + n, fx + 2 * std::size_t(n)};
   tbb::parallel_for(tbb::blocked_range<Index>(0, n, kChunk), [&](const tbb::blocked_range<Index>& r) {
-    detail::back_step_range(mesh_, 1.0f, w, p, r.begin(), r.end(), fx, fx + n,
+    detail::back_step_range(mesh_, 1.0f, w, o, r.begin(), r.end(), fx, fx + n,
                             fx + 2 * std::size_t(n));
   });
   if (back_step > 0)
@@ -97,8 +100,29 @@ double RiskTracker::advance(StepWorkspace& ws, double back_step, Span<const Real
                                                 r.end(), px, px + n, px + 2 * std::size_t(n));
                       });
   else
-    std::copy(front_.begin(), front_.end(), probe_.begin());
-  // sum_i (n_i . (y_k,i - y_i))^2 and p . J_k p, in double over fixed chunks, in one pass.
+    std::copy(front_.begin(), front_.end(), previous_.begin());
+  probe_.swap(previous_);
+  can_undo_ = true;
+  return risk(x, y, z, probe_);
+}
+
+void RiskTracker::undo_last() {
+  if (!can_undo_) throw InvalidInput("RiskTracker::undo_last: no advance() to take back");
+  probe_.swap(previous_);
+  can_undo_ = false;
+}
+
+double RiskTracker::risk(Span<const Real> x, Span<const Real> y, Span<const Real> z,
+                         Span<const Real> jp) const {
+  const Index n = mesh_.num_vertices();
+  if (x.size() != std::size_t(n) || y.size() != std::size_t(n) || z.size() != std::size_t(n) ||
+      jp.size() != 3 * std::size_t(n))
+    throw InvalidInput("RiskTracker::risk: the output has " + std::to_string(x.size()) +
+                       " vertices and the probe " + std::to_string(jp.size()) +
+                       " entries; expected " + std::to_string(n) + " and 3 x that");
+  if (n == 0) return initial_risk();
+  const Real* px = jp.data();
+  // sum_i (n_i . (y_k,i - y_i))^2 and p . J p, in double over fixed chunks, in one pass.
   const auto [res, div] = chunked_sums(n, [&](Index b, Index e) {
     double r = 0, d = 0;
     for (Index i = b; i < e; ++i) {

@@ -29,7 +29,7 @@
 namespace psm {
 
 /// Tracks R_k along one run of Variant::robust (psm_step after psm_step on the same mesh).
-/// Holds about 40 bytes per vertex. A partition of a distributed mesh can run it on its local
+/// Holds about 52 bytes per vertex. A partition of a distributed mesh can run it on its local
 /// mesh; the sums are then local (add them across partitions for the global risk).
 class RiskTracker {
 public:
@@ -51,12 +51,29 @@ public:
   double advance(StepWorkspace& ws, double back_step, Span<const Real> x, Span<const Real> y,
                  Span<const Real> z);
 
+  /// Takes the last advance() back (once): the probe returns to J_{k-1} p, for a caller that
+  /// returns the iterate before the step whose risk rose. \throws InvalidInput if there is no
+  /// advance() to take back.
+  void undo_last();
+
+  /// J_k p after the steps so far (SoA: x of all vertices, then y, then z; 3 #V). A stage that
+  /// follows the iteration (e.g. normal filtering) extends the divergence by pushing this
+  /// through its own Jacobian, e.g. by a finite difference, and hands the result to risk().
+  Span<const Real> probe() const { return probe_; }
+  /// R of the output x, y, z of any map of the input whose Jacobian applied to the probe p is
+  /// `jp` (SoA, 3 #V): the same estimate advance() returns, for a stage after the iteration.
+  /// \throws InvalidInput if the sizes differ.
+  double risk(Span<const Real> x, Span<const Real> y, Span<const Real> z,
+              Span<const Real> jp) const;
+
 private:
   MeshView mesh_;
   double sigma_ = 0;
   std::vector<float> normal_;  // 3 #V, unit (zero where there is none)
   std::vector<Real> probe_;    // 3 #V: J_k p, p_i = +-1 along n_i at k = 0
   std::vector<Real> front_;    // 3 #V: W J_{k-1} p (before the back step)
+  std::vector<Real> previous_; // 3 #V: J_{k-1} p (for undo_last)
+  bool can_undo_ = false;
   std::vector<float> sign_;    // #V: p_i (0: no normal)
   Index probed_ = 0;           // vertices with p_i != 0
 };

@@ -25,6 +25,7 @@ psm_test_executable(psm_engine_tests
   mcf_test.cpp
   reorder_test.cpp
   risk_test.cpp
+  normal_filter_test.cpp
 )
 
 # The quality experiment in small (bench/quality: its method table and driver, compiled in).

@@ -216,6 +216,7 @@ TEST(PsmRobust, AutoStopTruncates) {
     psm::SmoothStats st;
     SmoothParams p0 = robust();
     p0.stop = rule;
+    p0.normal_filter_max = 0;  // the stop alone (the stage after it: normal_filter_test.cpp)
     const Pos stopped = run(m, p0, &st);
     ASSERT_TRUE(st.stopped) << int(rule);
     ASSERT_GT(st.iterations_run, 1) << int(rule);

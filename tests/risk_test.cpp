@@ -200,7 +200,9 @@ TEST(Risk, StopReturnsTheIterateBeforeTheFirstRise) {
   const Noisy n = noisy(shapes::icosphere(4), 0.2);
   const psm::MeshView in = n.view();
   std::vector<Real> ox(n.x.size()), oy(ox.size()), oz(ox.size());
-  const psm::SmoothStats st = psm::smooth(in, robust(), ox, oy, oz);
+  psm::SmoothParams stop_only = robust();
+  stop_only.normal_filter_max = 0;  // the stop alone (the stage after it: normal_filter_test.cpp)
+  const psm::SmoothStats st = psm::smooth(in, stop_only, ox, oy, oz);
   ASSERT_TRUE(st.stopped);
   const int k = st.iterations_run;
   ASSERT_GT(k, 0);
@@ -305,7 +307,9 @@ TEST(RiskRealData, StopIsNearTheOracleOnACadPartAndAScan) {
       return eval.evaluate(v, {.two_sided_hausdorff = false});
     };
     psm::SmoothStats st;
-    const psm::QualityReport got = measure(robust(), &st);
+    psm::SmoothParams stop_only = robust();
+    stop_only.normal_filter_max = 0;  // the stop alone; the stage: normal_filter_test.cpp
+    const psm::QualityReport got = measure(stop_only, &st);
     double best_ne = 1e9, best_ev = 1e9;
     for (int k = 1; k <= psm::kDefaultRobustMaxIterations; ++k) {
       psm::SmoothParams p = robust(k);

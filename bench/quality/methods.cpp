@@ -14,6 +14,7 @@
 #include "engine/laplacian.hpp"
 #include "engine/mcf.hpp"
 #include "engine/nim.hpp"
+#include "engine/normal_filter.hpp"
 #include "engine/noise_level.hpp"
 #include "engine/psm.hpp"
 #include "engine/risk.hpp"
@@ -75,17 +76,27 @@ Variant psm_entry(std::string name, std::string description, const SmoothParams&
       risk.emplace(m, params.noise_sigma ? *params.noise_sigma : estimate_noise_sigma(m));
       last = risk->initial_risk();
     }
+    // With the normal-filtering stage, smooth() with a maximum of k returns iterate k through
+    // the stage: `staged` holds that.
+    const bool stage = risk && params.normal_filter_max > 0;
+    Xyz staged(m.num_vertices());
     for (int k = 1; k <= n; ++k) {
       const StepStats s = psm_step(m, sp, params.pinned, a.x, a.y, a.z, b.x, b.y, b.z, ws);
       if (risk) {
         const double r = risk->advance(ws, sp.back_step, b.x, b.y, b.z);
         if (!(r <= last)) {
-          for (int q = k; q <= n; ++q) emit(q, a.pos());
+          for (int q = k; q <= n; ++q) emit(q, stage ? staged.pos() : a.pos());
           break;
         }
         last = r;
       }
       std::swap(a, b);
+      if (stage) {
+        staged = a;
+        normal_filter_stage(m, params, *risk, last, staged.x, staged.y, staged.z);
+        emit(k, staged.pos());
+        continue;
+      }
       emit(k, a.pos());
       // Automatic stop (Variant::robust): smooth() with a maximum of k' > k iterations returns
       // these positions, so the rest of the curve is flat.
@@ -191,7 +202,11 @@ std::vector<Variant> robust_entries() {
            (p.lambda_factor > 0 ? fmt(p.lambda_factor) + " x median |k|"
                                 : "fixed, lambda_rel " + fmt(p.lambda_rel)) +
            ", back step " + fmt(p.back_step) + ", mollify " + std::to_string(p.mollify) + ", " +
-           stop + " (max n " + std::to_string(p.iterations) + ")";
+           stop + " (max n " + std::to_string(p.iterations) + ")" +
+           (p.stop == StopRule::risk && p.normal_filter_max > 0
+                ? ", normal filter sigma_s " + fmt(p.normal_sigma_s) + " (risk-chosen count, max " +
+                      std::to_string(p.normal_filter_max) + ")"
+                : ", no normal filter");
   };
   const auto add = [&](const std::string& name, SmoothParams p) {
     t.push_back(psm_entry(name, describe(p), p));
@@ -206,6 +221,9 @@ std::vector<Variant> robust_entries() {
   a = r;
   a.mollify = r.mollify > 0 ? 0 : 1;
   add(r.mollify > 0 ? "robust-no-mollify" : "robust+mollify1", a);
+  a = r;
+  a.normal_filter_max = 0;
+  add("robust-no-normal-filter", a);
   a = r;
   a.stop = StopRule::none;
   add("robust-no-stop", a);
@@ -300,6 +318,35 @@ std::vector<Variant> main_table() {
                         p.iterations = n, p.progress = pr;
                         bilateral_smooth(start, p, o.x, o.y, o.z);
                       }));
+  // Normal filtering alone (the stage of variant robust run on the noisy input, no PSM): the
+  // axis is the count of normal iterations, each point fitted from the input.
+  {
+    Variant v{"normal-filter", "default",
+              "bilateral filter of face normals, sigma_s " + fmt(kDefaultNormalSigmaS) + ", then " +
+                  std::to_string(kDefaultVertexIterations) + " vertex fit iterations",
+              kDefaultNormalIterations, "normal iterations", {}, {}};
+    v.run = [](const MeshView& m, int n, const Emit& emit) {
+      NormalFilter nf(m, m.x, m.y, m.z, kDefaultNormalSigmaS);
+      Xyz out(m.num_vertices()), t(m.num_vertices());
+      const std::vector<std::uint8_t> keep = [&] {
+        std::vector<std::uint8_t> k(m.num_vertices(), 0);
+        for (Index i = 0; i < m.num_vertices(); ++i)
+          k[i] = (m.vertex_flags[i] & (kIsolated | kBoundary)) != 0;
+        return k;
+      }();
+      for (int k = 1; k <= n; ++k) {
+        nf.filter(1);
+        nf.fit(kDefaultVertexIterations, keep, m.x, m.y, m.z, out.x, out.y, out.z, t.x, t.y, t.z);
+        emit(k, out.pos());
+      }
+    };
+    v.direct = [](const MeshView& m, int n, Span<Real> x, Span<Real> y, Span<Real> z) {
+      NormalFilterParams p;
+      p.normal_iterations = n;
+      normal_filter_smooth(m, p, x, y, z);
+    };
+    t.push_back(std::move(v));
+  }
   // Non-iterative: the axis is sigma_f = sigma_g = 0.1 i e (i = 10: the SPEC 4 default 1.0 e).
   t.push_back(swept("nim", "default", "one pass, sigma_g = sigma_f, mollified normals",
                     "sigma_f = sigma_g = 0.1 i e", 10,

@@ -148,7 +148,7 @@ def summary(R):
             if not psm:
                 continue
             base = [(R.label(m, v), R.curves[(mesh, level, m, v)]) for m, v in R.variants()
-                    if m != "psm" and (mesh, level, m, v) in R.curves]
+                    if m not in NOT_VERTEX_BASED and (mesh, level, m, v) in R.curves]
             be = min((best(c, 0) + (n,) for n, c in base))
             bn = min((best(c, 1) + (n,) for n, c in base))
             pe, pn = best(psm, 0), best(psm, 1)
@@ -165,6 +165,11 @@ def summary(R):
     out += ["A ratio above 1: PSM at its default count beats the best baseline even with the"
             " baseline's iteration chosen by the oracle.", ""]
     return out
+
+
+# Methods that are not baselines of the vertex-based comparison (issue 8's target is the best
+# vertex-based method; normal filtering is the higher reference, compared on its own).
+NOT_VERTEX_BASED = ("psm", "normal-filter")
 
 
 def stop_iteration(curve, n):
@@ -188,16 +193,21 @@ def robust_section(R):
            "`Variant::robust` (engine/psm.hpp, `psm smooth --variant robust`) is the paper's"
            " iteration plus a data-driven lambda (re-estimated every iteration from the median"
            " |k| of the current mesh), a Taubin-style back step with the iteration's own"
-           " anisotropic weights, optionally curvature on a mollified copy, and an automatic stop"
+           " anisotropic weights, optionally curvature on a mollified copy, an automatic stop"
            " at the minimum of Stein's unbiased risk estimate of the error along the normals"
            " (engine/risk.hpp; the noise level estimated from the input, engine/noise_level.hpp;"
-           " the iterate before the first rise is returned). Its default n is a maximum; the"
-           " curve is flat after the stop. `robust,stop=ratio` is the stop rule before it (the"
+           " the iterate before the first rise is returned), then a normal-filtering stage"
+           " (engine/normal_filter.hpp: bilateral filtering of the face normals, the vertices"
+           " fitted to them) whose count of normal iterations the same risk estimate chooses,"
+           " 0 when filtering would raise it (most scans). Its default n is a maximum; the"
+           " curve is flat after the stop; each point of the curve is smooth() with that"
+           " maximum, stage included. `robust,stop=ratio` is the stop rule before it (the"
            " back step's ratio, StopRule::back_ratio). It is the default of `psm smooth`;"
            " `psm default` in the sections above and below is the paper's method"
            " (`--variant paper`, `SmoothParams{}`). Variants:", ""]
     out += table(["variant", "parameters"], [(v, desc[("psm", v)]) for v in rob])
     wins_all = [0, 0]
+    nf_cells = [0, 0]
     losses = []
     for level in R.levels:
         rows = []
@@ -208,13 +218,21 @@ def robust_section(R):
             if l != level or not c or not p:
                 continue
             base = [(R.label(m, v), R.curves[(mesh, level, m, v)]) for m, v in R.variants()
-                    if m != "psm" and (mesh, level, m, v) in R.curves]
+                    if m not in NOT_VERTEX_BASED and (mesh, level, m, v) in R.curves]
             n = R.default_n[("psm", "robust")]
             k = stop_iteration(c, n)
             pe, pn = best(c, 0), best(c, 1)
             row = [mesh, f"{ev(p[psm_n][0])} / {deg(p[psm_n][1])}",
                    f"{ev(c[n][0])} / {deg(c[n][1])} *{k}*",
                    f"{ev(pe[0])} *{pe[1]}* / {deg(pn[0])} *{pn[1]}*"]
+            nf = R.curves.get((mesh, level, "normal-filter", "default"))
+            if nf:
+                fe, fn = best(nf, 0), best(nf, 1)
+                nf_cells[1] += 2
+                nf_cells[0] += (c[n][0] <= fe[0]) + (c[n][1] <= fn[0])
+                row.append(f"{ev(fe[0])} *{fe[1]}* / {deg(fn[0])} *{fn[1]}*")
+            else:
+                row.append("-")
             if base:
                 be = min((best(b, 0) + (nm,) for nm, b in base))
                 bn = min((best(b, 1) + (nm,) for nm, b in base))
@@ -232,8 +250,8 @@ def robust_section(R):
             rows.append(row)
         out += [f"### Noise {level} e", ""]
         out += table(["mesh", f"paper default, n = {psm_n}", "robust, automatic stop *at n*",
-                      "robust best (oracle)", "best baseline (oracle)",
-                      "baseline / robust ratio"], rows)
+                      "robust best (oracle)", "normal filter alone (oracle)",
+                      "best vertex-based baseline (oracle)", "baseline / robust ratio"], rows)
         wins_all[0] += wins[0] + wins[1]
         out += [f"At {level} e robust at its automatic stop is at least as good as the best"
                 f" baseline at the baseline's best iteration in {wins[0]} of {len(rows)} meshes"
@@ -263,6 +281,11 @@ def robust_section(R):
                 f" iteration in {wins_all[0]} of {wins_all[1]} (mesh, level, metric) cells."
                 + (" Where it is not (best baseline / robust): " + "; ".join(losses) + "."
                    if losses else ""), ""]
+    if nf_cells[1]:
+        out += [f"Against normal filtering alone (`normal-filter`: the stage of robust run on the"
+                f" noisy input, no PSM, at its oracle count of normal iterations), robust at its"
+                f" automatic stop is at least as good in {nf_cells[0]} of {nf_cells[1]} cells.",
+                ""]
     return out
 
 

@@ -1,0 +1,123 @@
+#pragma once
+// Normal filtering: bilateral filtering of the face normals, then the vertices fitted to the
+// filtered normals. Variant::robust runs it after its iteration (the count of normal iterations
+// chosen by the risk estimate, psm.hpp SmoothParams::normal_filter_max); it also runs alone.
+//
+// Based on: Zheng, Fu, Au, Tai, "Bilateral normal filtering for mesh denoising" (IEEE TVCG 2011),
+// local iterative scheme; vertex update of Sun, Rosin, Martin, Langbein, "Fast and effective
+// feature-preserving mesh denoising" (IEEE TVCG 2007) in its centroid form.
+//   filter (per normal iteration, Jacobi), for face f with unit normal n_f, centroid c_f, area A_f
+//   on the input positions (fixed during the filter), over the faces g != f sharing a vertex
+//   with f:
+//     n_f' = normalize(A_f n_f + sum_g A_g exp(-|c_f - c_g|^2 / (2 sigma_c^2))
+//                                        exp(-|n_f - n_g|^2 / (2 sigma_s^2)) n_g)
+//   sigma_c: the mean distance between the centroids of such neighbouring faces (one value for
+//   the mesh); sigma_s: a dimensionless scale on normal differences (0 .. 2).
+//   fit (per vertex iteration, Jacobi), for a movable vertex v over its faces f with a nonzero
+//   filtered normal (m of them), c_f the centroid at the current positions:
+//     x_v' = x_v + (1 / m) sum_f n_f (n_f . (c_f - x_v))
+// The range weight keeps the normals of the two sides of a sharp edge apart, so the fitted
+// surface keeps the edge; smooth detail whose normals differ by less than sigma_s between
+// neighbouring faces is averaged away, which is why Variant::robust lets the risk estimate
+// choose how many normal iterations a mesh gets (none on most scans).
+//
+// Kernels are functions of explicit inputs over a face or vertex range (a partition of a
+// distributed mesh can run them unchanged, with its halo faces and vertices present).
+
+#include "engine/mesh.hpp"
+#include "engine/psm.hpp"
+#include "engine/smoother.hpp"
+#include "engine/types.hpp"
+
+#include <vector>
+
+namespace psm {
+
+// kDefaultNormalSigmaS, kDefaultVertexIterations: psm.hpp (SmoothParams uses them too).
+/// Normal iterations of normal_filter_smooth() (the stage of Variant::robust chooses its own).
+inline constexpr int kDefaultNormalIterations = 20;
+
+struct NormalFilterParams : SmootherControl {
+  /// Normal iterations (the filter above); >= 0 (0: positions unchanged).
+  int normal_iterations = kDefaultNormalIterations;
+  /// Vertex iterations fitting the positions to the filtered normals; >= 0.
+  int vertex_iterations = kDefaultVertexIterations;
+  /// Range scale on |n_f - n_g| (unit normals); > 0, finite.
+  double sigma_s = kDefaultNormalSigmaS;
+};
+
+/// The filter state over one set of input positions: face centroids and areas (fixed), sigma_c,
+/// and the current normals. About 40 bytes per face. Copyable; no global state.
+class NormalFilter {
+public:
+  /// `mesh` supplies the topology (must outlive the object); x, y, z (#V, finite) the positions
+  /// the faces are measured on. O(V + F), parallel. \throws InvalidInput on a bad sigma_s or
+  /// sizes that differ from the mesh.
+  NormalFilter(const MeshView& mesh, Span<const Real> x, Span<const Real> y, Span<const Real> z,
+               double sigma_s);
+
+  /// Runs `count` more normal iterations (>= 0).
+  void filter(int count);
+  int normal_iterations() const { return done_; }
+  double sigma_c() const { return sigma_c_; }
+  /// Unit filtered normal of face f (zero for a face of zero area whose neighbours have none).
+  const float* normal(Index f) const { return &normal_[3 * std::size_t(f)]; }
+
+  /// Fits positions to the current normals: `iterations` Jacobi vertex iterations starting from
+  /// x0, y0, z0 (#V; the positions this object was built on, or others over the same mesh),
+  /// result in ox, oy, oz; tx, ty, tz are scratch (#V). A vertex with keep[v] != 0 (keep empty
+  /// or #V) or no face stays where it is. Outputs and scratch must not overlap the inputs or
+  /// each other.
+  void fit(int iterations, Span<const std::uint8_t> keep, Span<const Real> x0,
+           Span<const Real> y0, Span<const Real> z0, Span<Real> ox, Span<Real> oy, Span<Real> oz,
+           Span<Real> tx, Span<Real> ty, Span<Real> tz) const;
+
+private:
+  MeshView mesh_;
+  double sigma_s_ = 0, sigma_c_ = 0;
+  int done_ = 0;
+  std::vector<float> centroid_, area_, normal_, next_;  // 3 #F, #F, 3 #F, 3 #F
+};
+
+class RiskTracker;
+
+/// The normal-filtering stage of Variant::robust (SmoothParams::normal_filter_max and
+/// normal_sigma_s; boundary, pinned and cancel as smooth() reads them). On entry x, y, z hold an
+/// iterate of Variant::robust, `risk` is the tracker that followed it (its probe J p is that
+/// iterate's) and `risk_in` its estimated risk; on return they hold the candidate of lowest
+/// estimated risk along the schedule 1, 2, 3, 5, 8, ... normal iterations (each followed by
+/// kDefaultVertexIterations fit iterations from the iterate), stopping at the first candidate
+/// that does not lower it; unchanged if the first does not. Returns the normal iterations kept.
+/// Each candidate's divergence: the filter run a second time on the iterate plus 0.05 sigma
+/// times the probe, by finite difference. Extra memory about 80 bytes per face and 72 per
+/// vertex, freed on return. Deterministic for any thread count.
+/// \throws Cancelled if params.cancel says so between candidates (x, y, z then hold the best
+///         candidate so far).
+int normal_filter_stage(const MeshView& mesh, const SmoothParams& params, const RiskTracker& risk,
+                        double risk_in, Span<Real> x, Span<Real> y, Span<Real> z);
+
+namespace detail {
+/// Kernel: one normal iteration for faces [fb, fe): reads the normals `in` (3 #F, interleaved),
+/// centroids (3 #F) and areas (#F), writes `out` (3 #F).
+void filter_normals_range(const MeshView& mesh, const float* centroid, const float* area,
+                          const float* in, double sigma_c, double sigma_s, Index fb, Index fe,
+                          float* out);
+/// Kernel: one vertex iteration for vertices [vb, ve): positions p (SoA), face normals (3 #F),
+/// keep mask (nullptr: none); writes o (SoA).
+void fit_vertices_range(const MeshView& mesh, const float* normal, const std::uint8_t* keep,
+                        const Real* px, const Real* py, const Real* pz, Index vb, Index ve,
+                        Real* ox, Real* oy, Real* oz);
+}  // namespace detail
+
+/// Normal filtering alone (no PSM): `normal_iterations` filter iterations on the input's face
+/// normals, then `vertex_iterations` fit iterations from the input, into out_x/y/z (#V,
+/// caller-allocated, not overlapping the input or each other). Boundary, pinned and isolated
+/// vertices follow SmootherControl. Time O((normal_iterations + vertex_iterations) (V + F)),
+/// parallel; extra memory about 40 bytes per face and 24 per vertex. Deterministic for any
+/// thread count. \throws InvalidInput before any work on bad parameters, sizes, overlap, an
+/// inconsistent view or non-finite input. \throws Cancelled (SmootherControl::cancel, polled
+/// between iterations).
+BaselineStats normal_filter_smooth(const MeshView& mesh, const NormalFilterParams& params,
+                                   Span<Real> out_x, Span<Real> out_y, Span<Real> out_z);
+
+}  // namespace psm

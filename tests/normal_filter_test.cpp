@@ -1,0 +1,358 @@
+// Normal filtering (engine/normal_filter.hpp): the filter and the fit on shapes with known
+// answers, and the stage of Variant::robust whose count the risk estimate chooses.
+#include "engine/normal_filter.hpp"
+
+#include "engine/metrics.hpp"
+#include "engine/noise.hpp"
+#include "engine/psm.hpp"
+#include "engine/risk.hpp"
+#include "io/mesh_io.hpp"
+#include "shapes.hpp"
+#include "test_support.hpp"
+
+#include <gtest/gtest.h>
+#include <tbb/global_control.h>
+
+#include <cmath>
+#include <cstdio>
+#include <vector>
+
+namespace {
+
+namespace shapes = psm::shapes;
+using psm::Index;
+using psm::Real;
+
+struct Noisy {
+  psm::Mesh clean;
+  std::vector<Real> x, y, z;
+  double sigma = 0;
+  psm::MeshView view() const {
+    psm::MeshView v = psm::view(clean);
+    v.x = x, v.y = y, v.z = z;
+    return v;
+  }
+};
+
+Noisy noisy(psm::Mesh clean, double level, std::uint64_t seed = 1) {
+  Noisy n;
+  n.clean = std::move(clean);
+  const std::size_t nv = n.clean.num_vertices();
+  n.x.resize(nv), n.y.resize(nv), n.z.resize(nv);
+  psm::NoiseParams p;
+  p.level = level, p.seed = seed;
+  n.sigma = psm::add_noise(psm::view(n.clean), p, n.x, n.y, n.z).sigma;
+  return n;
+}
+
+struct Out {
+  std::vector<Real> x, y, z;
+  explicit Out(std::size_t n) : x(n), y(n), z(n) {}
+  bool operator==(const Out& o) const { return x == o.x && y == o.y && z == o.z; }
+};
+
+psm::QualityReport measure(const Noisy& n, const Out& o) {
+  const psm::Evaluator eval(psm::view(n.clean));
+  psm::MeshView v = psm::view(n.clean);
+  v.x = o.x, v.y = o.y, v.z = o.z;
+  return eval.evaluate(v, {.two_sided_hausdorff = false});
+}
+
+psm::SmoothParams robust() {
+  psm::SmoothParams p;
+  p.variant = psm::Variant::robust;
+  p.iterations = psm::kDefaultRobustMaxIterations;
+  return p;
+}
+
+Out smooth(const psm::MeshView& m, const psm::SmoothParams& p, psm::SmoothStats* st = nullptr) {
+  Out o(m.num_vertices());
+  const psm::SmoothStats s = psm::smooth(m, p, o.x, o.y, o.z);
+  if (st) *st = s;
+  return o;
+}
+
+// ---- the filter and the fit ---------------------------------------------------------------------
+
+// The fit moves a vertex along each face normal by the offset of the face's centroid from it;
+// with the mesh's own face normals that offset is 0 (the centroid lies in the face's plane), so a
+// mesh is a fixed point of the fit whatever its shape.
+TEST(NormalFilter, AMeshIsAFixedPointOfTheFitWithItsOwnNormals) {
+  shapes::Soup s = shapes::torus(1.0, 0.35, 48, 24);
+  shapes::jitter(s, 0.02, 5);
+  const psm::Mesh m = shapes::mesh(std::move(s));
+  const psm::MeshView v = psm::view(m);
+  const psm::NormalFilter f(v, v.x, v.y, v.z, psm::kDefaultNormalSigmaS);
+  const std::size_t n = m.num_vertices();
+  Out o(n), t(n);
+  f.fit(10, {}, v.x, v.y, v.z, o.x, o.y, o.z, t.x, t.y, t.z);
+  double worst = 0;
+  for (std::size_t i = 0; i < n; ++i)
+    worst = std::max({worst, std::abs(double(o.x[i]) - v.x[i]), std::abs(double(o.y[i]) - v.y[i]),
+                      std::abs(double(o.z[i]) - v.z[i])});
+  EXPECT_LT(worst, 1e-5);  // float rounding of coordinates of size 1.35
+}
+
+// A noisy plane: the normals are filtered towards +z and the fit flattens the plane.
+TEST(NormalFilter, FlattensANoisyPlane) {
+  const Noisy n = noisy(shapes::mesh(shapes::plane(30)), 0.2);
+  psm::NormalFilterParams p;
+  p.normal_iterations = 20;
+  Out o(n.x.size());
+  const psm::BaselineStats st = psm::normal_filter_smooth(n.view(), p, o.x, o.y, o.z);
+  EXPECT_EQ(st.iterations_run, 20);
+  double before = 0, after = 0;
+  Index moving = 0;
+  for (Index i = 0; i < n.clean.num_vertices(); ++i) {
+    if (n.clean.vertex_flags[i] & psm::kBoundary) {
+      EXPECT_EQ(o.z[i], n.z[i]);  // Boundary::fixed
+      continue;
+    }
+    before += double(n.z[i]) * n.z[i], after += double(o.z[i]) * o.z[i], ++moving;
+  }
+  ASSERT_GT(moving, 0u);
+  // Measured 0.27 (the fixed boundary keeps its noise and holds its neighbours); 1 would be no
+  // smoothing at all.
+  EXPECT_LT(std::sqrt(after / moving), 0.35 * std::sqrt(before / moving));
+}
+
+// A noisy cube: the range weight keeps the faces of the two sides of each edge apart, so the
+// normal error falls far (a plain average of neighbouring normals would bend them at the edges).
+TEST(NormalFilter, KeepsTheEdgesOfACube) {
+  const Noisy n = noisy(shapes::mesh(shapes::cube(16)), 0.2);
+  psm::NormalFilterParams p;
+  Out o(n.x.size());
+  psm::normal_filter_smooth(n.view(), p, o.x, o.y, o.z);
+  Out in(n.x.size());
+  in.x = n.x, in.y = n.y, in.z = n.z;
+  const double before = measure(n, in).normal_error_deg, after = measure(n, o).normal_error_deg;
+  std::printf("[ cube 0.2 e ] normal error %.2f -> %.2f deg\n", before, after);
+  EXPECT_LT(after, 0.2 * before);
+  // Without the range weight (a huge sigma_s) the same count rounds the edges.
+  p.sigma_s = 100;
+  psm::normal_filter_smooth(n.view(), p, o.x, o.y, o.z);
+  EXPECT_GT(measure(n, o).normal_error_deg, 2 * after);
+}
+
+TEST(NormalFilter, ScalesWithTheMeshAndIgnoresTheThreadCount) {
+  shapes::Soup s = shapes::torus(1.0, 0.35, 160, 80);  // 12800 vertices: many TBB chunks
+  shapes::jitter(s, 0.01, 9);
+  const psm::Mesh m = shapes::mesh(s);
+  for (Real& c : s.x) c *= 1024;
+  for (Real& c : s.y) c *= 1024;
+  for (Real& c : s.z) c *= 1024;
+  const psm::Mesh big = shapes::mesh(std::move(s));
+  psm::NormalFilterParams p;
+  p.normal_iterations = 6;
+  Out ref(m.num_vertices()), o(m.num_vertices());
+  psm::normal_filter_smooth(psm::view(m), p, ref.x, ref.y, ref.z);
+  for (const int threads : {1, 2, 8}) {
+    tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+    psm::normal_filter_smooth(psm::view(m), p, o.x, o.y, o.z);
+    EXPECT_TRUE(o == ref) << threads << " threads";
+  }
+  psm::normal_filter_smooth(psm::view(big), p, o.x, o.y, o.z);
+  double worst = 0;
+  for (std::size_t i = 0; i < o.x.size(); ++i)
+    worst = std::max({worst, std::abs(o.x[i] / 1024.0 - ref.x[i]),
+                      std::abs(o.y[i] / 1024.0 - ref.y[i]), std::abs(o.z[i] / 1024.0 - ref.z[i])});
+  EXPECT_LT(worst, 1e-5);
+}
+
+// Zero-area faces, an isolated vertex, pinned vertices and open boundaries: handled, finite.
+TEST(NormalFilter, DegenerateInput) {
+  shapes::Soup s = shapes::plane(8);
+  shapes::jitter(s, 0.01, 2);
+  const Index a = s.add(0.5, 0.5, 0.0), b = s.add(0.5, 0.5, 0.0), c = s.add(0.5, 0.5, 0.0);
+  s.face(a, b, c);  // zero area: three coincident corners
+  const Index iso = s.add(3, 3, 3);
+  const psm::Mesh m = shapes::mesh(std::move(s));
+  std::vector<std::uint8_t> pinned(m.num_vertices(), 0);
+  pinned[40] = 1;
+  psm::NormalFilterParams p;
+  p.pinned = pinned;
+  Out o(m.num_vertices());
+  const psm::BaselineStats st = psm::normal_filter_smooth(psm::view(m), p, o.x, o.y, o.z);
+  for (std::size_t i = 0; i < o.x.size(); ++i)
+    ASSERT_TRUE(std::isfinite(o.x[i]) && std::isfinite(o.y[i]) && std::isfinite(o.z[i])) << i;
+  EXPECT_EQ(o.x[iso], m.x[iso]);
+  EXPECT_EQ(o.z[40], m.z[40]);
+  EXPECT_EQ(o.x[a], m.x[a]);  // only zero-area faces around it: no normal to fit to
+  EXPECT_GT(st.fixed_vertices, 32u);  // the grid's boundary, the pin, the isolated vertex
+}
+
+TEST(NormalFilter, BadArguments) {
+  const psm::Mesh m = shapes::mesh(shapes::icosphere(2));
+  const psm::MeshView v = psm::view(m);
+  Out o(m.num_vertices());
+  psm::NormalFilterParams p;
+  p.sigma_s = 0;
+  EXPECT_THROW(psm::normal_filter_smooth(v, p, o.x, o.y, o.z), psm::InvalidInput);
+  p = {};
+  p.normal_iterations = -1;
+  EXPECT_THROW(psm::normal_filter_smooth(v, p, o.x, o.y, o.z), psm::InvalidInput);
+  p = {};
+  p.vertex_iterations = -1;
+  EXPECT_THROW(psm::normal_filter_smooth(v, p, o.x, o.y, o.z), psm::InvalidInput);
+  psm::SmoothParams sp = robust();
+  sp.normal_filter_max = 201;
+  EXPECT_THROW(smooth(v, sp), psm::InvalidInput);
+  sp = robust();
+  sp.normal_sigma_s = -1;
+  EXPECT_THROW(smooth(v, sp), psm::InvalidInput);
+  const psm::RiskTracker risk(v, 0.01);
+  std::vector<Real> shortx(3);
+  EXPECT_THROW(psm::normal_filter_stage(v, robust(), risk, 0.0, shortx, shortx, shortx),
+               psm::InvalidInput);
+}
+
+// ---- the stage of Variant::robust ----------------------------------------------------------------
+
+// On a CAD-like shape the risk estimate takes normal iterations and the error falls far below
+// robust without the stage; the chosen count is the last one before the risk rose.
+TEST(NormalStage, TakesNormalIterationsOnACube) {
+  const Noisy n = noisy(shapes::mesh(shapes::cube(16)), 0.3);
+  psm::SmoothParams with = robust(), without = robust();
+  without.normal_filter_max = 0;
+  psm::SmoothStats sw, so;
+  const Out a = smooth(n.view(), with, &sw), b = smooth(n.view(), without, &so);
+  const psm::QualityReport ra = measure(n, a), rb = measure(n, b);
+  std::printf("[ cube 0.3 e ] robust %.2f deg / %.4f e at %d; with the stage (%d normal "
+              "iterations) %.2f / %.4f\n", rb.normal_error_deg, rb.ev_rel, so.iterations_run,
+              sw.normal_iterations, ra.normal_error_deg, ra.ev_rel);
+  EXPECT_EQ(sw.iterations_run, so.iterations_run);  // the stage comes after the same iteration
+  EXPECT_GT(sw.normal_iterations, 0);
+  EXPECT_EQ(so.normal_iterations, 0);
+  EXPECT_LT(ra.normal_error_deg, 0.7 * rb.normal_error_deg);
+  EXPECT_LT(ra.ev_rel, rb.ev_rel);
+  // A maximum at the chosen count gives the same bytes (the schedule is cut there).
+  psm::SmoothParams capped = robust();
+  capped.normal_filter_max = sw.normal_iterations;
+  psm::SmoothStats sc;
+  EXPECT_TRUE(smooth(n.view(), capped, &sc) == a);
+  EXPECT_EQ(sc.normal_iterations, sw.normal_iterations);
+}
+
+// Smooth detail finer than the filter's range scale: a sphere with bumps. Filtering would
+// flatten the bumps; the stage must not make the result worse than robust alone (by the risk's
+// accuracy: at most 3%).
+TEST(NormalStage, DoesNotFlattenSmoothDetail) {
+  shapes::Soup s = shapes::icosphere(5);
+  for (std::size_t i = 0; i < s.x.size(); ++i) {
+    const double x = s.x[i], y = s.y[i], z = s.z[i];
+    const double r = 1.0 + 0.04 * std::sin(9 * x) * std::sin(9 * y) * std::sin(9 * z);
+    s.x[i] = Real(x * r), s.y[i] = Real(y * r), s.z[i] = Real(z * r);
+  }
+  const Noisy n = noisy(shapes::mesh(std::move(s)), 0.2);
+  psm::SmoothParams without = robust();
+  without.normal_filter_max = 0;
+  psm::SmoothStats sw;
+  const psm::QualityReport ra = measure(n, smooth(n.view(), robust(), &sw)),
+                           rb = measure(n, smooth(n.view(), without));
+  std::printf("[ bumpy sphere 0.2 e ] robust %.2f deg / %.4f e; with the stage (%d normal "
+              "iterations) %.2f / %.4f\n", rb.normal_error_deg, rb.ev_rel, sw.normal_iterations,
+              ra.normal_error_deg, ra.ev_rel);
+  EXPECT_LE(ra.normal_error_deg, 1.03 * rb.normal_error_deg);
+  EXPECT_LE(ra.ev_rel, 1.03 * rb.ev_rel);
+}
+
+// The risk estimate of each candidate against the true error along the input normals (known
+// here): the candidate chosen is within 10% of the best true error over the schedule.
+TEST(NormalStage, ChoosesNearTheTrueMinimum) {
+  const Noisy n = noisy(shapes::mesh(shapes::cube(16)), 0.3);
+  const psm::MeshView in = n.view();
+  psm::SmoothParams p = robust();
+  p.normal_filter_max = 0;
+  psm::SmoothStats st;
+  const Out base = smooth(in, p, &st);
+  // The tracker as smooth() left it: replay the iterations.
+  psm::RiskTracker risk(in, st.noise_sigma);
+  const psm::StepParams sp = psm::resolve_step_params(p, psm::mean_edge_length(in));
+  psm::StepWorkspace ws;
+  Out a(n.x.size()), b(n.x.size());
+  a.x = n.x, a.y = n.y, a.z = n.z;
+  double last = risk.initial_risk();
+  for (int k = 0; k < st.iterations_run; ++k) {
+    psm::psm_step(in, sp, {}, a.x, a.y, a.z, b.x, b.y, b.z, ws);
+    last = risk.advance(ws, sp.back_step, b.x, b.y, b.z);
+    std::swap(a, b);
+  }
+  ASSERT_TRUE(a == base);
+  // True error along the normals of the input for the result of each maximum count.
+  std::vector<double> nrm(3 * n.x.size(), 0.0);
+  for (Index f = 0; f < n.clean.num_faces(); ++f) {
+    const Index* t = &n.clean.triangles[3 * f];
+    const double u[3] = {n.x[t[1]] - n.x[t[0]], n.y[t[1]] - n.y[t[0]], n.z[t[1]] - n.z[t[0]]};
+    const double w[3] = {n.x[t[2]] - n.x[t[0]], n.y[t[2]] - n.y[t[0]], n.z[t[2]] - n.z[t[0]]};
+    const double c[3] = {u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2],
+                         u[0] * w[1] - u[1] * w[0]};
+    for (int q = 0; q < 3; ++q)
+      for (int d = 0; d < 3; ++d) nrm[3 * t[q] + d] += c[d];
+  }
+  const auto truth = [&](const Out& o) {
+    double s = 0;
+    for (std::size_t i = 0; i < o.x.size(); ++i) {
+      const double* v = &nrm[3 * i];
+      const double l = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+      const double e = (v[0] * (o.x[i] - n.clean.x[i]) + v[1] * (o.y[i] - n.clean.y[i]) +
+                        v[2] * (o.z[i] - n.clean.z[i])) / l;
+      s += e * e;
+    }
+    return s / double(o.x.size());
+  };
+  double best = truth(base);
+  for (const int cap : {1, 2, 3, 5, 8, 12, 20, 30, 40}) {
+    psm::SmoothParams c = robust();
+    c.normal_filter_max = cap;
+    best = std::min(best, truth(smooth(in, c)));
+  }
+  Out chosen = a;
+  const int kept = psm::normal_filter_stage(in, robust(), risk, last, chosen.x, chosen.y, chosen.z);
+  EXPECT_TRUE(chosen == smooth(in, robust()));  // what smooth() does
+  std::printf("[ cube 0.3 e ] stage kept %d: true error %.3g sigma^2, best over the schedule "
+              "%.3g\n", kept, truth(chosen) / (n.sigma * n.sigma), best / (n.sigma * n.sigma));
+  EXPECT_LE(truth(chosen), 1.1 * best);
+}
+
+TEST(NormalStage, ThreadCountIndependent) {
+  const Noisy n = noisy(shapes::mesh(shapes::cube(40)), 0.3);  // 9602 vertices
+  const Out ref = smooth(n.view(), robust());
+  for (const int threads : {1, 2, 8}) {
+    tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+    EXPECT_TRUE(smooth(n.view(), robust()) == ref) << threads << " threads";
+  }
+}
+
+// Real CAD part and real scan (skips without ../shared/data): fandisk at 0.3 e gains far over
+// robust alone and beats the bilateral / guided normal-filtering references the issue quotes
+// (2.95 deg / 0.072 e); on bunny_small the stage declines.
+TEST(NormalStageRealData, FandiskAndBunnySmall) {
+  PSM_REQUIRE_DATA();
+  struct Case {
+    const char* mesh;
+    double level;
+  };
+  for (const Case c : {Case{"fandisk", 0.3}, Case{"bunny_small", 0.1}}) {
+    const psm::io::MeshData d =
+        psm::io::read_mesh((psm::test::data_dir() / (std::string(c.mesh) + ".ply")).string());
+    const Noisy n = noisy(psm::build_mesh(d.x, d.y, d.z, d.triangles), c.level);
+    psm::SmoothParams without = robust();
+    without.normal_filter_max = 0;
+    psm::SmoothStats sw;
+    const psm::QualityReport ra = measure(n, smooth(n.view(), robust(), &sw)),
+                             rb = measure(n, smooth(n.view(), without));
+    std::printf("[ %s %.1f e ] robust %.2f deg / %.4f e; with the stage (%d normal iterations) "
+                "%.2f / %.4f\n", c.mesh, c.level, rb.normal_error_deg, rb.ev_rel,
+                sw.normal_iterations, ra.normal_error_deg, ra.ev_rel);
+    if (std::string(c.mesh) == "fandisk") {
+      EXPECT_LT(ra.normal_error_deg, 2.95);
+      EXPECT_LT(ra.ev_rel, 0.072);
+      EXPECT_LT(ra.normal_error_deg, 0.7 * rb.normal_error_deg);
+    } else {
+      EXPECT_EQ(sw.normal_iterations, 0);
+      EXPECT_LE(ra.normal_error_deg, rb.normal_error_deg);
+    }
+  }
+}
+
+}  // namespace
