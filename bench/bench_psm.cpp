@@ -11,6 +11,7 @@
 #include "engine/detail/curvature_kernels.hpp"
 #include "engine/detail/psm_kernels.hpp"
 #include "engine/noise_level.hpp"
+#include "engine/normal_filter.hpp"
 #include "engine/psm.hpp"
 #include "engine/reorder.hpp"
 #include "engine/risk.hpp"
@@ -239,6 +240,57 @@ void BM_NoiseSigma(benchmark::State& state) {
   set_counters(state, m, 1);
 }
 
+// The normal-filtering stage of variant robust (normal_filter.hpp), by part. Argument 2:
+// 0 a NormalFilter built on the positions (face centroids, areas, normals, sigma_c),
+// 1 one normal iteration (the bilateral filter of every face normal), 2 one vertex iteration of
+// the fit. Items: vertices (one pass over the mesh each).
+void BM_NormalFilterPass(benchmark::State& state) {
+  const psm::Mesh& m = mesh_for(state.range(0), 0);
+  tbb::global_control gc(tbb::global_control::max_allowed_parallelism, std::size_t(state.range(1)));
+  const psm::MeshView v = psm::view(m);
+  psm::NormalFilter f(v, v.x, v.y, v.z, psm::kDefaultNormalSigmaS);
+  std::vector<Real> ox(m.num_vertices()), oy(ox.size()), oz(ox.size());
+  for (auto _ : state) {
+    if (state.range(2) == 0) {
+      psm::NormalFilter g(v, v.x, v.y, v.z, psm::kDefaultNormalSigmaS);
+      benchmark::DoNotOptimize(g.sigma_c());
+    } else if (state.range(2) == 1) {
+      f.filter(1);
+      benchmark::DoNotOptimize(f.normal(0));
+    } else {
+      f.fit(1, {}, v.x, v.y, v.z, ox, oy, oz);
+      benchmark::DoNotOptimize(ox.data());
+    }
+  }
+  set_counters(state, m, 1);
+}
+
+// The whole stage as smooth() runs it after the stop: after one robust step with the risk
+// estimate at sigma 0.1 e (the scan-scale input's noise), normal_filter_stage() on that
+// iterate; counter normal_iterations: the count it kept. Items: vertices (one stage).
+void BM_NormalStage(benchmark::State& state) {
+  const psm::Mesh& m = mesh_for(state.range(0), 0);
+  tbb::global_control gc(tbb::global_control::max_allowed_parallelism, std::size_t(state.range(1)));
+  const psm::MeshView v = psm::view(m);
+  psm::SmoothParams params;
+  params.variant = psm::Variant::robust;
+  const psm::StepParams sp = psm::resolve_step_params(params, psm::mean_edge_length(v));
+  psm::StepWorkspace ws;
+  std::vector<Real> bx(m.num_vertices()), by(bx.size()), bz(bx.size());
+  psm::psm_step(v, sp, {}, m.x, m.y, m.z, bx, by, bz, ws);
+  psm::RiskTracker risk(v, 0.1 * sp.mean_edge);
+  const double r = risk.advance(ws, sp.back_step, bx, by, bz);
+  std::vector<Real> ox(bx.size()), oy(bx.size()), oz(bx.size());
+  int kept = 0;
+  for (auto _ : state) {
+    ox = bx, oy = by, oz = bz;
+    kept = psm::normal_filter_stage(v, params, risk, r, ox, oy, oz);
+    benchmark::DoNotOptimize(ox.data());
+  }
+  state.counters["normal_iterations"] = kept;
+  set_counters(state, m, 1);
+}
+
 void BM_Smooth(benchmark::State& state) {
   const psm::Mesh& m = mesh_for(state.range(0), state.range(2));
   tbb::global_control gc(tbb::global_control::max_allowed_parallelism, std::size_t(state.range(1)));
@@ -318,6 +370,17 @@ BENCHMARK(BM_IterationRobust)
     ->UseRealTime()
     ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_NoiseSigma)
+    ->Args({psm::bench::kScanSizes[0], 1})
+    ->Args({psm::bench::kScanSizes[0], 2})
+    ->ArgNames({"V", "threads"})
+    ->UseRealTime()
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_NormalFilterPass)
+    ->ArgsProduct({{psm::bench::kScanSizes[0]}, {1, 2}, {0, 1, 2}})
+    ->ArgNames({"V", "threads", "part"})
+    ->UseRealTime()
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_NormalStage)
     ->Args({psm::bench::kScanSizes[0], 1})
     ->Args({psm::bench::kScanSizes[0], 2})
     ->ArgNames({"V", "threads"})

@@ -217,6 +217,32 @@ if sizes and find(psm, "BM_IterationRobust", V=sizes[0], threads=1, ablation=0):
                     f"{'s' if t > 1 else ''}" for t, b in ns) +
           f" at {mlabel(n)}, about " +
           f"{fmt(ratio(paper1, ips(ns[0][1])))} paper steps (1 thread).\n")
+    parts = [(part, label, [find(psm, "BM_NormalFilterPass", V=n, threads=t, part=part)
+                            for t in (1, 2)])
+             for part, label in ((0, "set-up (face centroids, areas, normals, sigma_c)"),
+                                 (1, "one normal iteration (bilateral filter of every face normal)"),
+                                 (2, "one vertex iteration of the fit"))]
+    stage = [find(psm, "BM_NormalStage", V=n, threads=t) for t in (1, 2)]
+    if any(b for _, _, bs in parts for b in bs) or any(stage):
+        w("The normal-filtering stage after the stop (engine/normal_filter.hpp), by part and"
+          " whole (BM_NormalFilterPass, BM_NormalStage: the stage on the iterate after one"
+          " robust step, with the risk estimate at sigma 0.1 e; it tries 1, 2, 3, 5, ... normal"
+          " iterations, each candidate filtered twice, the second time for the divergence, and"
+          " fitted twice with 10 vertex iterations, until the risk rises). Time per pass or per"
+          " stage; cost against the paper step of the same run (1 thread):\n")
+        w("| part | 1 thread | 2 threads | 2/1 | cost / paper step |")
+        w("|---|---|---|---|---|")
+        for _, label, (b1, b2) in parts + [(None, "whole stage", stage)]:
+            if not (b1 or b2):
+                continue
+            t1 = f"{b1['real_time']:.1f} {b1.get('time_unit', 'ms')}" if b1 else "-"
+            t2 = f"{b2['real_time']:.1f} {b2.get('time_unit', 'ms')}" if b2 else "-"
+            kept = ""
+            if label == "whole stage" and b1 and "normal_iterations" in b1:
+                kept = f" (kept {int(b1['normal_iterations'])} normal iterations)"
+            w(f"| {label}{kept} | {t1} | {t2} | {fmt(ratio(ips(b2), ips(b1)))} |"
+              f" {fmt(ratio(paper1, ips(b1)))} |")
+        w("")
 
 # ---- roofline fraction of the update
 w("### The update pass against the bandwidth bound\n")

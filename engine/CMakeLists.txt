@@ -42,4 +42,5 @@ endif()
 # -ffast-math; -ffp-contract=off above still applies).
 set_source_files_properties(psm.cpp curvature.cpp detail/curvature_kernels.cpp
     detail/psm_kernels.cpp detail/psm_robust_kernels.cpp
+    normal_filter.cpp
     PROPERTIES COMPILE_OPTIONS "$<$<CXX_COMPILER_ID:GNU,Clang>:-fno-math-errno;-fno-trapping-math>")

@@ -4,6 +4,7 @@
 #include "engine/normal_filter.hpp"
 
 #include "engine/buffer.hpp"
+#include "engine/detail/branchless.hpp"
 #include "engine/risk.hpp"
 
 #include <tbb/blocked_range.h>
@@ -13,6 +14,7 @@
 #include <array>
 #include <chrono>
 #include <cmath>
+#include <memory>
 #include <string>
 
 namespace psm {
@@ -29,19 +31,28 @@ void parallel_range(Index n, F&& f) {
 
 inline bool has_vertex(const Index* t, Index v) { return t[0] == v || t[1] == v || t[2] == v; }
 
+// Fans larger than this are not a path between faces: the rings of a fan's faces would hold the
+// whole fan, quadratic in its size (a cone apex, a hub of thousands of faces in a bad file).
+constexpr Index kMaxFan = 128;
+
 // Calls g(face) once for every face != f sharing a vertex with f: all faces around corner 0,
-// those around corner 1 without corner 0, those around corner 2 without corners 0 and 1.
+// those around corner 1 without corner 0, those around corner 2 without corners 0 and 1;
+// corners with more than kMaxFan faces are skipped (the faces across f's edges are still
+// reached through the edges' other ends unless both are such hubs).
 template <class G>
 inline void for_each_neighbour_face(const MeshView& m, Index f, G&& g) {
   const Index* t = &m.triangles[3 * std::size_t(f)];
+  bool used[3];
+  for (int c = 0; c < 3; ++c) used[c] = m.vf_offsets[t[c] + 1] - m.vf_offsets[t[c]] <= kMaxFan;
   for (int c = 0; c < 3; ++c) {
+    if (!used[c]) continue;
     const Index v = t[c];
     for (Index k = m.vf_offsets[v]; k < m.vf_offsets[v + 1]; ++k) {
       const Index h = m.vf[k] / 3;
       if (h == f) continue;
       const Index* u = &m.triangles[3 * std::size_t(h)];
-      if (c >= 1 && has_vertex(u, t[0])) continue;
-      if (c == 2 && has_vertex(u, t[1])) continue;
+      if (c >= 1 && used[0] && has_vertex(u, t[0])) continue;  // already met around corner 0
+      if (c == 2 && used[1] && has_vertex(u, t[1])) continue;  // ... or corner 1
       g(h);
     }
   }
@@ -49,64 +60,116 @@ inline void for_each_neighbour_face(const MeshView& m, Index f, G&& g) {
 
 }  // namespace
 
+FaceRings face_rings(const MeshView& mesh) {
+  detail::check_view("face_rings", mesh);
+  const Index nf = mesh.num_faces();
+  FaceRings r;
+  r.offsets = Buffer<Index>(std::size_t(nf) + 1);
+  Index* off = r.offsets.data();
+  off[0] = 0;
+  parallel_range(nf, [&](Index b, Index e) {
+    for (Index f = b; f < e; ++f) {
+      Index c = 0;
+      for_each_neighbour_face(mesh, f, [&](Index) { ++c; });
+      off[f + 1] = c;
+    }
+  });
+  for (Index f = 0; f < nf; ++f) off[f + 1] += off[f];  // at most 3 x 3 #F: fits in Index
+  r.faces = Buffer<Index>(off[nf]);
+  Index* ring = r.faces.data();
+  parallel_range(nf, [&](Index b, Index e) {
+    for (Index f = b; f < e; ++f) {
+      Index k = off[f];
+      for_each_neighbour_face(mesh, f, [&](Index g) { ring[k++] = g; });
+    }
+  });
+  return r;
+}
+
 namespace detail {
 
-void filter_normals_range(const MeshView& m, const float* centroid, const float* area,
+PSM_VECTOR_CLONES
+void filter_normals_range(const FaceRings& rings, const float* centroid, const float* area,
                           const float* in, double sigma_c, double sigma_s, Index fb, Index fe,
                           float* out) {
-  const double ic = 1.0 / (2.0 * sigma_c * sigma_c), is = 1.0 / (2.0 * sigma_s * sigma_s);
-  for (Index f = fb; f < fe; ++f) {
-    const float* cf = centroid + 3 * std::size_t(f);
-    const float* nf = in + 3 * std::size_t(f);
-    double s[3] = {area[f] * double(nf[0]), area[f] * double(nf[1]), area[f] * double(nf[2])};
-    for_each_neighbour_face(m, f, [&](Index g) {
-      const float* cg = centroid + 3 * std::size_t(g);
-      const float* ng = in + 3 * std::size_t(g);
-      const double dc0 = double(cf[0]) - cg[0], dc1 = double(cf[1]) - cg[1],
-                   dc2 = double(cf[2]) - cg[2];
-      const double dn0 = double(nf[0]) - ng[0], dn1 = double(nf[1]) - ng[1],
-                   dn2 = double(nf[2]) - ng[2];
-      const double w = area[g] * std::exp(-(dc0 * dc0 + dc1 * dc1 + dc2 * dc2) * ic -
-                                          (dn0 * dn0 + dn1 * dn1 + dn2 * dn2) * is);
-      s[0] += w * ng[0], s[1] += w * ng[1], s[2] += w * ng[2];
-    });
-    const double l = std::sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2]);
-    float* o = out + 3 * std::size_t(f);
-    if (l > 0 && std::isfinite(l))
-      o[0] = float(s[0] / l), o[1] = float(s[1] / l), o[2] = float(s[2] / l);
-    else
-      o[0] = nf[0], o[1] = nf[1], o[2] = nf[2];
+  // Float throughout, with the engine's branchless exp (about 2e-7 relative): the weights are
+  // smooth in their arguments, so nothing here needs double. Three passes over a block of faces
+  // whose ring entries are contiguous in the CSR: the exponents (gathers), the exponentials (a
+  // straight loop the compiler vectorises), the weighted sums. Each entry is computed alone, so
+  // the block boundaries do not change a bit.
+  const float ic = float(1.0 / (2.0 * sigma_c * sigma_c)), is = float(1.0 / (2.0 * sigma_s * sigma_s));
+  const Index* off = rings.offsets.data();
+  const Index* ring = rings.faces.data();
+  constexpr Index kBlock = 1024;  // >= 3 x 128: a face's whole ring always fits (kMaxFan)
+  alignas(64) float q[kBlock];
+  for (Index f = fb; f < fe;) {
+    Index f1 = f + 1;
+    while (f1 < fe && off[f1 + 1] - off[f] <= kBlock) ++f1;
+    const Index base = off[f], count = off[f1] - base;
+    for (Index h = f; h < f1; ++h) {
+      const float* ch = centroid + 3 * std::size_t(h);
+      const float* nh = in + 3 * std::size_t(h);
+      for (Index k = off[h]; k < off[h + 1]; ++k) {
+        const Index g = ring[k];
+        const float* cg = centroid + 3 * std::size_t(g);
+        const float* ng = in + 3 * std::size_t(g);
+        const float d0 = ch[0] - cg[0], d1 = ch[1] - cg[1], d2 = ch[2] - cg[2];
+        const float e0 = nh[0] - ng[0], e1 = nh[1] - ng[1], e2 = nh[2] - ng[2];
+        q[k - base] = (d0 * d0 + d1 * d1 + d2 * d2) * ic + (e0 * e0 + e1 * e1 + e2 * e2) * is;
+      }
+    }
+    for (Index k = 0; k < count; ++k) q[k] = exp_neg(q[k]);
+    for (Index h = f; h < f1; ++h) {
+      const float* nh = in + 3 * std::size_t(h);
+      float s0 = area[h] * nh[0], s1 = area[h] * nh[1], s2 = area[h] * nh[2];
+      for (Index k = off[h]; k < off[h + 1]; ++k) {
+        const Index g = ring[k];
+        const float* ng = in + 3 * std::size_t(g);
+        const float w = area[g] * q[k - base];
+        s0 += w * ng[0], s1 += w * ng[1], s2 += w * ng[2];
+      }
+      const float l = std::sqrt(s0 * s0 + s1 * s1 + s2 * s2);
+      float* o = out + 3 * std::size_t(h);
+      if (l > 0 && std::isfinite(l))
+        o[0] = s0 / l, o[1] = s1 / l, o[2] = s2 / l;
+      else
+        o[0] = nh[0], o[1] = nh[1], o[2] = nh[2];
+    }
+    f = f1;
   }
 }
 
 void fit_vertices_range(const MeshView& m, const float* normal, const std::uint8_t* keep,
-                        const Real* px, const Real* py, const Real* pz, Index vb, Index ve,
-                        Real* ox, Real* oy, Real* oz) {
+                        const float* p, Index vb, Index ve, float* o) {
+  const Index* tri = m.triangles.data();
   for (Index v = vb; v < ve; ++v) {
-    ox[v] = px[v], oy[v] = py[v], oz[v] = pz[v];
+    const float px = p[3 * std::size_t(v)], py = p[3 * std::size_t(v) + 1],
+                pz = p[3 * std::size_t(v) + 2];
+    float* ov = o + 3 * std::size_t(v);
+    ov[0] = px, ov[1] = py, ov[2] = pz;
     if (keep && keep[v]) continue;
-    double d[3] = {0, 0, 0};
+    float d0 = 0, d1 = 0, d2 = 0;
     int used = 0;
     for (Index k = m.vf_offsets[v]; k < m.vf_offsets[v + 1]; ++k) {
       const Index f = m.vf[k] / 3;
       const float* n = normal + 3 * std::size_t(f);
       if (n[0] == 0 && n[1] == 0 && n[2] == 0) continue;
-      const Index* t = &m.triangles[3 * std::size_t(f)];
-      // c_f - x_v on differences (small next to the coordinates: little cancellation).
-      double e[3] = {0, 0, 0};
-      for (int c = 0; c < 3; ++c) {
-        e[0] += double(px[t[c]]) - px[v];
-        e[1] += double(py[t[c]]) - py[v];
-        e[2] += double(pz[t[c]]) - pz[v];
-      }
-      const double h = (n[0] * e[0] + n[1] * e[1] + n[2] * e[2]) / 3.0;
-      d[0] += h * n[0], d[1] += h * n[1], d[2] += h * n[2];
+      const float* a = p + 3 * std::size_t(tri[3 * std::size_t(f)]);
+      const float* b = p + 3 * std::size_t(tri[3 * std::size_t(f) + 1]);
+      const float* c = p + 3 * std::size_t(tri[3 * std::size_t(f) + 2]);
+      // 3 (c_f - x_v), on differences (small next to the coordinates: little cancellation).
+      const float e0 = (a[0] - px) + (b[0] - px) + (c[0] - px);
+      const float e1 = (a[1] - py) + (b[1] - py) + (c[1] - py);
+      const float e2 = (a[2] - pz) + (b[2] - pz) + (c[2] - pz);
+      const float h = (n[0] * e0 + n[1] * e1 + n[2] * e2) * (1.0f / 3.0f);
+      d0 += h * n[0], d1 += h * n[1], d2 += h * n[2];
       ++used;
     }
     if (used == 0) continue;
-    const double nx = px[v] + d[0] / used, ny = py[v] + d[1] / used, nz = pz[v] + d[2] / used;
+    const float inv = 1.0f / float(used);
+    const float nx = px + d0 * inv, ny = py + d1 * inv, nz = pz + d2 * inv;
     if (std::isfinite(nx) && std::isfinite(ny) && std::isfinite(nz))
-      ox[v] = Real(nx), oy[v] = Real(ny), oz[v] = Real(nz);
+      ov[0] = nx, ov[1] = ny, ov[2] = nz;
   }
 }
 
@@ -114,18 +177,25 @@ void fit_vertices_range(const MeshView& m, const float* normal, const std::uint8
 
 NormalFilter::NormalFilter(const MeshView& mesh, Span<const Real> x, Span<const Real> y,
                            Span<const Real> z, double sigma_s)
-    : mesh_(mesh), sigma_s_(sigma_s) {
+    : NormalFilter(mesh, std::make_shared<const FaceRings>(face_rings(mesh)), x, y, z, sigma_s) {}
+
+NormalFilter::NormalFilter(const MeshView& mesh, std::shared_ptr<const FaceRings> rings,
+                           Span<const Real> x, Span<const Real> y, Span<const Real> z,
+                           double sigma_s)
+    : mesh_(mesh), rings_(std::move(rings)), sigma_s_(sigma_s) {
   const char* who = "NormalFilter";
   detail::check_view(who, mesh);
+  if (!rings_ || rings_->offsets.size() != std::size_t(mesh.num_faces()) + 1)
+    throw InvalidInput(std::string(who) + ": the face rings are not those of this mesh");
   detail::check_positive(who, "sigma_s", sigma_s);
   const Index nv = mesh.num_vertices(), nf = mesh.num_faces();
   if (x.size() != nv || y.size() != nv || z.size() != nv)
     throw InvalidInput(std::string(who) + ": positions have " + std::to_string(x.size()) +
                        " entries, the mesh " + std::to_string(nv) + " vertices");
-  centroid_.assign(3 * std::size_t(nf), 0.0f);
-  area_.assign(nf, 0.0f);
-  normal_.assign(3 * std::size_t(nf), 0.0f);
-  next_.assign(3 * std::size_t(nf), 0.0f);
+  centroid_ = Buffer<float>(3 * std::size_t(nf));  // every entry written below
+  area_ = Buffer<float>(nf);
+  normal_ = Buffer<float>(3 * std::size_t(nf));
+  next_ = Buffer<float>(3 * std::size_t(nf));
   parallel_range(nf, [&](Index b, Index e) {
     for (Index f = b; f < e; ++f) {
       const Index* t = &mesh.triangles[3 * std::size_t(f)];
@@ -137,28 +207,29 @@ NormalFilter::NormalFilter(const MeshView& mesh, Span<const Real> x, Span<const 
       const double l = std::sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2]);
       float* cf = &centroid_[3 * std::size_t(f)];
       for (int d = 0; d < 3; ++d) cf[d] = float(a[d] + (u[d] + w[d]) / 3.0);
-      if (l > 0 && std::isfinite(l)) {
-        area_[f] = float(0.5 * l);
-        for (int d = 0; d < 3; ++d) normal_[3 * std::size_t(f) + d] = float(c[d] / l);
-      }
+      const bool ok = l > 0 && std::isfinite(l);
+      area_[f] = ok ? float(0.5 * l) : 0.0f;
+      for (int d = 0; d < 3; ++d) normal_[3 * std::size_t(f) + d] = ok ? float(c[d] / l) : 0.0f;
     }
   });
   // sigma_c: mean centroid distance over neighbouring face pairs, in fixed chunks.
   const Index chunks = (nf + kChunk - 1) / kChunk;
   std::vector<std::array<double, 2>> part(chunks, {0.0, 0.0});
+  const Index* off = rings_->offsets.data();
+  const Index* ring = rings_->faces.data();
   tbb::parallel_for(Index(0), chunks, [&](Index ch) {
-    double s = 0, cnt = 0;
-    for (Index f = ch * kChunk, fe = std::min(nf, (ch + 1) * kChunk); f < fe; ++f) {
+    double s = 0;
+    const Index fb = ch * kChunk, fe = std::min(nf, (ch + 1) * kChunk);
+    for (Index f = fb; f < fe; ++f) {
       const float* cf = &centroid_[3 * std::size_t(f)];
-      for_each_neighbour_face(mesh, f, [&](Index g) {
-        const float* cg = &centroid_[3 * std::size_t(g)];
+      for (Index k = off[f]; k < off[f + 1]; ++k) {
+        const float* cg = &centroid_[3 * std::size_t(ring[k])];
         const double d0 = double(cf[0]) - cg[0], d1 = double(cf[1]) - cg[1],
                      d2 = double(cf[2]) - cg[2];
         s += std::sqrt(d0 * d0 + d1 * d1 + d2 * d2);
-        cnt += 1;
-      });
+      }
     }
-    part[ch] = {s, cnt};
+    part[ch] = {s, double(off[fe] - off[fb])};
   });
   double s = 0, cnt = 0;
   for (const auto& p : part) s += p[0], cnt += p[1];
@@ -175,7 +246,7 @@ void NormalFilter::filter(int count) {
   const Index nf = mesh_.num_faces();
   for (int k = 0; k < count; ++k) {
     parallel_range(nf, [&](Index b, Index e) {
-      detail::filter_normals_range(mesh_, centroid_.data(), area_.data(), normal_.data(),
+      detail::filter_normals_range(*rings_, centroid_.data(), area_.data(), normal_.data(),
                                    sigma_c_, sigma_s_, b, e, next_.data());
     });
     normal_.swap(next_);
@@ -185,38 +256,42 @@ void NormalFilter::filter(int count) {
 
 void NormalFilter::fit(int iterations, Span<const std::uint8_t> keep, Span<const Real> x0,
                        Span<const Real> y0, Span<const Real> z0, Span<Real> ox, Span<Real> oy,
-                       Span<Real> oz, Span<Real> tx, Span<Real> ty, Span<Real> tz) const {
+                       Span<Real> oz) {
   const char* who = "NormalFilter::fit";
   const Index nv = mesh_.num_vertices();
+  const std::size_t n = nv;
   if (iterations < 0) throw InvalidInput(std::string(who) + ": iterations is negative");
-  if (!keep.empty() && keep.size() != nv)
+  if (!keep.empty() && keep.size() != n)
     throw InvalidInput(std::string(who) + ": keep has " + std::to_string(keep.size()) +
                        " entries, expected 0 or " + std::to_string(nv));
-  detail::check_outputs(who, nv, x0, y0, z0, ox, oy, oz);
-  detail::check_outputs(who, nv, x0, y0, z0, tx, ty, tz);
-  detail::check_outputs(who, nv, Span<const Real>(ox.data(), nv), Span<const Real>(oy.data(), nv),
-                        Span<const Real>(oz.data(), nv), tx, ty, tz);
-  std::copy(x0.begin(), x0.end(), ox.begin());
-  std::copy(y0.begin(), y0.end(), oy.begin());
-  std::copy(z0.begin(), z0.end(), oz.begin());
+  detail::check_outputs(who, n, x0, y0, z0, ox, oy, oz);
   const std::uint8_t* kp = keep.empty() ? nullptr : keep.data();
-  // Double buffering between out and scratch; the parity puts the last iteration into out.
-  const Real *cx = x0.data(), *cy = y0.data(), *cz = z0.data();
+  // Interleaved positions while iterating: a face's three corners are three cache lines, not
+  // nine as in SoA. Two buffers (Jacobi), kept for the next call.
+  if (work_.size() != 6 * n) work_ = Buffer<float>(6 * n);
+  float* a = work_.data();
+  float* b = work_.data() + 3 * n;
+  parallel_range(nv, [&](Index lo, Index hi) {
+    for (Index i = lo; i < hi; ++i)
+      a[3 * std::size_t(i)] = x0[i], a[3 * std::size_t(i) + 1] = y0[i],
+      a[3 * std::size_t(i) + 2] = z0[i];
+  });
   for (int k = 0; k < iterations; ++k) {
-    const bool to_out = ((iterations - k) % 2) == 1;
-    Real* wx = to_out ? ox.data() : tx.data();
-    Real* wy = to_out ? oy.data() : ty.data();
-    Real* wz = to_out ? oz.data() : tz.data();
-    parallel_range(nv, [&](Index b, Index e) {
-      detail::fit_vertices_range(mesh_, normal_.data(), kp, cx, cy, cz, b, e, wx, wy, wz);
+    parallel_range(nv, [&](Index lo, Index hi) {
+      detail::fit_vertices_range(mesh_, normal_.data(), kp, a, lo, hi, b);
     });
-    cx = wx, cy = wy, cz = wz;
+    std::swap(a, b);
   }
+  parallel_range(nv, [&](Index lo, Index hi) {
+    for (Index i = lo; i < hi; ++i)
+      ox[i] = a[3 * std::size_t(i)], oy[i] = a[3 * std::size_t(i) + 1],
+      oz[i] = a[3 * std::size_t(i) + 2];
+  });
 }
 
 int normal_filter_stage(const MeshView& mesh, const SmoothParams& params, const RiskTracker& risk,
                         double r0, Span<Real> out_x, Span<Real> out_y, Span<Real> out_z) {
-  static constexpr int kSchedule[] = {1, 2, 3, 5, 8, 12, 20, 30, 40, 60, 80, 100, 130, 160, 200};
+  static constexpr int kSchedule[] = {1, 2, 4, 8, 16, 32, 64, 128, 200};
   const Index nv = mesh.num_vertices();
   const std::size_t n = nv;
   const char* who = "normal_filter_stage";
@@ -238,13 +313,13 @@ int normal_filter_stage(const MeshView& mesh, const SmoothParams& params, const 
     keep[i] = (f & kIsolated) || (params.boundary == Boundary::fixed && (f & kBoundary)) ||
               (!params.pinned.empty() && params.pinned[i]);
   }
-  // Five position buffers: the stage's input b and its perturbed copy b2 = b + eps J p, the
-  // candidate q, its perturbed twin q2 (then the finite difference), fit scratch t.
-  Buffer<Real> buf(15 * n);
+  // Position buffers: the stage's input b and its perturbed copy b2 = b + eps J p, the
+  // candidate q, its perturbed twin q2, and their finite difference (SoA, 3 #V).
+  Buffer<Real> buf(12 * n);
   const auto part = [&](int k) { return Span<Real>(buf.data() + k * n, n); };
   const Span<Real> bx = part(0), by = part(1), bz = part(2), b2x = part(3), b2y = part(4),
                    b2z = part(5), qx = part(6), qy = part(7), qz = part(8), q2x = part(9),
-                   q2y = part(10), q2z = part(11), tx = part(12), ty = part(13), tz = part(14);
+                   q2y = part(10), q2z = part(11);
   // Perturbation 0.05 sigma along the probe: small enough for the filter's range weights to
   // stay in their linear regime, large enough over float rounding of the coordinates.
   const double eps = 0.05 * risk.sigma();
@@ -260,19 +335,20 @@ int normal_filter_stage(const MeshView& mesh, const SmoothParams& params, const 
                         b2z[i] = Real(bz[i] + eps * jp[2 * n + i]);
                       }
                     });
-  NormalFilter f1(mesh, bx, by, bz, params.normal_sigma_s);
-  NormalFilter f2(mesh, b2x, b2y, b2z, params.normal_sigma_s);
+  const auto rings = std::make_shared<const FaceRings>(face_rings(mesh));
+  NormalFilter f1(mesh, rings, bx, by, bz, params.normal_sigma_s);
+  NormalFilter f2(mesh, rings, b2x, b2y, b2z, params.normal_sigma_s);
   double best = r0;
   int kept = 0;
-  std::vector<Real> diff(3 * n);
+  Buffer<Real> diff(3 * n);
   for (const int count : kSchedule) {
     const int target = std::min(count, params.normal_filter_max);
     if (target <= kept || target <= f1.normal_iterations()) break;
     if (params.cancel && params.cancel()) throw Cancelled();  // out holds the best so far
     f1.filter(target - f1.normal_iterations());
     f2.filter(target - f2.normal_iterations());
-    f1.fit(kDefaultVertexIterations, keep, bx, by, bz, qx, qy, qz, tx, ty, tz);
-    f2.fit(kDefaultVertexIterations, keep, b2x, b2y, b2z, q2x, q2y, q2z, tx, ty, tz);
+    f1.fit(kDefaultVertexIterations, keep, bx, by, bz, qx, qy, qz);
+    f2.fit(kDefaultVertexIterations, keep, b2x, b2y, b2z, q2x, q2y, q2z);
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 8192),
                       [&](const tbb::blocked_range<std::size_t>& r) {
                         for (std::size_t i = r.begin(); i < r.end(); ++i) {
@@ -281,7 +357,7 @@ int normal_filter_stage(const MeshView& mesh, const SmoothParams& params, const 
                           diff[2 * n + i] = Real((double(q2z[i]) - qz[i]) / eps);
                         }
                       });
-    const double r = risk.risk(qx, qy, qz, diff);
+    const double r = risk.risk(qx, qy, qz, Span<const Real>(diff.data(), 3 * n));
     if (!(r < best)) break;
     best = r;
     kept = target;
@@ -318,11 +394,8 @@ BaselineStats normal_filter_smooth(const MeshView& mesh, const NormalFilterParam
       params.progress(k + 1, std::chrono::duration<double>(clock::now() - t0).count());
   }
   const std::size_t nv = mesh.num_vertices();
-  Buffer<Real> scratch(3 * nv);
   const int fit_iterations = params.normal_iterations > 0 ? params.vertex_iterations : 0;
-  nf.fit(fit_iterations, keep, mesh.x, mesh.y, mesh.z, out_x, out_y, out_z,
-         Span<Real>(scratch.data(), nv), Span<Real>(scratch.data() + nv, nv),
-         Span<Real>(scratch.data() + 2 * nv, nv));
+  nf.fit(fit_iterations, keep, mesh.x, mesh.y, mesh.z, out_x, out_y, out_z);
   double md = 0;
   for (std::size_t i = 0; i < nv; ++i) {
     const double a = double(out_x[i]) - mesh.x[i], b = double(out_y[i]) - mesh.y[i],

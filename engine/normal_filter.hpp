@@ -24,11 +24,13 @@
 // Kernels are functions of explicit inputs over a face or vertex range (a partition of a
 // distributed mesh can run them unchanged, with its halo faces and vertices present).
 
+#include "engine/buffer.hpp"
 #include "engine/mesh.hpp"
 #include "engine/psm.hpp"
 #include "engine/smoother.hpp"
 #include "engine/types.hpp"
 
+#include <memory>
 #include <vector>
 
 namespace psm {
@@ -46,8 +48,22 @@ struct NormalFilterParams : SmootherControl {
   double sigma_s = kDefaultNormalSigmaS;
 };
 
+/// For every face, the other faces sharing a vertex with it (CSR; those around its first corner,
+/// then around its second without the first, then around its third without the other two).
+/// A vertex with more than 128 faces is no path: its fan would make every ring of the fan as
+/// large as the fan (quadratic); faces across an edge are still reached through the edge's other
+/// end.
+/// About 52 bytes per face on a closed manifold mesh. Depends on the topology only: the filters
+/// of several position sets over one mesh share it.
+struct FaceRings {
+  Buffer<Index> offsets;  ///< #F + 1
+  Buffer<Index> faces;    ///< offsets[#F]
+};
+/// O(F), parallel, deterministic. \throws InvalidInput on an inconsistent view.
+FaceRings face_rings(const MeshView& mesh);
+
 /// The filter state over one set of input positions: face centroids and areas (fixed), sigma_c,
-/// and the current normals. About 40 bytes per face. Copyable; no global state.
+/// and the current normals. About 40 bytes per face, plus its FaceRings (shared). Copyable; no global state.
 class NormalFilter {
 public:
   /// `mesh` supplies the topology (must outlive the object); x, y, z (#V, finite) the positions
@@ -55,28 +71,32 @@ public:
   /// sizes that differ from the mesh.
   NormalFilter(const MeshView& mesh, Span<const Real> x, Span<const Real> y, Span<const Real> z,
                double sigma_s);
+  /// The same with the face rings of `mesh` given (shared by other filters of the mesh).
+  NormalFilter(const MeshView& mesh, std::shared_ptr<const FaceRings> rings, Span<const Real> x,
+               Span<const Real> y, Span<const Real> z, double sigma_s);
 
   /// Runs `count` more normal iterations (>= 0).
   void filter(int count);
   int normal_iterations() const { return done_; }
   double sigma_c() const { return sigma_c_; }
   /// Unit filtered normal of face f (zero for a face of zero area whose neighbours have none).
-  const float* normal(Index f) const { return &normal_[3 * std::size_t(f)]; }
+  const float* normal(Index f) const { return normal_.data() + 3 * std::size_t(f); }
 
   /// Fits positions to the current normals: `iterations` Jacobi vertex iterations starting from
   /// x0, y0, z0 (#V; the positions this object was built on, or others over the same mesh),
-  /// result in ox, oy, oz; tx, ty, tz are scratch (#V). A vertex with keep[v] != 0 (keep empty
-  /// or #V) or no face stays where it is. Outputs and scratch must not overlap the inputs or
-  /// each other.
+  /// result in ox, oy, oz (not overlapping the inputs or each other). A vertex with keep[v] != 0
+  /// (keep empty or #V) or no face with a normal stays where it is. Uses a work buffer of 24
+  /// bytes per vertex, kept for the next call.
   void fit(int iterations, Span<const std::uint8_t> keep, Span<const Real> x0,
-           Span<const Real> y0, Span<const Real> z0, Span<Real> ox, Span<Real> oy, Span<Real> oz,
-           Span<Real> tx, Span<Real> ty, Span<Real> tz) const;
+           Span<const Real> y0, Span<const Real> z0, Span<Real> ox, Span<Real> oy, Span<Real> oz);
 
 private:
   MeshView mesh_;
+  std::shared_ptr<const FaceRings> rings_;
   double sigma_s_ = 0, sigma_c_ = 0;
   int done_ = 0;
-  std::vector<float> centroid_, area_, normal_, next_;  // 3 #F, #F, 3 #F, 3 #F
+  Buffer<float> centroid_, area_, normal_, next_;  // 3 #F, #F, 3 #F, 3 #F
+  Buffer<float> work_;                             // 6 #V: the fit's positions (interleaved)
 };
 
 class RiskTracker;
@@ -99,14 +119,13 @@ int normal_filter_stage(const MeshView& mesh, const SmoothParams& params, const 
 namespace detail {
 /// Kernel: one normal iteration for faces [fb, fe): reads the normals `in` (3 #F, interleaved),
 /// centroids (3 #F) and areas (#F), writes `out` (3 #F).
-void filter_normals_range(const MeshView& mesh, const float* centroid, const float* area,
+void filter_normals_range(const FaceRings& rings, const float* centroid, const float* area,
                           const float* in, double sigma_c, double sigma_s, Index fb, Index fe,
                           float* out);
-/// Kernel: one vertex iteration for vertices [vb, ve): positions p (SoA), face normals (3 #F),
-/// keep mask (nullptr: none); writes o (SoA).
+/// Kernel: one vertex iteration for vertices [vb, ve): positions p (3 #V, interleaved), face
+/// normals (3 #F), keep mask (nullptr: none); writes o (3 #V, interleaved).
 void fit_vertices_range(const MeshView& mesh, const float* normal, const std::uint8_t* keep,
-                        const Real* px, const Real* py, const Real* pz, Index vb, Index ve,
-                        Real* ox, Real* oy, Real* oz);
+                        const float* p, Index vb, Index ve, float* o);
 }  // namespace detail
 
 /// Normal filtering alone (no PSM): `normal_iterations` filter iterations on the input's face

@@ -66,7 +66,7 @@ inline constexpr double kDefaultBackStep = 0.9;           ///< Variant::robust: 
 inline constexpr int kDefaultMollify = 0;                 ///< Variant::robust: umbrella steps
 inline constexpr double kDefaultStopRatio = 0.9;   ///< Variant::robust: stop threshold
 /// Variant::robust: most normal iterations of its normal-filtering stage (see SmoothParams).
-inline constexpr int kDefaultNormalFilterMax = 40;
+inline constexpr int kDefaultNormalFilterMax = 32;
 /// Normal filtering (normal_filter.hpp), dimensionless range scale: about 11 degrees between
 /// neighbouring face normals. Lowest mean normal error over the meshes and noise levels of
 /// docs/QUALITY.md among 0.15, 0.2, 0.25, 0.3 with the risk-chosen count (research probe; the
@@ -163,15 +163,16 @@ struct SmoothParams {
   /// StopRule::risk: after the iteration stops, a normal-filtering stage (normal_filter.hpp:
   /// face normals of the result filtered bilaterally, the vertices fitted to them by
   /// kDefaultVertexIterations fit iterations), its count of normal iterations chosen by the same
-  /// risk estimate: the counts 1, 2, 3, 5, 8, 12, 20, 30, 40 (up to this maximum) are tried in
-  /// turn and the last one before the risk rises is kept, 0 (no stage) if the first already
-  /// raises it. Why: PSM's smoothing is isotropic within a face's surroundings, so on CAD parts
+  /// risk estimate: the counts 1, 2, 4, 8, 16, 32, ... (up to this maximum, which is tried
+  /// last) are tried in turn and the last one before the risk rises is kept, 0 (no stage) if the
+  /// first already raises it. Why: PSM's smoothing is isotropic within a face's surroundings, so on CAD parts
   /// it leaves normal noise on the flat faces next to sharp edges that the range weight of a
   /// normal filter removes (fandisk at 0.3 e: 4.43 -> 2.3 degrees in docs/QUALITY.md), while on
   /// scans the filter would flatten fine detail, which the risk sees and declines. The stage's
   /// divergence is the tracker's probe pushed through it by a finite difference (one more run of
-  /// the stage on the result perturbed by 0.05 sigma along the probe). In [0, 200]; 0: off. Other
-  /// stop rules run no stage.
+  /// the stage on the result perturbed by 0.05 sigma along the probe). Cost: each candidate is
+  /// two filter runs and two fits of kDefaultVertexIterations vertex iterations (docs/
+  /// PERFORMANCE.md). In [0, 200]; 0: off. Other stop rules run no stage.
   int normal_filter_max = kDefaultNormalFilterMax;
   /// The stage's range scale on normal differences (NormalFilterParams::sigma_s); > 0, finite.
   double normal_sigma_s = kDefaultNormalSigmaS;

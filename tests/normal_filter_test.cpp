@@ -82,10 +82,10 @@ TEST(NormalFilter, AMeshIsAFixedPointOfTheFitWithItsOwnNormals) {
   shapes::jitter(s, 0.02, 5);
   const psm::Mesh m = shapes::mesh(std::move(s));
   const psm::MeshView v = psm::view(m);
-  const psm::NormalFilter f(v, v.x, v.y, v.z, psm::kDefaultNormalSigmaS);
+  psm::NormalFilter f(v, v.x, v.y, v.z, psm::kDefaultNormalSigmaS);
   const std::size_t n = m.num_vertices();
-  Out o(n), t(n);
-  f.fit(10, {}, v.x, v.y, v.z, o.x, o.y, o.z, t.x, t.y, t.z);
+  Out o(n);
+  f.fit(10, {}, v.x, v.y, v.z, o.x, o.y, o.z);
   double worst = 0;
   for (std::size_t i = 0; i < n; ++i)
     worst = std::max({worst, std::abs(double(o.x[i]) - v.x[i]), std::abs(double(o.y[i]) - v.y[i]),
@@ -301,7 +301,7 @@ TEST(NormalStage, ChoosesNearTheTrueMinimum) {
     return s / double(o.x.size());
   };
   double best = truth(base);
-  for (const int cap : {1, 2, 3, 5, 8, 12, 20, 30, 40}) {
+  for (const int cap : {1, 2, 4, 8, 16, 32}) {
     psm::SmoothParams c = robust();
     c.normal_filter_max = cap;
     best = std::min(best, truth(smooth(in, c)));

@@ -327,7 +327,7 @@ std::vector<Variant> main_table() {
               kDefaultNormalIterations, "normal iterations", {}, {}};
     v.run = [](const MeshView& m, int n, const Emit& emit) {
       NormalFilter nf(m, m.x, m.y, m.z, kDefaultNormalSigmaS);
-      Xyz out(m.num_vertices()), t(m.num_vertices());
+      Xyz out(m.num_vertices());
       const std::vector<std::uint8_t> keep = [&] {
         std::vector<std::uint8_t> k(m.num_vertices(), 0);
         for (Index i = 0; i < m.num_vertices(); ++i)
@@ -336,7 +336,7 @@ std::vector<Variant> main_table() {
       }();
       for (int k = 1; k <= n; ++k) {
         nf.filter(1);
-        nf.fit(kDefaultVertexIterations, keep, m.x, m.y, m.z, out.x, out.y, out.z, t.x, t.y, t.z);
+        nf.fit(kDefaultVertexIterations, keep, m.x, m.y, m.z, out.x, out.y, out.z);
         emit(k, out.pos());
       }
     };
