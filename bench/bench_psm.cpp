@@ -303,6 +303,27 @@ void BM_Smooth(benchmark::State& state) {
   set_counters(state, m, params.iterations);
 }
 
+// A whole smooth() with the defaults of `psm smooth` (variant robust, risk stop, maximum 40),
+// argument 2: 1 with its normal-filtering stage (the default), 0 without. Counters: the
+// iterations it ran and the normal iterations it kept; items: vertex-iterations of the PSM part.
+void BM_SmoothRobust(benchmark::State& state) {
+  const psm::Mesh& m = mesh_for(state.range(0), 0);
+  tbb::global_control gc(tbb::global_control::max_allowed_parallelism, std::size_t(state.range(1)));
+  psm::SmoothParams params;
+  params.variant = psm::Variant::robust;
+  params.iterations = psm::kDefaultRobustMaxIterations;
+  if (state.range(2) == 0) params.normal_filter_max = 0;
+  std::vector<Real> ox(m.num_vertices()), oy(ox.size()), oz(ox.size());
+  psm::SmoothStats st;
+  for (auto _ : state) {
+    st = psm::smooth(psm::view(m), params, ox, oy, oz);
+    benchmark::DoNotOptimize(ox.data());
+  }
+  state.counters["iterations"] = st.iterations_run;
+  state.counters["normal_iterations"] = st.normal_iterations;
+  set_counters(state, m, st.iterations_run);
+}
+
 // Peak resident memory of a whole smooth through the library: read the binary PLY, build the
 // mesh, smooth it with the defaults, per vertex (ru_maxrss is the process's high-water mark: run
 // this benchmark alone, --benchmark_filter=PeakMemory/<size>, for a meaningful figure). The
@@ -384,6 +405,13 @@ BENCHMARK(BM_NormalStage)
     ->Args({psm::bench::kScanSizes[0], 1})
     ->Args({psm::bench::kScanSizes[0], 2})
     ->ArgNames({"V", "threads"})
+    ->UseRealTime()
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_SmoothRobust)
+    ->Args({psm::bench::kScanSizes[0], 2, 0})
+    ->Args({psm::bench::kScanSizes[0], 2, 1})
+    ->ArgNames({"V", "threads", "stage"})
+    ->Iterations(1)
     ->UseRealTime()
     ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PeakMemory)

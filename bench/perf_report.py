@@ -223,6 +223,17 @@ if sizes and find(psm, "BM_IterationRobust", V=sizes[0], threads=1, ablation=0):
                                  (1, "one normal iteration (bilateral filter of every face normal)"),
                                  (2, "one vertex iteration of the fit"))]
     stage = [find(psm, "BM_NormalStage", V=n, threads=t) for t in (1, 2)]
+    whole = [(st, find(psm, "BM_SmoothRobust", V=n, threads=2, stage=st)) for st in (0, 1)]
+    if all(b for _, b in whole):
+        w(f"A whole `smooth()` with the defaults of `psm smooth` at {mlabel(n)}, 2 threads"
+          " (BM_SmoothRobust, one run each; the scan-scale input):\n")
+        w("| | wall time | PSM iterations | normal iterations kept |")
+        w("|---|---|---|---|")
+        for st, b in whole:
+            w(f"| {'with' if st else 'without'} the normal-filtering stage |"
+              f" {b['real_time'] / 1000:.2f} s | {int(b.get('iterations', 0))} |"
+              f" {int(b.get('normal_iterations', 0))} |")
+        w("")
     if any(b for _, _, bs in parts for b in bs) or any(stage):
         w("The normal-filtering stage after the stop (engine/normal_filter.hpp), by part and"
           " whole (BM_NormalFilterPass, BM_NormalStage: the stage on the iterate after one"

@@ -63,7 +63,7 @@ filter() { [ -n "$size_filter" ] && echo "--benchmark_filter=$1.*$size_filter" |
 
 run stream "$b/bench_stream"
 run mesh "$b/bench_mesh" "$(filter 'BM_BuildMesh|BM_MeshStats')"
-run psm "$b/bench_psm" "$(filter 'BM_(Pass|Curvature|Iteration|Smooth|NoiseSigma|NormalFilterPass|NormalStage)')"
+run psm "$b/bench_psm" "$(filter 'BM_(Pass|Curvature|Iteration|Smooth|SmoothRobust|NoiseSigma|NormalFilterPass|NormalStage)')"
 run io "$b/bench_io" "$(filter 'Scan')"
 run baselines "$b/bench_baselines" --benchmark_filter='BM_(Laplacian|Taubin|Hc|Bilateral|Nim|McfCg)/'
 [ -x "$b/psm_bench_peers" ] && run peers "$b/psm_bench_peers"

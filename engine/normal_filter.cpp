@@ -14,6 +14,8 @@
 #include <array>
 #include <chrono>
 #include <cmath>
+#include <cstdint>
+#include <limits>
 #include <memory>
 #include <string>
 
@@ -74,7 +76,16 @@ FaceRings face_rings(const MeshView& mesh) {
       off[f + 1] = c;
     }
   });
-  for (Index f = 0; f < nf; ++f) off[f + 1] += off[f];  // at most 3 x 3 #F: fits in Index
+  // Sum of the squared fan sizes: at most 3 x 128 per face, which can pass 2^32 on a huge mesh
+  // of high valence everywhere; checked in 64 bits rather than wrapped.
+  std::uint64_t total = 0;
+  for (Index f = 0; f < nf; ++f) {
+    total += off[f + 1];
+    if (total > std::numeric_limits<Index>::max())
+      throw InvalidInput("face_rings: the faces sharing a vertex with each face add up to more "
+                         "than 2^32 entries (" + std::to_string(nf) + " faces)");
+    off[f + 1] = Index(total);
+  }
   r.faces = Buffer<Index>(off[nf]);
   Index* ring = r.faces.data();
   parallel_range(nf, [&](Index b, Index e) {
@@ -97,7 +108,8 @@ void filter_normals_range(const FaceRings& rings, const float* centroid, const f
   // whose ring entries are contiguous in the CSR: the exponents (gathers), the exponentials (a
   // straight loop the compiler vectorises), the weighted sums. Each entry is computed alone, so
   // the block boundaries do not change a bit.
-  const float ic = float(1.0 / (2.0 * sigma_c * sigma_c)), is = float(1.0 / (2.0 * sigma_s * sigma_s));
+  const float ic = float(1.0 / (2.0 * sigma_c * sigma_c));
+  const float is = float(1.0 / (2.0 * sigma_s * sigma_s));
   const Index* off = rings.offsets.data();
   const Index* ring = rings.faces.data();
   constexpr Index kBlock = 1024;  // >= 3 x 128: a face's whole ring always fits (kMaxFan)

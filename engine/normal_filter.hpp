@@ -63,7 +63,8 @@ struct FaceRings {
 FaceRings face_rings(const MeshView& mesh);
 
 /// The filter state over one set of input positions: face centroids and areas (fixed), sigma_c,
-/// and the current normals. About 40 bytes per face, plus its FaceRings (shared). Copyable; no global state.
+/// and the current normals. About 40 bytes per face, plus its FaceRings (shared) and the fit's
+/// work buffer. Copyable; no global state.
 class NormalFilter {
 public:
   /// `mesh` supplies the topology (must outlive the object); x, y, z (#V, finite) the positions

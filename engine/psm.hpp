@@ -84,9 +84,10 @@ enum class StopRule : std::uint8_t {
   /// by estimate_noise_sigma(), noise_level.hpp, when unset). On the experiment of
   /// docs/QUALITY.md it stops early on scans at low noise and late on CAD parts, as the oracle
   /// does (bunny_small 0.1 e: 4 against the oracle's 3; fandisk 0.3 e: 40 against 40), and too
-  /// early on unevenly sampled CAD at high noise (casting 0.5 e: 14 against 34-40). Costs two sparse products per iteration (about +15% on a robust iteration,
-  /// 1.2M vertices, 1 thread), one noise estimate (about one paper iteration) and 44 bytes per
-  /// vertex (docs/PERFORMANCE.md).
+  /// early on unevenly sampled CAD at high noise (casting 0.5 e: 14 against 34-40). Costs two
+  /// sparse products per iteration (about +15% on a robust iteration, 1.2M vertices, 1 thread),
+  /// one noise estimate (about one paper iteration) and 56 bytes per vertex
+  /// (docs/PERFORMANCE.md). Also runs the normal-filtering stage (SmoothParams::normal_filter_max).
   risk,
   /// Stop once the back step undoes more than stop_ratio of what it could (see stop_ratio).
   back_ratio,
@@ -165,14 +166,14 @@ struct SmoothParams {
   /// kDefaultVertexIterations fit iterations), its count of normal iterations chosen by the same
   /// risk estimate: the counts 1, 2, 4, 8, 16, 32, ... (up to this maximum, which is tried
   /// last) are tried in turn and the last one before the risk rises is kept, 0 (no stage) if the
-  /// first already raises it. Why: PSM's smoothing is isotropic within a face's surroundings, so on CAD parts
-  /// it leaves normal noise on the flat faces next to sharp edges that the range weight of a
-  /// normal filter removes (fandisk at 0.3 e: 4.43 -> 2.3 degrees in docs/QUALITY.md), while on
-  /// scans the filter would flatten fine detail, which the risk sees and declines. The stage's
-  /// divergence is the tracker's probe pushed through it by a finite difference (one more run of
-  /// the stage on the result perturbed by 0.05 sigma along the probe). Cost: each candidate is
-  /// two filter runs and two fits of kDefaultVertexIterations vertex iterations (docs/
-  /// PERFORMANCE.md). In [0, 200]; 0: off. Other stop rules run no stage.
+  /// first already raises it. Why: PSM's weights average the noise on the flat faces next to a
+  /// sharp edge with little regard to which side they are on, which leaves normal noise there
+  /// that the range weight of a normal filter removes (fandisk at 0.3 e: 4.43 -> 2.37 degrees,
+  /// tests/normal_filter_test.cpp); on scans the filter would flatten fine detail, which the
+  /// risk sees and declines. The stage's divergence is the tracker's probe pushed through it by
+  /// a finite difference (one more run of the stage on the result perturbed by 0.05 sigma along
+  /// the probe). Cost: each candidate is two filter runs and two fits (docs/PERFORMANCE.md).
+  /// In [0, 200]; 0: off. Other stop rules run no stage.
   int normal_filter_max = kDefaultNormalFilterMax;
   /// The stage's range scale on normal differences (NormalFilterParams::sigma_s); > 0, finite.
   double normal_sigma_s = kDefaultNormalSigmaS;

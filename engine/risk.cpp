@@ -89,10 +89,11 @@ double RiskTracker::advance(StepWorkspace& ws, double back_step, Span<const Real
   Real* fx = front_.data();
   const detail::Coords o{ox, ox + n, ox + 2 * std::size_t(n)};
   const detail::Coords f{fx, fx + n, fx + 2 * std::size_t(n)};
-  tbb::parallel_for(tbb::blocked_range<Index>(0, n, kChunk), [&](const tbb::blocked_range<Index>& r) {
-    detail::back_step_range(mesh_, 1.0f, w, o, r.begin(), r.end(), fx, fx + n,
-                            fx + 2 * std::size_t(n));
-  });
+  tbb::parallel_for(tbb::blocked_range<Index>(0, n, kChunk),
+                    [&](const tbb::blocked_range<Index>& r) {
+                      detail::back_step_range(mesh_, 1.0f, w, o, r.begin(), r.end(), fx, fx + n,
+                                              fx + 2 * std::size_t(n));
+                    });
   if (back_step > 0)
     tbb::parallel_for(tbb::blocked_range<Index>(0, n, kChunk),
                       [&](const tbb::blocked_range<Index>& r) {

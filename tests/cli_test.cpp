@@ -210,6 +210,17 @@ TEST(Cli, SmoothNoiseEvalPipeline) {
   r = psm_run("smooth " + noisy + " -o " + p2 + " --stop ratio --stop-ratio 0.9 --json");
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_EQ(nlohmann::json::parse(r.out)["stop"], "ratio");
+  // The normal-filtering stage after the stop: on this cube (CAD-like) the risk takes normal
+  // iterations; --normal-filter 0 turns it off, and the result then differs.
+  EXPECT_GT(j["normal_iterations"].get<int>(), 0);
+  r = psm_run("smooth " + noisy + " -o " + p2 + " --normal-filter 0 --threads 1 --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(nlohmann::json::parse(r.out)["normal_iterations"], 0);
+  EXPECT_NE(slurp(p2), slurp(s1));
+  r = psm_run("smooth " + noisy + " -o " + p2 + " --normal-filter 201");
+  EXPECT_NE(r.status, 0);
+  r = psm_run("smooth " + noisy + " -o " + p2 + " --normal-sigma-s 0");
+  EXPECT_NE(r.status, 0);
   r = psm_run("smooth " + noisy + " -o " + p2 + " --stop 0.9");
   EXPECT_NE(r.status, 0);
   r = psm_run("smooth " + noisy + " -o " + p2 + " --back-step 1");
@@ -228,7 +239,7 @@ TEST(Cli, SmoothNoiseEvalPipeline) {
   EXPECT_LT(after["ev"].get<double>(), before["ev"].get<double>());
 
   // Every baseline runs through the same command.
-  for (const char* m : {"laplacian", "taubin", "hc", "bilateral", "nim", "mcf"}) {
+  for (const char* m : {"laplacian", "taubin", "hc", "bilateral", "nim", "mcf", "normal-filter"}) {
     r = psm_run("smooth " + noisy + " -o " + (dir / "b.obj").string() + " --method " + m +
                 " -n 2 --json");
     EXPECT_EQ(r.status, 0) << m << ": " << r.err;

@@ -181,6 +181,30 @@ TEST(NormalFilter, DegenerateInput) {
   EXPECT_GT(st.fixed_vertices, 32u);  // the grid's boundary, the pin, the isolated vertex
 }
 
+// A vertex of 2000 faces (a cone's apex and the centre of its base): the rings stay linear in
+// the mesh (the hubs are no path), the faces still reach their neighbours through the rim.
+TEST(NormalFilter, HubVerticesKeepTheRingsSmall) {
+  shapes::Soup s;
+  const int k = 2000;
+  const Index apex = s.add(0, 0, 1), centre = s.add(0, 0, 0);
+  for (int i = 0; i < k; ++i)
+    s.add(std::cos(2 * M_PI * i / k), std::sin(2 * M_PI * i / k), 0);
+  for (int i = 0; i < k; ++i) {
+    const Index a = 2 + i, b = 2 + (i + 1) % k;
+    s.face(apex, a, b);
+    s.face(centre, b, a);
+  }
+  const psm::Mesh m = shapes::mesh(std::move(s));
+  const psm::FaceRings r = psm::face_rings(psm::view(m));
+  EXPECT_LE(r.faces.size(), 8u * m.num_faces());  // each face: its rim neighbours only
+  for (Index f = 0; f < m.num_faces(); ++f) EXPECT_GE(r.offsets[f + 1] - r.offsets[f], 2u) << f;
+  psm::NormalFilterParams p;
+  Out o(m.num_vertices());
+  psm::normal_filter_smooth(psm::view(m), p, o.x, o.y, o.z);
+  for (std::size_t i = 0; i < o.x.size(); ++i)
+    ASSERT_TRUE(std::isfinite(o.x[i]) && std::isfinite(o.y[i]) && std::isfinite(o.z[i])) << i;
+}
+
 TEST(NormalFilter, BadArguments) {
   const psm::Mesh m = shapes::mesh(shapes::icosphere(2));
   const psm::MeshView v = psm::view(m);
@@ -206,7 +230,7 @@ TEST(NormalFilter, BadArguments) {
                psm::InvalidInput);
 }
 
-// ---- the stage of Variant::robust ----------------------------------------------------------------
+// ---- the stage of Variant::robust ---------------------------------------------------------------
 
 // On a CAD-like shape the risk estimate takes normal iterations and the error falls far below
 // robust without the stage; the chosen count is the last one before the risk rose.
@@ -300,17 +324,21 @@ TEST(NormalStage, ChoosesNearTheTrueMinimum) {
     }
     return s / double(o.x.size());
   };
+  // Each candidate of the schedule built from the public pieces (not through the stage).
   double best = truth(base);
-  for (const int cap : {1, 2, 4, 8, 16, 32}) {
-    psm::SmoothParams c = robust();
-    c.normal_filter_max = cap;
-    best = std::min(best, truth(smooth(in, c)));
+  psm::NormalFilter f(in, base.x, base.y, base.z, psm::kDefaultNormalSigmaS);
+  Out q(n.x.size());
+  for (const int count : {1, 2, 4, 8, 16, 32}) {
+    f.filter(count - f.normal_iterations());
+    f.fit(psm::kDefaultVertexIterations, {}, base.x, base.y, base.z, q.x, q.y, q.z);
+    best = std::min(best, truth(q));
   }
   Out chosen = a;
   const int kept = psm::normal_filter_stage(in, robust(), risk, last, chosen.x, chosen.y, chosen.z);
   EXPECT_TRUE(chosen == smooth(in, robust()));  // what smooth() does
-  std::printf("[ cube 0.3 e ] stage kept %d: true error %.3g sigma^2, best over the schedule "
-              "%.3g\n", kept, truth(chosen) / (n.sigma * n.sigma), best / (n.sigma * n.sigma));
+  std::printf("[ cube 0.3 e ] stage kept %d: true error %.3g sigma^2 (%.3g without the stage), "
+              "best over the schedule %.3g\n", kept, truth(chosen) / (n.sigma * n.sigma),
+              truth(base) / (n.sigma * n.sigma), best / (n.sigma * n.sigma));
   EXPECT_LE(truth(chosen), 1.1 * best);
 }
 
