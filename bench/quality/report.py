@@ -530,7 +530,10 @@ def timing(R):
            f" excluded; NIM: per filter call, averaged over its {R.n} sweep values; HC: its"
            f" captured walk costs 2n - 1 steps for n iterations), {R.info.get('threads', '?')}"
            " threads, wall time on a machine shared with other builds (indicative only;"
-           " bench/ has the benchmarks):", ""]
+           " bench/ has the benchmarks). The robust rows with the normal-filtering stage run the"
+           " stage at every point of their curve (each point is smooth() with that maximum), so"
+           " their figure is a step plus a stage, not what one smooth() costs per iteration;"
+           " normal-filter: per point, a normal iteration and a fit:", ""]
     rows = [[m] + [f"{1000 * t[(m, k)] / (cnt[(m, k)] * R.n):.2f}" if cnt[(m, k)] else "-"
                    for k in keys]
             for m in sorted({m for m, _ in t}, key=mesh_key)]

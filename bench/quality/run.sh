@@ -87,5 +87,8 @@ main_seconds: $((t3 - t2))
 plot_seconds: $((t4 - t3))
 total_seconds: $((t4 - t0 + (sweep ? 0 : ${sweep_s:-0})))
 INFO
+if ((!sweep)); then
+  echo "note: The calibration sweep was reused from an earlier run (--no-sweep; its time is that run's); this run itself took $((t4 - t0)) s." >> "$info"
+fi
 python3 "$root/bench/quality/report.py" "$out" --out "$report"
 echo "run.sh: results in $out, plots and renders in $out/plots, report $report ($((t4 - t0)) s)"
