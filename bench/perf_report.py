@@ -219,7 +219,7 @@ if sizes and find(psm, "BM_IterationRobust", V=sizes[0], threads=1, ablation=0):
           f"{fmt(ratio(paper1, ips(ns[0][1])))} paper steps (1 thread).\n")
     parts = [(part, label, [find(psm, "BM_NormalFilterPass", V=n, threads=t, part=part)
                             for t in (1, 2)])
-             for part, label in ((0, "set-up (face centroids, areas, normals, sigma_c)"),
+             for part, label in ((0, "set-up (face rings, centroids, areas, normals, sigma_c)"),
                                  (1, "one normal iteration (bilateral filter of every face normal)"),
                                  (2, "one vertex iteration of the fit"))]
     stage = [find(psm, "BM_NormalStage", V=n, threads=t) for t in (1, 2)]
@@ -237,7 +237,7 @@ if sizes and find(psm, "BM_IterationRobust", V=sizes[0], threads=1, ablation=0):
     if any(b for _, _, bs in parts for b in bs) or any(stage):
         w("The normal-filtering stage after the stop (engine/normal_filter.hpp), by part and"
           " whole (BM_NormalFilterPass, BM_NormalStage: the stage on the iterate after one"
-          " robust step, with the risk estimate at sigma 0.1 e; it tries 1, 2, 3, 5, ... normal"
+          " robust step, with the risk estimate at sigma 0.1 e; it tries 1, 2, 4, 8, ... normal"
           " iterations, each candidate filtered twice, the second time for the divergence, and"
           " fitted twice with 10 vertex iterations, until the risk rises). Time per pass or per"
           " stage; cost against the paper step of the same run (1 thread):\n")
