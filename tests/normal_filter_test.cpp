@@ -7,6 +7,7 @@
 #include "engine/psm.hpp"
 #include "engine/risk.hpp"
 #include "io/mesh_io.hpp"
+#include "noisy_mesh.hpp"
 #include "shapes.hpp"
 #include "test_support.hpp"
 
@@ -23,27 +24,8 @@ namespace shapes = psm::shapes;
 using psm::Index;
 using psm::Real;
 
-struct Noisy {
-  psm::Mesh clean;
-  std::vector<Real> x, y, z;
-  double sigma = 0;
-  psm::MeshView view() const {
-    psm::MeshView v = psm::view(clean);
-    v.x = x, v.y = y, v.z = z;
-    return v;
-  }
-};
-
-Noisy noisy(psm::Mesh clean, double level, std::uint64_t seed = 1) {
-  Noisy n;
-  n.clean = std::move(clean);
-  const std::size_t nv = n.clean.num_vertices();
-  n.x.resize(nv), n.y.resize(nv), n.z.resize(nv);
-  psm::NoiseParams p;
-  p.level = level, p.seed = seed;
-  n.sigma = psm::add_noise(psm::view(n.clean), p, n.x, n.y, n.z).sigma;
-  return n;
-}
+using psm::test::Noisy;
+using psm::test::noisy;
 
 struct Out {
   std::vector<Real> x, y, z;
@@ -70,6 +52,23 @@ Out smooth(const psm::MeshView& m, const psm::SmoothParams& p, psm::SmoothStats*
   const psm::SmoothStats s = psm::smooth(m, p, o.x, o.y, o.z);
   if (st) *st = s;
   return o;
+}
+
+// Robust with its stage and without (normal_filter_max 0) on the same input, printed.
+struct WithAndWithout {
+  psm::QualityReport with, without;
+  psm::SmoothStats stats;  // of the run with the stage
+};
+WithAndWithout with_and_without(const Noisy& n, const char* label) {
+  psm::SmoothParams off = robust();
+  off.normal_filter_max = 0;
+  WithAndWithout r;
+  r.with = measure(n, smooth(n.view(), robust(), &r.stats));
+  r.without = measure(n, smooth(n.view(), off));
+  std::printf("[ %s ] robust %.2f deg / %.4f e; with the stage (%d normal iterations) %.2f / "
+              "%.4f\n", label, r.without.normal_error_deg, r.without.ev_rel,
+              r.stats.normal_iterations, r.with.normal_error_deg, r.with.ev_rel);
+  return r;
 }
 
 // ---- the filter and the fit ---------------------------------------------------------------------
@@ -267,17 +266,9 @@ TEST(NormalStage, DoesNotFlattenSmoothDetail) {
     const double r = 1.0 + 0.04 * std::sin(9 * x) * std::sin(9 * y) * std::sin(9 * z);
     s.x[i] = Real(x * r), s.y[i] = Real(y * r), s.z[i] = Real(z * r);
   }
-  const Noisy n = noisy(shapes::mesh(std::move(s)), 0.2);
-  psm::SmoothParams without = robust();
-  without.normal_filter_max = 0;
-  psm::SmoothStats sw;
-  const psm::QualityReport ra = measure(n, smooth(n.view(), robust(), &sw)),
-                           rb = measure(n, smooth(n.view(), without));
-  std::printf("[ bumpy sphere 0.2 e ] robust %.2f deg / %.4f e; with the stage (%d normal "
-              "iterations) %.2f / %.4f\n", rb.normal_error_deg, rb.ev_rel, sw.normal_iterations,
-              ra.normal_error_deg, ra.ev_rel);
-  EXPECT_LE(ra.normal_error_deg, 1.03 * rb.normal_error_deg);
-  EXPECT_LE(ra.ev_rel, 1.03 * rb.ev_rel);
+  const WithAndWithout r = with_and_without(noisy(std::move(s), 0.2), "bumpy sphere 0.2 e");
+  EXPECT_LE(r.with.normal_error_deg, 1.03 * r.without.normal_error_deg);
+  EXPECT_LE(r.with.ev_rel, 1.03 * r.without.ev_rel);
 }
 
 // The risk estimate of each candidate against the true error along the input normals (known
@@ -363,22 +354,18 @@ TEST(NormalStageRealData, FandiskAndBunnySmall) {
   for (const Case c : {Case{"fandisk", 0.3}, Case{"bunny_small", 0.1}}) {
     const psm::io::MeshData d =
         psm::io::read_mesh((psm::test::data_dir() / (std::string(c.mesh) + ".ply")).string());
-    const Noisy n = noisy(psm::build_mesh(d.x, d.y, d.z, d.triangles), c.level);
-    psm::SmoothParams without = robust();
-    without.normal_filter_max = 0;
-    psm::SmoothStats sw;
-    const psm::QualityReport ra = measure(n, smooth(n.view(), robust(), &sw)),
-                             rb = measure(n, smooth(n.view(), without));
-    std::printf("[ %s %.1f e ] robust %.2f deg / %.4f e; with the stage (%d normal iterations) "
-                "%.2f / %.4f\n", c.mesh, c.level, rb.normal_error_deg, rb.ev_rel,
-                sw.normal_iterations, ra.normal_error_deg, ra.ev_rel);
+    const std::string label = std::string(c.mesh) + " " + std::to_string(c.level).substr(0, 3) +
+                              " e";
+    const WithAndWithout r =
+        with_and_without(noisy(psm::build_mesh(d.x, d.y, d.z, d.triangles), c.level),
+                         label.c_str());
     if (std::string(c.mesh) == "fandisk") {
-      EXPECT_LT(ra.normal_error_deg, 2.95);
-      EXPECT_LT(ra.ev_rel, 0.072);
-      EXPECT_LT(ra.normal_error_deg, 0.7 * rb.normal_error_deg);
+      EXPECT_LT(r.with.normal_error_deg, 2.95);
+      EXPECT_LT(r.with.ev_rel, 0.072);
+      EXPECT_LT(r.with.normal_error_deg, 0.7 * r.without.normal_error_deg);
     } else {
-      EXPECT_EQ(sw.normal_iterations, 0);
-      EXPECT_LE(ra.normal_error_deg, rb.normal_error_deg);
+      EXPECT_EQ(r.stats.normal_iterations, 0);
+      EXPECT_LE(r.with.normal_error_deg, r.without.normal_error_deg);
     }
   }
 }

@@ -9,6 +9,7 @@
 #include "engine/detail/vertex_normal.hpp"
 #include "engine/metrics.hpp"
 #include "io/mesh_io.hpp"
+#include "noisy_mesh.hpp"
 #include "shapes.hpp"
 #include "test_support.hpp"
 
@@ -26,27 +27,8 @@ using psm::Index;
 using psm::Real;
 namespace shapes = psm::shapes;
 
-struct Noisy {
-  psm::Mesh clean;
-  std::vector<Real> x, y, z;
-  double sigma = 0;  // absolute
-  psm::MeshView view() const {
-    psm::MeshView v = psm::view(clean);
-    v.x = x, v.y = y, v.z = z;
-    return v;
-  }
-};
-
-Noisy noisy(shapes::Soup s, double level, std::uint64_t seed = 1) {
-  Noisy n;
-  n.clean = shapes::mesh(std::move(s));
-  const std::size_t nv = n.clean.num_vertices();
-  n.x.resize(nv), n.y.resize(nv), n.z.resize(nv);
-  psm::NoiseParams p;
-  p.level = level, p.seed = seed;
-  n.sigma = psm::add_noise(psm::view(n.clean), p, n.x, n.y, n.z).sigma;
-  return n;
-}
+using psm::test::Noisy;
+using psm::test::noisy;
 
 psm::SmoothParams robust(int iterations = psm::kDefaultRobustMaxIterations) {
   psm::SmoothParams p;
