@@ -352,13 +352,10 @@ TEST(NormalStageRealData, FandiskAndBunnySmall) {
     double level;
   };
   for (const Case c : {Case{"fandisk", 0.3}, Case{"bunny_small", 0.1}}) {
-    const psm::io::MeshData d =
-        psm::io::read_mesh((psm::test::data_dir() / (std::string(c.mesh) + ".ply")).string());
     const std::string label = std::string(c.mesh) + " " + std::to_string(c.level).substr(0, 3) +
                               " e";
     const WithAndWithout r =
-        with_and_without(noisy(psm::build_mesh(d.x, d.y, d.z, d.triangles), c.level),
-                         label.c_str());
+        with_and_without(psm::test::noisy_data_mesh(c.mesh, c.level), label.c_str());
     if (std::string(c.mesh) == "fandisk") {
       EXPECT_LT(r.with.normal_error_deg, 2.95);
       EXPECT_LT(r.with.ev_rel, 0.072);

@@ -270,15 +270,8 @@ TEST(RiskRealData, StopIsNearTheOracleOnACadPartAndAScan) {
     double level;
   };
   for (const Case c : {Case{"fandisk", 0.3}, Case{"bunny_small", 0.1}}) {
-    const psm::io::MeshData d =
-        psm::io::read_mesh((psm::test::data_dir() / (std::string(c.mesh) + ".ply")).string());
-    Noisy n;
-    n.clean = psm::build_mesh(d.x, d.y, d.z, d.triangles);
+    const Noisy n = psm::test::noisy_data_mesh(c.mesh, c.level);
     const std::size_t nv = n.clean.num_vertices();
-    n.x.resize(nv), n.y.resize(nv), n.z.resize(nv);
-    psm::NoiseParams np;
-    np.level = c.level;
-    n.sigma = psm::add_noise(psm::view(n.clean), np, n.x, n.y, n.z).sigma;
     const psm::Evaluator eval(psm::view(n.clean));
     std::vector<Real> ox(nv), oy(nv), oz(nv);
     const auto measure = [&](const psm::SmoothParams& p, psm::SmoothStats* st = nullptr) {
