@@ -91,7 +91,10 @@ StepStats psm_step_reference(const MeshView& topo, const StepParams& params,
                              Span<const Real> y, Span<const Real> z, Span<Real> ox, Span<Real> oy,
                              Span<Real> oz, StepWorkspace& ws);
 
-/// Serial reference of smooth() (plain loops, no TBB): the oracle of the determinism tests.
+/// Serial reference of smooth(): the PSM steps as psm_step_reference (plain loops, no TBB), the
+/// oracle of the determinism tests. The noise estimate, the risk tracker and the normal-filtering
+/// stage of Variant::robust run as in smooth() (TBB; their results do not depend on the
+/// chunking, which the thread-count tests check against this reference).
 SmoothStats smooth_reference(const MeshView& mesh, const SmoothParams& params, Span<Real> out_x,
                              Span<Real> out_y, Span<Real> out_z);
 
