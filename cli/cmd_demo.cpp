@@ -1,6 +1,7 @@
 // psm demo: the main job on a built-in input. A generated box (sharp edges and corners) gets
-// Gaussian noise of 0.3 mean edge lengths along its normals; PSM with its defaults and the
-// uniform Laplacian smooth it; the errors against the clean box are printed.
+// Gaussian noise of 0.3 mean edge lengths along its normals; PSM as the paper defines it (its
+// defaults), PSM's variant robust (the default of `psm smooth`: automatic stop and normal
+// filtering) and the uniform Laplacian smooth it; the errors against the clean box are printed.
 #include "cli/common.hpp"
 #include "engine/laplacian.hpp"
 #include "engine/noise.hpp"
@@ -53,6 +54,13 @@ void add_demo(CLI::App& app) {
     std::vector<Real> px(n), py(n), pz(n);
     const SmoothStats ps = smooth(view(noisy), SmoothParams{}, px, py, pz);
     record("psm", px, py, pz, ps.seconds, ps.iterations_run);
+    SmoothParams rp;
+    rp.variant = Variant::robust;
+    rp.iterations = kDefaultRobustMaxIterations;
+    std::vector<Real> rx(n), ry(n), rz(n);
+    const SmoothStats rs = smooth(view(noisy), rp, rx, ry, rz);
+    record("robust", rx, ry, rz, rs.seconds, rs.iterations_run);
+    j["robust"]["normal_iterations"] = rs.normal_iterations;
     std::vector<Real> lx(n), ly(n), lz(n);
     const BaselineStats ls = laplacian_smooth(view(noisy), LaplacianParams{}, lx, ly, lz);
     record("laplacian", lx, ly, lz, ls.seconds, ls.iterations_run);
@@ -67,12 +75,15 @@ void add_demo(CLI::App& app) {
                 n, clean.num_faces(), np.level);
     std::printf("  %-10s %6s %18s %12s %10s\n", "mesh", "iters", "normal error (deg)", "Ev / edge",
                 "seconds");
-    for (const char* name : {"noisy", "psm", "laplacian"}) {
+    for (const char* name : {"noisy", "psm", "robust", "laplacian"}) {
       const auto& r = j[name];
       std::printf("  %-10s %6d %18.2f %12.4f %10.4f\n", name, r["iterations"].get<int>(),
                   r["normal_error_deg"].get<double>(), r["ev_rel"].get<double>(),
                   r["seconds"].get<double>());
     }
+    std::printf("  (psm: the paper's method; robust: the default of psm smooth, %d iterations "
+                "then %d normal iterations)\n",
+                rs.iterations_run, rs.normal_iterations);
     if (!o->output.empty()) std::printf("  wrote the PSM result to %s\n", o->output.c_str());
   });
 }

@@ -267,6 +267,12 @@ TEST(Cli, DemoRuns) {
   EXPECT_LT(j["psm"]["normal_error_deg"].get<double>(),
             j["laplacian"]["normal_error_deg"].get<double>());
   EXPECT_LT(j["psm"]["ev_rel"].get<double>(), j["laplacian"]["ev_rel"].get<double>());
+  // The default of `psm smooth` (variant robust, with its normal-filtering stage on this box)
+  // does better than the paper's method.
+  EXPECT_LT(j["robust"]["normal_error_deg"].get<double>(),
+            0.7 * j["psm"]["normal_error_deg"].get<double>());
+  EXPECT_LT(j["robust"]["ev_rel"].get<double>(), j["psm"]["ev_rel"].get<double>());
+  EXPECT_GT(j["robust"]["normal_iterations"].get<int>(), 0);
 }
 
 }  // namespace
