@@ -319,14 +319,14 @@ int normal_filter_stage(const MeshView& mesh, const SmoothParams& params, const 
                        " entries, expected 0 or " + std::to_string(nv));
   // No noise (or no stage asked for, or nothing to filter): the iterate stays.
   if (params.normal_filter_max == 0 || !(risk.sigma() > 0) || mesh.num_faces() == 0) return 0;
-  std::vector<std::uint8_t> keep(n, 0);
-  for (Index i = 0; i < nv; ++i) {
-    const std::uint8_t f = mesh.vertex_flags[i];
-    keep[i] = (f & kIsolated) || (params.boundary == Boundary::fixed && (f & kBoundary)) ||
-              (!params.pinned.empty() && params.pinned[i]);
-  }
+  SmootherControl control;  // the vertices smooth() keeps: isolated, fixed boundary, pinned
+  control.boundary = params.boundary;
+  control.pinned = params.pinned;
+  Index fixed = 0;
+  const std::vector<std::uint8_t> keep = detail::keep_mask(mesh, control, fixed);
   // Position buffers: the stage's input b and its perturbed copy b2 = b + eps J p, the
-  // candidate q, its perturbed twin q2, and their finite difference (SoA, 3 #V).
+  // candidate q and its perturbed twin q2, which then holds their finite difference (its three
+  // coordinates are contiguous: the SoA J p that risk() reads).
   Buffer<Real> buf(12 * n);
   const auto part = [&](int k) { return Span<Real>(buf.data() + k * n, n); };
   const Span<Real> bx = part(0), by = part(1), bz = part(2), b2x = part(3), b2y = part(4),
@@ -352,7 +352,6 @@ int normal_filter_stage(const MeshView& mesh, const SmoothParams& params, const 
   NormalFilter f2(mesh, rings, b2x, b2y, b2z, params.normal_sigma_s);
   double best = r0;
   int kept = 0;
-  Buffer<Real> diff(3 * n);
   for (const int count : kSchedule) {
     const int target = std::min(count, params.normal_filter_max);
     if (target <= kept || target <= f1.normal_iterations()) break;
@@ -364,12 +363,12 @@ int normal_filter_stage(const MeshView& mesh, const SmoothParams& params, const 
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 8192),
                       [&](const tbb::blocked_range<std::size_t>& r) {
                         for (std::size_t i = r.begin(); i < r.end(); ++i) {
-                          diff[i] = Real((double(q2x[i]) - qx[i]) / eps);
-                          diff[n + i] = Real((double(q2y[i]) - qy[i]) / eps);
-                          diff[2 * n + i] = Real((double(q2z[i]) - qz[i]) / eps);
+                          q2x[i] = Real((double(q2x[i]) - qx[i]) / eps);
+                          q2y[i] = Real((double(q2y[i]) - qy[i]) / eps);
+                          q2z[i] = Real((double(q2z[i]) - qz[i]) / eps);
                         }
                       });
-    const double r = risk.risk(qx, qy, qz, Span<const Real>(diff.data(), 3 * n));
+    const double r = risk.risk(qx, qy, qz, Span<const Real>(q2x.data(), 3 * n));
     if (!(r < best)) break;
     best = r;
     kept = target;
@@ -405,16 +404,9 @@ BaselineStats normal_filter_smooth(const MeshView& mesh, const NormalFilterParam
     if (params.progress)
       params.progress(k + 1, std::chrono::duration<double>(clock::now() - t0).count());
   }
-  const std::size_t nv = mesh.num_vertices();
   const int fit_iterations = params.normal_iterations > 0 ? params.vertex_iterations : 0;
   nf.fit(fit_iterations, keep, mesh.x, mesh.y, mesh.z, out_x, out_y, out_z);
-  double md = 0;
-  for (std::size_t i = 0; i < nv; ++i) {
-    const double a = double(out_x[i]) - mesh.x[i], b = double(out_y[i]) - mesh.y[i],
-                 c = double(out_z[i]) - mesh.z[i];
-    md = std::max(md, std::sqrt(a * a + b * b + c * c));
-  }
-  st.max_displacement = md;
+  st.max_displacement = detail::max_displacement(mesh, out_x, out_y, out_z);
   st.seconds = std::chrono::duration<double>(clock::now() - t0).count();
   return st;
 }

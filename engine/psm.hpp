@@ -224,8 +224,10 @@ struct SmoothStats {
 /// face keeps its index; isolated vertices stay where they are; nothing non-finite is written.
 /// A mesh without faces or with zero mean edge length is copied unchanged.
 /// Time O(iterations * (V + F)); extra memory about 250 bytes per vertex on a closed manifold
-/// mesh (64 per face, 64 + 32 per vertex, 4 per CSR entry, one 12-byte position buffer). Parallel (TBB); the result does not depend on
-/// the thread count.
+/// mesh (64 per face, 64 + 32 per vertex, 4 per CSR entry, one 12-byte position buffer);
+/// Variant::robust with StopRule::risk adds its tracker and normal-filtering stage (peak of
+/// `psm smooth` on a 1.2M-vertex scan: +64 bytes per vertex with the stage). Parallel (TBB); the
+/// result does not depend on the thread count.
 /// \throws InvalidInput before any work if a parameter is out of range, an output or the pinned
 ///         mask has the wrong size, an output overlaps the input, or the view is inconsistent.
 /// \throws Cancelled if params.cancel returned true (see SmoothParams::cancel).

@@ -31,6 +31,15 @@ bool overlaps(const void* a, std::size_t abytes, const void* b, std::size_t bbyt
   return lt(pa, pb + bbytes) && lt(pb, pa + abytes);
 }
 
+void copy3(Span<const Real> x, Span<const Real> y, Span<const Real> z, Span<Real> ox, Span<Real> oy,
+           Span<Real> oz) {
+  std::copy(x.begin(), x.end(), ox.begin());
+  std::copy(y.begin(), y.end(), oy.begin());
+  std::copy(z.begin(), z.end(), oz.begin());
+}
+
+}  // namespace
+
 double max_displacement(const MeshView& m, Span<const Real> ox, Span<const Real> oy,
                         Span<const Real> oz) {
   return tbb::parallel_reduce(
@@ -45,15 +54,6 @@ double max_displacement(const MeshView& m, Span<const Real> ox, Span<const Real>
       },
       [](double a, double b) { return std::max(a, b); });  // max is order-free
 }
-
-void copy3(Span<const Real> x, Span<const Real> y, Span<const Real> z, Span<Real> ox, Span<Real> oy,
-           Span<Real> oz) {
-  std::copy(x.begin(), x.end(), ox.begin());
-  std::copy(y.begin(), y.end(), oy.begin());
-  std::copy(z.begin(), z.end(), oz.begin());
-}
-
-}  // namespace
 
 void check_view(const char* who, const MeshView& m) {
   const std::size_t nv = m.x.size(), nc = m.triangles.size();

@@ -83,6 +83,10 @@ void check_range(const char* who, const char* name, double v, double lo, double 
 /// InvalidInput unless v > 0 and finite.
 void check_positive(const char* who, const char* name, double v);
 
+/// max over vertices of |out - mesh position|, mesh units (parallel; max is order-free).
+double max_displacement(const MeshView& mesh, Span<const Real> ox, Span<const Real> oy,
+                        Span<const Real> oz);
+
 /// #V flags, 1 for every vertex kept by rule (isolated, boundary under Boundary::fixed, pinned);
 /// `fixed` receives their count.
 std::vector<std::uint8_t> keep_mask(const MeshView& mesh, const SmootherControl& control,

@@ -328,12 +328,8 @@ std::vector<Variant> main_table() {
     v.run = [](const MeshView& m, int n, const Emit& emit) {
       NormalFilter nf(m, m.x, m.y, m.z, kDefaultNormalSigmaS);
       Xyz out(m.num_vertices());
-      const std::vector<std::uint8_t> keep = [&] {
-        std::vector<std::uint8_t> k(m.num_vertices(), 0);
-        for (Index i = 0; i < m.num_vertices(); ++i)
-          k[i] = (m.vertex_flags[i] & (kIsolated | kBoundary)) != 0;
-        return k;
-      }();
+      Index fixed = 0;  // what normal_filter_smooth keeps at its defaults (direct, below)
+      const std::vector<std::uint8_t> keep = detail::keep_mask(m, SmootherControl{}, fixed);
       for (int k = 1; k <= n; ++k) {
         nf.filter(1);
         nf.fit(kDefaultVertexIterations, keep, m.x, m.y, m.z, out.x, out.y, out.z);
