@@ -325,6 +325,11 @@ void faces_range(const MeshView& topo, Frames fr, float s, Index begin, Index en
   Block B;
   for (Index f0 = begin; f0 < end; f0 += kBlock) {
     const int n = int(std::min<Index>(kBlock, end - f0));
+    // The next block's corner frames are requested now: their lines arrive while this block
+    // computes (the gather otherwise waits on each line in turn).
+    const std::size_t pf0 = 3 * (std::size_t(f0) + kBlock);
+    const std::size_t pf1 = 3 * std::min<std::size_t>(std::size_t(end), std::size_t(f0) + 2 * kBlock);
+    for (std::size_t q = pf0; q < pf1; ++q) __builtin_prefetch(fr + tri[q]);
     for (int j = 0; j < n; ++j)  // gather (scalar loads through the index)
       for (int k = 0; k < 3; ++k) {
         const float* r = fr[tri[3 * (std::size_t(f0) + j) + k]].p;  // p, n, u: 9 floats

@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 
 namespace psm::detail {
 
@@ -190,21 +191,27 @@ namespace {
 // those of a plain per-vertex loop: the per-slot arithmetic is the same function of the same
 // inputs, and each ring is summed serially in slot order.
 constexpr Index kSlots = 512;
+// A ring of at most kFill slots gets its centre's metric by whole-vector stores of kFill copies
+// (the next ring's fill overwrites the excess): six vector stores per vertex instead of six
+// scalar stores per slot, the largest part of the gather (perf, 1M-vertex scan: the scalar
+// gather was 54% of the pass).
+constexpr Index kFill = 16;
 
 struct SlotBlock {
-  alignas(64) float dx[kSlots], dy[kSlots], dz[kSlots], m[6][kSlots], a[kSlots];
+  alignas(64) float dx[kSlots], dy[kSlots], dz[kSlots], m[6][kSlots + kFill];
   alignas(64) float w[kSlots][4];  ///< per slot: w, w dx, w dy, w dz (summed as one 4-vector)
 };
 
+// Weights of block slots [0, n); a = the alpha slots of the block (contiguous in CSR order).
 template <bool PaperKernel>
-[[gnu::always_inline]] inline void slot_weights(SlotBlock& b, Index n, float s) {
+[[gnu::always_inline]] inline void slot_weights(SlotBlock& b, const Real* a, Index n, float s) {
   for (Index t = 0; t < n; ++t) {
     const float x = b.dx[t] * s, y = b.dy[t] * s, z = b.dz[t] * s;
     float q = x * (b.m[0][t] * x + b.m[1][t] * y + b.m[2][t] * z) +
               y * (b.m[1][t] * x + b.m[3][t] * y + b.m[4][t] * z) +
               z * (b.m[2][t] * x + b.m[4][t] * y + b.m[5][t] * z);
     if constexpr (PaperKernel) q = q * q;
-    const float w = b.a[t] * exp_neg(q);
+    const float w = a[t] * exp_neg(q);
     b.w[t][0] = w, b.w[t][1] = w * b.dx[t], b.w[t][2] = w * b.dy[t], b.w[t][3] = w * b.dz[t];
   }
 }
@@ -238,11 +245,19 @@ template <bool PaperKernel, bool Store>
   auto gather = [&](Index v, Index k0, Index k1, Index t0) {
     const VertexMetric& vm = metric[v];
     const float xi = x[v], yi = y[v], zi = z[v];
+    if (k1 - k0 <= kFill) {
+      for (int q = 0; q < 6; ++q) {
+        const float mq = vm.m[q];
+        float* dst = b.m[q] + t0;
+        for (Index u = 0; u < kFill; ++u) dst[u] = mq;
+      }
+    } else {
+      for (int q = 0; q < 6; ++q)
+        for (Index t = t0; t < t0 + (k1 - k0); ++t) b.m[q][t] = vm.m[q];
+    }
     for (Index k = k0; k < k1; ++k) {
       const Index j = vv[k], t = t0 + (k - k0);
       b.dx[t] = x[j] - xi, b.dy[t] = y[j] - yi, b.dz[t] = z[j] - zi;
-      for (int q = 0; q < 6; ++q) b.m[q][t] = vm.m[q];
-      b.a[t] = alpha[k];
     }
   };
   // Closed ring V_i*: the self term has Q_ii = 0, weight alpha_i and displacement 0, so the sums
@@ -252,10 +267,15 @@ template <bool PaperKernel, bool Store>
     float w, x, y, z;
   };
   // The four sums side by side: one 4-wide add per slot, each lane still summed in slot order.
+  // (A GCC vector type: written as four scalar sums the loop compiled to four scalar adds.)
   auto accumulate = [&](Sums& a, Index t0, Index t1) {
-    float acc[4] = {a.w, a.x, a.y, a.z};
-    for (Index t = t0; t < t1; ++t)
-      for (int k = 0; k < 4; ++k) acc[k] += b.w[t][k];
+    using F4 = float __attribute__((vector_size(16)));
+    F4 acc = {a.w, a.x, a.y, a.z};
+    for (Index t = t0; t < t1; ++t) {
+      F4 w;
+      std::memcpy(&w, b.w[t], sizeof w);
+      acc += w;
+    }
     a.w = acc[0], a.x = acc[1], a.y = acc[2], a.z = acc[3];
   };
   // Writes v's new position; returns 1 / sum if v moved (its weights are then usable), else -1.
@@ -291,7 +311,7 @@ template <bool PaperKernel, bool Store>
       for (Index k0 = s0; k0 < vvo[i + 1]; k0 += kSlots) {
         const Index k1 = std::min(vvo[i + 1], k0 + kSlots);
         gather(i, k0, k1, 0);
-        slot_weights<PaperKernel>(b, k1 - k0, s);
+        slot_weights<PaperKernel>(b, alpha + k0, k1 - k0, s);
         accumulate(a, 0, k1 - k0);
       }
       const float inv = finish(i, a);
@@ -299,7 +319,7 @@ template <bool PaperKernel, bool Store>
         for (Index k0 = s0; k0 < vvo[i + 1]; k0 += kSlots) {
           const Index k1 = std::min(vvo[i + 1], k0 + kSlots);
           gather(i, k0, k1, 0);
-          slot_weights<PaperKernel>(b, k1 - k0, s);
+          slot_weights<PaperKernel>(b, alpha + k0, k1 - k0, s);
           store(i, k0, k1, 0, inv);
         }
       ++i;
@@ -308,7 +328,7 @@ template <bool PaperKernel, bool Store>
     Index i1 = i + 1;  // whole rings [i, i1), at most kSlots slots
     while (i1 < end && vvo[i1 + 1] - s0 <= kSlots) ++i1;
     for (Index v = i; v < i1; ++v) gather(v, vvo[v], vvo[v + 1], vvo[v] - s0);
-    slot_weights<PaperKernel>(b, vvo[i1] - s0, s);  // vectorised
+    slot_weights<PaperKernel>(b, alpha + s0, vvo[i1] - s0, s);  // vectorised
     for (Index v = i; v < i1; ++v) {
       Sums a{metric[v].alpha, 0, 0, 0};
       accumulate(a, vvo[v] - s0, vvo[v + 1] - s0);
