@@ -139,9 +139,15 @@ void frames_range(const MeshView& topo, const Coords& p, float s, Index begin, I
   const Index* vf = topo.vf.data();
   CornerBlock B;
   StarBlock F;
+  // The face (vertex indices) of corner q + kAhead is requested at corner q: on a poorly ordered
+  // mesh the gather otherwise waits on every face in turn (also prefetching the positions cost
+  // 50% on a well-ordered one; this alone is neutral there).
+  constexpr Index kAhead = 512;
+  const Index q_last = vfo[end] > vfo[begin] ? vfo[end] - 1 : vfo[begin];
   auto gather = [&](Index i, Index q0, Index q1, Index t0) {
     const float px = p.x[i], py = p.y[i], pz = p.z[i];
     for (Index q = q0; q < q1; ++q) {
+      __builtin_prefetch(tri + 3 * (vf[std::min(q + kAhead, q_last)] / 3));
       const Index c = vf[q], f = c / 3, k = c - 3 * f, t = t0 + (q - q0);
       const Index a = tri[3 * f + next3(k)], b = tri[3 * f + prev3(k)];
       B.a[0][t] = p.x[a] - px, B.a[1][t] = p.y[a] - py, B.a[2][t] = p.z[a] - pz;
