@@ -21,6 +21,7 @@
 #include <bit>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 
 namespace psm::detail {
 
@@ -212,6 +213,35 @@ struct Block {
   alignas(64) float out[13][kBlock];
 };
 
+
+// Transposed gather of 16 records (one 64-byte line each, the first 9 floats used): column q of
+// the 16 x 16 matrix of rows goes to dst[q][0..15]. Four butterfly stages of two-input shuffles
+// (stage t swaps bit t of the row index with bit t of the column index), in GCC's generic vector
+// types: the x86-64-v4 clone makes each one a vpermt2ps. Pure data movement: the same floats
+// as the scalar gather.
+using V16 = float __attribute__((vector_size(64)));
+using I16 = std::int32_t __attribute__((vector_size(64)));
+template <int T>
+[[gnu::always_inline]] inline void butterfly(V16 (&r)[16]) {
+  constexpr int m = 1 << T;
+  constexpr I16 lo = {
+#define PSM_LO(q) ((q) & m ? 16 + ((q) & ~m) : (q))
+      PSM_LO(0), PSM_LO(1), PSM_LO(2),  PSM_LO(3),  PSM_LO(4),  PSM_LO(5),  PSM_LO(6),  PSM_LO(7),
+      PSM_LO(8), PSM_LO(9), PSM_LO(10), PSM_LO(11), PSM_LO(12), PSM_LO(13), PSM_LO(14), PSM_LO(15)};
+#undef PSM_LO
+  constexpr I16 hi = {
+#define PSM_HI(q) ((q) & m ? 16 + (q) : ((q) | m))
+      PSM_HI(0), PSM_HI(1), PSM_HI(2),  PSM_HI(3),  PSM_HI(4),  PSM_HI(5),  PSM_HI(6),  PSM_HI(7),
+      PSM_HI(8), PSM_HI(9), PSM_HI(10), PSM_HI(11), PSM_HI(12), PSM_HI(13), PSM_HI(14), PSM_HI(15)};
+#undef PSM_HI
+  for (int j = 0; j < 16; ++j)
+    if (!(j & m)) {
+      const V16 a = r[j], b = r[j | m];
+      r[j] = __builtin_shuffle(a, b, lo);
+      r[j | m] = __builtin_shuffle(a, b, hi);
+    }
+}
+
 // SPEC 2.2, 2.4, 2.5 for face j of the block, everything in scaled units.
 [[gnu::always_inline]] inline void face_math(Block& B, int j, float s) {
   const float(&in)[27][kBlock] = B.in;
@@ -329,6 +359,7 @@ void faces_range(const MeshView& topo, Frames fr, float s, Index begin, Index en
                  FaceRecord* faces) {
   const Index* tri = topo.triangles.data();
   Block B;
+  static const bool wide = __builtin_cpu_supports("avx512f");
   for (Index f0 = begin; f0 < end; f0 += kBlock) {
     const int n = int(std::min<Index>(kBlock, end - f0));
     // The next block's corner frames are requested now: their lines arrive while this block
@@ -336,13 +367,32 @@ void faces_range(const MeshView& topo, Frames fr, float s, Index begin, Index en
     const std::size_t pf0 = 3 * (std::size_t(f0) + kBlock);
     const std::size_t pf1 = 3 * std::min<std::size_t>(std::size_t(end), std::size_t(f0) + 2 * kBlock);
     for (std::size_t q = pf0; q < pf1; ++q) __builtin_prefetch(fr + tri[q]);
-    for (int j = 0; j < n; ++j)  // gather (scalar loads through the index)
+    int j0 = 0;
+    if (wide)
+      for (; j0 + 16 <= n; j0 += 16)
+        for (int k = 0; k < 3; ++k) {
+          V16 r[16];
+          for (int j = 0; j < 16; ++j)
+            std::memcpy(&r[j], fr + tri[3 * (std::size_t(f0) + j0 + j) + k], sizeof(V16));
+          butterfly<0>(r), butterfly<1>(r), butterfly<2>(r), butterfly<3>(r);
+          for (int q = 0; q < 9; ++q) std::memcpy(&B.in[9 * k + q][j0], &r[q], sizeof(V16));
+        }
+    for (int j = j0; j < n; ++j)  // gather (scalar loads through the index)
       for (int k = 0; k < 3; ++k) {
         const float* r = fr[tri[3 * (std::size_t(f0) + j) + k]].p;  // p, n, u: 9 floats
         for (int q = 0; q < 9; ++q) B.in[9 * k + q][j] = r[q];
       }
     for (int j = 0; j < n; ++j) face_math(B, j, s);  // vectorised
-    for (int j = 0; j < n; ++j) {                      // scatter into this range's own records
+    int s0 = 0;
+    if (wide)
+      for (; s0 + 16 <= n; s0 += 16) {  // rows 0..12 of the output are the record's 13 floats
+        V16 r[16];
+        for (int q = 0; q < 13; ++q) std::memcpy(&r[q], &B.out[q][s0], sizeof(V16));
+        for (int q = 13; q < 16; ++q) r[q] = V16{};
+        butterfly<0>(r), butterfly<1>(r), butterfly<2>(r), butterfly<3>(r);
+        for (int j = 0; j < 16; ++j) std::memcpy(&faces[f0 + s0 + j], &r[j], sizeof(V16));
+      }
+    for (int j = s0; j < n; ++j) {  // scatter into this range's own records
       FaceRecord& r = faces[f0 + j];
       r.area = B.out[0][j];
       for (int k = 0; k < 3; ++k)
