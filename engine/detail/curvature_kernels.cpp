@@ -16,6 +16,7 @@
 #include "engine/detail/curvature_kernels.hpp"
 
 #include "engine/detail/branchless.hpp"
+#include "engine/detail/transpose.hpp"
 
 #include <algorithm>
 #include <bit>
@@ -140,6 +141,7 @@ void frames_range(const MeshView& topo, const Coords& p, float s, Index begin, I
   const Index* vf = topo.vf.data();
   CornerBlock B;
   StarBlock F;
+  const bool wide = wide_shuffles();
   // The face (vertex indices) of corner q + kAhead is requested at corner q: on a poorly ordered
   // mesh the gather otherwise waits on every face in turn (also prefetching the positions cost
   // 50% on a well-ordered one; this alone is neutral there).
@@ -193,9 +195,25 @@ void frames_range(const MeshView& topo, const Coords& p, float s, Index begin, I
       for (int d = 0; d < 3; ++d) F.g[d][j] = t1 > t0 ? B.a[d][t0] * s : 0.0f;
     }
     for (int j = 0; j < nb; ++j) star_frame(F, j);  // vectorised
-    for (int j = 0; j < nb; ++j) {
+    for (int j = 0; j < nb; ++j)
+      if (F.retry[j]) {
+        for (int d = 0; d < 3; ++d) n[d] = F.n[d][j];
+        tangent_axis(B, vfo[i + j] - q0, vfo[i + j + 1] - q0, s, n, u);
+        for (int d = 0; d < 3; ++d) F.u[d][j] = u[d];
+      }
+    int j0 = 0;
+    if (wide)  // the records of 16 vertices at a time by a transpose (rows p, n, u, then zeros)
+      for (; j0 + 16 <= nb; j0 += 16) {
+        V16 r[16];
+        const float* rows[9] = {p.x + i + j0, p.y + i + j0, p.z + i + j0, F.n[0] + j0, F.n[1] + j0,
+                                F.n[2] + j0, F.u[0] + j0, F.u[1] + j0, F.u[2] + j0};
+        for (int q = 0; q < 9; ++q) std::memcpy(&r[q], rows[q], sizeof(V16));
+        for (int q = 9; q < 16; ++q) r[q] = V16{};
+        transpose16(r);
+        for (int j = 0; j < 16; ++j) std::memcpy(&out[i + j0 + j], &r[j], sizeof(V16));
+      }
+    for (int j = j0; j < nb; ++j) {
       for (int d = 0; d < 3; ++d) n[d] = F.n[d][j], u[d] = F.u[d][j];
-      if (F.retry[j]) tangent_axis(B, vfo[i + j] - q0, vfo[i + j + 1] - q0, s, n, u);
       store(i + j, n, u);
     }
     i = i1;
@@ -213,34 +231,6 @@ struct Block {
   alignas(64) float out[13][kBlock];
 };
 
-
-// Transposed gather of 16 records (one 64-byte line each, the first 9 floats used): column q of
-// the 16 x 16 matrix of rows goes to dst[q][0..15]. Four butterfly stages of two-input shuffles
-// (stage t swaps bit t of the row index with bit t of the column index), in GCC's generic vector
-// types: the x86-64-v4 clone makes each one a vpermt2ps. Pure data movement: the same floats
-// as the scalar gather.
-using V16 = float __attribute__((vector_size(64)));
-using I16 = std::int32_t __attribute__((vector_size(64)));
-template <int T>
-[[gnu::always_inline]] inline void butterfly(V16 (&r)[16]) {
-  constexpr int m = 1 << T;
-  constexpr I16 lo = {
-#define PSM_LO(q) ((q) & m ? 16 + ((q) & ~m) : (q))
-      PSM_LO(0), PSM_LO(1), PSM_LO(2),  PSM_LO(3),  PSM_LO(4),  PSM_LO(5),  PSM_LO(6),  PSM_LO(7),
-      PSM_LO(8), PSM_LO(9), PSM_LO(10), PSM_LO(11), PSM_LO(12), PSM_LO(13), PSM_LO(14), PSM_LO(15)};
-#undef PSM_LO
-  constexpr I16 hi = {
-#define PSM_HI(q) ((q) & m ? 16 + (q) : ((q) | m))
-      PSM_HI(0), PSM_HI(1), PSM_HI(2),  PSM_HI(3),  PSM_HI(4),  PSM_HI(5),  PSM_HI(6),  PSM_HI(7),
-      PSM_HI(8), PSM_HI(9), PSM_HI(10), PSM_HI(11), PSM_HI(12), PSM_HI(13), PSM_HI(14), PSM_HI(15)};
-#undef PSM_HI
-  for (int j = 0; j < 16; ++j)
-    if (!(j & m)) {
-      const V16 a = r[j], b = r[j | m];
-      r[j] = __builtin_shuffle(a, b, lo);
-      r[j | m] = __builtin_shuffle(a, b, hi);
-    }
-}
 
 // SPEC 2.2, 2.4, 2.5 for face j of the block, everything in scaled units.
 [[gnu::always_inline]] inline void face_math(Block& B, int j, float s) {
@@ -359,7 +349,7 @@ void faces_range(const MeshView& topo, Frames fr, float s, Index begin, Index en
                  FaceRecord* faces) {
   const Index* tri = topo.triangles.data();
   Block B;
-  static const bool wide = __builtin_cpu_supports("avx512f");
+  const bool wide = wide_shuffles();
   for (Index f0 = begin; f0 < end; f0 += kBlock) {
     const int n = int(std::min<Index>(kBlock, end - f0));
     // The next block's corner frames are requested now: their lines arrive while this block
@@ -374,7 +364,7 @@ void faces_range(const MeshView& topo, Frames fr, float s, Index begin, Index en
           V16 r[16];
           for (int j = 0; j < 16; ++j)
             std::memcpy(&r[j], fr + tri[3 * (std::size_t(f0) + j0 + j) + k], sizeof(V16));
-          butterfly<0>(r), butterfly<1>(r), butterfly<2>(r), butterfly<3>(r);
+          transpose16(r);
           for (int q = 0; q < 9; ++q) std::memcpy(&B.in[9 * k + q][j0], &r[q], sizeof(V16));
         }
     for (int j = j0; j < n; ++j)  // gather (scalar loads through the index)
@@ -389,7 +379,7 @@ void faces_range(const MeshView& topo, Frames fr, float s, Index begin, Index en
         V16 r[16];
         for (int q = 0; q < 13; ++q) std::memcpy(&r[q], &B.out[q][s0], sizeof(V16));
         for (int q = 13; q < 16; ++q) r[q] = V16{};
-        butterfly<0>(r), butterfly<1>(r), butterfly<2>(r), butterfly<3>(r);
+        transpose16(r);
         for (int j = 0; j < 16; ++j) std::memcpy(&faces[f0 + s0 + j], &r[j], sizeof(V16));
       }
     for (int j = s0; j < n; ++j) {  // scatter into this range's own records
