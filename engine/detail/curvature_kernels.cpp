@@ -136,23 +136,21 @@ struct StarBlock {
 PSM_VECTOR_CLONES
 void frames_range(const MeshView& topo, const Coords& p, float s, Index begin, Index end,
                   FramesOut out) {
-  const Index* tri = topo.triangles.data();
   const Index* vfo = topo.vf_offsets.data();
-  const Index* vf = topo.vf.data();
   CornerBlock B;
   StarBlock F;
   const bool wide = wide_shuffles();
-  // The face (vertex indices) of corner q + kAhead is requested at corner q: on a poorly ordered
-  // mesh the gather otherwise waits on every face in turn (also prefetching the positions cost
-  // 50% on a well-ordered one; this alone is neutral there).
-  constexpr Index kAhead = 512;
-  const Index q_last = vfo[end] > vfo[begin] ? vfo[end] - 1 : vfo[begin];
+  // A corner's next and previous vertex through its vv slots (vf_slots): two sequential loads
+  // and two from the vertex's own ring, where the face's indices cost a scattered load and the
+  // corner arithmetic (frames pass at 1M, medians of 5 alternating rounds: 37.5 -> 31.8 ms on
+  // 1 thread, 19.3 -> 16.3 on 2; shuffled 172 -> 93 on 1 thread).
+  const Index* vfs = topo.vf_slots.data();
+  const Index* vv = topo.vv.data();
   auto gather = [&](Index i, Index q0, Index q1, Index t0) {
     const float px = p.x[i], py = p.y[i], pz = p.z[i];
     for (Index q = q0; q < q1; ++q) {
-      __builtin_prefetch(tri + 3 * (vf[std::min(q + kAhead, q_last)] / 3));
-      const Index c = vf[q], f = c / 3, k = c - 3 * f, t = t0 + (q - q0);
-      const Index a = tri[3 * f + next3(k)], b = tri[3 * f + prev3(k)];
+      const Index t = t0 + (q - q0);
+      const Index a = vv[vfs[2 * std::size_t(q)]], b = vv[vfs[2 * std::size_t(q) + 1]];
       B.a[0][t] = p.x[a] - px, B.a[1][t] = p.y[a] - py, B.a[2][t] = p.z[a] - pz;
       B.b[0][t] = p.x[b] - px, B.b[1][t] = p.y[b] - py, B.b[2][t] = p.z[b] - pz;
     }

@@ -68,12 +68,6 @@ struct FaceRecord {
 };
 static_assert(sizeof(FaceRecord) == 64, "FaceRecord must fill exactly one cache line");
 
-// The next and previous corner of a triangle, from nibble tables: a corner's position in its face
-// is effectively random along a vertex's star, so a conditional here compiled to branches that
-// mispredicted about every other corner (perf: the gather of frames_range was 70% of the pass).
-inline Index next3(Index k) { return (0x021u >> (4 * k)) & 0xFu; }  // 0 -> 1, 1 -> 2, 2 -> 0
-inline Index prev3(Index k) { return (0x102u >> (4 * k)) & 0xFu; }  // 0 -> 2, 1 -> 0, 2 -> 1
-
 /// SPEC 2.1 and 2.3 for vertices [begin, end): the Max (1999) normal gathered over the incident
 /// corners in sorted vf order (the corner weight n / (|a|^2 |c|^2) only needs the corner's own two
 /// edges, so each vertex forms it from the positions: no face storage, no scatter), then
