@@ -182,9 +182,10 @@ void BM_Curvature(benchmark::State& state) {
   const psm::Mesh& m = mesh_for(state.range(0), state.range(2));
   tbb::global_control gc(tbb::global_control::max_allowed_parallelism, std::size_t(state.range(1)));
   psm::CurvatureFields out;
-  psm::compute_curvature(psm::view(m), m.x, m.y, m.z, out);
+  psm::CurvatureWorkspace ws;  // as a caller that estimates repeatedly would
+  psm::compute_curvature(psm::view(m), m.x, m.y, m.z, out, ws);
   for (auto _ : state) {
-    psm::compute_curvature(psm::view(m), m.x, m.y, m.z, out);
+    psm::compute_curvature(psm::view(m), m.x, m.y, m.z, out, ws);
     benchmark::DoNotOptimize(out.k1.data());
   }
   set_counters(state, m, 1);

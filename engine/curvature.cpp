@@ -39,8 +39,21 @@ void for_range(bool parallel, Index n, F&& f) {
                     [&](const tbb::blocked_range<Index>& r) { f(r.begin(), r.end()); });
 }
 
+}  // namespace
+
+struct CurvatureWorkspace::Impl {
+  Buffer<detail::VertexFrame> frames;
+  Buffer<detail::FaceRecord> faces;
+};
+CurvatureWorkspace::CurvatureWorkspace() : impl_(std::make_unique<Impl>()) {}
+CurvatureWorkspace::~CurvatureWorkspace() = default;
+CurvatureWorkspace::CurvatureWorkspace(CurvatureWorkspace&&) noexcept = default;
+CurvatureWorkspace& CurvatureWorkspace::operator=(CurvatureWorkspace&&) noexcept = default;
+
+namespace {
+
 void run(const MeshView& topo, Span<const Real> x, Span<const Real> y, Span<const Real> z,
-         CurvatureFields& out, bool parallel) {
+         CurvatureFields& out, CurvatureWorkspace& ws, bool parallel) {
   const Index nv = topo.num_vertices(), nf = topo.num_faces();
   if (x.size() != nv || y.size() != nv || z.size() != nv)
     throw InvalidInput("compute_curvature: x, y, z have " + std::to_string(x.size()) + ", " +
@@ -52,10 +65,12 @@ void run(const MeshView& topo, Span<const Real> x, Span<const Real> y, Span<cons
   at.x = x, at.y = y, at.z = z;
   const float s = detail::length_scale(mean_edge_length(at));
   const detail::Coords p{x.data(), y.data(), z.data()};
-  Buffer<detail::VertexFrame> frames(nv);
-  detail::FramesOut fo = frames.data();
-  const detail::Frames fr = frames.data();
-  Buffer<detail::FaceRecord> faces(nf);
+  CurvatureWorkspace::Impl& w = ws.impl();
+  if (w.frames.size() != nv) w.frames = Buffer<detail::VertexFrame>(nv);
+  if (w.faces.size() != nf) w.faces = Buffer<detail::FaceRecord>(nf);
+  Buffer<detail::FaceRecord>& faces = w.faces;
+  detail::FramesOut fo = w.frames.data();
+  const detail::Frames fr = w.frames.data();
   for_range(parallel, nv, [&](Index b, Index e) { detail::frames_range(topo, p, s, b, e, fo); });
   for_range(parallel, nf,
             [&](Index b, Index e) { detail::faces_range(topo, fr, s, b, e, faces.data()); });
@@ -78,19 +93,27 @@ void CurvatureFields::resize(Index n) {
 
 void compute_curvature(const MeshView& topo, Span<const Real> x, Span<const Real> y,
                        Span<const Real> z, CurvatureFields& out) {
-  run(topo, x, y, z, out, true);
+  CurvatureWorkspace ws;
+  run(topo, x, y, z, out, ws, true);
+}
+
+void compute_curvature(const MeshView& topo, Span<const Real> x, Span<const Real> y,
+                       Span<const Real> z, CurvatureFields& out, CurvatureWorkspace& ws) {
+  run(topo, x, y, z, out, ws, true);
 }
 
 CurvatureFields compute_curvature(const MeshView& mesh) {
   CurvatureFields out;
-  run(mesh, mesh.x, mesh.y, mesh.z, out, true);
+  CurvatureWorkspace ws;
+  run(mesh, mesh.x, mesh.y, mesh.z, out, ws, true);
   return out;
 }
 
 namespace detail {
 void compute_curvature_reference(const MeshView& topo, Span<const Real> x, Span<const Real> y,
                                  Span<const Real> z, CurvatureFields& out) {
-  run(topo, x, y, z, out, false);
+  CurvatureWorkspace ws;
+  run(topo, x, y, z, out, ws, false);
 }
 }  // namespace detail
 

@@ -12,6 +12,7 @@
 #include "engine/types.hpp"
 
 #include <cstdint>
+#include <memory>
 
 namespace psm {
 
@@ -50,6 +51,27 @@ struct CurvatureFields {
 /// \throws InvalidInput if x, y, z do not have topo.num_vertices() elements.
 void compute_curvature(const MeshView& topo, Span<const Real> x, Span<const Real> y,
                        Span<const Real> z, CurvatureFields& out);
+
+/// Scratch of compute_curvature (the vertex frames and face records: 64 bytes per vertex and 64
+/// per face). Passing the same workspace to repeated calls reuses them instead of allocating and
+/// faulting in fresh pages every call (measured at 1M vertices, 2 threads: 15% of a call went to
+/// the kernel clearing new pages). Holds nothing between calls that affects the result; any mesh.
+class CurvatureWorkspace {
+public:
+  CurvatureWorkspace();
+  ~CurvatureWorkspace();
+  CurvatureWorkspace(CurvatureWorkspace&&) noexcept;
+  CurvatureWorkspace& operator=(CurvatureWorkspace&&) noexcept;
+  struct Impl;
+  Impl& impl() { return *impl_; }
+
+private:
+  std::unique_ptr<Impl> impl_;
+};
+
+/// compute_curvature with reused scratch: the same result, bit for bit.
+void compute_curvature(const MeshView& topo, Span<const Real> x, Span<const Real> y,
+                       Span<const Real> z, CurvatureFields& out, CurvatureWorkspace& ws);
 
 /// Curvature of the mesh at its own positions (mesh.x, mesh.y, mesh.z).
 CurvatureFields compute_curvature(const MeshView& mesh);

@@ -240,3 +240,30 @@ TEST(Curvature, DeterministicAcrossThreadCounts) {
 }
 
 }  // namespace
+
+namespace {
+
+// A reused workspace gives the same bytes as fresh scratch, across meshes of other sizes (it is
+// resized) and after an earlier call has left its own data in it.
+TEST(Curvature, ReusedWorkspaceGivesTheSameResult) {
+  shapes::Soup s = shapes::torus(1.0, 0.35, 80, 30);
+  shapes::jitter(s, 0.004, 5);
+  const psm::Mesh torus = shapes::mesh(std::move(s));
+  const psm::Mesh sphere = shapes::mesh(shapes::icosphere(3, 1.0));
+  psm::CurvatureWorkspace ws;
+  for (const psm::Mesh* m : {&torus, &sphere, &torus, &torus}) {
+    CurvatureFields fresh, reused;
+    psm::compute_curvature(psm::view(*m), m->x, m->y, m->z, fresh);
+    psm::compute_curvature(psm::view(*m), m->x, m->y, m->z, reused, ws);
+    EXPECT_TRUE(same_fields(fresh, reused)) << m->num_vertices() << " vertices";
+  }
+  // Other positions on the same mesh, through the same workspace.
+  std::vector<Real> x(torus.x.begin(), torus.x.end());
+  for (auto& v : x) v *= 3;
+  CurvatureFields fresh, reused;
+  psm::compute_curvature(psm::view(torus), x, torus.y, torus.z, fresh);
+  psm::compute_curvature(psm::view(torus), x, torus.y, torus.z, reused, ws);
+  EXPECT_TRUE(same_fields(fresh, reused));
+}
+
+}  // namespace
