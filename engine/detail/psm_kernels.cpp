@@ -36,45 +36,11 @@ namespace {
 // applies the keep rules. The per-vertex arithmetic is that of vertex_curvature() and of the
 // metric formula, operation for operation (branches become selects of values computed with the
 // same operations), so the result is bitwise that of a plain per-vertex loop.
-constexpr int kVertexBlock = 64;
-
-struct MetricBlock {
-  alignas(64) float P[kVertexBlock], ku[kVertexBlock], kuv[kVertexBlock], kv[kVertexBlock];
-  alignas(64) float n[3][kVertexBlock], u[3][kVertexBlock];
-  alignas(64) float m[6][kVertexBlock];
-  alignas(64) Mask bad[kVertexBlock];  ///< curvature unusable (vertex_curvature's flags != 0)
-};
-
-// SPEC 2.5, 2.6 (as vertex_curvature) and SPEC 1.3 (the metric) for block vertex j.
-// Comparisons on bit patterns (branchless.hpp): each equals the float comparison of
-// vertex_curvature for every value that can reach the metric (a NaN makes the vertex unusable).
-[[gnu::always_inline]] inline void vertex_metric(MetricBlock& B, int j, float inv_lambda,
+// SPEC 1.3 (the metric) for block vertex j, from its principal frame (block_curvature).
+[[gnu::always_inline]] inline void vertex_metric(CurvatureBlock& B, int j, float inv_lambda,
                                                  Mask printed, float scale) {
-  const float P = B.P[j];
-  const float n[3] = {B.n[0][j], B.n[1][j], B.n[2][j]};
-  const float u[3] = {B.u[0][j], B.u[1][j], B.u[2][j]};
-  const Mask no_area = ~(positive(P) & finite_mask(P)) |
-                       -Mask(((bits(n[0]) | bits(n[1]) | bits(n[2])) & 0x7fffffff) == 0);
-  const float invP = 1.0f / P;
-  const float ku = B.ku[j] * invP, kuv = B.kuv[j] * invP, kv = B.kv[j] * invP;
-  const float w[3] = {n[1] * u[2] - n[2] * u[1], n[2] * u[0] - n[0] * u[2],
-                      n[0] * u[1] - n[1] * u[0]};
-  const float h = 0.5f * (ku - kv), mid = 0.5f * (ku + kv), rad = std::sqrt(h * h + kuv * kuv);
-  const Mask hpos = -Mask(bits(h) >= 0) | -Mask(bits(h) == INT32_MIN);  // h >= 0, -0 included
-  const float cu0 = sel(hpos, h + rad, kuv), cw0 = sel(hpos, kuv, rad - h);
-  const float l = 1.0f / std::sqrt(cu0 * cu0 + cw0 * cw0);
-  const Mask rpos = positive(rad);
-  const float cu = sel(rpos, cu0 * l, 1.0f), cw = sel(rpos, cw0 * l, 0.0f);
-  float e1[3] = {cu * u[0] + cw * w[0], cu * u[1] + cw * w[1], cu * u[2] + cw * w[2]};
-  const float l1 = 1.0f / std::sqrt(e1[0] * e1[0] + e1[1] * e1[1] + e1[2] * e1[2]);
-  for (float& v : e1) v *= l1;
-  const float e2[3] = {n[1] * e1[2] - n[2] * e1[1], n[2] * e1[0] - n[0] * e1[2],
-                       n[0] * e1[1] - n[1] * e1[0]};
-  const float k1 = mid + rad, k2 = mid - rad;
-  const Mask finite = finite_mask(k1) & finite_mask(k2) & finite_mask(e1[0]) &
-                      finite_mask(e1[1]) & finite_mask(e1[2]) & finite_mask(e2[0]) &
-                      finite_mask(e2[1]) & finite_mask(e2[2]);
-  B.bad[j] = no_area | ~finite;
+  float e1[3], e2[3], k1, k2;
+  block_curvature(B, j, e1, e2, k1, k2);
   // conductance_excess() without branches.
   const float r1 = k1 * inv_lambda, r2 = k2 * inv_lambda;
   const float t1 = r1 * r1, t2 = r2 * r2;
@@ -104,7 +70,7 @@ Index metric_range(const MeshView& topo, const StepConsts& c, const std::uint8_t
   const Index* vf = topo.vf.data();
   const std::uint8_t* vflags = topo.vertex_flags.data();
   Index unusable = 0;
-  MetricBlock B;
+  CurvatureBlock B;
   enum : std::uint8_t { kCompute, kRule, kNoRingArea, kIsotropic };
   std::uint8_t mode[kVertexBlock];
   float ring_area[kVertexBlock];

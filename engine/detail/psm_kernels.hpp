@@ -59,6 +59,51 @@ inline float edge_weight(const VertexMetric& vm, float alpha_j, float dx, float 
   return alpha_j * exp_neg(q);
 }
 
+/// A block of vertices whose curvature is diagonalised by one branch-free loop that the compiler
+/// vectorises (metric_range, robust_curvature_range): the gathered corner sums and frame in, the
+/// metric (metric_range) and the unusable mask out.
+constexpr int kVertexBlock = 64;
+struct CurvatureBlock {
+  alignas(64) float P[kVertexBlock], ku[kVertexBlock], kuv[kVertexBlock], kv[kVertexBlock];
+  alignas(64) float n[3][kVertexBlock], u[3][kVertexBlock];
+  alignas(64) float m[6][kVertexBlock];
+  alignas(64) Mask bad[kVertexBlock];  ///< curvature unusable (vertex_curvature's flags != 0)
+};
+
+/// SPEC 2.5, 2.6 for block vertex j, as vertex_curvature() operation for operation (branches
+/// become selects of values computed with the same operations, comparisons are on bit patterns:
+/// branchless.hpp), so e1, e2, k1, k2 are bitwise those of vertex_curvature for every value that
+/// can be used (a NaN makes the vertex unusable). Sets B.bad[j].
+[[gnu::always_inline]] inline void block_curvature(CurvatureBlock& B, int j, float (&e1)[3],
+                                                   float (&e2)[3], float& k1, float& k2) {
+  const float P = B.P[j];
+  const float n[3] = {B.n[0][j], B.n[1][j], B.n[2][j]};
+  const float u[3] = {B.u[0][j], B.u[1][j], B.u[2][j]};
+  const Mask no_area = ~(positive(P) & finite_mask(P)) |
+                       -Mask(((bits(n[0]) | bits(n[1]) | bits(n[2])) & 0x7fffffff) == 0);
+  const float invP = 1.0f / P;
+  const float ku = B.ku[j] * invP, kuv = B.kuv[j] * invP, kv = B.kv[j] * invP;
+  const float w[3] = {n[1] * u[2] - n[2] * u[1], n[2] * u[0] - n[0] * u[2],
+                      n[0] * u[1] - n[1] * u[0]};
+  const float h = 0.5f * (ku - kv), mid = 0.5f * (ku + kv), rad = std::sqrt(h * h + kuv * kuv);
+  const Mask hpos = -Mask(bits(h) >= 0) | -Mask(bits(h) == INT32_MIN);  // h >= 0, -0 included
+  const float cu0 = sel(hpos, h + rad, kuv), cw0 = sel(hpos, kuv, rad - h);
+  const float l = 1.0f / std::sqrt(cu0 * cu0 + cw0 * cw0);
+  const Mask rpos = positive(rad);
+  const float cu = sel(rpos, cu0 * l, 1.0f), cw = sel(rpos, cw0 * l, 0.0f);
+  for (int d = 0; d < 3; ++d) e1[d] = cu * u[d] + cw * w[d];
+  const float l1 = 1.0f / std::sqrt(e1[0] * e1[0] + e1[1] * e1[1] + e1[2] * e1[2]);
+  for (float& v : e1) v *= l1;
+  e2[0] = n[1] * e1[2] - n[2] * e1[1];
+  e2[1] = n[2] * e1[0] - n[0] * e1[2];
+  e2[2] = n[0] * e1[1] - n[1] * e1[0];
+  k1 = mid + rad, k2 = mid - rad;
+  const Mask finite = finite_mask(k1) & finite_mask(k2) & finite_mask(e1[0]) &
+                      finite_mask(e1[1]) & finite_mask(e1[2]) & finite_mask(e2[0]) &
+                      finite_mask(e2[1]) & finite_mask(e2[2]);
+  B.bad[j] = no_area | ~finite;
+}
+
 /// Metric and area-weight pass over vertices [begin, end) (SPEC 1.2-1.4; eqs. 3, 10, 15): the
 /// curvature of the vertex (vertex_curvature), its metric record, and alpha_j of every CSR slot of
 /// its ring (gathered over its incident faces through vf_slots in the same loop: each face adds

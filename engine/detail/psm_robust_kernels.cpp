@@ -5,6 +5,7 @@
 // weights here); the curvature, back step and mollifier passes are plain per-vertex loops.
 #include "engine/detail/psm_robust_kernels.hpp"
 
+#include "engine/detail/branchless.hpp"
 #include "engine/detail/psm_kernels.hpp"
 
 #include <algorithm>
@@ -12,43 +13,86 @@
 
 namespace psm::detail {
 
+// In blocks, as metric_range: a scalar gather of the corner sums and alpha slots, the
+// diagonalisation by block_curvature in a loop the compiler vectorises, then the keep rules. The
+// same arithmetic as vertex_curvature, bit for bit (a plain per-vertex loop over it cost 19% of a
+// whole default smooth at 1M vertices).
+PSM_VECTOR_CLONES
 Index robust_curvature_range(const MeshView& topo, bool free_boundary,
                              const std::uint8_t* pinned, Frames fr, const FaceRecord* faces,
                              Index begin, Index end, RobustVertex* rec, Real* alpha, float* kabs) {
   const Index* vvo = topo.vv_offsets.data();
+  const Index* vfo = topo.vf_offsets.data();
+  const Index* vf = topo.vf.data();
   const Index* vfs = topo.vf_slots.data();
   const std::uint8_t* vflags = topo.vertex_flags.data();
   Index unusable = 0;
-  for (Index i = begin; i < end; ++i) {
-    RobustVertex& r = rec[i];
-    r = RobustVertex{};
-    r.keep = 1;
-    kabs[i] = -1;
-    std::fill(alpha + vvo[i], alpha + vvo[i + 1], Real(0));
-    const std::uint8_t fl = vflags[i];
-    if ((fl & kIsolated) || (!free_boundary && (fl & kBoundary)) || (pinned && pinned[i]))
-      continue;  // kept by rule (SPEC 1)
-    // eq. (10) gathered over the incident corners, as metric_range.
-    float ai = 0;
-    const VertexCurvature vc = vertex_curvature(topo, fr, faces, i, [&](Index q,
-                                                                        const FaceRecord& f) {
-      const float a3 = f.area * (1.0f / 3.0f);
-      ai += a3;
-      alpha[vfs[2 * std::size_t(q)]] += a3;
-      alpha[vfs[2 * std::size_t(q) + 1]] += a3;
-    });
-    const bool boundary_iso = free_boundary && (fl & kBoundary);
-    if (!(ai > 0) || !std::isfinite(ai) || (!boundary_iso && vc.flags != 0)) {
-      std::fill(alpha + vvo[i], alpha + vvo[i + 1], Real(0));
-      ++unusable;
-      continue;
+  CurvatureBlock B;
+  enum : std::uint8_t { kRule, kNoRingArea, kIsotropic, kCompute };
+  std::uint8_t mode[kVertexBlock];
+  float ring_area[kVertexBlock];
+  alignas(64) float e1[3][kVertexBlock], e2[3][kVertexBlock], k1[kVertexBlock], k2[kVertexBlock];
+  constexpr Index kPrefetch = 640;  // as metric_range
+  const Index q_last = vfo[end] > vfo[begin] ? vfo[end] - 1 : vfo[begin];
+  for (Index i0 = begin; i0 < end; i0 += kVertexBlock) {
+    const int nb = int(std::min<Index>(kVertexBlock, end - i0));
+    std::fill(alpha + vvo[i0], alpha + vvo[i0 + Index(nb)], Real(0));
+    for (int j = 0; j < nb; ++j) {  // gather (scalar)
+      const Index i = i0 + Index(j);
+      const std::uint8_t fl = vflags[i];
+      B.P[j] = 1, B.ku[j] = B.kuv[j] = B.kv[j] = 0;  // harmless stand-in for skipped lanes
+      for (int d = 0; d < 3; ++d) B.n[d][j] = B.u[d][j] = 0;
+      if ((fl & kIsolated) || (!free_boundary && (fl & kBoundary)) || (pinned && pinned[i])) {
+        mode[j] = kRule;  // kept by rule (SPEC 1)
+        continue;
+      }
+      // eq. (10) and the tensor sums of vertex_curvature, over the incident corners.
+      float ai = 0, P = 0, ku = 0, kuv = 0, kv = 0;
+      for (Index q = vfo[i]; q < vfo[i + 1]; ++q) {
+        __builtin_prefetch(faces + vf[std::min(q + kPrefetch, q_last)] / 3);
+        const Index cn = vf[q], f = cn / 3;
+        const FaceRecord& r = faces[f];
+        const float* t = r.corner[cn - 3 * f];
+        P += t[0], ku += t[1], kuv += t[2], kv += t[3];
+        const float a3 = r.area * (1.0f / 3.0f);
+        ai += a3;
+        alpha[vfs[2 * std::size_t(q)]] += a3;
+        alpha[vfs[2 * std::size_t(q) + 1]] += a3;
+      }
+      ring_area[j] = ai;
+      if (!(ai > 0) || !std::isfinite(ai)) {
+        mode[j] = kNoRingArea;
+        continue;
+      }
+      mode[j] = (free_boundary && (fl & kBoundary)) ? kIsotropic : kCompute;
+      B.P[j] = P, B.ku[j] = ku, B.kuv[j] = kuv, B.kv[j] = kv;
+      for (int d = 0; d < 3; ++d) B.n[d][j] = fr[i].n[d], B.u[d][j] = fr[i].u[d];
     }
-    r.alpha = ai;
-    r.keep = 0;
-    if (boundary_iso) continue;  // identity metric: k1 = k2 = 0 gives g = 0
-    for (int d = 0; d < 3; ++d) r.e1[d] = vc.e1[d], r.e2[d] = vc.e2[d];
-    r.k1 = vc.k1, r.k2 = vc.k2;
-    kabs[i] = std::max(std::abs(vc.k1), std::abs(vc.k2));
+    for (int j = 0; j < nb; ++j) {  // vectorised
+      float a[3], b[3], ka, kb;
+      block_curvature(B, j, a, b, ka, kb);
+      for (int d = 0; d < 3; ++d) e1[d][j] = a[d], e2[d][j] = b[d];
+      k1[j] = ka, k2[j] = kb;
+    }
+    for (int j = 0; j < nb; ++j) {  // keep rules, store
+      const Index i = i0 + Index(j);
+      RobustVertex& r = rec[i];
+      r = RobustVertex{};
+      r.keep = 1;
+      kabs[i] = -1;
+      if (mode[j] == kRule) continue;
+      if (mode[j] == kNoRingArea || (mode[j] == kCompute && B.bad[j])) {
+        std::fill(alpha + vvo[i], alpha + vvo[i + 1], Real(0));
+        ++unusable;
+        continue;
+      }
+      r.alpha = ring_area[j];
+      r.keep = 0;
+      if (mode[j] == kIsotropic) continue;  // identity metric: k1 = k2 = 0 gives g = 0
+      for (int d = 0; d < 3; ++d) r.e1[d] = e1[d][j], r.e2[d] = e2[d][j];
+      r.k1 = k1[j], r.k2 = k2[j];
+      kabs[i] = std::max(std::abs(k1[j]), std::abs(k2[j]));
+    }
   }
   return unusable;
 }
