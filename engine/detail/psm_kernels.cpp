@@ -64,17 +64,14 @@ PSM_VECTOR_CLONES
 Index metric_range(const MeshView& topo, const StepConsts& c, const std::uint8_t* pinned,
                    Frames fr, const FaceRecord* faces, Index begin, Index end,
                    VertexMetric* metric, Real* alpha) {
-  const Index* vfs = topo.vf_slots.data();
   const Index* vvo = topo.vv_offsets.data();
   const Index* vfo = topo.vf_offsets.data();
-  const Index* vf = topo.vf.data();
   const std::uint8_t* vflags = topo.vertex_flags.data();
   Index unusable = 0;
   CurvatureBlock B;
   enum : std::uint8_t { kCompute, kRule, kNoRingArea, kIsotropic };
   std::uint8_t mode[kVertexBlock];
   float ring_area[kVertexBlock];
-  constexpr Index kPrefetch = 640;
   const Index q_last = vfo[end] > vfo[begin] ? vfo[end] - 1 : vfo[begin];
   for (Index i0 = begin; i0 < end; i0 += kVertexBlock) {
     const int nb = int(std::min<Index>(kVertexBlock, end - i0));
@@ -91,24 +88,7 @@ Index metric_range(const MeshView& topo, const StepConsts& c, const std::uint8_t
         mode[j] = kRule;
         continue;
       }
-      // eq. (10): alpha_i = sum of the incident faces' |S| / 3; alpha_j (slot of j in i's ring)
-      // = sum of |S| / 3 over the faces containing i and j (each face reaches its two other
-      // corners). Gathered in the curvature loop over the incident corners. Float: a few
-      // positive terms. The tensor sums as in vertex_curvature (sorted vf order).
-      float ai = 0, P = 0, ku = 0, kuv = 0, kv = 0;
-      for (Index q = vfo[i]; q < vfo[i + 1]; ++q) {
-        // The record kPrefetch corners ahead is requested now: on a poorly ordered mesh the
-        // gather otherwise waits on every record in turn (measured: 3.6x on a shuffled one).
-        __builtin_prefetch(faces + vf[std::min(q + kPrefetch, q_last)] / 3);
-        const Index cn = vf[q], f = cn / 3;
-        const FaceRecord& r = faces[f];
-        const float* t = r.corner[cn - 3 * f];
-        P += t[0], ku += t[1], kuv += t[2], kv += t[3];
-        const float a3 = r.area * (1.0f / 3.0f);
-        ai += a3;
-        alpha[vfs[2 * std::size_t(q)]] += a3;
-        alpha[vfs[2 * std::size_t(q) + 1]] += a3;
-      }
+      const float ai = gather_vertex(B, j, topo, fr, faces, i, q_last, alpha);
       ring_area[j] = ai;
       if (!(ai > 0) || !std::isfinite(ai)) {  // no ring area: keep (SPEC 1, degenerate input)
         mode[j] = kNoRingArea;
@@ -116,8 +96,6 @@ Index metric_range(const MeshView& topo, const StepConsts& c, const std::uint8_t
       }
       // `free`: isotropic metric at the boundary (no curvature needed).
       mode[j] = (c.free_boundary && (fl & kBoundary)) ? kIsotropic : kCompute;
-      B.P[j] = P, B.ku[j] = ku, B.kuv[j] = kuv, B.kv[j] = kv;
-      for (int d = 0; d < 3; ++d) B.n[d][j] = fr[i].n[d], B.u[d][j] = fr[i].u[d];
     }
     for (int j = 0; j < nb; ++j)  // vectorised
       vertex_metric(B, j, c.inv_lambda, c.continuous ? Mask(0) : Mask(-1), c.scale);

@@ -104,6 +104,37 @@ struct CurvatureBlock {
   B.bad[j] = no_area | ~finite;
 }
 
+/// Gathers vertex i into block lane j (metric_range, robust_curvature_range): the tensor sums of
+/// vertex_curvature over its incident corners in sorted vf order, its frame, and eq. (10):
+/// alpha_i = sum of the incident faces' |S| / 3 (returned), alpha_j (slot of j in i's ring) = sum
+/// of |S| / 3 over the faces containing i and j, added into i's own slots (each face reaches its
+/// two other corners). Float: a few positive terms. The record kCornerPrefetch corners ahead
+/// (at most q_last, the range's last corner) is requested at each corner: on a poorly ordered
+/// mesh the gather otherwise waits on every record in turn (measured: 3.6x on a shuffled one).
+constexpr Index kCornerPrefetch = 640;
+[[gnu::always_inline]] inline float gather_vertex(CurvatureBlock& B, int j, const MeshView& topo,
+                                                  Frames fr, const FaceRecord* faces, Index i,
+                                                  Index q_last, Real* alpha) {
+  const Index* vfo = topo.vf_offsets.data();
+  const Index* vf = topo.vf.data();
+  const Index* vfs = topo.vf_slots.data();
+  float ai = 0, P = 0, ku = 0, kuv = 0, kv = 0;
+  for (Index q = vfo[i]; q < vfo[i + 1]; ++q) {
+    __builtin_prefetch(faces + vf[q + kCornerPrefetch < q_last ? q + kCornerPrefetch : q_last] / 3);
+    const Index cn = vf[q], f = cn / 3;
+    const FaceRecord& r = faces[f];
+    const float* t = r.corner[cn - 3 * f];
+    P += t[0], ku += t[1], kuv += t[2], kv += t[3];
+    const float a3 = r.area * (1.0f / 3.0f);
+    ai += a3;
+    alpha[vfs[2 * std::size_t(q)]] += a3;
+    alpha[vfs[2 * std::size_t(q) + 1]] += a3;
+  }
+  B.P[j] = P, B.ku[j] = ku, B.kuv[j] = kuv, B.kv[j] = kv;
+  for (int d = 0; d < 3; ++d) B.n[d][j] = fr[i].n[d], B.u[d][j] = fr[i].u[d];
+  return ai;
+}
+
 /// Metric and area-weight pass over vertices [begin, end) (SPEC 1.2-1.4; eqs. 3, 10, 15): the
 /// curvature of the vertex (vertex_curvature), its metric record, and alpha_j of every CSR slot of
 /// its ring (gathered over its incident faces through vf_slots in the same loop: each face adds

@@ -23,8 +23,6 @@ Index robust_curvature_range(const MeshView& topo, bool free_boundary,
                              Index begin, Index end, RobustVertex* rec, Real* alpha, float* kabs) {
   const Index* vvo = topo.vv_offsets.data();
   const Index* vfo = topo.vf_offsets.data();
-  const Index* vf = topo.vf.data();
-  const Index* vfs = topo.vf_slots.data();
   const std::uint8_t* vflags = topo.vertex_flags.data();
   Index unusable = 0;
   CurvatureBlock B;
@@ -32,7 +30,6 @@ Index robust_curvature_range(const MeshView& topo, bool free_boundary,
   std::uint8_t mode[kVertexBlock];
   float ring_area[kVertexBlock];
   alignas(64) float e1[3][kVertexBlock], e2[3][kVertexBlock], k1[kVertexBlock], k2[kVertexBlock];
-  constexpr Index kPrefetch = 640;  // as metric_range
   const Index q_last = vfo[end] > vfo[begin] ? vfo[end] - 1 : vfo[begin];
   for (Index i0 = begin; i0 < end; i0 += kVertexBlock) {
     const int nb = int(std::min<Index>(kVertexBlock, end - i0));
@@ -46,27 +43,13 @@ Index robust_curvature_range(const MeshView& topo, bool free_boundary,
         mode[j] = kRule;  // kept by rule (SPEC 1)
         continue;
       }
-      // eq. (10) and the tensor sums of vertex_curvature, over the incident corners.
-      float ai = 0, P = 0, ku = 0, kuv = 0, kv = 0;
-      for (Index q = vfo[i]; q < vfo[i + 1]; ++q) {
-        __builtin_prefetch(faces + vf[std::min(q + kPrefetch, q_last)] / 3);
-        const Index cn = vf[q], f = cn / 3;
-        const FaceRecord& r = faces[f];
-        const float* t = r.corner[cn - 3 * f];
-        P += t[0], ku += t[1], kuv += t[2], kv += t[3];
-        const float a3 = r.area * (1.0f / 3.0f);
-        ai += a3;
-        alpha[vfs[2 * std::size_t(q)]] += a3;
-        alpha[vfs[2 * std::size_t(q) + 1]] += a3;
-      }
+      const float ai = gather_vertex(B, j, topo, fr, faces, i, q_last, alpha);
       ring_area[j] = ai;
       if (!(ai > 0) || !std::isfinite(ai)) {
         mode[j] = kNoRingArea;
         continue;
       }
       mode[j] = (free_boundary && (fl & kBoundary)) ? kIsotropic : kCompute;
-      B.P[j] = P, B.ku[j] = ku, B.kuv[j] = kuv, B.kv[j] = kv;
-      for (int d = 0; d < 3; ++d) B.n[d][j] = fr[i].n[d], B.u[d][j] = fr[i].u[d];
     }
     for (int j = 0; j < nb; ++j) {  // vectorised
       float a[3], b[3], ka, kb;
