@@ -3,6 +3,7 @@
 #include "engine/curvature.hpp"
 
 #include "engine/detail/curvature_kernels.hpp"
+#include "engine/detail/transpose.hpp"
 #include "shapes.hpp"
 
 #include <gtest/gtest.h>
@@ -264,6 +265,23 @@ TEST(Curvature, ReusedWorkspaceGivesTheSameResult) {
   psm::compute_curvature(psm::view(torus), x, torus.y, torus.z, fresh);
   psm::compute_curvature(psm::view(torus), x, torus.y, torus.z, reused, ws);
   EXPECT_TRUE(same_fields(fresh, reused));
+}
+
+}  // namespace
+
+namespace {
+
+// The 16 x 16 transpose of the face and frame passes' wide path (transpose.hpp), checked
+// directly: on a CPU without AVX-512 the passes take the scalar path, so the curvature tests
+// above do not reach it there.
+TEST(Curvature, Transpose16IsATranspose) {
+  using psm::detail::V16;
+  V16 r[16];
+  for (int j = 0; j < 16; ++j)
+    for (int q = 0; q < 16; ++q) r[j][q] = float(16 * j + q);
+  psm::detail::transpose16(r);
+  for (int j = 0; j < 16; ++j)
+    for (int q = 0; q < 16; ++q) EXPECT_EQ(r[j][q], float(16 * q + j)) << j << ", " << q;
 }
 
 }  // namespace

@@ -15,7 +15,6 @@
 namespace psm::detail {
 
 using V16 = float __attribute__((vector_size(64)));
-using I16 = std::int32_t __attribute__((vector_size(64)));
 
 template <int T>
 [[gnu::always_inline]] inline void butterfly(V16 (&r)[16]) {
@@ -25,15 +24,16 @@ template <int T>
   // output takes column q | m of row j, or column q of row j | m.
   constexpr auto lo = [](int q) { return (q & m) ? 16 + (q & ~m) : q; };
   constexpr auto hi = [](int q) { return (q & m) ? 16 + q : (q | m); };
-  constexpr I16 mlo = {lo(0), lo(1), lo(2),  lo(3),  lo(4),  lo(5),  lo(6),  lo(7),
-                       lo(8), lo(9), lo(10), lo(11), lo(12), lo(13), lo(14), lo(15)};
-  constexpr I16 mhi = {hi(0), hi(1), hi(2),  hi(3),  hi(4),  hi(5),  hi(6),  hi(7),
-                       hi(8), hi(9), hi(10), hi(11), hi(12), hi(13), hi(14), hi(15)};
   for (int j = 0; j < 16; ++j)
     if (!(j & m)) {
       const V16 a = r[j], b = r[j | m];
-      r[j] = __builtin_shuffle(a, b, mlo);
-      r[j | m] = __builtin_shuffle(a, b, mhi);
+      // __builtin_shufflevector: GCC 12 and Clang both have it (GCC's __builtin_shuffle is not
+      // in Clang).
+      r[j] = __builtin_shufflevector(a, b, lo(0), lo(1), lo(2), lo(3), lo(4), lo(5), lo(6), lo(7),
+                                     lo(8), lo(9), lo(10), lo(11), lo(12), lo(13), lo(14), lo(15));
+      r[j | m] = __builtin_shufflevector(a, b, hi(0), hi(1), hi(2), hi(3), hi(4), hi(5), hi(6),
+                                         hi(7), hi(8), hi(9), hi(10), hi(11), hi(12), hi(13),
+                                         hi(14), hi(15));
     }
 }
 
