@@ -245,14 +245,15 @@ TEST(Curvature, DeterministicAcrossThreadCounts) {
 namespace {
 
 // A reused workspace gives the same bytes as fresh scratch, across meshes of other sizes (it is
-// resized) and after an earlier call has left its own data in it.
+// resized: the small mesh first, so a workspace that kept its first size would be overrun, which
+// the sanitizer build reports) and after an earlier call has left its own data in it.
 TEST(Curvature, ReusedWorkspaceGivesTheSameResult) {
   shapes::Soup s = shapes::torus(1.0, 0.35, 80, 30);
   shapes::jitter(s, 0.004, 5);
   const psm::Mesh torus = shapes::mesh(std::move(s));
   const psm::Mesh sphere = shapes::mesh(shapes::icosphere(3, 1.0));
   psm::CurvatureWorkspace ws;
-  for (const psm::Mesh* m : {&torus, &sphere, &torus, &torus}) {
+  for (const psm::Mesh* m : {&sphere, &torus, &sphere, &torus}) {
     CurvatureFields fresh, reused;
     psm::compute_curvature(psm::view(*m), m->x, m->y, m->z, fresh);
     psm::compute_curvature(psm::view(*m), m->x, m->y, m->z, reused, ws);

@@ -229,7 +229,6 @@ struct Block {
   alignas(64) float out[13][kBlock];
 };
 
-
 // SPEC 2.2, 2.4, 2.5 for face j of the block, everything in scaled units.
 [[gnu::always_inline]] inline void face_math(Block& B, int j, float s) {
   const float(&in)[27][kBlock] = B.in;

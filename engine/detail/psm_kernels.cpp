@@ -190,7 +190,6 @@ template <bool PaperKernel, bool Store>
   const Real* z = p.z;
   SlotBlock b;
   const float s = c.s;
-  constexpr Index kPrefetch = 640;
   const Index k_last = vvo[end] > vvo[begin] ? vvo[end] - 1 : vvo[begin];
   // Gathers slots [k0, k1) of centre v into the block from position t0.
   auto gather = [&](Index v, Index k0, Index k1, Index t0) {
@@ -207,9 +206,9 @@ template <bool PaperKernel, bool Store>
         for (Index t = t0; t < t0 + (k1 - k0); ++t) b.m[q][t] = vm.m[q];
     }
     for (Index k = k0; k < k1; ++k) {
-      // The neighbour kPrefetch slots ahead is requested now (a poorly ordered mesh otherwise
+      // The neighbour kPrefetchAhead slots ahead is requested now (a poorly ordered mesh otherwise
       // waits on every position in turn).
-      const Index jp = vv[std::min(k + kPrefetch, k_last)];
+      const Index jp = vv[std::min(k + kPrefetchAhead, k_last)];
       __builtin_prefetch(x + jp), __builtin_prefetch(y + jp), __builtin_prefetch(z + jp);
       const Index j = vv[k], t = t0 + (k - k0);
       b.dx[t] = x[j] - xi, b.dy[t] = y[j] - yi, b.dz[t] = z[j] - zi;

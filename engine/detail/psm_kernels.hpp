@@ -108,10 +108,11 @@ struct CurvatureBlock {
 /// vertex_curvature over its incident corners in sorted vf order, its frame, and eq. (10):
 /// alpha_i = sum of the incident faces' |S| / 3 (returned), alpha_j (slot of j in i's ring) = sum
 /// of |S| / 3 over the faces containing i and j, added into i's own slots (each face reaches its
-/// two other corners). Float: a few positive terms. The record kCornerPrefetch corners ahead
+/// two other corners). Float: a few positive terms. The record kPrefetchAhead corners ahead
 /// (at most q_last, the range's last corner) is requested at each corner: on a poorly ordered
 /// mesh the gather otherwise waits on every record in turn (measured: 3.6x on a shuffled one).
-constexpr Index kCornerPrefetch = 640;
+/// The same distance, in CSR slots, serves the update's gather of neighbour positions.
+constexpr Index kPrefetchAhead = 640;
 [[gnu::always_inline]] inline float gather_vertex(CurvatureBlock& B, int j, const MeshView& topo,
                                                   Frames fr, const FaceRecord* faces, Index i,
                                                   Index q_last, Real* alpha) {
@@ -120,7 +121,7 @@ constexpr Index kCornerPrefetch = 640;
   const Index* vfs = topo.vf_slots.data();
   float ai = 0, P = 0, ku = 0, kuv = 0, kv = 0;
   for (Index q = vfo[i]; q < vfo[i + 1]; ++q) {
-    __builtin_prefetch(faces + vf[q + kCornerPrefetch < q_last ? q + kCornerPrefetch : q_last] / 3);
+    __builtin_prefetch(faces + vf[q + kPrefetchAhead < q_last ? q + kPrefetchAhead : q_last] / 3);
     const Index cn = vf[q], f = cn / 3;
     const FaceRecord& r = faces[f];
     const float* t = r.corner[cn - 3 * f];
