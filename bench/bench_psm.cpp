@@ -91,13 +91,14 @@ struct PassFixture {
   psm::Buffer<psm::detail::FaceRecord> faces;
   psm::Buffer<psm::detail::VertexMetric> metric;
   psm::Buffer<Real> alpha;
+  psm::Buffer<psm::detail::Point4> packed;
   std::vector<Real> ox, oy, oz;
   tbb::affinity_partitioner ap[4];
 
   explicit PassFixture(const psm::Mesh& mesh)
       : m(mesh), v(psm::view(mesh)), fb(mesh.num_vertices()),
         faces(mesh.num_faces()), metric(mesh.num_vertices()), alpha(mesh.vv.size()),
-        ox(mesh.num_vertices()), oy(ox.size()), oz(ox.size()) {
+        packed(mesh.num_vertices()), ox(mesh.num_vertices()), oy(ox.size()), oz(ox.size()) {
     c = psm::detail::step_consts(
         psm::resolve_step_params(psm::SmoothParams{}, psm::mean_edge_length(v)));
   }
@@ -111,8 +112,10 @@ struct PassFixture {
   }
   void frames() {
     const psm::detail::FramesOut o = fo();
-    each(m.num_vertices(), ap[0],
-         [&](Index b, Index e) { psm::detail::frames_range(v, p(), c.s, b, e, o); });
+    each(m.num_vertices(), ap[0], [&](Index b, Index e) {
+      psm::detail::frames_range(v, p(), c.s, b, e, o);
+      psm::detail::pack_range(p(), b, e, packed.data());  // as psm_step: in the frames pass
+    });
   }
   void face_pass() {
     const psm::detail::Frames f = fr();
@@ -133,13 +136,13 @@ struct PassFixture {
     each(m.num_vertices(), ap[2], [&](Index b, Index e) {
       psm::detail::metric_range(v, c, nullptr, f, faces.data(), b, e, metric.data(),
                                 alpha.data());
-      psm::detail::update_range(v, c, metric.data(), alpha.data(), p(), b, e, ox.data(),
+      psm::detail::update_range(v, c, metric.data(), alpha.data(), packed.data(), b, e, ox.data(),
                                 oy.data(), oz.data());
     });
   }
   void update() {
     each(m.num_vertices(), ap[3], [&](Index b, Index e) {
-      psm::detail::update_range(v, c, metric.data(), alpha.data(), p(), b, e, ox.data(),
+      psm::detail::update_range(v, c, metric.data(), alpha.data(), packed.data(), b, e, ox.data(),
                                 oy.data(), oz.data());
     });
   }
@@ -168,10 +171,12 @@ void BM_Pass(benchmark::State& state, Pass pass) {
   if (pass == kUpdate) {
     // Compulsory traffic of the update pass per vertex (each array streamed once; neighbour
     // positions are reused from cache): its metric record, ring offset, ring entries and alphas,
-    // its position read and its output written (write-allocate not counted, as STREAM does).
+    // its packed position read and its output written (write-allocate not counted, as STREAM
+    // does).
     const double slots = double(m.vv.size()) / m.num_vertices();
     const double bytes = sizeof(psm::detail::VertexMetric) + sizeof(Index) +
-                         slots * (sizeof(Index) + sizeof(Real)) + 2 * 3 * sizeof(Real);
+                         slots * (sizeof(Index) + sizeof(Real)) + sizeof(psm::detail::Point4) +
+                         3 * sizeof(Real);
     state.counters["update_bytes_per_vertex"] = bytes;
     state.counters["update_bytes_per_second"] = benchmark::Counter(
         bytes * double(m.num_vertices()) * double(state.iterations()), benchmark::Counter::kIsRate);

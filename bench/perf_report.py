@@ -258,7 +258,7 @@ if sizes and find(psm, "BM_IterationRobust", V=sizes[0], threads=1, ablation=0):
 # ---- roofline fraction of the update
 w("### The update pass against the bandwidth bound\n")
 w("The bytes the update must move per vertex (its metric record, ring offset, ring entries and "
-  "alphas, its position read once and its output written) times its vertex rate, against the "
+  "alphas, its packed position read once and its output written) times its vertex rate, against the "
   "triad of the same thread count.\n")
 w("| input | threads | bytes / vertex | update traffic | triad | fraction of the bound |")
 w("|---|---|---|---|---|---|")

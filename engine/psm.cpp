@@ -53,6 +53,7 @@ struct StepWorkspace::Impl {
   Buffer<detail::VertexFrame> frames;   // #V: position, normal, tangent u
   Buffer<detail::FaceRecord> faces;     // #F
   Buffer<detail::VertexMetric> metric;  // #V
+  Buffer<detail::Point4> packed;        // #V: the update's positions (pack_range)
   Buffer<Real> alpha;                   // #E2 (robust: then the normalised slot weights)
   tbb::affinity_partitioner ap_frames, ap_faces, ap_metric;
   // Variant::robust only (sized on its first step).
@@ -68,6 +69,7 @@ struct StepWorkspace::Impl {
     frames.resize(m.num_vertices());
     faces.resize(m.num_faces());
     metric.resize(m.num_vertices());
+    packed.resize(m.num_vertices());
     alpha.resize(m.vv.size());
   }
 };
@@ -114,15 +116,20 @@ Index sum_range(bool parallel, Index n, tbb::affinity_partitioner& ap, F&& f) {
       [](Index a, Index b) { return a + b; }, ap);
 }
 
-// Passes 1-2 (frames, face records) at positions p.
+// Passes 1-2 (frames, face records) at positions p; the frames pass also packs the positions
+// the update will read (pu: p itself, or the unmollified positions of a robust step) on the
+// same chunk, whose positions it has just read.
 void prepare_faces(const MeshView& topo, const detail::StepConsts& c, const detail::Coords& p,
-                   StepWorkspace::Impl& w, bool parallel) {
+                   const detail::Coords& pu, StepWorkspace::Impl& w, bool parallel) {
   const Index nv = topo.num_vertices(), nf = topo.num_faces();
   w.size_for(topo);
   detail::FramesOut fo = w.frames.data();
   const detail::Frames fr = w.frames.data();
-  for_range(parallel, nv, w.ap_frames,
-            [&](Index b, Index e) { detail::frames_range(topo, p, c.s, b, e, fo); });
+  detail::Point4* packed = w.packed.data();
+  for_range(parallel, nv, w.ap_frames, [&](Index b, Index e) {
+    detail::frames_range(topo, p, c.s, b, e, fo);
+    detail::pack_range(pu, b, e, packed);
+  });
   detail::FaceRecord* faces = w.faces.data();
   for_range(parallel, nf, w.ap_faces,
             [&](Index b, Index e) { detail::faces_range(topo, fr, c.s, b, e, faces); });
@@ -131,7 +138,7 @@ void prepare_faces(const MeshView& topo, const detail::StepConsts& c, const deta
 // Passes 1-3 (everything the update needs) at positions p.
 Index prepare(const MeshView& topo, const detail::StepConsts& c, const std::uint8_t* pinned,
               const detail::Coords& p, StepWorkspace::Impl& w, bool parallel) {
-  prepare_faces(topo, c, p, w, parallel);
+  prepare_faces(topo, c, p, p, w, parallel);
   const detail::Frames fr = w.frames.data();
   const detail::FaceRecord* faces = w.faces.data();
   detail::VertexMetric* metric = w.metric.data();
@@ -156,7 +163,7 @@ StepStats step(const MeshView& topo, const StepParams& params, Span<const std::u
   const detail::Coords p{x.data(), y.data(), z.data()};
   StepStats st;
   w.last_robust = false;
-  prepare_faces(topo, c, p, w, parallel);
+  prepare_faces(topo, c, p, p, w, parallel);
   // Passes 3 and 4 fused per chunk: the update of vertex i reads only i's own metric record and
   // i's own ring of alpha slots, which metric_range writes for the same chunk just before, so
   // the chunk's metric and alpha are still in cache (no round trip through memory) and the
@@ -165,13 +172,14 @@ StepStats step(const MeshView& topo, const StepParams& params, Span<const std::u
   const detail::FaceRecord* faces = w.faces.data();
   detail::VertexMetric* metric = w.metric.data();
   Real* alpha = w.alpha.data();
+  const detail::Point4* packed = w.packed.data();
   const std::uint8_t* pin = pinned.empty() ? nullptr : pinned.data();
   Real* px = ox.data();
   Real* py = oy.data();
   Real* pz = oz.data();
   st.unusable = sum_range(parallel, topo.num_vertices(), w.ap_metric, [&](Index b, Index e) {
     const Index u = detail::metric_range(topo, c, pin, fr, faces, b, e, metric, alpha);
-    detail::update_range(topo, c, metric, alpha, p, b, e, px, py, pz);
+    detail::update_range(topo, c, metric, alpha, packed, b, e, px, py, pz);
     return u;
   });
   return st;
@@ -237,7 +245,7 @@ StepStats robust_step(const MeshView& topo, const StepParams& params,
       pc = detail::Coords{dx, dy, dz};
     }
   }
-  prepare_faces(topo, c, pc, w, parallel);
+  prepare_faces(topo, c, pc, p, w, parallel);
   w.robust.resize(nv), w.kabs.resize(nv), w.w_self.resize(nv);
   const detail::Frames fr = w.frames.data();
   const detail::FaceRecord* faces = w.faces.data();
@@ -277,7 +285,8 @@ StepStats robust_step(const MeshView& topo, const StepParams& params,
   float* wself = w.w_self.data();
   detail::VertexMetric* metric = w.metric.data();
   st.unusable += sum_range(parallel, nv, w.ap_faces, [&](Index b, Index e) {
-    return detail::robust_weights_range(topo, rc, rec, p, b, e, metric, alpha, wself, fx, fy, fz);
+    return detail::robust_weights_range(topo, rc, rec, w.packed.data(), b, e, metric, alpha, wself,
+                                        fx, fy, fz);
   });
   if (back) {
     // (b) The same weights applied to the forward result, with a negative factor.

@@ -289,6 +289,80 @@ double mean_edge(const psm::Mesh& m) { return psm::mean_edge_length(psm::view(m)
 
 // ---- weights and the update ------------------------------------------------------------------
 
+// The update's packed positions (detail::pack_range, four at a time plus a scalar tail): each
+// vertex of the range becomes (x, y, z, 1), in place, and nothing outside the range is written.
+// Ranges of every start and length mod 4 over a 23-vertex array.
+TEST(PsmKernels, PackRangeIsTheInputPaddedWithOne) {
+  const std::size_t n = 23;
+  Pos p(n);
+  for (std::size_t i = 0; i < n; ++i)
+    p.x[i] = Real(i) + 0.25f, p.y[i] = -Real(i) * 3, p.z[i] = Real(100 + i);
+  const psm::detail::Coords c{p.x.data(), p.y.data(), p.z.data()};
+  for (Index b = 0; b < 4; ++b)
+    for (Index e = b; e <= Index(n); e += 3) {
+      std::vector<psm::detail::Point4> out(n, psm::detail::Point4{-7, -7, -7, -7});
+      psm::detail::pack_range(c, b, e, out.data());
+      for (Index i = 0; i < Index(n); ++i) {
+        const psm::detail::Point4& q = out[i];
+        if (i >= b && i < e) {
+          EXPECT_TRUE(q.x == p.x[i] && q.y == p.y[i] && q.z == p.z[i] && q.w == 1.0f)
+              << "range [" << b << ", " << e << ") vertex " << i;
+        } else {
+          EXPECT_TRUE(q.x == -7 && q.y == -7 && q.z == -7 && q.w == -7)
+              << "range [" << b << ", " << e << ") wrote vertex " << i;
+        }
+      }
+    }
+}
+
+// The update kernel keeps a vertex whose result is not finite (an offset that overflows to inf
+// makes its weight 0 and w d = 0 * inf = NaN): update_range copies both ends of such an edge
+// and moves the rest to finite positions; the robust variant's kernel also counts them and gives
+// them self weight 1 and zero slot weights. Explicit inputs: an identity metric, unit alphas.
+TEST(PsmKernels, UpdateKeepsAVertexWhoseResultIsNotFinite) {
+  const psm::Mesh m = shapes::mesh(shapes::icosphere(1));
+  const psm::MeshView v = psm::view(m);
+  const Index nv = m.num_vertices();
+  const Index far = m.vv[m.vv_offsets[0]];  // a neighbour of vertex 0
+  Pos p(nv);
+  for (Index i = 0; i < nv; ++i) p.x[i] = m.x[i], p.y[i] = m.y[i], p.z[i] = m.z[i];
+  p.x[0] = 3e38f, p.x[far] = -3e38f;  // their difference overflows
+  std::vector<psm::detail::Point4> packed(nv);
+  psm::detail::pack_range({p.x.data(), p.y.data(), p.z.data()}, 0, nv, packed.data());
+  psm::detail::VertexMetric vm{};
+  vm.m[0] = vm.m[3] = vm.m[5] = 1, vm.alpha = 1, vm.keep = 0;
+  const std::vector<psm::detail::VertexMetric> metric(nv, vm);
+  psm::detail::StepConsts c;
+  for (const bool robust : {false, true}) {
+    std::vector<Real> alpha(m.vv.size(), 1.0f), w_self(nv, -1.0f);
+    Pos o(nv);
+    Index bad = 0;
+    if (robust)
+      bad = psm::detail::robust_update_range(v, c, metric.data(), alpha.data(), w_self.data(),
+                                             packed.data(), 0, nv, o.x.data(), o.y.data(),
+                                             o.z.data());
+    else
+      psm::detail::update_range(v, c, metric.data(), alpha.data(), packed.data(), 0, nv,
+                                o.x.data(), o.y.data(), o.z.data());
+    for (Index i = 0; i < nv; ++i) {
+      ASSERT_TRUE(std::isfinite(o.x[i]) && std::isfinite(o.y[i]) && std::isfinite(o.z[i]))
+          << "robust " << robust << " vertex " << i;
+      if (i == 0 || i == far) {
+        EXPECT_TRUE(o.x[i] == p.x[i] && o.y[i] == p.y[i] && o.z[i] == p.z[i]) << i;
+        if (robust) {
+          EXPECT_EQ(w_self[i], 1.0f) << i;
+          for (Index k = m.vv_offsets[i]; k < m.vv_offsets[i + 1]; ++k) {
+            EXPECT_EQ(alpha[k], 0) << i;
+          }
+        }
+      }
+    }
+    if (robust) {
+      EXPECT_EQ(bad, 2u);
+    }
+  }
+}
+
 // eq. 13: normalised weights are >= 0 with a positive self weight and sum to 1; on a smooth
 // surface every weight is > 0 (no underflow across an edge without a feature).
 TEST(PsmWeights, PositiveAndSumToOne) {

@@ -132,36 +132,63 @@ Index metric_range(const MeshView& topo, const StepConsts& c, const std::uint8_t
 }
 
 namespace {
+using F4 = float __attribute__((vector_size(16)));
+}  // namespace
 
-// The update runs over blocks of whole rings: gather each CSR slot's offset d = v_j - v_i, its
-// alpha_j and its centre's metric into small SoA arrays (scalar loads through the index), compute
-// all the weights of the block in one branch-free loop that the compiler vectorises (quadratic
-// form and exp_neg), then sum each ring in CSR order. The sums, and so the result, are exactly
-// those of a plain per-vertex loop: the per-slot arithmetic is the same function of the same
-// inputs, and each ring is summed serially in slot order.
+// Four vertices at a time: three loads, a 4 x 4 transpose of (x, y, z, 1) by six shuffles, four
+// stores (the plain loop compiled to scalar inserts and stores).
+void pack_range(const Coords& p, Index begin, Index end, Point4* out) {
+  Index i = begin;
+  const F4 one = {1, 1, 1, 1};
+  for (; i + 4 <= end; i += 4) {
+    F4 x, y, z;
+    std::memcpy(&x, p.x + i, sizeof x);
+    std::memcpy(&y, p.y + i, sizeof y);
+    std::memcpy(&z, p.z + i, sizeof z);
+    const F4 xy0 = __builtin_shufflevector(x, y, 0, 4, 1, 5);    // x0 y0 x1 y1
+    const F4 xy1 = __builtin_shufflevector(x, y, 2, 6, 3, 7);    // x2 y2 x3 y3
+    const F4 z10 = __builtin_shufflevector(z, one, 0, 4, 1, 5);  // z0 1 z1 1
+    const F4 z11 = __builtin_shufflevector(z, one, 2, 6, 3, 7);  // z2 1 z3 1
+    const F4 r[4] = {__builtin_shufflevector(xy0, z10, 0, 1, 4, 5),
+                     __builtin_shufflevector(xy0, z10, 2, 3, 6, 7),
+                     __builtin_shufflevector(xy1, z11, 0, 1, 4, 5),
+                     __builtin_shufflevector(xy1, z11, 2, 3, 6, 7)};
+    std::memcpy(out + i, r, sizeof r);
+  }
+  for (; i < end; ++i) out[i] = Point4{p.x[i], p.y[i], p.z[i], 1.0f};
+}
+
+namespace {
+
+// The update runs over blocks of whole rings: gather each CSR slot's offset d = v_j - v_i (one
+// vector load and subtraction per slot from the packed positions) and its centre's metric into
+// a small block, compute all the weights of the block in one branch-free loop that the compiler
+// vectorises (quadratic form and exp_neg), then sum each ring in CSR order. The sums, and so the
+// result, are exactly those of a plain per-vertex loop: the per-slot arithmetic is the same
+// function of the same inputs, and each ring is summed serially in slot order.
 constexpr Index kSlots = 512;
-// A ring of at most kFill slots gets its centre's metric by whole-vector stores of kFill copies
-// (the next ring's fill overwrites the excess): six vector stores per vertex instead of six
-// scalar stores per slot, the largest part of the gather (perf, 1M-vertex scan: the scalar
-// gather was 54% of the pass).
+// A ring of at most kFill slots gets its centre's metric by whole-vector stores of kFill (or,
+// for most rings, kFill / 2) copies; the next ring's fill overwrites the excess: six vector
+// stores per vertex instead of six scalar stores per slot, the largest part of the gather (perf,
+// 1M-vertex scan: the scalar gather was 54% of the pass).
 constexpr Index kFill = 16;
 
 struct SlotBlock {
-  alignas(64) float dx[kSlots], dy[kSlots], dz[kSlots], m[6][kSlots + kFill];
-  alignas(64) float w[kSlots][4];  ///< per slot: w, w dx, w dy, w dz (summed as one 4-vector)
+  alignas(64) float d[kSlots][4];  ///< per slot: dx, dy, dz, 1 (v_j - v_i of the packed points)
+  alignas(64) float m[6][kSlots + kFill];
+  alignas(64) float w[kSlots];
 };
 
 // Weights of block slots [0, n); a = the alpha slots of the block (contiguous in CSR order).
 template <bool PaperKernel>
 [[gnu::always_inline]] inline void slot_weights(SlotBlock& b, const Real* a, Index n, float s) {
   for (Index t = 0; t < n; ++t) {
-    const float x = b.dx[t] * s, y = b.dy[t] * s, z = b.dz[t] * s;
+    const float x = b.d[t][0] * s, y = b.d[t][1] * s, z = b.d[t][2] * s;
     float q = x * (b.m[0][t] * x + b.m[1][t] * y + b.m[2][t] * z) +
               y * (b.m[1][t] * x + b.m[3][t] * y + b.m[4][t] * z) +
               z * (b.m[2][t] * x + b.m[4][t] * y + b.m[5][t] * z);
     if constexpr (PaperKernel) q = q * q;
-    const float w = a[t] * exp_neg(q);
-    b.w[t][0] = w, b.w[t][1] = w * b.dx[t], b.w[t][2] = w * b.dy[t], b.w[t][3] = w * b.dz[t];
+    b.w[t] = a[t] * exp_neg(q);
   }
 }
 
@@ -181,21 +208,28 @@ struct WeightSink {
 template <bool PaperKernel, bool Store>
 [[gnu::always_inline]] inline void update_impl(const MeshView& topo, const StepConsts& c,
                                                const VertexMetric* metric, const Real* alpha,
-                                               const Coords& p, Index begin, Index end, Real* ox,
+                                               const Point4* p, Index begin, Index end, Real* ox,
                                                Real* oy, Real* oz, WeightSink& sink) {
   const Index* vvo = topo.vv_offsets.data();
   const Index* vv = topo.vv.data();
-  const Real* x = p.x;
-  const Real* y = p.y;
-  const Real* z = p.z;
   SlotBlock b;
   const float s = c.s;
   const Index k_last = vvo[end] > vvo[begin] ? vvo[end] - 1 : vvo[begin];
+  auto load = [&](Index v) {
+    F4 r;
+    std::memcpy(&r, p + v, sizeof r);
+    return r;
+  };
   // Gathers slots [k0, k1) of centre v into the block from position t0.
   auto gather = [&](Index v, Index k0, Index k1, Index t0) {
     const VertexMetric& vm = metric[v];
-    const float xi = x[v], yi = y[v], zi = z[v];
-    if (k1 - k0 <= kFill) {
+    if (k1 - k0 <= kFill / 2) {  // most rings: half-width stores (measured 2-4% faster)
+      for (int q = 0; q < 6; ++q) {
+        const float mq = vm.m[q];
+        float* dst = b.m[q] + t0;
+        for (Index u = 0; u < kFill / 2; ++u) dst[u] = mq;
+      }
+    } else if (k1 - k0 <= kFill) {
       for (int q = 0; q < 6; ++q) {
         const float mq = vm.m[q];
         float* dst = b.m[q] + t0;
@@ -205,55 +239,68 @@ template <bool PaperKernel, bool Store>
       for (int q = 0; q < 6; ++q)
         for (Index t = t0; t < t0 + (k1 - k0); ++t) b.m[q][t] = vm.m[q];
     }
-    for (Index k = k0; k < k1; ++k) {
-      // The neighbour kPrefetchAhead slots ahead is requested now (a poorly ordered mesh otherwise
-      // waits on every position in turn).
-      const Index jp = vv[std::min(k + kPrefetchAhead, k_last)];
-      __builtin_prefetch(x + jp), __builtin_prefetch(y + jp), __builtin_prefetch(z + jp);
-      const Index j = vv[k], t = t0 + (k - k0);
-      b.dx[t] = x[j] - xi, b.dy[t] = y[j] - yi, b.dz[t] = z[j] - zi;
+    F4 ci = load(v);
+    ci[3] = 0.0f;  // so that each offset's last lane is 1 - 0 = 1
+    // The neighbour kPrefetchAhead slots ahead is requested at each slot (a poorly ordered mesh
+    // otherwise waits on every position in turn). In the gather loop rather than a loop of its
+    // own: measured faster on a well-ordered mesh, where the prefetches fill this loop's idle
+    // slots. Pointers and 64-bit counts, and the clamp to the range's last slot only in the
+    // range's last rings: 13 instructions per slot instead of 17.
+    const Index* nb = vv + k0;
+    float(*dst)[4] = b.d + t0;
+    const std::size_t n = k1 - k0;
+    if (std::size_t(k1) + kPrefetchAhead <= k_last) {
+      const Index* ahead = nb + kPrefetchAhead;
+      for (std::size_t u = 0; u < n; ++u) {
+        __builtin_prefetch(p + ahead[u]);
+        const F4 d = load(nb[u]) - ci;
+        std::memcpy(dst[u], &d, sizeof d);
+      }
+    } else {
+      for (std::size_t u = 0; u < n; ++u) {
+        __builtin_prefetch(p + vv[std::min<std::size_t>(k0 + u + kPrefetchAhead, k_last)]);
+        const F4 d = load(nb[u]) - ci;
+        std::memcpy(dst[u], &d, sizeof d);
+      }
     }
   };
   // Closed ring V_i*: the self term has Q_ii = 0, weight alpha_i and displacement 0, so the sums
-  // start at (alpha_i; 0, 0, 0). Differences rather than absolute positions: no digits lost to a
+  // start at (0, 0, 0; alpha_i). Differences rather than absolute positions: no digits lost to a
   // far-away origin. Float accumulation in slot order: a few dozen positive terms.
-  struct Sums {
-    float w, x, y, z;
-  };
-  // The four sums side by side: one 4-wide add per slot, each lane still summed in slot order.
-  // (A GCC vector type: written as four scalar sums the loop compiled to four scalar adds.)
-  auto accumulate = [&](Sums& a, Index t0, Index t1) {
-    using F4 = float __attribute__((vector_size(16)));
-    F4 acc = {a.w, a.x, a.y, a.z};
+  // The four sums side by side, w (dx, dy, dz, 1) per slot: one 4-wide multiply and add, each
+  // lane still summed in slot order (w * 1 = w exactly).
+  auto accumulate = [&](F4& acc, Index t0, Index t1) {
     for (Index t = t0; t < t1; ++t) {
-      F4 w;
-      std::memcpy(&w, b.w[t], sizeof w);
-      acc += w;
+      F4 d;
+      std::memcpy(&d, b.d[t], sizeof d);
+      acc += b.w[t] * d;
     }
-    a.w = acc[0], a.x = acc[1], a.y = acc[2], a.z = acc[3];
   };
   // Writes v's new position; returns 1 / sum if v moved (its weights are then usable), else -1.
-  auto finish = [&](Index v, const Sums& a) {
-    const float xi = x[v], yi = y[v], zi = z[v];
-    float nx = xi, ny = yi, nz = zi, moved = -1;
+  // 4-wide: lanes 0-2 are x, y, z (lane 3, 1 + sum w / sum, is not used).
+  auto finish = [&](Index v, const F4& a) {
+    const F4 pv = load(v);
+    F4 o = pv;
+    float moved = -1;
     if (!metric[v].keep) {
-      const float inv = 1.0f / a.w;  // a.w >= alpha_i > 0 (SPEC 1.5: never underflows)
-      const float tx = xi + a.x * inv, ty = yi + a.y * inv, tz = zi + a.z * inv;
+      const float inv = 1.0f / a[3];  // a[3] >= alpha_i > 0 (SPEC 1.5: never underflows)
+      const F4 t = pv + a * inv;
       // Nothing non-finite leaves: a NaN weight (overflowing quadratic form) keeps the vertex.
-      if (std::isfinite(tx) && std::isfinite(ty) && std::isfinite(tz) &&
-          (!Store || std::isfinite(inv)))
-        nx = tx, ny = ty, nz = tz, moved = inv;
+      // t - t is 0 in a finite lane and NaN in any other, so the sum is 0 iff x, y, z are finite.
+      const F4 z = t - t;
+      if (z[0] + z[1] + z[2] == 0.0f && (!Store || std::isfinite(inv)))
+        o = t, moved = inv;
       else if (Store)
         ++sink.bad;
     }
-    ox[v] = nx, oy[v] = ny, oz[v] = nz;
+    ox[v] = o[0], oy[v] = o[1], oz[v] = o[2];
     return moved;
   };
   // Store: slots [k0, k1) of v from block positions from t0, scaled by inv (-1: kept: zero
   // slots, self weight 1).
   auto store = [&](Index v, Index k0, Index k1, Index t0, float inv) {
     if constexpr (Store) {
-      for (Index k = k0; k < k1; ++k) sink.slot[k] = inv >= 0 ? b.w[t0 + (k - k0)][0] * inv : 0;
+      for (Index k = k0; k < k1; ++k) sink.slot[k] = inv >= 0 ? b.w[t0 + (k - k0)] * inv : 0;
       sink.self[v] = inv >= 0 ? metric[v].alpha * inv : 1.0f;
     }
   };
@@ -261,7 +308,7 @@ template <bool PaperKernel, bool Store>
   while (i < end) {
     const Index s0 = vvo[i];
     if (vvo[i + 1] - s0 > kSlots) {  // one ring larger than a block: in pieces, same order
-      Sums a{metric[i].alpha, 0, 0, 0};
+      F4 a = {0, 0, 0, metric[i].alpha};
       for (Index k0 = s0; k0 < vvo[i + 1]; k0 += kSlots) {
         const Index k1 = std::min(vvo[i + 1], k0 + kSlots);
         gather(i, k0, k1, 0);
@@ -284,7 +331,7 @@ template <bool PaperKernel, bool Store>
     for (Index v = i; v < i1; ++v) gather(v, vvo[v], vvo[v + 1], vvo[v] - s0);
     slot_weights<PaperKernel>(b, alpha + s0, vvo[i1] - s0, s);  // vectorised
     for (Index v = i; v < i1; ++v) {
-      Sums a{metric[v].alpha, 0, 0, 0};
+      F4 a = {0, 0, 0, metric[v].alpha};
       accumulate(a, vvo[v] - s0, vvo[v + 1] - s0);
       const float inv = finish(v, a);
       store(v, vvo[v], vvo[v + 1], vvo[v] - s0, inv);
@@ -297,7 +344,7 @@ template <bool PaperKernel, bool Store>
 
 PSM_VECTOR_CLONES
 void update_range(const MeshView& topo, const StepConsts& c, const VertexMetric* metric,
-                  const Real* alpha, const Coords& p, Index begin, Index end, Real* ox, Real* oy,
+                  const Real* alpha, const Point4* p, Index begin, Index end, Real* ox, Real* oy,
                   Real* oz) {
   WeightSink none;
   if (c.paper_kernel)
@@ -308,7 +355,7 @@ void update_range(const MeshView& topo, const StepConsts& c, const VertexMetric*
 
 PSM_VECTOR_CLONES
 Index robust_update_range(const MeshView& topo, const StepConsts& c, const VertexMetric* metric,
-                          Real* alpha_to_w, float* w_self, const Coords& p, Index begin,
+                          Real* alpha_to_w, float* w_self, const Point4* p, Index begin,
                           Index end, Real* ox, Real* oy, Real* oz) {
   WeightSink sink{alpha_to_w, w_self, 0};
   update_impl<false, true>(topo, c, metric, alpha_to_w, p, begin, end, ox, oy, oz, sink);

@@ -146,11 +146,23 @@ Index metric_range(const MeshView& topo, const StepConsts& c, const std::uint8_t
                    Frames fr, const FaceRecord* faces, Index begin, Index end,
                    VertexMetric* metric, Real* alpha);
 
+/// A position padded to 16 bytes, w = 1: the update gathers each neighbour with one vector load
+/// instead of three scalar loads from three arrays, and v_j - v_i comes out as (d, 1), the
+/// 4-vector whose weighted sum is (sum w d, sum w).
+struct alignas(16) Point4 {
+  float x, y, z, w;
+};
+static_assert(sizeof(Point4) == 16, "Point4 must stay 16 bytes");
+
+/// Positions [begin, end) of p into out[begin, end), w = 1.
+void pack_range(const Coords& p, Index begin, Index end, Point4* out);
+
 /// Update pass over vertices [begin, end) (eqs. 13, 14): o = v_i + sum_j w_ij (v_j - v_i) with the
-/// normalised weights of the closed ring (self weight alpha_i, Q_ii = 0). Reads p (iteration k),
-/// writes o (iteration k+1). A kept vertex, or one whose result is not finite, is copied.
+/// normalised weights of the closed ring (self weight alpha_i, Q_ii = 0). Reads p (iteration k,
+/// packed by pack_range; every vertex of the rings must be packed), writes o (iteration k+1). A
+/// kept vertex, or one whose result is not finite, is copied.
 void update_range(const MeshView& topo, const StepConsts& c, const VertexMetric* metric,
-                  const Real* alpha, const Coords& p, Index begin, Index end, Real* ox, Real* oy,
+                  const Real* alpha, const Point4* p, Index begin, Index end, Real* ox, Real* oy,
                   Real* oz);
 
 /// Variant::robust's forward step over [begin, end): update_range with kernel heat and the robust
@@ -158,7 +170,7 @@ void update_range(const MeshView& topo, const StepConsts& c, const VertexMetric*
 /// slots it reads, w_ii / sum in w_self; a kept vertex gets zero slots and self weight 1).
 /// Returns the number of vertices kept because their sum or result was not finite.
 Index robust_update_range(const MeshView& topo, const StepConsts& c, const VertexMetric* metric,
-                          Real* alpha_to_w, float* w_self, const Coords& p, Index begin,
+                          Real* alpha_to_w, float* w_self, const Point4* p, Index begin,
                           Index end, Real* ox, Real* oy, Real* oz);
 
 /// Serial reference of psm_step: the same range functions, each called once over the whole

@@ -81,7 +81,7 @@ Index robust_curvature_range(const MeshView& topo, bool free_boundary,
 }
 
 Index robust_weights_range(const MeshView& topo, const RobustConsts& c, const RobustVertex* rec,
-                           const Coords& p, Index begin, Index end, VertexMetric* metric,
+                           const Point4* p, Index begin, Index end, VertexMetric* metric,
                            Real* alpha_to_w, float* w_self, Real* ox, Real* oy, Real* oz) {
   for (Index i = begin; i < end; ++i) {
     const RobustVertex& r = rec[i];

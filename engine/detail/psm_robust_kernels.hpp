@@ -60,7 +60,7 @@ Index robust_curvature_range(const MeshView& topo, bool free_boundary,
 /// (the per-vertex records the vectorised update reads). Returns the number of vertices whose
 /// weights were not finite.
 Index robust_weights_range(const MeshView& topo, const RobustConsts& c, const RobustVertex* rec,
-                           const Coords& p, Index begin, Index end, VertexMetric* metric,
+                           const Point4* p, Index begin, Index end, VertexMetric* metric,
                            Real* alpha_to_w, float* w_self, Real* ox, Real* oy, Real* oz);
 
 /// Back step over vertices [begin, end): o_i = p_i + mu sum_j w_ij (p_j - p_i) with the weights of
