@@ -10,7 +10,8 @@
 // One iteration = four passes, each a tbb::parallel_for over blocked ranges with its own reused
 // affinity_partitioner (the same ranges land on the same threads every iteration, so their data
 // stay in that core's cache):
-//   1. vertex normals and frames (vertices; curvature_kernels)
+//   1. vertex normals and frames (vertices; curvature_kernels), and the positions packed for
+//      the update's gather (psm_kernels::pack_range) on the same chunk
 //   2. face records              (faces;    curvature_kernels, vectorised over blocks of faces)
 //   3. curvature, metric, alpha  (vertices; psm_kernels::metric_range)
 //   4. Jacobi update             (vertices; psm_kernels::update_range), run on each chunk right

@@ -223,8 +223,8 @@ struct SmoothStats {
 /// (#V each, caller-allocated; they must not overlap each other or mesh.x/y/z). Every vertex and
 /// face keeps its index; isolated vertices stay where they are; nothing non-finite is written.
 /// A mesh without faces or with zero mean edge length is copied unchanged.
-/// Time O(iterations * (V + F)); extra memory about 250 bytes per vertex on a closed manifold
-/// mesh (64 per face, 64 + 32 per vertex, 4 per CSR entry, one 12-byte position buffer);
+/// Time O(iterations * (V + F)); extra memory about 275 bytes per vertex on a closed manifold
+/// mesh (64 per face, 64 + 32 + 16 per vertex, 4 per CSR entry, one 12-byte position buffer);
 /// Variant::robust with StopRule::risk adds its tracker and normal-filtering stage (peak of
 /// `psm smooth` on a 1.2M-vertex scan: +64 bytes per vertex with the stage). Parallel (TBB); the
 /// result does not depend on the thread count.
@@ -257,8 +257,9 @@ struct StepParams {
 /// \throws InvalidInput if the parameters are out of range (same checks as smooth()).
 StepParams resolve_step_params(const SmoothParams& params, double mean_edge);
 
-/// Scratch of psm_step for one mesh: face records, normals, metric, alpha. Sized on first use and
-/// reused (no allocation in later steps of the same mesh). Not thread-safe: one per caller.
+/// Scratch of psm_step for one mesh: face records, frames, metric, packed positions, alpha. Sized
+/// on first use and reused (no allocation in later steps of the same mesh). Not thread-safe: one
+/// per caller.
 class StepWorkspace {
 public:
   StepWorkspace();
