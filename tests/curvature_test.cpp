@@ -12,6 +12,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <numbers>
 #include <vector>
 
@@ -271,6 +272,72 @@ TEST(Curvature, ReusedWorkspaceGivesTheSameResult) {
 }  // namespace
 
 namespace {
+
+// The vertex pass (curvature_range) runs in blocks (gather, a vectorised diagonalisation,
+// flags); it gives bitwise what the plain per-vertex kernel vertex_curvature gives, converted to
+// mesh units as SPEC 2.6 says: on every vertex of a noisy torus (many blocks and a partial one),
+// the same torus with poisoned face records (an infinite and a NaN tensor entry: non-finite
+// curvature at finite area), and a soup with isolated, zero-area, collinear and overflowing
+// vertices; every flag occurs.
+TEST(Curvature, BlockedVertexPassIsThePerVertexKernel) {
+  shapes::Soup t = shapes::torus(1.0, 0.35, 120, 41);
+  shapes::jitter(t, 0.004, 3);
+  shapes::Soup d = shapes::icosphere(2, 1.0);
+  d.add(5, 5, 5);  // isolated
+  const Index twin = d.add(d.x[d.tri[0]], d.y[d.tri[0]], d.z[d.tri[0]]);
+  d.face(d.tri[0], d.tri[1], twin);  // zero area
+  const Index a = d.add(2, 0, 0), b = d.add(3, 0, 0), c = d.add(4, 0, 0);
+  d.face(a, b, c);                                                 // collinear
+  d.face(d.add(0, 0, 9), d.add(3e38f, 0, 9), d.add(0, 3e38f, 9));  // overflows
+  std::vector<std::uint8_t> seen;
+  for (int run = 0; run < 3; ++run) {
+    const psm::Mesh m = shapes::mesh(run == 2 ? d : t);
+    const psm::MeshView v = psm::view(m);
+    const Index nv = m.num_vertices();
+    const float sc = psm::detail::length_scale(psm::mean_edge_length(v));
+    std::vector<psm::detail::VertexFrame> fr(nv);
+    std::vector<psm::detail::FaceRecord> faces(m.num_faces());
+    const psm::detail::Coords p{m.x.data(), m.y.data(), m.z.data()};
+    psm::detail::frames_range(v, p, sc, 0, nv, fr.data());
+    psm::detail::faces_range(v, fr.data(), sc, 0, m.num_faces(), faces.data());
+    if (run == 1) {
+      faces[7].corner[1][1] = std::numeric_limits<float>::infinity();
+      faces[300].corner[2][3] = std::numeric_limits<float>::quiet_NaN();
+    }
+    CurvatureFields got;
+    got.resize(nv);
+    const psm::detail::CurvatureOut o{
+        got.nx.data(),  got.ny.data(),  got.nz.data(),  got.k1.data(),  got.k2.data(),
+        got.e1x.data(), got.e1y.data(), got.e1z.data(), got.e2x.data(), got.e2y.data(),
+        got.e2z.data(), got.point_area.data(), got.flags.data()};
+    psm::detail::curvature_range(v, fr.data(), faces.data(), sc, 0, nv, o);
+    for (Index i = 0; i < nv; ++i) {
+      psm::detail::VertexCurvature k =
+          psm::detail::vertex_curvature(v, fr.data(), faces.data(), i, [](Index, const auto&) {});
+      double area = double(k.area) / (double(sc) * sc);
+      if (!(std::abs(area) <= 3.4e38)) {
+        k = psm::detail::VertexCurvature{};
+        k.flags = psm::kCurvatureNonFinite;
+        area = 0;
+      }
+      const float want[12] = {k.n[0],  k.n[1],  k.n[2],  k.k1 * sc, k.k2 * sc, k.e1[0],
+                              k.e1[1], k.e1[2], k.e2[0], k.e2[1],   k.e2[2],   float(area)};
+      const float have[12] = {got.nx[i],  got.ny[i],  got.nz[i],  got.k1[i],
+                              got.k2[i],  got.e1x[i], got.e1y[i], got.e1z[i],
+                              got.e2x[i], got.e2y[i], got.e2z[i], got.point_area[i]};
+      EXPECT_EQ(std::memcmp(want, have, sizeof want), 0) << "run " << run << " vertex " << i;
+      EXPECT_EQ(got.flags[i], k.flags) << "run " << run << " vertex " << i;
+      if (run == 1 && k.flags) {
+        EXPECT_GT(area, 0) << i;  // non-finite curvature, finite area
+      }
+      seen.push_back(k.flags);
+    }
+  }
+  for (const int f : {0, int(psm::kCurvatureIsolated), int(psm::kCurvatureNoArea),
+                      int(psm::kCurvatureNonFinite)})
+    EXPECT_NE(std::find(seen.begin(), seen.end(), std::uint8_t(f)), seen.end())
+        << "no vertex with flags " << f;
+}
 
 // The 16 x 16 transpose of the face and frame passes' wide path (transpose.hpp), checked
 // directly: on a CPU without AVX-512 the passes take the scalar path, so the curvature tests

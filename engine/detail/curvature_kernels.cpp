@@ -389,24 +389,67 @@ void faces_range(const MeshView& topo, Frames fr, float s, Index begin, Index en
   }
 }
 
+// In blocks, as the smoother's metric pass: a scalar gather of the corner sums and frames, the
+// diagonalisation by block_curvature in a loop the compiler vectorises, then the flags and the
+// stores. The same arithmetic as vertex_curvature, bit for bit (the plain per-vertex loop over it
+// was the largest part of compute_curvature: 31% at 1M vertices).
+PSM_VECTOR_CLONES
 void curvature_range(const MeshView& topo, Frames fr, const FaceRecord* faces, float s,
                      Index begin, Index end, const CurvatureOut& out) {
+  const Index* vfo = topo.vf_offsets.data();
   const double inv_s2 = 1.0 / (double(s) * s);
-  for (Index i = begin; i < end; ++i) {
-    VertexCurvature v = vertex_curvature(topo, fr, faces, i, [](Index, const FaceRecord&) {});
-    // Back to mesh units; a value that does not fit a float is reported as non-finite.
-    double area = double(v.area) * inv_s2;
-    if (!(std::abs(area) <= 3.4e38)) {
-      v = VertexCurvature{};
-      v.flags = kCurvatureNonFinite;
-      area = 0;
+  CurvatureBlock B;
+  alignas(64) float n[3][kVertexBlock], e1[3][kVertexBlock], e2[3][kVertexBlock];
+  alignas(64) float k1[kVertexBlock], k2[kVertexBlock], area[kVertexBlock];
+  std::uint8_t flags[kVertexBlock];
+  const Index q_last = vfo[end] > vfo[begin] ? vfo[end] - 1 : vfo[begin];
+  for (Index i0 = begin; i0 < end; i0 += kVertexBlock) {
+    const int nb = int(std::min<Index>(kVertexBlock, end - i0));
+    for (int j = 0; j < nb; ++j) {  // gather (scalar)
+      const Index i = i0 + Index(j);
+      if (vfo[i] == vfo[i + 1]) {  // isolated: a harmless stand-in lane
+        B.P[j] = 1, B.ku[j] = B.kuv[j] = B.kv[j] = 0;
+        for (int d = 0; d < 3; ++d) B.n[d][j] = B.u[d][j] = 0;
+        continue;
+      }
+      gather_corners<false>(B, j, topo, fr, faces, i, q_last, nullptr);
     }
-    out.nx[i] = v.n[0], out.ny[i] = v.n[1], out.nz[i] = v.n[2];
-    out.k1[i] = v.k1 * s, out.k2[i] = v.k2 * s;
-    out.e1x[i] = v.e1[0], out.e1y[i] = v.e1[1], out.e1z[i] = v.e1[2];
-    out.e2x[i] = v.e2[0], out.e2y[i] = v.e2[1], out.e2z[i] = v.e2[2];
-    out.point_area[i] = Real(area);
-    out.flags[i] = v.flags;
+    for (int j = 0; j < nb; ++j) {  // vectorised
+      float a[3], b[3], ka, kb;
+      block_curvature(B, j, a, b, ka, kb);
+      for (int d = 0; d < 3; ++d) e1[d][j] = a[d], e2[d][j] = b[d];
+      k1[j] = ka * s, k2[j] = kb * s;
+    }
+    for (int j = 0; j < nb; ++j) {  // vertex_curvature's flags; unusable lanes zeroed
+      const Index i = i0 + Index(j);
+      const float P = B.P[j];
+      const float* nv = B.n[0] + j;  // n[d] at nv[d * kVertexBlock]
+      std::uint8_t fl = 0;
+      if (vfo[i] == vfo[i + 1]) fl = kCurvatureIsolated;
+      else if (!(P > 0) || !std::isfinite(P) ||
+               (nv[0] == 0 && nv[kVertexBlock] == 0 && nv[2 * kVertexBlock] == 0))
+        fl = kCurvatureNoArea;
+      else if (B.bad[j])
+        fl = kCurvatureNonFinite;
+      // Back to mesh units; a value that does not fit a float is reported as non-finite.
+      double a = fl == kCurvatureIsolated ? 0.0 : double(P) * inv_s2;
+      if (!(std::abs(a) <= 3.4e38)) fl = kCurvatureNonFinite, a = 0;
+      area[j] = float(a);
+      flags[j] = fl;
+      const bool usable = fl == 0;
+      for (int d = 0; d < 3; ++d) {
+        n[d][j] = usable ? B.n[d][j] : 0.0f;
+        e1[d][j] = usable ? e1[d][j] : 0.0f;
+        e2[d][j] = usable ? e2[d][j] : 0.0f;
+      }
+      k1[j] = usable ? k1[j] : 0.0f, k2[j] = usable ? k2[j] : 0.0f;
+    }
+    Real* const dst[12] = {out.nx,  out.ny,  out.nz,  out.k1,  out.k2,  out.e1x,
+                           out.e1y, out.e1z, out.e2x, out.e2y, out.e2z, out.point_area};
+    const float* const src[12] = {n[0],  n[1],  n[2],  k1,    k2,    e1[0],
+                                  e1[1], e1[2], e2[0], e2[1], e2[2], area};
+    for (int r = 0; r < 12; ++r) std::memcpy(dst[r] + i0, src[r], sizeof(float) * nb);
+    std::memcpy(out.flags + i0, flags, nb);
   }
 }
 

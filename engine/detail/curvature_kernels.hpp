@@ -23,6 +23,7 @@
 // curvature fields are converted back (curvature_range).
 
 #include "engine/curvature.hpp"
+#include "engine/detail/branchless.hpp"
 #include "engine/mesh.hpp"
 #include "engine/types.hpp"
 
@@ -154,6 +155,86 @@ inline VertexCurvature vertex_curvature(const MeshView& topo, Frames fr,
     out.flags = kCurvatureNonFinite;
   }
   return out;
+}
+
+/// A block of vertices whose curvature is diagonalised by one branch-free loop that the compiler
+/// vectorises (curvature_range, and the smoother's metric_range and robust_curvature_range): the
+/// gathered corner sums and frame in, the unusable mask out.
+constexpr int kVertexBlock = 64;
+struct CurvatureBlock {
+  alignas(64) float P[kVertexBlock], ku[kVertexBlock], kuv[kVertexBlock], kv[kVertexBlock];
+  alignas(64) float n[3][kVertexBlock], u[3][kVertexBlock];
+  alignas(64) Mask bad[kVertexBlock];  ///< curvature unusable (vertex_curvature's flags != 0)
+};
+
+/// SPEC 2.5, 2.6 for block vertex j, as vertex_curvature() operation for operation (branches
+/// become selects of values computed with the same operations, comparisons are on bit patterns:
+/// branchless.hpp), so e1, e2, k1, k2 are bitwise those of vertex_curvature for every value that
+/// can be used (a NaN makes the vertex unusable). Sets B.bad[j].
+[[gnu::always_inline]] inline void block_curvature(CurvatureBlock& B, int j, float (&e1)[3],
+                                                   float (&e2)[3], float& k1, float& k2) {
+  const float P = B.P[j];
+  const float n[3] = {B.n[0][j], B.n[1][j], B.n[2][j]};
+  const float u[3] = {B.u[0][j], B.u[1][j], B.u[2][j]};
+  const Mask no_area = ~(positive(P) & finite_mask(P)) |
+                       -Mask(((bits(n[0]) | bits(n[1]) | bits(n[2])) & 0x7fffffff) == 0);
+  const float invP = 1.0f / P;
+  const float ku = B.ku[j] * invP, kuv = B.kuv[j] * invP, kv = B.kv[j] * invP;
+  const float w[3] = {n[1] * u[2] - n[2] * u[1], n[2] * u[0] - n[0] * u[2],
+                      n[0] * u[1] - n[1] * u[0]};
+  const float h = 0.5f * (ku - kv), mid = 0.5f * (ku + kv), rad = std::sqrt(h * h + kuv * kuv);
+  const Mask hpos = -Mask(bits(h) >= 0) | -Mask(bits(h) == INT32_MIN);  // h >= 0, -0 included
+  const float cu0 = sel(hpos, h + rad, kuv), cw0 = sel(hpos, kuv, rad - h);
+  const float l = 1.0f / std::sqrt(cu0 * cu0 + cw0 * cw0);
+  const Mask rpos = positive(rad);
+  const float cu = sel(rpos, cu0 * l, 1.0f), cw = sel(rpos, cw0 * l, 0.0f);
+  for (int d = 0; d < 3; ++d) e1[d] = cu * u[d] + cw * w[d];
+  const float l1 = 1.0f / std::sqrt(e1[0] * e1[0] + e1[1] * e1[1] + e1[2] * e1[2]);
+  for (float& v : e1) v *= l1;
+  e2[0] = n[1] * e1[2] - n[2] * e1[1];
+  e2[1] = n[2] * e1[0] - n[0] * e1[2];
+  e2[2] = n[0] * e1[1] - n[1] * e1[0];
+  k1 = mid + rad, k2 = mid - rad;
+  const Mask finite = finite_mask(k1) & finite_mask(k2) & finite_mask(e1[0]) &
+                      finite_mask(e1[1]) & finite_mask(e1[2]) & finite_mask(e2[0]) &
+                      finite_mask(e2[1]) & finite_mask(e2[2]);
+  B.bad[j] = no_area | ~finite;
+}
+
+/// Gathers vertex i into block lane j: the tensor sums of vertex_curvature over its incident
+/// corners in sorted vf order and its frame; with Alpha (the smoother's metric_range and
+/// robust_curvature_range) also eq. (10): alpha_i = sum of the incident faces' |S| / 3
+/// (returned), alpha_j (slot of j in i's ring) = sum of |S| / 3 over the faces containing i and
+/// j, added into i's own slots (each face reaches its two other corners). Float: a few positive
+/// terms. The record kPrefetchAhead corners ahead
+/// (at most q_last, the range's last corner) is requested at each corner: on a poorly ordered
+/// mesh the gather otherwise waits on every record in turn (measured: 3.6x on a shuffled one).
+/// The same distance, in CSR slots, serves the update's gather of neighbour positions.
+constexpr Index kPrefetchAhead = 640;
+template <bool Alpha>
+[[gnu::always_inline]] inline float gather_corners(CurvatureBlock& B, int j, const MeshView& topo,
+                                                   Frames fr, const FaceRecord* faces, Index i,
+                                                   Index q_last, Real* alpha) {
+  const Index* vfo = topo.vf_offsets.data();
+  const Index* vf = topo.vf.data();
+  const Index* vfs = topo.vf_slots.data();
+  float ai = 0, P = 0, ku = 0, kuv = 0, kv = 0;
+  for (Index q = vfo[i]; q < vfo[i + 1]; ++q) {
+    __builtin_prefetch(faces + vf[q + kPrefetchAhead < q_last ? q + kPrefetchAhead : q_last] / 3);
+    const Index cn = vf[q], f = cn / 3;
+    const FaceRecord& r = faces[f];
+    const float* t = r.corner[cn - 3 * f];
+    P += t[0], ku += t[1], kuv += t[2], kv += t[3];
+    if constexpr (Alpha) {
+      const float a3 = r.area * (1.0f / 3.0f);
+      ai += a3;
+      alpha[vfs[2 * std::size_t(q)]] += a3;
+      alpha[vfs[2 * std::size_t(q) + 1]] += a3;
+    }
+  }
+  B.P[j] = P, B.ku[j] = ku, B.kuv[j] = kuv, B.kv[j] = kv;
+  for (int d = 0; d < 3; ++d) B.n[d][j] = fr[i].n[d], B.u[d][j] = fr[i].u[d];
+  return ai;
 }
 
 /// Writable SoA view of CurvatureFields.

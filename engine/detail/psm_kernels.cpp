@@ -37,8 +37,9 @@ namespace {
 // metric formula, operation for operation (branches become selects of values computed with the
 // same operations), so the result is bitwise that of a plain per-vertex loop.
 // SPEC 1.3 (the metric) for block vertex j, from its principal frame (block_curvature).
-[[gnu::always_inline]] inline void vertex_metric(CurvatureBlock& B, int j, float inv_lambda,
-                                                 Mask printed, float scale) {
+[[gnu::always_inline]] inline void vertex_metric(CurvatureBlock& B, float (&m)[6][kVertexBlock],
+                                                 int j, float inv_lambda, Mask printed,
+                                                 float scale) {
   float e1[3], e2[3], k1, k2;
   block_curvature(B, j, e1, e2, k1, k2);
   // conductance_excess() without branches.
@@ -50,12 +51,12 @@ namespace {
   const float g2 = sel(flat2, 0.0f, sel(-Mask(bits(t2) < bits(1e12f)), t2, 1e12f));
   const float* a = e1;
   const float* b = e2;
-  B.m[0][j] = scale * (1.0f + (g1 * a[0] * a[0] + g2 * b[0] * b[0]));
-  B.m[1][j] = scale * (0.0f + (g1 * a[0] * a[1] + g2 * b[0] * b[1]));
-  B.m[2][j] = scale * (0.0f + (g1 * a[0] * a[2] + g2 * b[0] * b[2]));
-  B.m[3][j] = scale * (1.0f + (g1 * a[1] * a[1] + g2 * b[1] * b[1]));
-  B.m[4][j] = scale * (0.0f + (g1 * a[1] * a[2] + g2 * b[1] * b[2]));
-  B.m[5][j] = scale * (1.0f + (g1 * a[2] * a[2] + g2 * b[2] * b[2]));
+  m[0][j] = scale * (1.0f + (g1 * a[0] * a[0] + g2 * b[0] * b[0]));
+  m[1][j] = scale * (0.0f + (g1 * a[0] * a[1] + g2 * b[0] * b[1]));
+  m[2][j] = scale * (0.0f + (g1 * a[0] * a[2] + g2 * b[0] * b[2]));
+  m[3][j] = scale * (1.0f + (g1 * a[1] * a[1] + g2 * b[1] * b[1]));
+  m[4][j] = scale * (0.0f + (g1 * a[1] * a[2] + g2 * b[1] * b[2]));
+  m[5][j] = scale * (1.0f + (g1 * a[2] * a[2] + g2 * b[2] * b[2]));
 }
 
 }  // namespace
@@ -69,6 +70,7 @@ Index metric_range(const MeshView& topo, const StepConsts& c, const std::uint8_t
   const std::uint8_t* vflags = topo.vertex_flags.data();
   Index unusable = 0;
   CurvatureBlock B;
+  alignas(64) float M[6][kVertexBlock];  // the metrics of the block
   enum : std::uint8_t { kCompute, kRule, kNoRingArea, kIsotropic };
   std::uint8_t mode[kVertexBlock];
   float ring_area[kVertexBlock];
@@ -88,7 +90,7 @@ Index metric_range(const MeshView& topo, const StepConsts& c, const std::uint8_t
         mode[j] = kRule;
         continue;
       }
-      const float ai = gather_vertex(B, j, topo, fr, faces, i, q_last, alpha);
+      const float ai = gather_corners<true>(B, j, topo, fr, faces, i, q_last, alpha);
       ring_area[j] = ai;
       if (!(ai > 0) || !std::isfinite(ai)) {  // no ring area: keep (SPEC 1, degenerate input)
         mode[j] = kNoRingArea;
@@ -98,7 +100,7 @@ Index metric_range(const MeshView& topo, const StepConsts& c, const std::uint8_t
       mode[j] = (c.free_boundary && (fl & kBoundary)) ? kIsotropic : kCompute;
     }
     for (int j = 0; j < nb; ++j)  // vectorised
-      vertex_metric(B, j, c.inv_lambda, c.continuous ? Mask(0) : Mask(-1), c.scale);
+      vertex_metric(B, M, j, c.inv_lambda, c.continuous ? Mask(0) : Mask(-1), c.scale);
     for (int j = 0; j < nb; ++j) {  // keep rules, store
       VertexMetric& out = metric[i0 + Index(j)];
       out = VertexMetric{};
@@ -118,7 +120,7 @@ Index metric_range(const MeshView& topo, const StepConsts& c, const std::uint8_t
       const float iso[6] = {1, 0, 0, 1, 0, 1};
       bool ok = true;
       for (int k = 0; k < 6; ++k) {
-        out.m[k] = mode[j] == kIsotropic ? c.scale * iso[k] : B.m[k][j];
+        out.m[k] = mode[j] == kIsotropic ? c.scale * iso[k] : M[k][j];
         ok = ok && std::isfinite(out.m[k]);
       }
       if (!ok) {

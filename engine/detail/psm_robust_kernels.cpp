@@ -43,7 +43,7 @@ Index robust_curvature_range(const MeshView& topo, bool free_boundary,
         mode[j] = kRule;  // kept by rule (SPEC 1)
         continue;
       }
-      const float ai = gather_vertex(B, j, topo, fr, faces, i, q_last, alpha);
+      const float ai = gather_corners<true>(B, j, topo, fr, faces, i, q_last, alpha);
       ring_area[j] = ai;
       if (!(ai > 0) || !std::isfinite(ai)) {
         mode[j] = kNoRingArea;
