@@ -10,7 +10,8 @@
 //                            for each corner, that form rotated into the corner vertex's frame and
 //                            weighted by the corner area (2.5);
 //   vertex pass   (vertices) sum over the incident corners in sorted vf order, divide by the point
-//                            area, diagonalise (2.5, 2.6): vertex_curvature().
+//                            area, diagonalise (2.5, 2.6): vertex_curvature() per vertex, which
+//                            curvature_range computes in blocks (gather_corners, block_curvature).
 // The rotation is done per corner in the face pass (rather than per incident face in the vertex
 // pass: the same arithmetic) because there it runs as a branch-free loop over a block of faces
 // that the compiler vectorises; the vertex pass is left with a short gather.
@@ -94,7 +95,9 @@ inline bool finite3(const float a[3]) {
 }
 
 /// SPEC 2.5, 2.6 for vertex i: sum of the incident corners' weighted tensors in sorted vf order,
-/// divided by the point area P_i = sum of the corner areas, then diagonalised. `on_corner(q, rec)`
+/// divided by the point area P_i = sum of the corner areas, then diagonalised. The plain
+/// per-vertex definition: the passes compute it in blocks (block_curvature), bit for bit
+/// (tests/curvature_test.cpp checks curvature_range against it). `on_corner(q, rec)`
 /// is called for each incident corner (vf position q, its face record) so that a caller can
 /// gather more per face in the same loop (the smoother's area weights).
 template <class OnCorner>
