@@ -4,6 +4,7 @@ add_library(psm_engine
   curvature.cpp
   psm.cpp
   detail/curvature_kernels.cpp
+  detail/median.cpp
   detail/psm_kernels.cpp
   detail/psm_robust_kernels.cpp
   metrics.cpp

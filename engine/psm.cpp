@@ -25,6 +25,7 @@
 
 #include "engine/buffer.hpp"
 #include "engine/detail/curvature_kernels.hpp"
+#include "engine/detail/median.hpp"
 #include "engine/detail/psm_kernels.hpp"
 #include "engine/detail/psm_robust_kernels.hpp"
 #include "engine/noise_level.hpp"
@@ -63,7 +64,6 @@ struct StepWorkspace::Impl {
   Buffer<float> w_self;                 // #V
   Buffer<Real> front;                   // 3 #V: positions after the forward step
   Buffer<Real> moll;                    // 6 #V: two mollified copies (ping-pong)
-  std::vector<float> sample;            // the median's scratch
   bool last_robust = false;             // the last step was robust: alpha holds its weights
 
   void size_for(const MeshView& m) {
@@ -259,16 +259,9 @@ StepStats robust_step(const MeshView& topo, const StepParams& params,
                                           alpha, kabs);
   });
   // (a) lambda from the median of the sampled |k| (the lower median: a value of the sample, the
-  // same for any order of selection). Floored at 1e-3 / e: a plane has median 0.
-  w.sample.clear();
-  for (Index i = 0; i < nv; ++i)
-    if (kabs[i] >= 0) w.sample.push_back(kabs[i]);
-  double med = 0;
-  if (!w.sample.empty()) {
-    const auto mid = w.sample.begin() + std::ptrdiff_t((w.sample.size() - 1) / 2);
-    std::nth_element(w.sample.begin(), mid, w.sample.end());
-    med = double(*mid) * c.s;  // scaled curvature back to 1 / mesh length
-  }
+  // same for any order of selection; median.hpp). Floored at 1e-3 / e: a plane has median 0.
+  const float mk = detail::lower_median_nonnegative(Span<const float>(kabs, nv), parallel);
+  const double med = mk >= 0 ? double(mk) * c.s : 0.0;  // scaled curvature back to 1 / length
   st.lambda = params.lambda_factor > 0
                   ? std::max(params.lambda_factor * med, 1e-3 / params.mean_edge)
                   : params.lambda;  // data-driven lambda off: the paper's fixed lambda

@@ -5,6 +5,7 @@
 // psm_test.cpp.
 #include "engine/psm.hpp"
 
+#include "engine/detail/median.hpp"
 #include "engine/detail/psm_kernels.hpp"
 #include "shapes.hpp"
 
@@ -14,6 +15,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <limits>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -92,6 +95,43 @@ double radius_rms_error(const Pos& p) {  // distance to the unit sphere, RMS
 }
 
 // ---- (b) back step -----------------------------------------------------------------------------
+
+// The lambda's median (detail::lower_median_nonnegative) is element (n - 1) / 2 of the values
+// >= 0, the value std::nth_element picks, for samples with negatives, NaN, -0, many equal values
+// and values sharing their upper 16 bits, serial and on 1, 2 and 8 threads; -1 without samples.
+TEST(PsmRobust, MedianIsTheLowerMedianOfTheNonNegativeValues) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  for (const std::size_t n : {0u, 1u, 2u, 3u, 4u, 1000u, 100001u}) {
+    for (int kind = 0; kind < 3; ++kind) {
+      std::vector<float> v(n);
+      for (std::size_t i = 0; i < n; ++i) {
+        const float r = u(rng);
+        if (kind == 0) v[i] = r * 50;                          // spread
+        else if (kind == 1) v[i] = 1.0f + r * 1e-4f;           // one upper digit, many lower
+        else v[i] = float(int(r * 4));                         // few distinct values
+        if (i % 7 == 3) v[i] = -1;                             // not sampled
+        if (i % 11 == 5) v[i] = std::numeric_limits<float>::quiet_NaN();
+        if (i % 13 == 6) v[i] = -0.0f;                         // counts as 0
+      }
+      std::vector<float> sample;
+      for (const float x : v)
+        if (x >= 0) sample.push_back(x);
+      float want = -1;
+      if (!sample.empty()) {
+        const auto mid = sample.begin() + std::ptrdiff_t((sample.size() - 1) / 2);
+        std::nth_element(sample.begin(), mid, sample.end());
+        want = *mid == 0 ? 0.0f : *mid;
+      }
+      EXPECT_EQ(psm::detail::lower_median_nonnegative(v, false), want) << n << " " << kind;
+      for (const std::size_t threads : {1u, 2u, 8u}) {
+        tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+        EXPECT_EQ(psm::detail::lower_median_nonnegative(v, true), want)
+            << n << " " << kind << " " << threads << " threads";
+      }
+    }
+  }
+}
 
 // The back step's purpose: a noisy sphere shrinks much less than under the paper's method or
 // robust without it, and ends closer to the true sphere.
