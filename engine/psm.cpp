@@ -63,6 +63,7 @@ struct StepWorkspace::Impl {
   Buffer<float> kabs;                   // #V: max |k| sample (-1: not sampled)
   Buffer<float> w_self;                 // #V
   Buffer<Real> front;                   // 3 #V: positions after the forward step
+  Buffer<detail::Point4> front_packed;  // #V: the same, packed for the back step
   Buffer<Real> moll;                    // 6 #V: two mollified copies (ping-pong)
   bool last_robust = false;             // the last step was robust: alpha holds its weights
 
@@ -269,26 +270,29 @@ StepStats robust_step(const MeshView& topo, const StepParams& params,
   rc.s = c.s, rc.scale = c.scale, rc.continuous = c.continuous;
   rc.free_boundary = c.free_boundary;
   rc.inv_lambda = float(double(c.s) / st.lambda);
-  // Forward step into `front` when a back step follows, else straight into the output.
+  // Forward step into `front` (and packed, for the back step's gather) when a back step
+  // follows, else straight into the output.
   const bool back = params.back_step > 0;
   Real *fx = ox.data(), *fy = oy.data(), *fz = oz.data();
+  detail::Point4* fp = nullptr;
   if (back) {
     w.front.resize(3 * std::size_t(nv));
+    w.front_packed.resize(nv);
     fx = w.front.data(), fy = fx + nv, fz = fx + 2 * std::size_t(nv);
+    fp = w.front_packed.data();
   }
   float* wself = w.w_self.data();
   detail::VertexMetric* metric = w.metric.data();
   st.unusable += sum_range(parallel, nv, w.ap_faces, [&](Index b, Index e) {
     return detail::robust_weights_range(topo, rc, rec, w.packed.data(), b, e, metric, alpha, wself,
-                                        fx, fy, fz);
+                                        fx, fy, fz, fp);
   });
   if (back) {
     // (b) The same weights applied to the forward result, with a negative factor.
-    const detail::Coords f{fx, fy, fz};
     const float mu = float(-params.back_step);
     Real *px = ox.data(), *py = oy.data(), *pz = oz.data();
     for_range(parallel, nv, w.ap_frames, [&](Index b, Index e) {
-      detail::back_step_range(topo, mu, alpha, f, b, e, px, py, pz);
+      detail::back_step_range(topo, mu, alpha, fp, b, e, px, py, pz, nullptr);
     });
   }
   w.last_robust = true;

@@ -1,6 +1,7 @@
 // Unbiased risk estimate of the robust iterates (risk.hpp).
 #include "engine/risk.hpp"
 
+#include "engine/detail/psm_kernels.hpp"
 #include "engine/detail/psm_robust_kernels.hpp"
 #include "engine/detail/random.hpp"
 #include "engine/detail/vertex_normal.hpp"
@@ -43,7 +44,8 @@ RiskTracker::RiskTracker(const MeshView& input, double sigma) : mesh_(input), si
   const Index n = input.num_vertices();
   normal_.assign(3 * std::size_t(n), 0.0f);
   probe_.assign(3 * std::size_t(n), Real(0));
-  front_.assign(3 * std::size_t(n), Real(0));
+  packed_.resize(n);
+  packed_front_.resize(n);
   previous_.assign(3 * std::size_t(n), Real(0));
   sign_.assign(n, 0.0f);
   const detail::VertexRandom rng(kProbeSeed);
@@ -82,26 +84,35 @@ double RiskTracker::advance(StepWorkspace& ws, double back_step, Span<const Real
                        "this mesh");
   if (n == 0) return initial_risk();
   // J_k p = B W J_{k-1} p: the forward map is the back-step kernel with factor +1
-  // (v + (W v - v) = W v, the weights summing to 1), then the back step itself.
+  // (v + (W v - v) = W v, the weights summing to 1), then the back step itself. The kernel reads
+  // packed points (one vector load per neighbour): the probe is packed first, the forward map
+  // writes its result packed for the back step.
   // The new probe goes into previous_, then the two swap: previous_ keeps J_{k-1} p.
   const Real* ox = probe_.data();
   Real* px = previous_.data();
-  Real* fx = front_.data();
+  detail::Point4* pk = packed_.data();
+  detail::Point4* fk = packed_front_.data();
   const detail::Coords o{ox, ox + n, ox + 2 * std::size_t(n)};
-  const detail::Coords f{fx, fx + n, fx + 2 * std::size_t(n)};
   tbb::parallel_for(tbb::blocked_range<Index>(0, n, kChunk),
                     [&](const tbb::blocked_range<Index>& r) {
-                      detail::back_step_range(mesh_, 1.0f, w, o, r.begin(), r.end(), fx, fx + n,
-                                              fx + 2 * std::size_t(n));
+                      detail::pack_range(o, r.begin(), r.end(), pk);
                     });
-  if (back_step > 0)
+  // Without a back step the forward map's result is the new probe; with one it is only read
+  // packed, and previous_ is scratch until the back step writes it.
+  const bool back = back_step > 0;
+  tbb::parallel_for(tbb::blocked_range<Index>(0, n, kChunk),
+                    [&](const tbb::blocked_range<Index>& r) {
+                      detail::back_step_range(mesh_, 1.0f, w, pk, r.begin(), r.end(), px,
+                                              px + n, px + 2 * std::size_t(n),
+                                              back ? fk : nullptr);
+                    });
+  if (back)
     tbb::parallel_for(tbb::blocked_range<Index>(0, n, kChunk),
                       [&](const tbb::blocked_range<Index>& r) {
-                        detail::back_step_range(mesh_, float(-back_step), w, f, r.begin(),
-                                                r.end(), px, px + n, px + 2 * std::size_t(n));
+                        detail::back_step_range(mesh_, float(-back_step), w, fk, r.begin(),
+                                                r.end(), px, px + n, px + 2 * std::size_t(n),
+                                                nullptr);
                       });
-  else
-    std::copy(front_.begin(), front_.end(), previous_.begin());
   probe_.swap(previous_);
   can_undo_ = true;
   return risk(x, y, z, probe_);

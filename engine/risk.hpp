@@ -29,7 +29,7 @@
 namespace psm {
 
 /// Tracks R_k along one run of Variant::robust (psm_step after psm_step on the same mesh).
-/// Holds about 52 bytes per vertex. A partition of a distributed mesh can run it on its local
+/// Holds about 72 bytes per vertex. A partition of a distributed mesh can run it on its local
 /// mesh; the sums are then local (add them across partitions for the global risk).
 class RiskTracker {
 public:
@@ -71,7 +71,8 @@ private:
   double sigma_ = 0;
   std::vector<float> normal_;  // 3 #V, unit (zero where there is none)
   std::vector<Real> probe_;    // 3 #V: J_k p, p_i = +-1 along n_i at k = 0
-  std::vector<Real> front_;    // 3 #V: W J_{k-1} p (before the back step)
+  std::vector<Point4> packed_;        // #V: J_{k-1} p packed (the kernels' input)
+  std::vector<Point4> packed_front_;  // #V: W J_{k-1} p packed (before the back step)
   std::vector<Real> previous_; // 3 #V: J_{k-1} p (for undo_last)
   bool can_undo_ = false;
   std::vector<float> sign_;    // #V: p_i (0: no normal)

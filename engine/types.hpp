@@ -21,6 +21,14 @@ using Index = std::uint32_t;
 template <class T>
 using Span = std::span<T>;
 
+/// A position padded to 16 bytes (one vector load): the layout the smoother's kernels gather
+/// neighbours in (their packed copies of the positions, x, y, z, w = 1). Not a storage format of
+/// meshes, which keep SoA positions.
+struct alignas(16) Point4 {
+  float x, y, z, w;
+};
+static_assert(sizeof(Point4) == 16, "Point4 must stay 16 bytes");
+
 /// Thrown when a caller passes an invalid mesh or parameter (names the argument and the value).
 class InvalidInput : public std::invalid_argument {
 public:

@@ -5,6 +5,7 @@
 
 #include "engine/curvature.hpp"
 #include "engine/detail/psm_kernels.hpp"
+#include "engine/detail/psm_robust_kernels.hpp"
 #include "shapes.hpp"
 #include "test_support.hpp"
 
@@ -336,17 +337,22 @@ TEST(PsmKernels, UpdateKeepsAVertexWhoseResultIsNotFinite) {
   for (const bool robust : {false, true}) {
     std::vector<Real> alpha(m.vv.size(), 1.0f), w_self(nv, -1.0f);
     Pos o(nv);
+    std::vector<psm::detail::Point4> po(nv);
     Index bad = 0;
     if (robust)
       bad = psm::detail::robust_update_range(v, c, metric.data(), alpha.data(), w_self.data(),
                                              packed.data(), 0, nv, o.x.data(), o.y.data(),
-                                             o.z.data());
+                                             o.z.data(), po.data());
     else
       psm::detail::update_range(v, c, metric.data(), alpha.data(), packed.data(), 0, nv,
                                 o.x.data(), o.y.data(), o.z.data());
     for (Index i = 0; i < nv; ++i) {
       ASSERT_TRUE(std::isfinite(o.x[i]) && std::isfinite(o.y[i]) && std::isfinite(o.z[i]))
           << "robust " << robust << " vertex " << i;
+      if (robust) {  // the packed copy of the result, for the back step
+        EXPECT_TRUE(po[i].x == o.x[i] && po[i].y == o.y[i] && po[i].z == o.z[i] && po[i].w == 1)
+            << i;
+      }
       if (i == 0 || i == far) {
         EXPECT_TRUE(o.x[i] == p.x[i] && o.y[i] == p.y[i] && o.z[i] == p.z[i]) << i;
         if (robust) {
@@ -359,6 +365,45 @@ TEST(PsmKernels, UpdateKeepsAVertexWhoseResultIsNotFinite) {
     }
     if (robust) {
       EXPECT_EQ(bad, 2u);
+    }
+  }
+}
+
+// The back step kernel (Variant::robust and the risk tracker) over packed points: bitwise the
+// scalar form o_i = p_i + mu sum_j w_ij (p_j - p_i), each coordinate summed in slot order, with
+// its packed copy (x, y, z, 1); a vertex whose result is not finite keeps its position.
+TEST(PsmKernels, BackStepIsItsScalarForm) {
+  shapes::Soup s = shapes::icosphere(3);
+  shapes::jitter(s, 0.01, 4);
+  const psm::Mesh m = shapes::mesh(std::move(s));
+  const psm::MeshView v = psm::view(m);
+  const Index nv = m.num_vertices();
+  Pos p(nv);
+  for (Index i = 0; i < nv; ++i) p.x[i] = m.x[i], p.y[i] = m.y[i], p.z[i] = m.z[i];
+  const Index far = m.vv[m.vv_offsets[5]];
+  p.x[5] = 3e38f, p.x[far] = -3e38f;  // their offsets overflow: both keep their positions
+  std::vector<Real> w(m.vv.size());
+  for (std::size_t k = 0; k < w.size(); ++k) w[k] = 0.05f + 0.1f * float(k % 7) / 7;
+  std::vector<psm::detail::Point4> packed(nv), po(nv);
+  psm::detail::pack_range({p.x.data(), p.y.data(), p.z.data()}, 0, nv, packed.data());
+  const float mu = -0.53f;
+  Pos o(nv);
+  psm::detail::back_step_range(v, mu, w.data(), packed.data(), 0, nv, o.x.data(), o.y.data(),
+                               o.z.data(), po.data());
+  for (Index i = 0; i < nv; ++i) {
+    float sx = 0, sy = 0, sz = 0;
+    for (Index k = m.vv_offsets[i]; k < m.vv_offsets[i + 1]; ++k) {
+      const Index j = m.vv[k];
+      sx += w[k] * (p.x[j] - p.x[i]), sy += w[k] * (p.y[j] - p.y[i]), sz += w[k] * (p.z[j] - p.z[i]);
+    }
+    const float tx = p.x[i] + mu * sx, ty = p.y[i] + mu * sy, tz = p.z[i] + mu * sz;
+    const bool ok = std::isfinite(tx) && std::isfinite(ty) && std::isfinite(tz);
+    const float want[3] = {ok ? tx : p.x[i], ok ? ty : p.y[i], ok ? tz : p.z[i]};
+    const float have[3] = {o.x[i], o.y[i], o.z[i]};
+    EXPECT_EQ(std::memcmp(want, have, sizeof want), 0) << i;
+    EXPECT_TRUE(po[i].x == o.x[i] && po[i].y == o.y[i] && po[i].z == o.z[i] && po[i].w == 1) << i;
+    if (i == 5 || i == far) {
+      EXPECT_EQ(o.x[i], p.x[i]) << i;
     }
   }
 }

@@ -200,6 +200,7 @@ struct WeightSink {
   Real* slot = nullptr;   ///< #E2: w_ij / sum (may be the alpha slots it reads: each slot is
                           ///< read by its own ring's gather, before that ring stores)
   float* self = nullptr;  ///< #V: w_ii / sum
+  Point4* packed = nullptr;  ///< #V: the result packed as well (w = 1), or nullptr
   Index bad = 0;          ///< vertices kept because their sum or result was not finite
 };
 
@@ -296,6 +297,11 @@ template <bool PaperKernel, bool Store>
         ++sink.bad;
     }
     ox[v] = o[0], oy[v] = o[1], oz[v] = o[2];
+    if constexpr (Store)
+      if (sink.packed) {
+        o[3] = 1;
+        std::memcpy(sink.packed + v, &o, sizeof o);
+      }
     return moved;
   };
   // Store: slots [k0, k1) of v from block positions from t0, scaled by inv (-1: kept: zero
@@ -358,8 +364,8 @@ void update_range(const MeshView& topo, const StepConsts& c, const VertexMetric*
 PSM_VECTOR_CLONES
 Index robust_update_range(const MeshView& topo, const StepConsts& c, const VertexMetric* metric,
                           Real* alpha_to_w, float* w_self, const Point4* p, Index begin,
-                          Index end, Real* ox, Real* oy, Real* oz) {
-  WeightSink sink{alpha_to_w, w_self, 0};
+                          Index end, Real* ox, Real* oy, Real* oz, Point4* po) {
+  WeightSink sink{alpha_to_w, w_self, po, 0};
   update_impl<false, true>(topo, c, metric, alpha_to_w, p, begin, end, ox, oy, oz, sink);
   return sink.bad;
 }

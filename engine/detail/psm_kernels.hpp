@@ -69,13 +69,10 @@ Index metric_range(const MeshView& topo, const StepConsts& c, const std::uint8_t
                    Frames fr, const FaceRecord* faces, Index begin, Index end,
                    VertexMetric* metric, Real* alpha);
 
-/// A position padded to 16 bytes, w = 1: the update gathers each neighbour with one vector load
+/// The update gathers each neighbour as one Point4 (types.hpp) with w = 1: one vector load
 /// instead of three scalar loads from three arrays, and v_j - v_i comes out as (d, 1), the
 /// 4-vector whose weighted sum is (sum w d, sum w).
-struct alignas(16) Point4 {
-  float x, y, z, w;
-};
-static_assert(sizeof(Point4) == 16, "Point4 must stay 16 bytes");
+using psm::Point4;
 
 /// Positions [begin, end) of p into out[begin, end), w = 1.
 void pack_range(const Coords& p, Index begin, Index end, Point4* out);
@@ -92,9 +89,10 @@ void update_range(const MeshView& topo, const StepConsts& c, const VertexMetric*
 /// metric records, which also stores the normalised weights (w_ij / sum in place of the alpha
 /// slots it reads, w_ii / sum in w_self; a kept vertex gets zero slots and self weight 1).
 /// Returns the number of vertices kept because their sum or result was not finite.
+/// `po`: also the result packed (pack_range's layout), or nullptr.
 Index robust_update_range(const MeshView& topo, const StepConsts& c, const VertexMetric* metric,
                           Real* alpha_to_w, float* w_self, const Point4* p, Index begin,
-                          Index end, Real* ox, Real* oy, Real* oz);
+                          Index end, Real* ox, Real* oy, Real* oz, Point4* po);
 
 /// Serial reference of psm_step: the same range functions, each called once over the whole
 /// range, no TBB. Defined in psm.cpp.

@@ -10,6 +10,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 
 namespace psm::detail {
 
@@ -82,7 +83,8 @@ Index robust_curvature_range(const MeshView& topo, bool free_boundary,
 
 Index robust_weights_range(const MeshView& topo, const RobustConsts& c, const RobustVertex* rec,
                            const Point4* p, Index begin, Index end, VertexMetric* metric,
-                           Real* alpha_to_w, float* w_self, Real* ox, Real* oy, Real* oz) {
+                           Real* alpha_to_w, float* w_self, Real* ox, Real* oy, Real* oz,
+                           Point4* po) {
   for (Index i = begin; i < end; ++i) {
     const RobustVertex& r = rec[i];
     VertexMetric& vm = metric[i];
@@ -105,23 +107,39 @@ Index robust_weights_range(const MeshView& topo, const RobustConsts& c, const Ro
   StepConsts sc;
   sc.s = c.s, sc.scale = c.scale, sc.inv_lambda = c.inv_lambda;
   sc.continuous = c.continuous, sc.free_boundary = c.free_boundary;
-  return robust_update_range(topo, sc, metric, alpha_to_w, w_self, p, begin, end, ox, oy, oz);
+  return robust_update_range(topo, sc, metric, alpha_to_w, w_self, p, begin, end, ox, oy, oz, po);
 }
 
-void back_step_range(const MeshView& topo, float mu, const Real* w, const Coords& p,
-                     Index begin, Index end, Real* ox, Real* oy, Real* oz) {
+// 4-wide over the packed points: lanes 0-2 x, y, z, each summed in slot order as the scalar
+// form would (lane 3 is 1 - 0 per slot, not used).
+void back_step_range(const MeshView& topo, float mu, const Real* w, const Point4* p, Index begin,
+                     Index end, Real* ox, Real* oy, Real* oz, Point4* po) {
+  using F4 = float __attribute__((vector_size(16)));
   const Index* vvo = topo.vv_offsets.data();
   const Index* vv = topo.vv.data();
+  auto load = [&](Index v) {
+    F4 r;
+    std::memcpy(&r, p + v, sizeof r);
+    return r;
+  };
+  // The neighbour kPrefetchAhead slots ahead is requested at each slot, as in the update (perf:
+  // without it a third of the pass waited on the neighbours' loads).
+  const std::size_t k_last = vvo[end] > vvo[begin] ? vvo[end] - 1 : vvo[begin];
   for (Index i = begin; i < end; ++i) {
-    const float xi = p.x[i], yi = p.y[i], zi = p.z[i];
-    float sx = 0, sy = 0, sz = 0;
+    const F4 pi = load(i);
+    F4 ci = pi;
+    ci[3] = 0;
+    F4 s = {0, 0, 0, 0};
     for (Index k = vvo[i]; k < vvo[i + 1]; ++k) {
-      const Index j = vv[k];
-      sx += w[k] * (p.x[j] - xi), sy += w[k] * (p.y[j] - yi), sz += w[k] * (p.z[j] - zi);
+      __builtin_prefetch(p + vv[std::min<std::size_t>(k + kPrefetchAhead, k_last)]);
+      s += w[k] * (load(vv[k]) - ci);
     }
-    const float tx = xi + mu * sx, ty = yi + mu * sy, tz = zi + mu * sz;
-    const bool ok = std::isfinite(tx) && std::isfinite(ty) && std::isfinite(tz);
-    ox[i] = ok ? tx : xi, oy[i] = ok ? ty : yi, oz[i] = ok ? tz : zi;
+    const F4 t = pi + mu * s;
+    const F4 z = t - t;  // 0 in a finite lane, NaN otherwise
+    F4 o = z[0] + z[1] + z[2] == 0.0f ? t : pi;
+    o[3] = 1;
+    ox[i] = o[0], oy[i] = o[1], oz[i] = o[2];
+    if (po) std::memcpy(po + i, &o, sizeof o);
   }
 }
 

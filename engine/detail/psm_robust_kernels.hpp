@@ -59,14 +59,18 @@ Index robust_curvature_range(const MeshView& topo, bool free_boundary,
 /// result is not finite, is copied and gets w_self = 1, zero slot weights. `metric`: #V scratch
 /// (the per-vertex records the vectorised update reads). Returns the number of vertices whose
 /// weights were not finite.
+/// `po`: also o packed (pack_range's layout) for a back step to read, or nullptr.
 Index robust_weights_range(const MeshView& topo, const RobustConsts& c, const RobustVertex* rec,
                            const Point4* p, Index begin, Index end, VertexMetric* metric,
-                           Real* alpha_to_w, float* w_self, Real* ox, Real* oy, Real* oz);
+                           Real* alpha_to_w, float* w_self, Real* ox, Real* oy, Real* oz,
+                           Point4* po);
 
 /// Back step over vertices [begin, end): o_i = p_i + mu sum_j w_ij (p_j - p_i) with the weights of
 /// robust_weights_range (a kept vertex has zero slot weights, so it is copied). mu < 0 inflates.
-void back_step_range(const MeshView& topo, float mu, const Real* w, const Coords& p,
-                     Index begin, Index end, Real* ox, Real* oy, Real* oz);
+/// p packed (pack_range's layout: one vector load per neighbour); o in SoA, and packed into po
+/// unless it is nullptr (for a second back step to read).
+void back_step_range(const MeshView& topo, float mu, const Real* w, const Point4* p, Index begin,
+                     Index end, Real* ox, Real* oy, Real* oz, Point4* po);
 
 /// One uniform umbrella step over vertices [begin, end): o_i = p_i + 0.5 (mean of ring - p_i);
 /// isolated vertices are copied. The copy only feeds the curvature estimate.
