@@ -114,7 +114,9 @@ struct PassFixture {
     const psm::detail::FramesOut o = fo();
     each(m.num_vertices(), ap[0], [&](Index b, Index e) {
       psm::detail::frames_range(v, p(), c.s, b, e, o);
-      psm::detail::pack_range(p(), b, e, packed.data());  // as psm_step: in the frames pass
+      // As psm_step: the frames pass also packs the positions for the update (so this row
+      // includes pack_range since fa62540).
+      psm::detail::pack_range(p(), b, e, packed.data());
     });
   }
   void face_pass() {

@@ -86,8 +86,8 @@ enum class StopRule : std::uint8_t {
   /// does (bunny_small 0.1 e: 4 against the oracle's 3; fandisk 0.3 e: 40 against 40), and too
   /// early on unevenly sampled CAD at high noise (casting 0.5 e: 14 against 34-40). Costs two
   /// sparse products per iteration (about +15% on a robust iteration, 1.2M vertices, 1 thread),
-  /// one noise estimate (about one paper iteration) and 56 bytes per vertex
-  /// (docs/PERFORMANCE.md). Also runs the normal-filtering stage (SmoothParams::normal_filter_max).
+  /// one noise estimate (about one paper iteration) and about 72 bytes per vertex (the tracker,
+  /// risk.hpp). Also runs the normal-filtering stage (SmoothParams::normal_filter_max).
   risk,
   /// Stop once the back step undoes more than stop_ratio of what it could (see stop_ratio).
   back_ratio,
@@ -225,9 +225,10 @@ struct SmoothStats {
 /// A mesh without faces or with zero mean edge length is copied unchanged.
 /// Time O(iterations * (V + F)); extra memory about 275 bytes per vertex on a closed manifold
 /// mesh (64 per face, 64 + 32 + 16 per vertex, 4 per CSR entry, one 12-byte position buffer);
-/// Variant::robust with StopRule::risk adds its tracker and normal-filtering stage (peak of
-/// `psm smooth` on a 1.2M-vertex scan: +64 bytes per vertex with the stage). Parallel (TBB); the
-/// result does not depend on the thread count.
+/// Variant::robust adds 76 per vertex (its curvature records, self weights and forward result,
+/// also packed), with StopRule::risk its tracker and normal-filtering stage (peak of `psm smooth`
+/// on a 1.2M-vertex scan, everything included: 717 bytes per vertex, docs/PERFORMANCE.md).
+/// Parallel (TBB); the result does not depend on the thread count.
 /// \throws InvalidInput before any work if a parameter is out of range, an output or the pinned
 ///         mask has the wrong size, an output overlaps the input, or the view is inconsistent.
 /// \throws Cancelled if params.cancel returned true (see SmoothParams::cancel).

@@ -44,8 +44,7 @@ RiskTracker::RiskTracker(const MeshView& input, double sigma) : mesh_(input), si
   const Index n = input.num_vertices();
   normal_.assign(3 * std::size_t(n), 0.0f);
   probe_.assign(3 * std::size_t(n), Real(0));
-  packed_.resize(n);
-  packed_front_.resize(n);
+  packed_.resize(n);  // packed_front_: on the first advance with a back step
   previous_.assign(3 * std::size_t(n), Real(0));
   sign_.assign(n, 0.0f);
   const detail::VertexRandom rng(kProbeSeed);
@@ -90,6 +89,8 @@ double RiskTracker::advance(StepWorkspace& ws, double back_step, Span<const Real
   // The new probe goes into previous_, then the two swap: previous_ keeps J_{k-1} p.
   const Real* ox = probe_.data();
   Real* px = previous_.data();
+  const bool back = back_step > 0;
+  if (back && packed_front_.size() != std::size_t(n)) packed_front_.resize(n);
   detail::Point4* pk = packed_.data();
   detail::Point4* fk = packed_front_.data();
   const detail::Coords o{ox, ox + n, ox + 2 * std::size_t(n)};
@@ -99,7 +100,6 @@ double RiskTracker::advance(StepWorkspace& ws, double back_step, Span<const Real
                     });
   // Without a back step the forward map's result is the new probe; with one it is only read
   // packed, and previous_ is scratch until the back step writes it.
-  const bool back = back_step > 0;
   tbb::parallel_for(tbb::blocked_range<Index>(0, n, kChunk),
                     [&](const tbb::blocked_range<Index>& r) {
                       detail::back_step_range(mesh_, 1.0f, w, pk, r.begin(), r.end(), px,

@@ -4,6 +4,8 @@ include(GoogleTest)
 function(psm_test_executable name)
   add_executable(${name} ${ARGN})
   psm_target(${name})
+  # As the engine: the tests' scalar references of the kernels must round as the kernels do.
+  target_compile_options(${name} PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-ffp-contract=off>)
   target_link_libraries(${name} PRIVATE psm_test_support psm::engine psm::io TBB::tbb
                         GTest::gtest GTest::gmock GTest::gtest_main)
   gtest_discover_tests(${name} DISCOVERY_MODE PRE_TEST

@@ -369,17 +369,98 @@ TEST(PsmKernels, UpdateKeepsAVertexWhoseResultIsNotFinite) {
   }
 }
 
+// A jittered icosphere (642 vertices) for the kernel tests, and a copy of its positions.
+psm::Mesh jittered_sphere(std::uint64_t seed) {
+  shapes::Soup s = shapes::icosphere(3);
+  shapes::jitter(s, 0.01, seed);
+  return shapes::mesh(std::move(s));
+}
+Pos positions_of(const psm::Mesh& m) {
+  Pos p(m.num_vertices());
+  for (Index i = 0; i < m.num_vertices(); ++i) p.x[i] = m.x[i], p.y[i] = m.y[i], p.z[i] = m.z[i];
+  return p;
+}
+
+// The update kernel (4-wide gather, sums and finish over packed points) against its scalar
+// form, bit for bit: per vertex the closed-ring sums start at (alpha_i; 0, 0, 0) and add
+// w_k (1, d_k) in slot order, w_k = alpha_k exp_neg(q), q = d_s^T M d_s (squared for kernel
+// paper), d_s = s d; o = v + sum / sum_w where finite. Metrics and alphas differ per vertex, one
+// vertex is kept, and the overflowing offset is in y (the 4-wide check must see every lane).
+TEST(PsmKernels, UpdateIsItsScalarForm) {
+  const psm::Mesh m = jittered_sphere(8);
+  const psm::MeshView v = psm::view(m);
+  const Index nv = m.num_vertices();
+  Pos p = positions_of(m);
+  const Index far = m.vv[m.vv_offsets[9]];
+  p.y[9] = 3e38f, p.y[far] = -3e38f;  // their offsets overflow in y
+  std::vector<psm::detail::Point4> packed(nv);
+  psm::detail::pack_range({p.x.data(), p.y.data(), p.z.data()}, 0, nv, packed.data());
+  std::vector<psm::detail::VertexMetric> metric(nv);
+  for (Index i = 0; i < nv; ++i) {
+    psm::detail::VertexMetric& vm = metric[i];
+    const float mi[6] = {1.0f + 0.3f * float(i % 5), 0.1f * (float(i % 3) - 1), 0.05f, 1.2f,
+                         -0.07f, 0.9f + 0.1f * float(i % 4)};
+    std::copy(mi, mi + 6, vm.m);
+    // At the overflowing pair, off-diagonal signs that make each term of q +inf across their
+    // edge (no inf - inf): w = 0 there, so only the y sum is NaN (0 * inf).
+    if (i == 9 || i == far) {
+      vm.m[1] = p.x[far] > p.x[9] ? -0.1f : 0.1f;
+      vm.m[4] = p.z[far] > p.z[9] ? -0.1f : 0.1f;
+    }
+    vm.alpha = 0.5f + 0.01f * float(i % 9);
+    vm.keep = i == 17;
+  }
+  std::vector<Real> alpha(m.vv.size());
+  for (std::size_t k = 0; k < alpha.size(); ++k) alpha[k] = 0.2f + 0.03f * float(k % 11);
+  int moved = 0;
+  for (const int run : {0, 1, 2, 3}) {
+    const bool paper = run & 1;
+    psm::detail::StepConsts c;
+    // s = 1: only the pair's own edge overflows (q = +inf on their other edges); s = 4 scales.
+    c.s = run < 2 ? 1.0f : 4.0f;
+    c.paper_kernel = paper;
+    Pos o(nv);
+    psm::detail::update_range(v, c, metric.data(), alpha.data(), packed.data(), 0, nv,
+                              o.x.data(), o.y.data(), o.z.data());
+    for (Index i = 0; i < nv; ++i) {
+      float want[3] = {p.x[i], p.y[i], p.z[i]};
+      if (!metric[i].keep) {
+        const float* M = metric[i].m;
+        float sw = metric[i].alpha, sx = 0, sy = 0, sz = 0;
+        for (Index k = m.vv_offsets[i]; k < m.vv_offsets[i + 1]; ++k) {
+          const Index j = m.vv[k];
+          const float dx = p.x[j] - p.x[i], dy = p.y[j] - p.y[i], dz = p.z[j] - p.z[i];
+          const float x = dx * c.s, y = dy * c.s, z = dz * c.s;
+          float q = x * (M[0] * x + M[1] * y + M[2] * z) + y * (M[1] * x + M[3] * y + M[4] * z) +
+                    z * (M[2] * x + M[4] * y + M[5] * z);
+          if (paper) q = q * q;
+          const float w = alpha[k] * psm::detail::exp_neg(q);
+          sw += w, sx += w * dx, sy += w * dy, sz += w * dz;
+        }
+        const float inv = 1.0f / sw;
+        const float t[3] = {p.x[i] + sx * inv, p.y[i] + sy * inv, p.z[i] + sz * inv};
+        if (std::isfinite(t[0]) && std::isfinite(t[1]) && std::isfinite(t[2])) {
+          std::copy(t, t + 3, want);
+          ++moved;
+        }
+      }
+      const float have[3] = {o.x[i], o.y[i], o.z[i]};
+      EXPECT_EQ(std::memcmp(want, have, sizeof want), 0) << "run " << run << " vertex " << i;
+    }
+    EXPECT_EQ(o.y[9], p.y[9]);
+    EXPECT_EQ(o.x[17], p.x[17]);
+  }
+  EXPECT_GT(moved, 3 * int(nv));  // most vertices moved in every run
+}
+
 // The back step kernel (Variant::robust and the risk tracker) over packed points: bitwise the
 // scalar form o_i = p_i + mu sum_j w_ij (p_j - p_i), each coordinate summed in slot order, with
 // its packed copy (x, y, z, 1); a vertex whose result is not finite keeps its position.
 TEST(PsmKernels, BackStepIsItsScalarForm) {
-  shapes::Soup s = shapes::icosphere(3);
-  shapes::jitter(s, 0.01, 4);
-  const psm::Mesh m = shapes::mesh(std::move(s));
+  const psm::Mesh m = jittered_sphere(4);
   const psm::MeshView v = psm::view(m);
   const Index nv = m.num_vertices();
-  Pos p(nv);
-  for (Index i = 0; i < nv; ++i) p.x[i] = m.x[i], p.y[i] = m.y[i], p.z[i] = m.z[i];
+  Pos p = positions_of(m);
   const Index far = m.vv[m.vv_offsets[5]];
   p.x[5] = 3e38f, p.x[far] = -3e38f;  // their offsets overflow: both keep their positions
   std::vector<Real> w(m.vv.size());

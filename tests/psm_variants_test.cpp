@@ -13,6 +13,8 @@
 #include <tbb/global_control.h>
 
 #include <algorithm>
+#include <bit>
+#include <cstdint>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -123,10 +125,12 @@ TEST(PsmRobust, MedianIsTheLowerMedianOfTheNonNegativeValues) {
         std::nth_element(sample.begin(), mid, sample.end());
         want = *mid == 0 ? 0.0f : *mid;
       }
-      EXPECT_EQ(psm::detail::lower_median_nonnegative(v, false), want) << n << " " << kind;
+      const auto bits = [](float x) { return std::bit_cast<std::uint32_t>(x); };
+      EXPECT_EQ(bits(psm::detail::lower_median_nonnegative(v, false)), bits(want))
+          << n << " " << kind;
       for (const std::size_t threads : {1u, 2u, 8u}) {
         tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
-        EXPECT_EQ(psm::detail::lower_median_nonnegative(v, true), want)
+        EXPECT_EQ(bits(psm::detail::lower_median_nonnegative(v, true)), bits(want))
             << n << " " << kind << " " << threads << " threads";
       }
     }

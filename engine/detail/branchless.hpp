@@ -11,8 +11,8 @@
 #include <bit>
 #include <cstdint>
 
-// The frames, face, metric, robust curvature and update passes are also compiled for AVX2 and for x86-64-v4
-// (AVX-512) and picked at load time (GCC/Clang function multiversioning on x86-64). Results do not
+// The frames, face, curvature, metric, robust curvature and update passes and the normal filter
+// are also compiled for AVX2 and for x86-64-v4 (AVX-512) and picked at load time (GCC/Clang function multiversioning on x86-64). Results do not
 // depend on the clone: the loops use only IEEE-exact operations without contraction, whatever the
 // vector width (checked: psm smooth of fandisk, bunny_small and igea gives the same bytes from the
 // x86-64-v4 clone and from a build without clones). The vectorised helpers

@@ -423,11 +423,10 @@ void curvature_range(const MeshView& topo, Frames fr, const FaceRecord* faces, f
     for (int j = 0; j < nb; ++j) {  // vertex_curvature's flags; unusable lanes zeroed
       const Index i = i0 + Index(j);
       const float P = B.P[j];
-      const float* nv = B.n[0] + j;  // n[d] at nv[d * kVertexBlock]
       std::uint8_t fl = 0;
       if (vfo[i] == vfo[i + 1]) fl = kCurvatureIsolated;
       else if (!(P > 0) || !std::isfinite(P) ||
-               (nv[0] == 0 && nv[kVertexBlock] == 0 && nv[2 * kVertexBlock] == 0))
+               (B.n[0][j] == 0 && B.n[1][j] == 0 && B.n[2][j] == 0))
         fl = kCurvatureNoArea;
       else if (B.bad[j])
         fl = kCurvatureNonFinite;

@@ -11,7 +11,8 @@ namespace psm::detail {
 /// Exact and independent of the chunking: a radix selection over the bit patterns (non-negative
 /// floats order like their patterns as integers), two 16-bit digits, each digit's histogram
 /// counted in parallel chunks and added (integer counts). The same value as std::nth_element over
-/// the sample, without its serial pass (measured: 12% of a robust step on 2 threads at 1M).
+/// the sample, without its serial pass (perf of a robust step at 1M on 2 threads: 6% of the samples
+/// in nth_element, with the other core idle meanwhile).
 float lower_median_nonnegative(Span<const float> v, bool parallel);
 
 }  // namespace psm::detail
