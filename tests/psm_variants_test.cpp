@@ -101,10 +101,11 @@ double radius_rms_error(const Pos& p) {  // distance to the unit sphere, RMS
 // The lambda's median (detail::lower_median_nonnegative) is element (n - 1) / 2 of the values
 // >= 0, the value std::nth_element picks, for samples with negatives, NaN, -0, many equal values
 // and values sharing their upper 16 bits, serial and on 1, 2 and 8 threads; -1 without samples.
+// Sizes on both sides of the radix path's threshold (65536).
 TEST(PsmRobust, MedianIsTheLowerMedianOfTheNonNegativeValues) {
   std::mt19937 rng(7);
   std::uniform_real_distribution<float> u(0.0f, 1.0f);
-  for (const std::size_t n : {0u, 1u, 2u, 3u, 4u, 1000u, 100001u}) {
+  for (const std::size_t n : {0u, 1u, 2u, 3u, 4u, 1000u, 100001u, 100002u}) {
     for (int kind = 0; kind < 3; ++kind) {
       std::vector<float> v(n);
       for (std::size_t i = 0; i < n; ++i) {

@@ -5,6 +5,7 @@
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
+#include <algorithm>
 #include <bit>
 #include <cstdint>
 #include <vector>
@@ -14,6 +15,7 @@ namespace psm::detail {
 namespace {
 
 constexpr std::uint32_t kBins = 1u << 16;
+constexpr std::size_t kSmall = std::size_t(1) << 16;  // below: nth_element
 
 // Histogram of digit(u) over the sample values u (bit patterns of v >= 0, -0 as 0) with
 // keep(u): fixed per-thread histograms added in any order (integer sums are exact).
@@ -54,6 +56,18 @@ std::uint32_t find_bin(const std::vector<std::uint64_t>& h, std::uint64_t& rank)
 }  // namespace
 
 float lower_median_nonnegative(Span<const float> v, bool parallel) {
+  // A small sample (or the serial reference): std::nth_element over a copy, without the two
+  // 64K-bin histograms per thread (measured: the fuzzer's small meshes ran 8x fewer smooths a
+  // second with them). The same value either way.
+  if (!parallel || v.size() < kSmall) {
+    std::vector<float> sample;
+    for (const float x : v)
+      if (x >= 0) sample.push_back(x == 0 ? 0.0f : x);  // -0 as 0, as the radix path
+    if (sample.empty()) return -1.0f;
+    const auto mid = sample.begin() + std::ptrdiff_t((sample.size() - 1) / 2);
+    std::nth_element(sample.begin(), mid, sample.end());
+    return *mid;
+  }
   const auto hi = histogram(v, parallel, [](std::uint32_t) { return true; },
                             [](std::uint32_t u) { return u >> 16; });
   std::uint64_t n = 0;
