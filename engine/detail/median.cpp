@@ -20,7 +20,7 @@ constexpr std::size_t kSmall = std::size_t(1) << 16;  // below: nth_element
 // Histogram of digit(u) over the sample values u (bit patterns of v >= 0, -0 as 0) with
 // keep(u): fixed per-thread histograms added in any order (integer sums are exact).
 template <class Keep, class Digit>
-std::vector<std::uint64_t> histogram(Span<const float> v, bool parallel, Keep keep, Digit digit) {
+std::vector<std::uint64_t> histogram(Span<const float> v, Keep keep, Digit digit) {
   std::vector<std::uint64_t> total(kBins, 0);
   auto count = [&](std::size_t b, std::size_t e, std::vector<std::uint64_t>& h) {
     for (std::size_t i = b; i < e; ++i) {
@@ -29,10 +29,6 @@ std::vector<std::uint64_t> histogram(Span<const float> v, bool parallel, Keep ke
       if (keep(u)) ++h[digit(u)];
     }
   };
-  if (!parallel) {
-    count(0, v.size(), total);
-    return total;
-  }
   tbb::enumerable_thread_specific<std::vector<std::uint64_t>> local(
       [] { return std::vector<std::uint64_t>(kBins, 0); });
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, v.size(), std::size_t(1) << 15),
@@ -68,14 +64,14 @@ float lower_median_nonnegative(Span<const float> v, bool parallel) {
     std::nth_element(sample.begin(), mid, sample.end());
     return *mid;
   }
-  const auto hi = histogram(v, parallel, [](std::uint32_t) { return true; },
+  const auto hi = histogram(v, [](std::uint32_t) { return true; },
                             [](std::uint32_t u) { return u >> 16; });
   std::uint64_t n = 0;
   for (const std::uint64_t c : hi) n += c;
   if (n == 0) return -1.0f;
   std::uint64_t rank = (n - 1) / 2;
   const std::uint32_t top = find_bin(hi, rank);
-  const auto lo = histogram(v, parallel, [top](std::uint32_t u) { return (u >> 16) == top; },
+  const auto lo = histogram(v, [top](std::uint32_t u) { return (u >> 16) == top; },
                             [](std::uint32_t u) { return u & 0xffffu; });
   const std::uint32_t low = find_bin(lo, rank);
   return std::bit_cast<float>((top << 16) | low);

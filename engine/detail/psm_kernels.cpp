@@ -133,10 +133,6 @@ Index metric_range(const MeshView& topo, const StepConsts& c, const std::uint8_t
   return unusable;
 }
 
-namespace {
-using F4 = float __attribute__((vector_size(16)));
-}  // namespace
-
 // Four vertices at a time: three loads, a 4 x 4 transpose of (x, y, z, 1) by six shuffles, four
 // stores (the plain loop compiled to scalar inserts and stores).
 void pack_range(const Coords& p, Index begin, Index end, Point4* out) {
@@ -218,11 +214,7 @@ template <bool PaperKernel, bool Store>
   SlotBlock b;
   const float s = c.s;
   const Index k_last = vvo[end] > vvo[begin] ? vvo[end] - 1 : vvo[begin];
-  auto load = [&](Index v) {
-    F4 r;
-    std::memcpy(&r, p + v, sizeof r);
-    return r;
-  };
+  auto load = [&](Index v) { return load4(p, v); };
   // Gathers slots [k0, k1) of centre v into the block from position t0.
   auto gather = [&](Index v, Index k0, Index k1, Index t0) {
     const VertexMetric& vm = metric[v];
@@ -289,9 +281,7 @@ template <bool PaperKernel, bool Store>
       const float inv = 1.0f / a[3];  // a[3] >= alpha_i > 0 (SPEC 1.5: never underflows)
       const F4 t = pv + a * inv;
       // Nothing non-finite leaves: a NaN weight (overflowing quadratic form) keeps the vertex.
-      // t - t is 0 in a finite lane and NaN in any other, so the sum is 0 iff x, y, z are finite.
-      const F4 z = t - t;
-      if (z[0] + z[1] + z[2] == 0.0f && (!Store || std::isfinite(inv)))
+      if (finite_xyz(t) && (!Store || std::isfinite(inv)))
         o = t, moved = inv;
       else if (Store)
         ++sink.bad;

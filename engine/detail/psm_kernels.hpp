@@ -13,6 +13,7 @@
 #include <bit>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 
 namespace psm::detail {
 
@@ -73,6 +74,21 @@ Index metric_range(const MeshView& topo, const StepConsts& c, const std::uint8_t
 /// instead of three scalar loads from three arrays, and v_j - v_i comes out as (d, 1), the
 /// 4-vector whose weighted sum is (sum w d, sum w).
 using psm::Point4;
+
+/// Four floats in one SSE register (GCC/Clang vector type): a Point4 as the kernels compute with it.
+using F4 = float __attribute__((vector_size(16)));
+/// p[v] as an F4.
+[[gnu::always_inline]] inline F4 load4(const Point4* p, Index v) {
+  F4 r;
+  std::memcpy(&r, p + v, sizeof r);
+  return r;
+}
+/// Lanes 0-2 (x, y, z) all finite: t - t is 0 in a finite lane and NaN in any other, so their
+/// sum is 0 exactly when all three are finite (lane 3 is not looked at).
+[[gnu::always_inline]] inline bool finite_xyz(F4 t) {
+  const F4 z = t - t;
+  return z[0] + z[1] + z[2] == 0.0f;
+}
 
 /// Positions [begin, end) of p into out[begin, end), w = 1.
 void pack_range(const Coords& p, Index begin, Index end, Point4* out);

@@ -114,14 +114,9 @@ Index robust_weights_range(const MeshView& topo, const RobustConsts& c, const Ro
 // form would (lane 3 is 1 - 0 per slot, not used).
 void back_step_range(const MeshView& topo, float mu, const Real* w, const Point4* p, Index begin,
                      Index end, Real* ox, Real* oy, Real* oz, Point4* po) {
-  using F4 = float __attribute__((vector_size(16)));
   const Index* vvo = topo.vv_offsets.data();
   const Index* vv = topo.vv.data();
-  auto load = [&](Index v) {
-    F4 r;
-    std::memcpy(&r, p + v, sizeof r);
-    return r;
-  };
+  auto load = [&](Index v) { return load4(p, v); };
   // The neighbour kPrefetchAhead slots ahead is requested at each slot, as in the update (perf:
   // without it a third of the pass waited on the neighbours' loads).
   const std::size_t k_last = vvo[end] > vvo[begin] ? vvo[end] - 1 : vvo[begin];
@@ -135,8 +130,7 @@ void back_step_range(const MeshView& topo, float mu, const Real* w, const Point4
       s += w[k] * (load(vv[k]) - ci);
     }
     const F4 t = pi + mu * s;
-    const F4 z = t - t;  // 0 in a finite lane, NaN otherwise
-    F4 o = z[0] + z[1] + z[2] == 0.0f ? t : pi;
+    F4 o = finite_xyz(t) ? t : pi;
     o[3] = 1;
     ox[i] = o[0], oy[i] = o[1], oz[i] = o[2];
     if (po) std::memcpy(po + i, &o, sizeof o);
