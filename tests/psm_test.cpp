@@ -381,15 +381,92 @@ Pos positions_of(const psm::Mesh& m) {
   return p;
 }
 
-// The update kernel (4-wide gather, sums and finish over packed points) against its scalar
-// form, bit for bit: per vertex the closed-ring sums start at (alpha_i; 0, 0, 0) and add
-// w_k (1, d_k) in slot order, w_k = alpha_k exp_neg(q), q = d_s^T M d_s (squared for kernel
-// paper), d_s = s d; o = v + sum / sum_w where finite. Metrics and alphas differ per vertex, one
-// vertex is kept, and the overflowing offset is in y (the 4-wide check must see every lane).
+// A jittered icosphere with two fans after it, their centres at vertices 642 and 663: rings of
+// 20 and 600 slots, longer than the update's lanes take (the first runs by itself, the second in
+// two pieces), between lane blocks (642 = 40 * 16 + 2).
+psm::Mesh sphere_with_fans(std::uint64_t seed) {
+  shapes::Soup s = shapes::icosphere(3);
+  shapes::jitter(s, 0.01, seed);
+  for (const int n : {20, 600}) {
+    const double x0 = n < 100 ? 3.0 : 6.0;
+    const Index centre = s.add(x0, 0, 0);
+    const Index r0 = s.num_vertices();
+    for (int k = 0; k < n; ++k) {
+      const double a = 2 * std::numbers::pi * k / n;
+      s.add(x0 + std::cos(a), std::sin(a), 0.1 * shapes::hash_unit(seed, std::uint64_t(k)));
+    }
+    for (int k = 0; k < n; ++k) s.face(centre, r0 + Index(k), r0 + Index((k + 1) % n));
+  }
+  return shapes::mesh(std::move(s));
+}
+
+// What update_range and robust_update_range compute, written per vertex: the closed-ring sums
+// start at (alpha_i; 0, 0, 0) and add w_k (1, d_k) in slot order, w_k = alpha_k exp_neg(q),
+// q = d_s^T M d_s (squared for kernel paper), d_s = s d; o = v + sum / sum_w where finite (and,
+// robust, 1 / sum_w finite), else v. Robust also gives the normalised weights w_k / sum_w and
+// alpha_i / sum_w, or 0 and 1 for a vertex that does not move, and counts the vertices kept for
+// a non-finite result.
+struct ScalarUpdate {
+  Pos o;
+  std::vector<Real> w;
+  std::vector<float> self;
+  Index bad = 0;
+};
+ScalarUpdate scalar_update(const psm::Mesh& m, const Pos& p,
+                           const std::vector<psm::detail::VertexMetric>& metric,
+                           const std::vector<Real>& alpha, const psm::detail::StepConsts& c,
+                           bool robust) {
+  const Index nv = m.num_vertices();
+  ScalarUpdate r{Pos(nv), std::vector<Real>(m.vv.size(), 0.0f), std::vector<float>(nv, 1.0f), 0};
+  const bool paper = c.paper_kernel && !robust;
+  for (Index i = 0; i < nv; ++i) {
+    float want[3] = {p.x[i], p.y[i], p.z[i]};
+    if (!metric[i].keep) {
+      const float* M = metric[i].m;
+      float sw = metric[i].alpha, sx = 0, sy = 0, sz = 0;
+      std::vector<float> wk;
+      for (Index k = m.vv_offsets[i]; k < m.vv_offsets[i + 1]; ++k) {
+        const Index j = m.vv[k];
+        const float dx = p.x[j] - p.x[i], dy = p.y[j] - p.y[i], dz = p.z[j] - p.z[i];
+        const float x = dx * c.s, y = dy * c.s, z = dz * c.s;
+        float q = x * (M[0] * x + M[1] * y + M[2] * z) + y * (M[1] * x + M[3] * y + M[4] * z) +
+                  z * (M[2] * x + M[4] * y + M[5] * z);
+        if (paper) q = q * q;
+        const float w = alpha[k] * psm::detail::exp_neg(q);
+        wk.push_back(w);
+        sw += w, sx += w * dx, sy += w * dy, sz += w * dz;
+      }
+      const float inv = 1.0f / sw;
+      const float t[3] = {p.x[i] + sx * inv, p.y[i] + sy * inv, p.z[i] + sz * inv};
+      if (std::isfinite(t[0]) && std::isfinite(t[1]) && std::isfinite(t[2]) &&
+          (!robust || std::isfinite(inv))) {
+        std::copy(t, t + 3, want);
+        for (std::size_t u = 0; u < wk.size(); ++u) r.w[m.vv_offsets[i] + u] = wk[u] * inv;
+        r.self[i] = metric[i].alpha * inv;
+      } else {
+        ++r.bad;
+      }
+    }
+    r.o.x[i] = want[0], r.o.y[i] = want[1], r.o.z[i] = want[2];
+  }
+  return r;
+}
+
+bool same_bits(float a, float b) {
+  return std::memcmp(&a, &b, sizeof a) == 0;
+}
+
+// The update kernels (16 vertices per lane block, a long ring by itself; packed gather) against
+// their scalar form, bit for bit: every vertex of a sphere with two long-ring fans, the range
+// cut into pieces that start and end inside lane blocks and next to the long rings. Metrics and
+// alphas differ per vertex, one vertex is kept, and the overflowing offset is in y (the finite
+// check must see every coordinate).
 TEST(PsmKernels, UpdateIsItsScalarForm) {
-  const psm::Mesh m = jittered_sphere(8);
+  const psm::Mesh m = sphere_with_fans(8);
   const psm::MeshView v = psm::view(m);
   const Index nv = m.num_vertices();
+  ASSERT_EQ(m.vv_offsets[643] - m.vv_offsets[642], 20u);
+  ASSERT_EQ(m.vv_offsets[664] - m.vv_offsets[663], 600u);
   Pos p = positions_of(m);
   const Index far = m.vv[m.vv_offsets[9]];
   p.y[9] = 3e38f, p.y[far] = -3e38f;  // their offsets overflow in y
@@ -398,8 +475,8 @@ TEST(PsmKernels, UpdateIsItsScalarForm) {
   std::vector<psm::detail::VertexMetric> metric(nv);
   for (Index i = 0; i < nv; ++i) {
     psm::detail::VertexMetric& vm = metric[i];
-    const float mi[6] = {1.0f + 0.3f * float(i % 5), 0.1f * (float(i % 3) - 1), 0.05f, 1.2f,
-                         -0.07f, 0.9f + 0.1f * float(i % 4)};
+    const float mi[6] = {1.0f + 0.3f * float(i % 5), 0.1f * (float(i % 3) - 1), 0.05f, 1.2f, -0.07f,
+                         0.9f + 0.1f * float(i % 4)};
     std::copy(mi, mi + 6, vm.m);
     // At the overflowing pair, off-diagonal signs that make each term of q +inf across their
     // edge (no inf - inf): w = 0 there, so only the y sum is NaN (0 * inf).
@@ -412,45 +489,52 @@ TEST(PsmKernels, UpdateIsItsScalarForm) {
   }
   std::vector<Real> alpha(m.vv.size());
   for (std::size_t k = 0; k < alpha.size(); ++k) alpha[k] = 0.2f + 0.03f * float(k % 11);
+  const std::vector<Index> cuts = {0, 5, 37, 642, 643, 651, 663, 664, 700, nv - 3, nv};
   int moved = 0;
-  for (const int run : {0, 1, 2, 3}) {
-    const bool paper = run & 1;
+  for (const int run : {0, 1, 2, 3, 4, 5}) {
+    const bool robust = run >= 4;
     psm::detail::StepConsts c;
     // s = 1: only the pair's own edge overflows (q = +inf on their other edges); s = 4 scales.
-    c.s = run < 2 ? 1.0f : 4.0f;
-    c.paper_kernel = paper;
+    c.s = run % 4 < 2 ? 1.0f : 4.0f;
+    c.paper_kernel = run % 2 == 1;  // robust: always kernel heat
+    const ScalarUpdate want = scalar_update(m, p, metric, alpha, c, robust);
     Pos o(nv);
-    psm::detail::update_range(v, c, metric.data(), alpha.data(), packed.data(), 0, nv,
-                              o.x.data(), o.y.data(), o.z.data());
+    std::vector<Real> w = alpha;  // robust: overwritten with the normalised weights
+    std::vector<float> self(nv, -1.0f);
+    std::vector<psm::detail::Point4> po(nv);
+    Index bad = 0;
+    for (std::size_t q = 0; q + 1 < cuts.size(); ++q) {
+      const Index b = cuts[q], e = cuts[q + 1];
+      if (robust)
+        bad += psm::detail::robust_update_range(v, c, metric.data(), w.data(), self.data(),
+                                                packed.data(), b, e, o.x.data(), o.y.data(),
+                                                o.z.data(), po.data());
+      else
+        psm::detail::update_range(v, c, metric.data(), alpha.data(), packed.data(), b, e,
+                                  o.x.data(), o.y.data(), o.z.data());
+    }
     for (Index i = 0; i < nv; ++i) {
-      float want[3] = {p.x[i], p.y[i], p.z[i]};
-      if (!metric[i].keep) {
-        const float* M = metric[i].m;
-        float sw = metric[i].alpha, sx = 0, sy = 0, sz = 0;
+      const bool ok = same_bits(o.x[i], want.o.x[i]) && same_bits(o.y[i], want.o.y[i]) &&
+                      same_bits(o.z[i], want.o.z[i]);
+      EXPECT_TRUE(ok) << "run " << run << " vertex " << i;
+      moved += !(o.x[i] == p.x[i] && o.y[i] == p.y[i] && o.z[i] == p.z[i]);
+      if (robust) {
+        EXPECT_TRUE(same_bits(self[i], want.self[i])) << "run " << run << " vertex " << i;
+        EXPECT_TRUE(po[i].x == o.x[i] && po[i].y == o.y[i] && po[i].z == o.z[i] && po[i].w == 1)
+            << i;
         for (Index k = m.vv_offsets[i]; k < m.vv_offsets[i + 1]; ++k) {
-          const Index j = m.vv[k];
-          const float dx = p.x[j] - p.x[i], dy = p.y[j] - p.y[i], dz = p.z[j] - p.z[i];
-          const float x = dx * c.s, y = dy * c.s, z = dz * c.s;
-          float q = x * (M[0] * x + M[1] * y + M[2] * z) + y * (M[1] * x + M[3] * y + M[4] * z) +
-                    z * (M[2] * x + M[4] * y + M[5] * z);
-          if (paper) q = q * q;
-          const float w = alpha[k] * psm::detail::exp_neg(q);
-          sw += w, sx += w * dx, sy += w * dy, sz += w * dz;
-        }
-        const float inv = 1.0f / sw;
-        const float t[3] = {p.x[i] + sx * inv, p.y[i] + sy * inv, p.z[i] + sz * inv};
-        if (std::isfinite(t[0]) && std::isfinite(t[1]) && std::isfinite(t[2])) {
-          std::copy(t, t + 3, want);
-          ++moved;
+          EXPECT_TRUE(same_bits(w[k], want.w[k])) << "run " << run << " slot " << k;
         }
       }
-      const float have[3] = {o.x[i], o.y[i], o.z[i]};
-      EXPECT_EQ(std::memcmp(want, have, sizeof want), 0) << "run " << run << " vertex " << i;
     }
     EXPECT_EQ(o.y[9], p.y[9]);
     EXPECT_EQ(o.x[17], p.x[17]);
+    if (robust) {
+      EXPECT_EQ(bad, want.bad);
+      EXPECT_EQ(bad, 2u);
+    }
   }
-  EXPECT_GT(moved, 3 * int(nv));  // most vertices moved in every run
+  EXPECT_GT(moved, 5 * int(nv));  // most vertices moved in every run
 }
 
 // The back step kernel (Variant::robust and the risk tracker) over packed points: bitwise the

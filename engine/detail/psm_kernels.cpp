@@ -158,46 +158,81 @@ void pack_range(const Coords& p, Index begin, Index end, Point4* out) {
 
 namespace {
 
-// The update runs over blocks of whole rings: gather each CSR slot's offset d = v_j - v_i (one
-// vector load and subtraction per slot from the packed positions) and its centre's metric into
-// a small block, compute all the weights of the block in one branch-free loop that the compiler
-// vectorises (quadratic form and exp_neg), then sum each ring in CSR order. The sums, and so the
-// result, are exactly those of a plain per-vertex loop: the per-slot arithmetic is the same
-// function of the same inputs, and each ring is summed serially in slot order.
+// The update runs 16 vertices at a time, one per vector lane (every ring of at most kLaneSlots
+// slots: almost all of a mesh). A scalar loop gathers each lane's offsets d = v_j - v_i (one
+// vector load and subtraction per slot from the packed positions) and alphas into the block,
+// slot t of the 16 lanes side by side; per slot index t, a loop over the lanes that the
+// compiler vectorises computes the 16 weights (quadratic form and exp_neg), and explicit 16-lane
+// vectors add w (d, 1) into each lane's sums, masked past the lane's ring (the compiler's own
+// loop kept the sums in memory across t); the finish runs over the 16 lanes at once. Each ring
+// is still summed serially in slot order from the same start with the same per-slot arithmetic,
+// so the result is bitwise that of a plain per-vertex loop. Against blocks of slots with a sum
+// loop per ring (until this change): no metric fills (a lane holds its vertex's metric), one
+// accumulate step for 16 rings, the finish vectorised.
+// A longer ring runs by itself through a block of slots, in pieces of kSlots, in the same order.
+constexpr int kLanes = 16;
+using V16 = float __attribute__((vector_size(64)));
+using I16 = std::int32_t __attribute__((vector_size(64)));
+// dst = a where m is all ones (lane by lane). By reference: a 64-byte vector passed by value
+// would change the ABI between the clones.
+[[gnu::always_inline]] inline void select_into(V16& dst, const I16& m, const V16& a) {
+  I16 ia, id;
+  std::memcpy(&ia, &a, sizeof ia);
+  std::memcpy(&id, &dst, sizeof id);
+  const I16 r = (ia & m) | (id & ~m);
+  std::memcpy(&dst, &r, sizeof dst);
+}
+constexpr int kLaneSlots = 16;
 constexpr Index kSlots = 512;
-// A ring of at most kFill slots gets its centre's metric by whole-vector stores of kFill (or,
-// for most rings, kFill / 2) copies; the next ring's fill overwrites the excess: six vector
-// stores per vertex instead of six scalar stores per slot, the largest part of the gather (perf,
-// 1M-vertex scan: the scalar gather was 54% of the pass).
-constexpr Index kFill = 16;
+
+struct LaneBlock {
+  alignas(64) float d[kLaneSlots][kLanes][4];  ///< slot t of lane l: dx, dy, dz, 1
+  alignas(64) float a[kLaneSlots][kLanes];     ///< slot t of lane l: alpha_j
+  alignas(64) float w[kLaneSlots][kLanes];     ///< slot t of lane l: the weight (Store)
+  alignas(64) float m[6][kLanes];              ///< each lane's metric
+  alignas(64) float self[kLanes];              ///< alpha_i (1 in an unused lane)
+  alignas(64) float p[3][kLanes];              ///< v_i
+  alignas(64) float o[3][kLanes];              ///< the result
+  alignas(64) float inv[kLanes];               ///< 1 / sum if the vertex moved, else -1
+  alignas(64) Mask ok[kLanes];                 ///< all ones: the vertex moved
+  alignas(64) Mask keep[kLanes];               ///< all ones: the vertex is copied (or unused)
+  alignas(64) std::int32_t len[kLanes];        ///< ring length (0 in an unused lane)
+};
 
 struct SlotBlock {
   alignas(64) float d[kSlots][4];  ///< per slot: dx, dy, dz, 1 (v_j - v_i of the packed points)
-  alignas(64) float m[6][kSlots + kFill];
+  alignas(64) float m[6][kSlots];
   alignas(64) float w[kSlots];
 };
+
+// The weight of eq. 13 at unscaled offset (dx, dy, dz) under metric m (its six entries).
+template <bool PaperKernel>
+[[gnu::always_inline]] inline float slot_weight(float a, float dx, float dy, float dz,
+                                                const float (&m)[6], float s) {
+  const float x = dx * s, y = dy * s, z = dz * s;
+  float q = x * (m[0] * x + m[1] * y + m[2] * z) + y * (m[1] * x + m[3] * y + m[4] * z) +
+            z * (m[2] * x + m[4] * y + m[5] * z);
+  if constexpr (PaperKernel) q = q * q;
+  return a * exp_neg(q);
+}
 
 // Weights of block slots [0, n); a = the alpha slots of the block (contiguous in CSR order).
 template <bool PaperKernel>
 [[gnu::always_inline]] inline void slot_weights(SlotBlock& b, const Real* a, Index n, float s) {
   for (Index t = 0; t < n; ++t) {
-    const float x = b.d[t][0] * s, y = b.d[t][1] * s, z = b.d[t][2] * s;
-    float q = x * (b.m[0][t] * x + b.m[1][t] * y + b.m[2][t] * z) +
-              y * (b.m[1][t] * x + b.m[3][t] * y + b.m[4][t] * z) +
-              z * (b.m[2][t] * x + b.m[4][t] * y + b.m[5][t] * z);
-    if constexpr (PaperKernel) q = q * q;
-    b.w[t] = a[t] * exp_neg(q);
+    const float m[6] = {b.m[0][t], b.m[1][t], b.m[2][t], b.m[3][t], b.m[4][t], b.m[5][t]};
+    b.w[t] = slot_weight<PaperKernel>(a[t], b.d[t][0], b.d[t][1], b.d[t][2], m, s);
   }
 }
 
 // Where a step puts its normalised weights: nowhere (the paper's update), or per CSR slot and
 // per vertex (Variant::robust, whose back step and risk estimate reuse them).
 struct WeightSink {
-  Real* slot = nullptr;   ///< #E2: w_ij / sum (may be the alpha slots it reads: each slot is
-                          ///< read by its own ring's gather, before that ring stores)
-  float* self = nullptr;  ///< #V: w_ii / sum
+  Real* slot = nullptr;      ///< #E2: w_ij / sum (may be the alpha slots it reads: each slot is
+                             ///< read by its own ring's gather, before that ring stores)
+  float* self = nullptr;     ///< #V: w_ii / sum
   Point4* packed = nullptr;  ///< #V: the result packed as well (w = 1), or nullptr
-  Index bad = 0;          ///< vertices kept because their sum or result was not finite
+  Index bad = 0;             ///< vertices kept because their sum or result was not finite
 };
 
 // Always inlined into update_range: the work must be compiled inside each target clone (an
@@ -211,69 +246,41 @@ template <bool PaperKernel, bool Store>
                                                Real* oy, Real* oz, WeightSink& sink) {
   const Index* vvo = topo.vv_offsets.data();
   const Index* vv = topo.vv.data();
-  SlotBlock b;
   const float s = c.s;
   const Index k_last = vvo[end] > vvo[begin] ? vvo[end] - 1 : vvo[begin];
   auto load = [&](Index v) { return load4(p, v); };
-  // Gathers slots [k0, k1) of centre v into the block from position t0.
-  auto gather = [&](Index v, Index k0, Index k1, Index t0) {
-    const VertexMetric& vm = metric[v];
-    if (k1 - k0 <= kFill / 2) {  // most rings: half-width stores (measured 2-4% faster)
-      for (int q = 0; q < 6; ++q) {
-        const float mq = vm.m[q];
-        float* dst = b.m[q] + t0;
-        for (Index u = 0; u < kFill / 2; ++u) dst[u] = mq;
-      }
-    } else if (k1 - k0 <= kFill) {
-      for (int q = 0; q < 6; ++q) {
-        const float mq = vm.m[q];
-        float* dst = b.m[q] + t0;
-        for (Index u = 0; u < kFill; ++u) dst[u] = mq;
-      }
-    } else {
-      for (int q = 0; q < 6; ++q)
-        for (Index t = t0; t < t0 + (k1 - k0); ++t) b.m[q][t] = vm.m[q];
-    }
+  // Slots [k0, k1) of centre v: d_u = v_j - v_i as (dx, dy, dz, 1) into dst + u * stride
+  // floats. The neighbour kPrefetchAhead slots ahead is requested at each slot (a poorly ordered
+  // mesh otherwise waits on every position in turn). In the gather loop rather than a loop of
+  // its own: measured faster on a well-ordered mesh, where the prefetches fill this loop's idle
+  // slots. Pointers and 64-bit counts, and the clamp to the range's last slot only in the
+  // range's last rings.
+  auto gather = [&](Index v, Index k0, Index k1, float* dst, float* a, std::size_t stride)
+      __attribute__((always_inline)) {
     F4 ci = load(v);
     ci[3] = 0.0f;  // so that each offset's last lane is 1 - 0 = 1
-    // The neighbour kPrefetchAhead slots ahead is requested at each slot (a poorly ordered mesh
-    // otherwise waits on every position in turn). In the gather loop rather than a loop of its
-    // own: measured faster on a well-ordered mesh, where the prefetches fill this loop's idle
-    // slots. Pointers and 64-bit counts, and the clamp to the range's last slot only in the
-    // range's last rings: 13 instructions per slot instead of 17.
     const Index* nb = vv + k0;
-    float(*dst)[4] = b.d + t0;
-    const std::size_t n = k1 - k0;
+    const Index* nb_end = vv + k1;
     if (std::size_t(k1) + kPrefetchAhead <= k_last) {
-      const Index* ahead = nb + kPrefetchAhead;
-      for (std::size_t u = 0; u < n; ++u) {
-        __builtin_prefetch(p + ahead[u]);
-        const F4 d = load(nb[u]) - ci;
-        std::memcpy(dst[u], &d, sizeof d);
+      const Real* al = alpha + k0;
+      for (; nb != nb_end; ++nb, dst += stride) {
+        __builtin_prefetch(p + nb[kPrefetchAhead]);
+        const F4 d = load(*nb) - ci;
+        std::memcpy(dst, &d, sizeof d);
+        if (a) *a = *al++, a += stride / 4;
       }
     } else {
-      for (std::size_t u = 0; u < n; ++u) {
-        __builtin_prefetch(p + vv[std::min<std::size_t>(k0 + u + kPrefetchAhead, k_last)]);
-        const F4 d = load(nb[u]) - ci;
-        std::memcpy(dst[u], &d, sizeof d);
+      for (Index k = k0; k < k1; ++k, dst += stride) {
+        __builtin_prefetch(p + vv[std::min<std::size_t>(k + kPrefetchAhead, k_last)]);
+        const F4 d = load(vv[k]) - ci;
+        std::memcpy(dst, &d, sizeof d);
+        if (a) *a = alpha[k], a += stride / 4;
       }
     }
   };
-  // Closed ring V_i*: the self term has Q_ii = 0, weight alpha_i and displacement 0, so the sums
-  // start at (0, 0, 0; alpha_i). Differences rather than absolute positions: no digits lost to a
-  // far-away origin. Float accumulation in slot order: a few dozen positive terms.
-  // The four sums side by side, w (dx, dy, dz, 1) per slot: one 4-wide multiply and add, each
-  // lane still summed in slot order (w * 1 = w exactly).
-  auto accumulate = [&](F4& acc, Index t0, Index t1) {
-    for (Index t = t0; t < t1; ++t) {
-      F4 d;
-      std::memcpy(&d, b.d[t], sizeof d);
-      acc += b.w[t] * d;
-    }
-  };
-  // Writes v's new position; returns 1 / sum if v moved (its weights are then usable), else -1.
-  // 4-wide: lanes 0-2 are x, y, z (lane 3, 1 + sum w / sum, is not used).
-  auto finish = [&](Index v, const F4& a) {
+  // Writes v's new position from its sums (lanes 0-2: sum w d, lane 3: sum w; for a ring by
+  // itself); returns 1 / sum if v moved (its weights are then usable), else -1.
+  auto finish = [&](Index v, const F4& a) __attribute__((always_inline)) {
     const F4 pv = load(v);
     F4 o = pv;
     float moved = -1;
@@ -294,47 +301,169 @@ template <bool PaperKernel, bool Store>
       }
     return moved;
   };
-  // Store: slots [k0, k1) of v from block positions from t0, scaled by inv (-1: kept: zero
-  // slots, self weight 1).
-  auto store = [&](Index v, Index k0, Index k1, Index t0, float inv) {
-    if constexpr (Store) {
-      for (Index k = k0; k < k1; ++k) sink.slot[k] = inv >= 0 ? b.w[t0 + (k - k0)] * inv : 0;
-      sink.self[v] = inv >= 0 ? metric[v].alpha * inv : 1.0f;
+
+  // A ring longer than kLaneSlots: by itself, in pieces of kSlots. Closed ring V_i*: the self
+  // term has Q_ii = 0, weight alpha_i and displacement 0, so the sums start at (0, 0, 0;
+  // alpha_i). Differences rather than absolute positions: no digits lost to a far-away origin.
+  // Float accumulation in slot order: a few dozen positive terms. The four sums side by side,
+  // w (dx, dy, dz, 1) per slot: one 4-wide multiply and add (w * 1 = w exactly).
+  SlotBlock sb;
+  auto long_ring = [&](SlotBlock & b, Index v) __attribute__((always_inline)) {
+    const VertexMetric& vm = metric[v];
+    auto piece = [&](Index k0, Index k1) {
+      for (int q = 0; q < 6; ++q)
+        for (Index t = 0; t < k1 - k0; ++t) b.m[q][t] = vm.m[q];
+      gather(v, k0, k1, &b.d[0][0], nullptr, 4);
+      slot_weights<PaperKernel>(b, alpha + k0, k1 - k0, s);
+    };
+    F4 a = {0, 0, 0, vm.alpha};
+    for (Index k0 = vvo[v]; k0 < vvo[v + 1]; k0 += kSlots) {
+      const Index k1 = std::min(vvo[v + 1], k0 + kSlots);
+      piece(k0, k1);
+      for (Index t = 0; t < k1 - k0; ++t) {
+        F4 d;
+        std::memcpy(&d, b.d[t], sizeof d);
+        a += b.w[t] * d;
+      }
+    }
+    const float inv = finish(v, a);
+    if constexpr (Store) {  // the weights again, piece by piece (each piece reads its own slots)
+      for (Index k0 = vvo[v]; k0 < vvo[v + 1]; k0 += kSlots) {
+        const Index k1 = std::min(vvo[v + 1], k0 + kSlots);
+        piece(k0, k1);
+        for (Index k = k0; k < k1; ++k) sink.slot[k] = inv >= 0 ? b.w[k - k0] * inv : 0;
+      }
+      sink.self[v] = inv >= 0 ? vm.alpha * inv : 1.0f;
     }
   };
+
+  // Vertices [i0, i0 + nl), nl <= kLanes, rings of at most kLaneSlots slots: one per lane.
+  LaneBlock L;
+  // Slots past a lane's ring hold what an earlier block left there (masked out of the sums):
+  // zero at first, so nothing is read uninitialised.
+  std::memset(&L, 0, sizeof L);
+  auto lanes = [&](Index i0, int nl) __attribute__((always_inline)) {
+    if (nl == kLanes) {
+      const VertexMetric* rec = metric + i0;
+      const Point4* pv = p + i0;
+      const Index* off = vvo + i0;
+      for (int l = 0; l < kLanes; ++l) {  // vectorised
+        for (int q = 0; q < 6; ++q) L.m[q][l] = rec[l].m[q];
+        L.self[l] = rec[l].alpha;
+        L.keep[l] = -Mask(rec[l].keep != 0);
+        L.p[0][l] = pv[l].x, L.p[1][l] = pv[l].y, L.p[2][l] = pv[l].z;
+        L.len[l] = std::int32_t(off[l + 1] - off[l]);
+      }
+    } else {
+      for (int l = 0; l < kLanes; ++l) {
+        const bool used = l < nl;
+        const Index v = used ? i0 + Index(l) : i0;
+        const VertexMetric& vm = metric[v];
+        for (int q = 0; q < 6; ++q) L.m[q][l] = used ? vm.m[q] : 0.0f;
+        L.self[l] = used ? vm.alpha : 1.0f;
+        L.keep[l] = used && !vm.keep ? Mask(0) : Mask(-1);
+        L.p[0][l] = used ? p[v].x : 0.0f;
+        L.p[1][l] = used ? p[v].y : 0.0f;
+        L.p[2][l] = used ? p[v].z : 0.0f;
+        L.len[l] = used ? std::int32_t(vvo[v + 1] - vvo[v]) : 0;
+      }
+    }
+    int tmax = 0;
+    for (int l = 0; l < kLanes; ++l) tmax = std::max(tmax, int(L.len[l]));
+    for (int l = 0; l < nl; ++l) {
+      const Index v = i0 + Index(l);
+      gather(v, vvo[v], vvo[v + 1], &L.d[0][l][0], &L.a[0][l], kLanes * 4);
+    }
+    for (int t = 0; t < tmax; ++t)
+      for (int l = 0; l < kLanes; ++l) {  // vectorised
+        const float m[6] = {L.m[0][l], L.m[1][l], L.m[2][l], L.m[3][l], L.m[4][l], L.m[5][l]};
+        L.w[t][l] =
+            slot_weight<PaperKernel>(L.a[t][l], L.d[t][l][0], L.d[t][l][1], L.d[t][l][2], m, s);
+      }
+    // The sums in registers, 16 lanes side by side, each lane in slot order (explicit vectors:
+    // the compiler kept arrays in memory across the slot loop).
+    V16 sx = {}, sy = {}, sz = {}, sw;
+    I16 len;
+    std::memcpy(&sw, L.self, sizeof sw);
+    std::memcpy(&len, L.len, sizeof len);
+    for (int t = 0; t < tmax; ++t) {
+      V16 r[4], w;
+      std::memcpy(r, L.d[t], sizeof r);
+      std::memcpy(&w, L.w[t], sizeof w);
+      const V16 xy0 = __builtin_shufflevector(r[0], r[1], 0, 4, 8, 12, 16, 20, 24, 28, 1, 5, 9, 13,
+                                              17, 21, 25, 29);
+      const V16 xy1 = __builtin_shufflevector(r[2], r[3], 0, 4, 8, 12, 16, 20, 24, 28, 1, 5, 9, 13,
+                                              17, 21, 25, 29);
+      const V16 z0 = __builtin_shufflevector(r[0], r[1], 2, 6, 10, 14, 18, 22, 26, 30, 3, 7, 11, 15,
+                                             19, 23, 27, 31);
+      const V16 z1 = __builtin_shufflevector(r[2], r[3], 2, 6, 10, 14, 18, 22, 26, 30, 3, 7, 11, 15,
+                                             19, 23, 27, 31);
+      const V16 dx =
+          __builtin_shufflevector(xy0, xy1, 0, 1, 2, 3, 4, 5, 6, 7, 16, 17, 18, 19, 20, 21, 22, 23);
+      const V16 dy = __builtin_shufflevector(xy0, xy1, 8, 9, 10, 11, 12, 13, 14, 15, 24, 25, 26, 27,
+                                             28, 29, 30, 31);
+      const V16 dz =
+          __builtin_shufflevector(z0, z1, 0, 1, 2, 3, 4, 5, 6, 7, 16, 17, 18, 19, 20, 21, 22, 23);
+      const I16 in = I16{} + t < len;
+      select_into(sx, in, sx + w * dx);
+      select_into(sy, in, sy + w * dy);
+      select_into(sz, in, sz + w * dz);
+      select_into(sw, in, sw + w);
+    }
+    alignas(64) float ax[kLanes], ay[kLanes], az[kLanes], aw[kLanes];
+    std::memcpy(ax, &sx, sizeof ax);
+    std::memcpy(ay, &sy, sizeof ay);
+    std::memcpy(az, &sz, sizeof az);
+    std::memcpy(aw, &sw, sizeof aw);
+    for (int l = 0; l < kLanes; ++l) {  // vectorised
+      const float inv = 1.0f / aw[l];   // aw >= alpha_i > 0 (SPEC 1.5: never underflows)
+      const float tx = L.p[0][l] + ax[l] * inv, ty = L.p[1][l] + ay[l] * inv,
+                  tz = L.p[2][l] + az[l] * inv;
+      // Nothing non-finite leaves: a NaN weight (overflowing quadratic form) keeps the vertex.
+      Mask ok = ~L.keep[l] & finite_mask(tx) & finite_mask(ty) & finite_mask(tz);
+      if constexpr (Store) ok &= finite_mask(inv);
+      L.o[0][l] = sel(ok, tx, L.p[0][l]);
+      L.o[1][l] = sel(ok, ty, L.p[1][l]);
+      L.o[2][l] = sel(ok, tz, L.p[2][l]);
+      L.inv[l] = sel(ok, inv, -1.0f);
+      L.ok[l] = ok;
+    }
+    if (nl == kLanes) {  // whole vectors
+      std::memcpy(ox + i0, L.o[0], sizeof L.o[0]);
+      std::memcpy(oy + i0, L.o[1], sizeof L.o[1]);
+      std::memcpy(oz + i0, L.o[2], sizeof L.o[2]);
+    } else {
+      for (int l = 0; l < nl; ++l) {
+        const Index v = i0 + Index(l);
+        ox[v] = L.o[0][l], oy[v] = L.o[1][l], oz[v] = L.o[2][l];
+      }
+    }
+    if constexpr (Store) {
+      for (int l = 0; l < nl; ++l) {
+        const Index v = i0 + Index(l);
+        const float inv = L.inv[l];
+        if (!L.keep[l] && !L.ok[l]) ++sink.bad;
+        if (sink.packed) sink.packed[v] = Point4{L.o[0][l], L.o[1][l], L.o[2][l], 1.0f};
+        for (Index k = vvo[v]; k < vvo[v + 1]; ++k)
+          sink.slot[k] = inv >= 0 ? L.w[k - vvo[v]][l] * inv : 0;
+        sink.self[v] = inv >= 0 ? L.self[l] * inv : 1.0f;
+      }
+    }
+  };
+
   Index i = begin;
   while (i < end) {
-    const Index s0 = vvo[i];
-    if (vvo[i + 1] - s0 > kSlots) {  // one ring larger than a block: in pieces, same order
-      F4 a = {0, 0, 0, metric[i].alpha};
-      for (Index k0 = s0; k0 < vvo[i + 1]; k0 += kSlots) {
-        const Index k1 = std::min(vvo[i + 1], k0 + kSlots);
-        gather(i, k0, k1, 0);
-        slot_weights<PaperKernel>(b, alpha + k0, k1 - k0, s);
-        accumulate(a, 0, k1 - k0);
-      }
-      const float inv = finish(i, a);
-      if constexpr (Store)  // the weights again, piece by piece (each piece reads its own slots)
-        for (Index k0 = s0; k0 < vvo[i + 1]; k0 += kSlots) {
-          const Index k1 = std::min(vvo[i + 1], k0 + kSlots);
-          gather(i, k0, k1, 0);
-          slot_weights<PaperKernel>(b, alpha + k0, k1 - k0, s);
-          store(i, k0, k1, 0, inv);
-        }
+    if (vvo[i + 1] - vvo[i] > Index(kLaneSlots)) {
+      long_ring(sb, i);
       ++i;
       continue;
     }
-    Index i1 = i + 1;  // whole rings [i, i1), at most kSlots slots
-    while (i1 < end && vvo[i1 + 1] - s0 <= kSlots) ++i1;
-    for (Index v = i; v < i1; ++v) gather(v, vvo[v], vvo[v + 1], vvo[v] - s0);
-    slot_weights<PaperKernel>(b, alpha + s0, vvo[i1] - s0, s);  // vectorised
-    for (Index v = i; v < i1; ++v) {
-      F4 a = {0, 0, 0, metric[v].alpha};
-      accumulate(a, vvo[v] - s0, vvo[v + 1] - s0);
-      const float inv = finish(v, a);
-      store(v, vvo[v], vvo[v + 1], vvo[v] - s0, inv);
-    }
-    i = i1;
+    int nl = 1;
+    while (nl < kLanes && i + Index(nl) < end &&
+           vvo[i + Index(nl) + 1] - vvo[i + Index(nl)] <= Index(kLaneSlots))
+      ++nl;
+    lanes(i, nl);
+    i += Index(nl);
   }
 }
 
