@@ -116,8 +116,9 @@ for k in ("date", "cpu", "memory", "compiler", "native", "repetitions", "seconds
 if "load_before" in info:
     w(f"| load average at the end (1, 5, 15 min) | {info['load_before']} |")
 w("")
-w("Figures are medians over the repetitions of one run; wall time (`UseRealTime`). The machine "
-  "is a shared 2-core VM: absolute figures move with its load, so each table also gives "
+w("Figures are medians over the repetitions of one run, the repetitions of a benchmark binary "
+  "interleaved at random (`--benchmark_enable_random_interleaving`); wall time (`UseRealTime`). "
+  "The machine is a shared 2-core VM: absolute figures move with its load, so each table also gives "
   "ratios between benchmarks of the same run. The STREAM triad runs first and last; how far "
   "the two differ shows how much the load moved during the run.\n")
 

@@ -53,10 +53,14 @@ else
 fi
 "$build/bench/psm_scan_meshes" "${sizes[@]}" | tee "$out/inputs.txt"
 
+# Repetitions interleaved at random across the binary's benchmarks: the load of a shared machine
+# then falls on the 1- and 2-thread runs alike instead of on whichever ran during a busy spell
+# (the 2/1 ratios of one pass moved from 1.74 to 1.95 between runs without it).
 run() {  # run NAME BINARY [ARGS...]: one benchmark binary, JSON to $out/NAME.json
   local name=$1 bin=$2; shift 2
   echo "== $name" >&2
   "$bin" --benchmark_repetitions="$reps" --benchmark_report_aggregates_only=true \
+    --benchmark_enable_random_interleaving=true \
     --benchmark_out="$out/$name.json" --benchmark_out_format=json "$@" > /dev/null
 }
 filter() { [ -n "$size_filter" ] && echo "--benchmark_filter=$1.*$size_filter" || echo "--benchmark_filter=$1"; }
