@@ -31,7 +31,9 @@ def load(name):
             if key in runs:  # several plain repetitions: keep the first
                 continue
         runs[key] = b
-    return runs
+    # Registration order (the order of the tables), whatever order the interleaved run wrote.
+    order = lambda kv: (kv[1].get("family_index", 0), kv[1].get("per_family_instance_index", 0))
+    return dict(sorted(runs.items(), key=order))
 
 
 def params(name):
