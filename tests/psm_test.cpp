@@ -14,6 +14,7 @@
 
 #include <algorithm>
 #include <array>
+#include <bit>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -383,7 +384,7 @@ Pos positions_of(const psm::Mesh& m) {
 
 // A jittered icosphere with two fans after it, their centres at vertices 642 and 663: rings of
 // 20 and 600 slots, longer than the update's lanes take (the first runs by itself, the second in
-// two pieces), between lane blocks (642 = 40 * 16 + 2).
+// two pieces), inside a lane block (642 = 40 * 16 + 2); and an isolated vertex last.
 psm::Mesh sphere_with_fans(std::uint64_t seed) {
   shapes::Soup s = shapes::icosphere(3);
   shapes::jitter(s, 0.01, seed);
@@ -397,6 +398,7 @@ psm::Mesh sphere_with_fans(std::uint64_t seed) {
     }
     for (int k = 0; k < n; ++k) s.face(centre, r0 + Index(k), r0 + Index((k + 1) % n));
   }
+  s.add(9, 0, 0);  // isolated, last: a lane whose ring has no slot
   return shapes::mesh(std::move(s));
 }
 
@@ -410,14 +412,15 @@ struct ScalarUpdate {
   Pos o;
   std::vector<Real> w;
   std::vector<float> self;
-  Index bad = 0;
+  std::vector<char> bad_at;  // kept for a non-finite result
 };
 ScalarUpdate scalar_update(const psm::Mesh& m, const Pos& p,
                            const std::vector<psm::detail::VertexMetric>& metric,
                            const std::vector<Real>& alpha, const psm::detail::StepConsts& c,
                            bool robust) {
   const Index nv = m.num_vertices();
-  ScalarUpdate r{Pos(nv), std::vector<Real>(m.vv.size(), 0.0f), std::vector<float>(nv, 1.0f), 0};
+  ScalarUpdate r{Pos(nv), std::vector<Real>(m.vv.size(), 0.0f), std::vector<float>(nv, 1.0f),
+                 std::vector<char>(nv, 0)};
   const bool paper = c.paper_kernel && !robust;
   for (Index i = 0; i < nv; ++i) {
     float want[3] = {p.x[i], p.y[i], p.z[i]};
@@ -444,7 +447,7 @@ ScalarUpdate scalar_update(const psm::Mesh& m, const Pos& p,
         for (std::size_t u = 0; u < wk.size(); ++u) r.w[m.vv_offsets[i] + u] = wk[u] * inv;
         r.self[i] = metric[i].alpha * inv;
       } else {
-        ++r.bad;
+        r.bad_at[i] = 1;
       }
     }
     r.o.x[i] = want[0], r.o.y[i] = want[1], r.o.z[i] = want[2];
@@ -485,56 +488,78 @@ TEST(PsmKernels, UpdateIsItsScalarForm) {
       vm.m[4] = p.z[far] > p.z[9] ? -0.1f : 0.1f;
     }
     vm.alpha = 0.5f + 0.01f * float(i % 9);
-    vm.keep = i == 17;
+    vm.keep = i == 17 || i == 641;  // 641: in the partial block before the first long ring
   }
   std::vector<Real> alpha(m.vv.size());
   for (std::size_t k = 0; k < alpha.size(); ++k) alpha[k] = 0.2f + 0.03f * float(k % 11);
   const std::vector<Index> cuts = {0, 5, 37, 642, 643, 651, 663, 664, 700, nv - 3, nv};
+  // Each range into outputs filled with a sentinel: inside it the scalar form, outside it
+  // nothing written (the robust slot weights outside keep the alphas they started as). The whole
+  // range [0, nv) as one call too: lane blocks there end before each long ring (640-641, 659-662).
+  std::vector<std::pair<Index, Index>> ranges = {{0, nv}};
+  for (std::size_t q = 0; q + 1 < cuts.size(); ++q) ranges.emplace_back(cuts[q], cuts[q + 1]);
+  const float sentinel = std::bit_cast<float>(0x7fc0beefu);  // a NaN no kernel writes
   int moved = 0;
-  for (const int run : {0, 1, 2, 3, 4, 5}) {
-    const bool robust = run >= 4;
+  struct Run {
+    bool paper;
+    float s;
+    bool robust;  // always kernel heat
+  };
+  // s = 1: only the pair's own edge overflows (q = +inf on their other edges); s = 4 scales.
+  for (const Run run : {Run{false, 1, false}, Run{true, 1, false}, Run{false, 4, false},
+                        Run{true, 4, false}, Run{false, 1, true}, Run{false, 4, true}}) {
     psm::detail::StepConsts c;
-    // s = 1: only the pair's own edge overflows (q = +inf on their other edges); s = 4 scales.
-    c.s = run % 4 < 2 ? 1.0f : 4.0f;
-    c.paper_kernel = run % 2 == 1;  // robust: always kernel heat
-    const ScalarUpdate want = scalar_update(m, p, metric, alpha, c, robust);
-    Pos o(nv);
-    std::vector<Real> w = alpha;  // robust: overwritten with the normalised weights
-    std::vector<float> self(nv, -1.0f);
-    std::vector<psm::detail::Point4> po(nv);
-    Index bad = 0;
-    for (std::size_t q = 0; q + 1 < cuts.size(); ++q) {
-      const Index b = cuts[q], e = cuts[q + 1];
-      if (robust)
-        bad += psm::detail::robust_update_range(v, c, metric.data(), w.data(), self.data(),
-                                                packed.data(), b, e, o.x.data(), o.y.data(),
-                                                o.z.data(), po.data());
+    c.s = run.s;
+    c.paper_kernel = run.paper;
+    const ScalarUpdate want = scalar_update(m, p, metric, alpha, c, run.robust);
+    for (const auto& [b, e] : ranges) {
+      const std::string where = "paper " + std::to_string(run.paper) + " s " +
+                                std::to_string(run.s) + " robust " + std::to_string(run.robust) +
+                                " range [" + std::to_string(b) + ", " + std::to_string(e) + ")";
+      Pos o(nv);
+      std::fill(o.x.begin(), o.x.end(), sentinel);
+      std::fill(o.y.begin(), o.y.end(), sentinel);
+      std::fill(o.z.begin(), o.z.end(), sentinel);
+      std::vector<Real> w = alpha;  // robust: overwritten with the normalised weights
+      std::vector<float> self(nv, sentinel);
+      std::vector<psm::detail::Point4> po(nv, psm::detail::Point4{sentinel, sentinel, sentinel,
+                                                                  sentinel});
+      Index bad = 0;
+      if (run.robust)
+        bad = psm::detail::robust_update_range(v, c, metric.data(), w.data(), self.data(),
+                                               packed.data(), b, e, o.x.data(), o.y.data(),
+                                               o.z.data(), po.data());
       else
         psm::detail::update_range(v, c, metric.data(), alpha.data(), packed.data(), b, e,
                                   o.x.data(), o.y.data(), o.z.data());
-    }
-    for (Index i = 0; i < nv; ++i) {
-      const bool ok = same_bits(o.x[i], want.o.x[i]) && same_bits(o.y[i], want.o.y[i]) &&
-                      same_bits(o.z[i], want.o.z[i]);
-      EXPECT_TRUE(ok) << "run " << run << " vertex " << i;
-      moved += !(o.x[i] == p.x[i] && o.y[i] == p.y[i] && o.z[i] == p.z[i]);
-      if (robust) {
-        EXPECT_TRUE(same_bits(self[i], want.self[i])) << "run " << run << " vertex " << i;
-        EXPECT_TRUE(po[i].x == o.x[i] && po[i].y == o.y[i] && po[i].z == o.z[i] && po[i].w == 1)
-            << i;
+      Index want_bad = 0;
+      for (Index i = 0; i < nv; ++i) {
+        const bool in = i >= b && i < e;
+        const float rx = in ? want.o.x[i] : sentinel, ry = in ? want.o.y[i] : sentinel,
+                    rz = in ? want.o.z[i] : sentinel;
+        EXPECT_TRUE(same_bits(o.x[i], rx) && same_bits(o.y[i], ry) && same_bits(o.z[i], rz))
+            << where << " vertex " << i;
+        if (in) moved += !(o.x[i] == p.x[i] && o.y[i] == p.y[i] && o.z[i] == p.z[i]);
+        if (!run.robust) continue;
+        want_bad += in && want.bad_at[i];
+        EXPECT_TRUE(same_bits(self[i], in ? want.self[i] : sentinel)) << where << " vertex " << i;
+        const psm::detail::Point4 pw = in ? psm::detail::Point4{o.x[i], o.y[i], o.z[i], 1.0f}
+                                          : psm::detail::Point4{sentinel, sentinel, sentinel,
+                                                                sentinel};
+        EXPECT_EQ(std::memcmp(&po[i], &pw, sizeof pw), 0) << where << " vertex " << i;
         for (Index k = m.vv_offsets[i]; k < m.vv_offsets[i + 1]; ++k) {
-          EXPECT_TRUE(same_bits(w[k], want.w[k])) << "run " << run << " slot " << k;
+          EXPECT_TRUE(same_bits(w[k], in ? want.w[k] : alpha[k])) << where << " slot " << k;
+        }
+      }
+      if (run.robust) {
+        EXPECT_EQ(bad, want_bad) << where;
+        if (b == 0 && e == nv && run.s == 1) {
+          EXPECT_EQ(bad, 2u) << where;  // the overflowing pair (s = 4 spreads the overflow)
         }
       }
     }
-    EXPECT_EQ(o.y[9], p.y[9]);
-    EXPECT_EQ(o.x[17], p.x[17]);
-    if (robust) {
-      EXPECT_EQ(bad, want.bad);
-      EXPECT_EQ(bad, 2u);
-    }
   }
-  EXPECT_GT(moved, 5 * int(nv));  // most vertices moved in every run
+  EXPECT_GT(moved, 11 * int(nv));  // most vertices moved in every run and range
 }
 
 // The back step kernel (Variant::robust and the risk tracker) over packed points: bitwise the

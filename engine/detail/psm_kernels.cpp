@@ -78,7 +78,7 @@ Index metric_range(const MeshView& topo, const StepConsts& c, const std::uint8_t
   for (Index i0 = begin; i0 < end; i0 += kVertexBlock) {
     const int nb = int(std::min<Index>(kVertexBlock, end - i0));
     // The block's rings are contiguous in CSR order: one fill. Zeroed for kept vertices too: the
-    // update's block gather reads every slot of a block.
+    // update's gather reads every slot of every ring.
     std::fill(alpha + vvo[i0], alpha + vvo[i0 + Index(nb)], Real(0));
     for (int j = 0; j < nb; ++j) {  // gather (scalar, through the vf index)
       const Index i = i0 + Index(j);
@@ -188,7 +188,7 @@ constexpr Index kSlots = 512;
 struct LaneBlock {
   alignas(64) float d[kLaneSlots][kLanes][4];  ///< slot t of lane l: dx, dy, dz, 1
   alignas(64) float a[kLaneSlots][kLanes];     ///< slot t of lane l: alpha_j
-  alignas(64) float w[kLaneSlots][kLanes];     ///< slot t of lane l: the weight (Store)
+  alignas(64) float w[kLaneSlots][kLanes];     ///< slot t of lane l: the weight
   alignas(64) float m[6][kLanes];              ///< each lane's metric
   alignas(64) float self[kLanes];              ///< alpha_i (1 in an unused lane)
   alignas(64) float p[3][kLanes];              ///< v_i
@@ -249,32 +249,26 @@ template <bool PaperKernel, bool Store>
   const float s = c.s;
   const Index k_last = vvo[end] > vvo[begin] ? vvo[end] - 1 : vvo[begin];
   auto load = [&](Index v) { return load4(p, v); };
-  // Slots [k0, k1) of centre v: d_u = v_j - v_i as (dx, dy, dz, 1) into dst + u * stride
-  // floats. The neighbour kPrefetchAhead slots ahead is requested at each slot (a poorly ordered
-  // mesh otherwise waits on every position in turn). In the gather loop rather than a loop of
-  // its own: measured faster on a well-ordered mesh, where the prefetches fill this loop's idle
-  // slots. Pointers and 64-bit counts, and the clamp to the range's last slot only in the
-  // range's last rings.
-  auto gather = [&](Index v, Index k0, Index k1, float* dst, float* a, std::size_t stride)
-      __attribute__((always_inline)) {
+  // Slots [k0, k1) of centre v: put(u, d_u, k0 + u) with d_u = v_j - v_i as (dx, dy, dz, 1).
+  // The neighbour kPrefetchAhead slots ahead is requested at each slot (a poorly ordered mesh
+  // otherwise waits on every position in turn). In the gather loop rather than a loop of its
+  // own: measured faster on a well-ordered mesh, where the prefetches fill this loop's idle
+  // slots. 64-bit counts, and the clamp to the range's last slot only in the range's last rings.
+  auto gather = [&](Index v, Index k0, Index k1, auto&& put) __attribute__((always_inline)) {
     F4 ci = load(v);
     ci[3] = 0.0f;  // so that each offset's last lane is 1 - 0 = 1
     const Index* nb = vv + k0;
-    const Index* nb_end = vv + k1;
+    const std::size_t n = k1 - k0;
     if (std::size_t(k1) + kPrefetchAhead <= k_last) {
-      const Real* al = alpha + k0;
-      for (; nb != nb_end; ++nb, dst += stride) {
-        __builtin_prefetch(p + nb[kPrefetchAhead]);
-        const F4 d = load(*nb) - ci;
-        std::memcpy(dst, &d, sizeof d);
-        if (a) *a = *al++, a += stride / 4;
+      for (std::size_t u = 0; u < n; ++u) {
+        __builtin_prefetch(p + nb[u + kPrefetchAhead]);
+        put(u, load(nb[u]) - ci, std::size_t(k0) + u);
       }
     } else {
-      for (Index k = k0; k < k1; ++k, dst += stride) {
-        __builtin_prefetch(p + vv[std::min<std::size_t>(k + kPrefetchAhead, k_last)]);
-        const F4 d = load(vv[k]) - ci;
-        std::memcpy(dst, &d, sizeof d);
-        if (a) *a = alpha[k], a += stride / 4;
+      for (std::size_t u = 0; u < n; ++u) {
+        const std::size_t ahead = std::size_t(k0) + u + kPrefetchAhead;
+        __builtin_prefetch(p + vv[std::min<std::size_t>(ahead, k_last)]);
+        put(u, load(nb[u]) - ci, std::size_t(k0) + u);
       }
     }
   };
@@ -302,10 +296,11 @@ template <bool PaperKernel, bool Store>
     return moved;
   };
 
-  // A ring longer than kLaneSlots: by itself, in pieces of kSlots. Closed ring V_i*: the self
-  // term has Q_ii = 0, weight alpha_i and displacement 0, so the sums start at (0, 0, 0;
-  // alpha_i). Differences rather than absolute positions: no digits lost to a far-away origin.
-  // Float accumulation in slot order: a few dozen positive terms. The four sums side by side,
+  // Either path sums the closed ring V_i*: the self term has Q_ii = 0, weight alpha_i and
+  // displacement 0, so the sums start at (0, 0, 0; alpha_i). Differences rather than absolute
+  // positions: no digits lost to a far-away origin. Float accumulation in slot order: positive
+  // terms, a few dozen at most on a mesh of sane valences.
+  // A ring longer than kLaneSlots: by itself, in pieces of kSlots. The four sums side by side,
   // w (dx, dy, dz, 1) per slot: one 4-wide multiply and add (w * 1 = w exactly).
   SlotBlock sb;
   auto long_ring = [&](SlotBlock & b, Index v) __attribute__((always_inline)) {
@@ -313,7 +308,9 @@ template <bool PaperKernel, bool Store>
     auto piece = [&](Index k0, Index k1) {
       for (int q = 0; q < 6; ++q)
         for (Index t = 0; t < k1 - k0; ++t) b.m[q][t] = vm.m[q];
-      gather(v, k0, k1, &b.d[0][0], nullptr, 4);
+      gather(v, k0, k1, [&](std::size_t u, const F4& d, std::size_t) {
+        std::memcpy(b.d[u], &d, sizeof d);
+      });
       slot_weights<PaperKernel>(b, alpha + k0, k1 - k0, s);
     };
     F4 a = {0, 0, 0, vm.alpha};
@@ -327,10 +324,13 @@ template <bool PaperKernel, bool Store>
       }
     }
     const float inv = finish(v, a);
-    if constexpr (Store) {  // the weights again, piece by piece (each piece reads its own slots)
+    if constexpr (Store) {
+      // A ring of several pieces: the weights again, piece by piece (each piece reads its own
+      // slots before it stores them); a ring of one piece still has them in the block.
+      const bool one_piece = vvo[v + 1] - vvo[v] <= kSlots;
       for (Index k0 = vvo[v]; k0 < vvo[v + 1]; k0 += kSlots) {
         const Index k1 = std::min(vvo[v + 1], k0 + kSlots);
-        piece(k0, k1);
+        if (!one_piece) piece(k0, k1);
         for (Index k = k0; k < k1; ++k) sink.slot[k] = inv >= 0 ? b.w[k - k0] * inv : 0;
       }
       sink.self[v] = inv >= 0 ? vm.alpha * inv : 1.0f;
@@ -372,7 +372,10 @@ template <bool PaperKernel, bool Store>
     for (int l = 0; l < kLanes; ++l) tmax = std::max(tmax, int(L.len[l]));
     for (int l = 0; l < nl; ++l) {
       const Index v = i0 + Index(l);
-      gather(v, vvo[v], vvo[v + 1], &L.d[0][l][0], &L.a[0][l], kLanes * 4);
+      gather(v, vvo[v], vvo[v + 1], [&](std::size_t u, const F4& d, std::size_t k) {
+        std::memcpy(L.d[u][l], &d, sizeof d);
+        L.a[u][l] = alpha[k];
+      });
     }
     for (int t = 0; t < tmax; ++t)
       for (int l = 0; l < kLanes; ++l) {  // vectorised
