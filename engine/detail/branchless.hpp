@@ -12,8 +12,8 @@
 #include <cstdint>
 
 // The frames, face, curvature, metric, robust curvature and update passes and the normal filter
-// are also compiled for AVX2 and for x86-64-v4 (AVX-512) and picked at load time (GCC/Clang function multiversioning on x86-64). Results do not
-// depend on the clone: the loops use only IEEE-exact operations without contraction, whatever the
+// are also compiled for AVX2 and for x86-64-v4 (AVX-512) and picked at load time (GCC/Clang
+// function multiversioning on x86-64). Results do not depend on the clone: the loops use only IEEE-exact operations without contraction, whatever the
 // vector width (checked: psm smooth of fandisk, bunny_small and igea gives the same bytes from the
 // x86-64-v4 clone and from a build without clones). The vectorised helpers
 // a cloned range function calls must be inlined into it ([[gnu::always_inline]]): an out-of-line
@@ -31,6 +31,10 @@
 namespace psm::detail {
 
 using Mask = std::int32_t;  ///< all ones (true) or zero
+/// Sixteen floats / int32s (GCC/Clang vector types: one AVX-512 register; narrower clones split
+/// them), for the transposes and the update's lane sums.
+using V16 = float __attribute__((vector_size(64)));
+using I16 = std::int32_t __attribute__((vector_size(64)));
 
 inline std::int32_t bits(float v) { return std::bit_cast<std::int32_t>(v); }
 inline float sel(Mask m, float a, float b) {

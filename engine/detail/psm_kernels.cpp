@@ -171,8 +171,6 @@ namespace {
 // accumulate step for 16 rings, the finish vectorised.
 // A longer ring runs by itself through a block of slots, in pieces of kSlots, in the same order.
 constexpr int kLanes = 16;
-using V16 = float __attribute__((vector_size(64)));
-using I16 = std::int32_t __attribute__((vector_size(64)));
 // dst = a where m is all ones (lane by lane). By reference: a 64-byte vector passed by value
 // would change the ABI between the clones.
 [[gnu::always_inline]] inline void select_into(V16& dst, const I16& m, const V16& a) {
@@ -193,8 +191,8 @@ struct LaneBlock {
   alignas(64) float self[kLanes];              ///< alpha_i (1 in an unused lane)
   alignas(64) float p[3][kLanes];              ///< v_i
   alignas(64) float o[3][kLanes];              ///< the result
-  alignas(64) float inv[kLanes];               ///< 1 / sum if the vertex moved, else -1
-  alignas(64) Mask ok[kLanes];                 ///< all ones: the vertex moved
+  alignas(64) float inv[kLanes];               ///< Store: 1 / sum if the vertex moved, else -1
+  alignas(64) Mask ok[kLanes];                 ///< Store: all ones if the vertex moved
   alignas(64) Mask keep[kLanes];               ///< all ones: the vertex is copied (or unused)
   alignas(64) std::int32_t len[kLanes];        ///< ring length (0 in an unused lane)
 };
@@ -343,30 +341,29 @@ template <bool PaperKernel, bool Store>
   // zero at first, so nothing is read uninitialised.
   std::memset(&L, 0, sizeof L);
   auto lanes = [&](Index i0, int nl) __attribute__((always_inline)) {
-    if (nl == kLanes) {
-      const VertexMetric* rec = metric + i0;
-      const Point4* pv = p + i0;
-      const Index* off = vvo + i0;
-      for (int l = 0; l < kLanes; ++l) {  // vectorised
+    const VertexMetric* rec = metric + i0;
+    const Point4* pv = p + i0;
+    const Index* off = vvo + i0;
+    // One loop body for both: a full block (nearly all) runs it with a constant count, which
+    // the compiler vectorises without a remainder (a runtime count measured ~9% slower on the
+    // whole pass, 1 thread).
+    auto copy_lanes = [&](int count) __attribute__((always_inline)) {
+      for (int l = 0; l < count; ++l) {  // vectorised
         for (int q = 0; q < 6; ++q) L.m[q][l] = rec[l].m[q];
         L.self[l] = rec[l].alpha;
         L.keep[l] = -Mask(rec[l].keep != 0);
         L.p[0][l] = pv[l].x, L.p[1][l] = pv[l].y, L.p[2][l] = pv[l].z;
         L.len[l] = std::int32_t(off[l + 1] - off[l]);
       }
-    } else {
-      for (int l = 0; l < kLanes; ++l) {
-        const bool used = l < nl;
-        const Index v = used ? i0 + Index(l) : i0;
-        const VertexMetric& vm = metric[v];
-        for (int q = 0; q < 6; ++q) L.m[q][l] = used ? vm.m[q] : 0.0f;
-        L.self[l] = used ? vm.alpha : 1.0f;
-        L.keep[l] = used && !vm.keep ? Mask(0) : Mask(-1);
-        L.p[0][l] = used ? p[v].x : 0.0f;
-        L.p[1][l] = used ? p[v].y : 0.0f;
-        L.p[2][l] = used ? p[v].z : 0.0f;
-        L.len[l] = used ? std::int32_t(vvo[v + 1] - vvo[v]) : 0;
-      }
+    };
+    if (nl == kLanes)
+      copy_lanes(kLanes);
+    else
+      copy_lanes(nl);
+    for (int l = nl; l < kLanes; ++l) {  // unused lanes: kept, no ring, a harmless sum
+      for (int q = 0; q < 6; ++q) L.m[q][l] = 0;
+      L.self[l] = 1, L.keep[l] = Mask(-1), L.len[l] = 0;
+      L.p[0][l] = L.p[1][l] = L.p[2][l] = 0;
     }
     int tmax = 0;
     for (int l = 0; l < kLanes; ++l) tmax = std::max(tmax, int(L.len[l]));
@@ -428,8 +425,7 @@ template <bool PaperKernel, bool Store>
       L.o[0][l] = sel(ok, tx, L.p[0][l]);
       L.o[1][l] = sel(ok, ty, L.p[1][l]);
       L.o[2][l] = sel(ok, tz, L.p[2][l]);
-      L.inv[l] = sel(ok, inv, -1.0f);
-      L.ok[l] = ok;
+      if constexpr (Store) L.inv[l] = sel(ok, inv, -1.0f), L.ok[l] = ok;
     }
     if (nl == kLanes) {  // whole vectors
       std::memcpy(ox + i0, L.o[0], sizeof L.o[0]);

@@ -10,11 +10,11 @@
 // frames by transposes 46.5 -> 30.0 ms on 1 thread, writing the face records by transposes too
 // 31.4 -> 28.7 ms.
 
+#include "engine/detail/branchless.hpp"
+
 #include <cstdint>
 
 namespace psm::detail {
-
-using V16 = float __attribute__((vector_size(64)));
 
 template <int T>
 [[gnu::always_inline]] inline void butterfly(V16 (&r)[16]) {
