@@ -84,6 +84,7 @@ if os.path.exists(os.path.join(res, "run_info.txt")):
 
 stream, stream_after = load("stream"), load("stream_after")
 mesh, psm, io, base, peers = load("mesh"), load("psm"), load("io"), load("baselines"), load("peers")
+scaling = load("scaling")  # the 1M passes again, alone, with more repetitions (run.sh)
 
 inputs = []  # (nominal, file, V, F)
 if os.path.exists(os.path.join(res, "inputs.txt")):
@@ -112,7 +113,8 @@ if quick:
       "not the reference figures.**\n")
 w("## Machine and run\n")
 w("| | |\n|---|---|")
-for k in ("date", "cpu", "memory", "compiler", "native", "repetitions", "seconds", "commit"):
+for k in ("date", "cpu", "memory", "compiler", "native", "repetitions", "scaling_repetitions",
+          "seconds", "commit"):
     if k in info:
         w(f"| {k} | {info[k]} |")
 if "load_before" in info:
@@ -182,15 +184,28 @@ w("Thread scaling (2 threads / 1 thread) and cost per vertex against the 1M inpu
 w("| pass |" + "".join(f" 2/1 at {mlabel(n)} |" for n in sizes) +
   "".join(f" cost {mlabel(n)} / 1M |" for n in sizes[1:]))
 w("|---|" + "---|" * (2 * len(sizes) - 1))
+
+
+def two_over_one(key, n):
+    """2 threads / 1 thread of a pass at n: from the scaling run where it has the pass."""
+    src = scaling if find(scaling, key, V=n, threads=1, order=0) else psm
+    return ratio(ips(find(src, key, V=n, threads=2, order=0)), ips(find(src, key, V=n, threads=1, order=0)))
+
+
 for key, label in passes:
     row = f"| {label} |"
     for n in sizes:
-        row += f" {fmt(ratio(ips(find(psm, key, V=n, threads=2, order=0)), ips(find(psm, key, V=n, threads=1, order=0))))} |"
+        row += f" {fmt(two_over_one(key, n))} |"
     one = ips(find(psm, key, V=sizes[0], threads=1, order=0)) if sizes else None
     for n in sizes[1:]:
         row += f" {fmt(ratio(one, ips(find(psm, key, V=n, threads=1, order=0))))} |"
     w(row)
 w("")
+if scaling:
+    w(f"2/1 at 1M of every pass but smooth(): from a second run of those benchmarks alone at 1M, "
+      f"{info.get('scaling_repetitions', '?')} repetitions interleaved at random (the 1-thread "
+      "time of a pass moves by up to a third between repetitions on this VM; 3 cannot tell "
+      "1.8 from 2). The rest of the table: the main run.\n")
 
 # ---- variant robust
 if sizes and find(psm, "BM_IterationRobust", V=sizes[0], threads=1, ablation=0):
@@ -400,7 +415,7 @@ upd2 = find(psm, "BM_Pass/update", V=n1, threads=2, order=0)
 frac = ratio((upd2 or {}).get("update_bytes_per_second"), bw[2])
 scal = []
 for key, _ in passes[:-1]:
-    r = ratio(ips(find(psm, key, V=n1, threads=2, order=0)), ips(find(psm, key, V=n1, threads=1, order=0)))
+    r = two_over_one(key, n1)
     if r:
         scal.append(r)
 flat = []

@@ -68,6 +68,12 @@ filter() { [ -n "$size_filter" ] && echo "--benchmark_filter=$1.*$size_filter" |
 run stream "$b/bench_stream"
 run mesh "$b/bench_mesh" "$(filter 'BM_BuildMesh|BM_MeshStats')"
 run psm "$b/bench_psm" "$(filter 'BM_(Pass|Curvature|Iteration|Smooth|SmoothRobust|NoiseSigma|NormalFilterPass|NormalStage)')"
+# Thread scaling at 1M again, the passes alone with more repetitions (9): on this class of shared
+# VM one pass's 1-thread time moves by a third between repetitions, more than the 1.8-versus-2
+# the 2/1 target asks to tell apart with 3. The report's 2/1 column at 1M and the target use it.
+((quick)) && sreps=1 || sreps=9
+run scaling "$b/bench_psm" --benchmark_repetitions="$sreps" \
+  --benchmark_filter='BM_(Pass|Curvature|Iteration)/.*V:1000000/threads:[12]/order:0/'
 run io "$b/bench_io" "$(filter 'Scan')"
 run baselines "$b/bench_baselines" --benchmark_filter='BM_(Laplacian|Taubin|Hc|Bilateral|Nim|McfCg)/'
 [ -x "$b/psm_bench_peers" ] && run peers "$b/psm_bench_peers"
@@ -112,6 +118,7 @@ compiler: $(sed -n 's/^CMAKE_CXX_COMPILER:[A-Z]*=//p' "$build/CMakeCache.txt") (
 native: $(sed -n 's/^PSM_NATIVE:BOOL=//p' "$build/CMakeCache.txt")
 load_before: $(cut -d' ' -f1-3 /proc/loadavg)
 repetitions: $reps
+scaling_repetitions: $sreps
 quick: $quick
 seconds: $((t1 - t0))
 commit: $(git -C "$root" rev-parse --short HEAD 2>/dev/null || echo unknown)$(git -C "$root" diff --quiet 2>/dev/null || echo " (with uncommitted changes)")
