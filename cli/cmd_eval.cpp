@@ -33,6 +33,10 @@ void add_eval(CLI::App& app) {
     const Loaded ref = load(o->reference);
     const Loaded cand = load(o->candidate);
     const QualityReport r = evaluate(view(ref.mesh), view(cand.mesh));
+    if (r.normal_faces_unmatched > 0)
+      std::cerr << "psm: warning: " << r.normal_faces_unmatched << " of " << cand.mesh.num_faces()
+                << " faces of " << o->candidate << " have other vertices than the same face of "
+                << o->reference << ": normal_error_deg compares faces by index and is null\n";
     nlohmann::json j = report_json(r);
     if (o->json) {
       std::cout << j.dump() << "\n";

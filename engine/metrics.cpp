@@ -27,7 +27,6 @@
 namespace psm {
 namespace {
 
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr Index kChunk = 4096;
 
 struct Vec {
@@ -81,14 +80,24 @@ struct EvSum {
 
 struct AngleSum {
   double degrees = 0;
-  Index faces = 0, skipped = 0;
+  Index faces = 0, skipped = 0, unmatched = 0;
   AngleSum& operator+=(const AngleSum& o) {
     degrees += o.degrees;
     faces += o.faces;
     skipped += o.skipped;
+    unmatched += o.unmatched;
     return *this;
   }
 };
+
+// Face f of a and of b has the same three vertices (in any order: a flipped face still matches).
+bool same_corners(const MeshView& a, const MeshView& b, Index f) {
+  Index p[3] = {a.triangles[3 * f], a.triangles[3 * f + 1], a.triangles[3 * f + 2]};
+  Index q[3] = {b.triangles[3 * f], b.triangles[3 * f + 1], b.triangles[3 * f + 2]};
+  std::sort(p, p + 3);
+  std::sort(q, q + 3);
+  return p[0] == q[0] && p[1] == q[1] && p[2] == q[2];
+}
 
 struct Max {
   double v = 0;
@@ -219,12 +228,18 @@ public:
       q.hausdorff = q.hausdorff_cand_to_ref;
     }
 
-    // Normal error, faces matched by index. atan2(|n x m|, n.m) rather than acos of the
-    // normalised dot product: accurate for small angles too, and needs no clamping.
+    // Normal error, faces matched by index: only where face f has the same vertices in both
+    // meshes (a reordered face list would compare unrelated faces). atan2(|n x m|, n.m) rather
+    // than acos of the normalised dot product: accurate for small angles too, and needs no
+    // clamping.
     if (nf == ref_.num_faces()) {
       const AngleSum s = chunked_sum<AngleSum>(nf, [&](Index b, Index e) {
         AngleSum r;
         for (Index f = b; f < e; ++f) {
+          if (!same_corners(ref_, cand, f)) {
+            ++r.unmatched;
+            continue;
+          }
           const Vec n = face_cross(ref_, f), m = face_cross(cand, f);
           const double nn = dot(n, n), mm = dot(m, m);
           if (nn == 0 || mm == 0) {
@@ -236,9 +251,12 @@ public:
         }
         return r;
       });
-      q.normal_faces = s.faces;
-      q.normal_skipped_faces = s.skipped;
-      if (s.faces > 0) q.normal_error_deg = s.degrees / s.faces;
+      q.normal_faces_unmatched = s.unmatched;
+      if (s.unmatched == 0) {
+        q.normal_faces = s.faces;
+        q.normal_skipped_faces = s.skipped;
+        if (s.faces > 0) q.normal_error_deg = s.degrees / s.faces;
+      }
     }
 
     q.volume_ref = volume_;

@@ -29,12 +29,14 @@ struct QualityReport {
 
   /// Mean over faces, matched by index, of the angle between the candidate's and the reference's
   /// face normals, in degrees [0, 180]. Faces of zero area in either mesh are skipped (counted in
-  /// normal_skipped_faces). NaN if the face counts differ or no face is left to compare.
-  /// (Matching by index assumes the same connectivity, as a smoother's output has; it is not
-  /// checked beyond the face count.)
+  /// normal_skipped_faces). NaN if the face counts differ, if any face f has other vertices in
+  /// the candidate than in the reference (in any order: a flipped face matches; a reordered face
+  /// list does not, counted in normal_faces_unmatched), or if no face is left to compare.
+  /// Matching by index is what a smoother's output allows: the same faces, moved vertices.
   double normal_error_deg = kNaN;
-  Index normal_faces = 0;          ///< faces in that mean
-  Index normal_skipped_faces = 0;  ///< faces skipped for zero area (either mesh)
+  Index normal_faces = 0;            ///< faces in that mean
+  Index normal_skipped_faces = 0;    ///< faces skipped for zero area (either mesh)
+  Index normal_faces_unmatched = 0;  ///< faces whose vertices differ between the two meshes
 
   /// Hausdorff distances sampled at vertices: the max over the candidate's vertices of their
   /// distance to the reference surface, and the max over the reference's vertices of their

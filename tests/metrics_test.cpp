@@ -3,6 +3,8 @@
 #include "engine/metrics.hpp"
 
 #include <gtest/gtest.h>
+
+#include <algorithm>
 #include <tbb/global_control.h>
 #include <tbb/task_arena.h>
 
@@ -420,6 +422,31 @@ TEST(NormalError, OneFlippedFace) {
   const psm::QualityReport q = psm::evaluate(psm::view(ref), psm::view(cand));
   EXPECT_NEAR(q.normal_error_deg, 180.0 / ref.num_faces(), 1e-12);
   EXPECT_EQ(q.ev, 0.0);  // same surface
+}
+
+TEST(NormalError, NeedsTheSameFacesByIndex) {
+  // The same surface with its face list reordered: face f is another face in each mesh, so the
+  // per-index normal error would be meaningless (about 90 degrees on a cube). It is NaN, and the
+  // faces that differ are counted; the distance metrics still see the same surface.
+  const shapes::Soup soup = shapes::cube(2);
+  shapes::Soup shuffled = soup;
+  const std::size_t nf = soup.tri.size() / 3;
+  for (std::size_t f = 0; f < nf; ++f)  // reverse the face order
+    for (int k = 0; k < 3; ++k) shuffled.tri[3 * f + k] = soup.tri[3 * (nf - 1 - f) + k];
+  const Mesh ref = shapes::mesh(soup), cand = shapes::mesh(shuffled);
+  psm::QualityReport q = psm::evaluate(psm::view(ref), psm::view(cand));
+  EXPECT_TRUE(std::isnan(q.normal_error_deg));
+  EXPECT_EQ(q.normal_faces, 0u);
+  EXPECT_GT(q.normal_faces_unmatched, 0u);
+  EXPECT_EQ(q.ev, 0.0);
+  EXPECT_EQ(q.hausdorff, 0.0);
+  // A face whose corners are only rotated (same vertices, same orientation) still matches.
+  shapes::Soup rotated_corners = soup;
+  std::rotate(rotated_corners.tri.begin(), rotated_corners.tri.begin() + 1,
+              rotated_corners.tri.begin() + 3);
+  q = psm::evaluate(psm::view(ref), psm::view(shapes::mesh(rotated_corners)));
+  EXPECT_EQ(q.normal_faces_unmatched, 0u);
+  EXPECT_EQ(q.normal_error_deg, 0.0);
 }
 
 TEST(NormalError, RotatedPlaneGivesTheAngleOnEveryFace) {
