@@ -16,6 +16,7 @@ int main(int argc, char** argv) {
   psm::cli::add_info(app);
   psm::cli::add_convert(app);
   psm::cli::add_demo(app);
+  psm::io::remove_partial_outputs_on_signals();  // Ctrl-C during a write leaves no temp file
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

@@ -3,12 +3,14 @@
 #include "io/detail/file_io.hpp"
 
 #include <fcntl.h>
+#include <signal.h>
 #include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
 #include <atomic>
 #include <cerrno>
+#include <csignal>
 #include <cstring>
 #include <filesystem>
 
@@ -16,6 +18,34 @@ namespace psm::io::detail {
 namespace {
 
 std::string errno_text(int err) { return std::strerror(err); }
+
+// The temporary files of the writes in progress, for remove_partial_outputs() (a signal
+// handler's cleanup): fixed slots of lock-free atomics and plain char arrays, since a handler may
+// only use async-signal-safe operations. State 0: free; 1: being filled; 2: holds a path.
+constexpr int kTempSlots = 16;
+struct TempSlot {
+  std::atomic<int> state{0};
+  char path[4096];
+};
+TempSlot temp_slots[kTempSlots];
+static_assert(std::atomic<int>::is_always_lock_free);
+
+int register_temp(const std::string& path) {
+  if (path.size() >= sizeof(TempSlot::path)) return -1;  // not cleaned up by a signal
+  for (int i = 0; i < kTempSlots; ++i) {
+    int expected = 0;
+    if (temp_slots[i].state.compare_exchange_strong(expected, 1)) {
+      std::memcpy(temp_slots[i].path, path.c_str(), path.size() + 1);
+      temp_slots[i].state.store(2);
+      return i;
+    }
+  }
+  return -1;  // more writes at once than slots: this one is not cleaned up by a signal
+}
+
+void unregister_temp(int slot) {
+  if (slot >= 0) temp_slots[slot].state.store(0);
+}
 
 // Closes a descriptor when leaving scope (read errors throw).
 struct FdGuard {
@@ -100,6 +130,13 @@ AtomicFileSink::AtomicFileSink(std::string path) : path_(std::move(path)) {
   const fs::path target(path_);
   if (!target.has_filename()) throw IoError(path_ + ": not a file path (it names a folder)");
   const fs::path dir = target.parent_path();
+  // An existing file the user may not write is not replaced (the rename would only need the
+  // folder's permission). Root passes access(W_OK) for any file: a mode without any write bit
+  // counts as read-only too.
+  struct stat existing {};
+  if (::stat(path_.c_str(), &existing) == 0 && S_ISREG(existing.st_mode) &&
+      (::access(path_.c_str(), W_OK) != 0 || (existing.st_mode & 0222) == 0))
+    throw IoError(path_ + ": exists and is read-only; not replaced");
   static std::atomic<unsigned> counter{0};
   // O_EXCL: never reuse or clobber another writer's temporary file; a clash just tries the
   // next counter value.
@@ -108,9 +145,13 @@ AtomicFileSink::AtomicFileSink(std::string path) : path_(std::move(path)) {
     name += target.filename().string();
     name += ".tmp." + std::to_string(::getpid()) + "." + std::to_string(counter++);
     temp_ = (dir / name).string();
+    // Registered before it exists: a signal between open and registration would leave it.
+    slot_ = register_temp(temp_);
     fd_ = ::open(temp_.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
     if (fd_ >= 0) break;
     const int err = errno;
+    unregister_temp(slot_);
+    slot_ = -1;
     if (err != EEXIST || attempt >= 100)
       throw IoError(path_ + ": cannot create temporary file " + temp_ + ": " + errno_text(err));
   }
@@ -125,6 +166,7 @@ AtomicFileSink::~AtomicFileSink() {
     ::close(fd_);
     ::unlink(temp_.c_str());
   }
+  unregister_temp(slot_);
 }
 
 void AtomicFileSink::fail(const std::string& what, int err) {
@@ -167,3 +209,27 @@ void AtomicFileSink::commit_file() {
 }
 
 }  // namespace psm::io::detail
+
+namespace psm::io {
+
+void remove_partial_outputs() noexcept {
+  for (detail::TempSlot& t : detail::temp_slots)
+    if (t.state.load() == 2) ::unlink(t.path);
+}
+
+namespace {
+extern "C" void remove_and_reraise(int sig) {
+  remove_partial_outputs();
+  std::raise(sig);  // SA_RESETHAND: the default action, once this handler returns
+}
+}  // namespace
+
+void remove_partial_outputs_on_signals() {
+  struct sigaction sa {};
+  sa.sa_handler = remove_and_reraise;
+  sa.sa_flags = SA_RESETHAND;
+  sigemptyset(&sa.sa_mask);
+  for (int sig : {SIGINT, SIGTERM, SIGHUP}) ::sigaction(sig, &sa, nullptr);
+}
+
+}  // namespace psm::io

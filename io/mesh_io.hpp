@@ -96,4 +96,14 @@ inline std::vector<std::byte> write_mesh_to_memory(Format format, const MeshData
   return write_mesh_to_memory(format, m.x, m.y, m.z, m.triangles, m.vertex_attributes);
 }
 
+/// Removes the temporary files of the writes in progress (write_mesh's `.<name>.tmp.*`), so
+/// that a program stopped by a signal leaves no partial file behind. Async-signal-safe: meant
+/// for a signal handler; the writes it interrupts then fail.
+void remove_partial_outputs() noexcept;
+
+/// Installs handlers for SIGINT, SIGTERM and SIGHUP that call remove_partial_outputs() and then
+/// end the process by the signal as before (the default action). Opt-in, for programs that have
+/// no handlers of their own (the psm command calls it).
+void remove_partial_outputs_on_signals();
+
 }  // namespace psm::io

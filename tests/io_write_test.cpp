@@ -1,5 +1,6 @@
 // Atomic output: a failed write throws IoError naming the path and the system's reason, leaves
 // no temporary file behind and leaves an existing output exactly as it was.
+#include "io/detail/file_io.hpp"
 #include "io_test_helpers.hpp"
 #include "test_support.hpp"
 
@@ -16,6 +17,7 @@ namespace psm::test {
 namespace {
 
 namespace fs = std::filesystem;
+using ::testing::AllOf;
 using ::testing::HasSubstr;
 
 std::vector<std::string> files_in(const fs::path& dir) {
@@ -127,6 +129,44 @@ TEST(IoWrite, ReplacingKeepsPermissionsAndInputSurvives) {
   io::write_mesh(in, io::read_mesh(in), io::WriteOptions{true, {}});
   EXPECT_EQ(io::read_mesh(in).triangles, m.triangles);
   EXPECT_EQ(files_in(dir), (std::vector<std::string>{"in.ply", "out.ply"}));
+}
+
+TEST(IoWrite, ReadOnlyOutputIsNotReplaced) {
+  // Only the folder's permission is needed to rename over a file; a file without write
+  // permission is refused all the same (also for root, who passes access(W_OK)).
+  const auto dir = scratch_dir("io_write_readonly");
+  const std::string out = (dir / "out.ply").string();
+  spit(out, "precious");
+  fs::permissions(out, fs::perms::owner_read | fs::perms::group_read | fs::perms::others_read);
+  EXPECT_THAT(io_error_of([&] { write(out, shapes::cube(2)); }),
+              AllOf(HasSubstr(out), HasSubstr("read-only")));
+  EXPECT_EQ(slurp(out), "precious");
+  EXPECT_EQ(files_in(dir), std::vector<std::string>{"out.ply"});
+  fs::permissions(out, fs::perms::owner_write, fs::perm_options::add);
+  write(out, shapes::cube(2));  // writable again: replaced
+  EXPECT_NE(slurp(out), "precious");
+}
+
+TEST(IoWriteDeathTest, SignalDuringAWriteLeavesNoTemporaryFile) {
+  // Stopped by SIGTERM (as by Ctrl-C or kill) in the middle of a write, with the handlers the
+  // psm command installs: the temporary file is removed, the existing output stays as it was,
+  // and the process still ends by the signal.
+  const auto dir = scratch_dir("io_write_signal");
+  const std::string path = (dir / "out.ply").string();
+  spit(path, "precious");
+  EXPECT_EXIT(
+      {
+        io::remove_partial_outputs_on_signals();
+        io::detail::AtomicFileSink sink(path);
+        sink.write("partial", 7);
+        sink.flush();
+        if (!fs::exists(sink.temp_path())) std::_Exit(3);  // the temporary file was written
+        std::raise(SIGTERM);
+        std::_Exit(4);  // not reached
+      },
+      ::testing::KilledBySignal(SIGTERM), "");
+  EXPECT_EQ(files_in(dir), std::vector<std::string>{"out.ply"});
+  EXPECT_EQ(slurp(path), "precious");
 }
 
 TEST(IoWrite, ReadingAFolderFails) {

@@ -99,6 +99,7 @@ private:
 
   std::string path_, temp_;
   int fd_ = -1;
+  int slot_ = -1;  // in the registry of remove_partial_outputs(), or -1
 };
 
 }  // namespace psm::io::detail
