@@ -19,16 +19,18 @@ void add_noise(CLI::App& app) {
   CLI::App* sub = app.add_subcommand("noise", "Add seeded Gaussian noise (sigma in mean edges)");
   sub->add_option("INPUT", o->input, "Clean mesh file")->required();
   sub->add_option("-o,--output", o->output, "Noisy mesh file to write")->required();
-  sub->add_option("--sigma", o->level, "Standard deviation in mean edge lengths of INPUT")
-      ->check(CLI::NonNegativeNumber)
+  auto* rel = sub->add_option("--sigma", o->level, "Standard deviation in mean edge lengths of INPUT")
+      ->check(kNonNegative)
       ->capture_default_str();
   sub->add_option("--sigma-abs", o->sigma_abs, "Absolute standard deviation (mesh units)")
-      ->check(CLI::PositiveNumber);
+      ->check(kPositive)
+      ->excludes(rel);
   sub->add_option("--direction", o->direction, "Along the vertex normal, a random direction, "
                                                "or independently per coordinate")
       ->check(CLI::IsMember({"normal", "random", "isotropic"}))
       ->capture_default_str();
   sub->add_option("--seed", o->seed, "Seed; the noise at vertex i depends only on (seed, i)")
+      ->check(kUnsigned64)
       ->capture_default_str();
   sub->add_flag("--json", o->json, "Print one JSON object on stdout");
   sub->add_flag("--ascii", o->ascii, "Write ASCII PLY instead of binary little-endian");
@@ -56,7 +58,8 @@ void add_noise(CLI::App& app) {
                        .dump()
                 << "\n";
     else
-      std::cerr << "psm: noise sigma " << s.sigma << " (" << o->level << " mean edges) on " << n
+      std::cerr << "psm: noise sigma " << s.sigma << " ("
+                << (s.mean_edge > 0 ? s.sigma / s.mean_edge : o->level) << " mean edges) on " << n
                 << " vertices; wrote " << o->output << "\n";
   });
 }

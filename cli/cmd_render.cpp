@@ -127,8 +127,7 @@ void run(const Opts& o) {
       labels.push_back(std::filesystem::path(in).stem().string());
 
   std::optional<tbb::global_control> limit;
-  if (o.threads > 0)
-    limit.emplace(tbb::global_control::max_allowed_parallelism, std::size_t(o.threads));
+  limit_threads(o.threads, limit);
 
   std::vector<Loaded> loaded;
   loaded.reserve(o.inputs.size());
@@ -214,8 +213,9 @@ void add_render(CLI::App& app) {
       ->check(CLI::Range(1, 4))
       ->capture_default_str();
   sub->add_flag("--no-legend", o->no_legend, "No colour legend under the panels");
-  sub->add_option("--threads", o->threads, "Worker threads (default: all cores)")
-      ->check(CLI::PositiveNumber);
+  sub->add_option("--threads", o->threads, "Worker threads, 1 or more; more than the cores run "
+                                           "as many as the cores (default: all cores)")
+      ->check(CLI::Range(1, 1 << 20));
   sub->add_flag("--json", o->json, "Print one JSON object on stdout");
   sub->callback([o] { run(*o); });
 }

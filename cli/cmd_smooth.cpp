@@ -73,10 +73,7 @@ void set_control(Params& p, const Opts& o, int iterations) {
 void run(const Opts& o) {
   check_output_path(o.input, o.output, o.overwrite);
   std::optional<tbb::global_control> limit;
-  if (o.threads > 0)
-    limit.emplace(tbb::global_control::max_allowed_parallelism, std::size_t(o.threads));
-  const int threads =
-      o.threads > 0 ? std::min(o.threads, tbb::info::default_concurrency()) : tbb::info::default_concurrency();
+  const int threads = limit_threads(o.threads, limit);
 
   const Loaded l = load(o.input);
   const MeshView v = view(l.mesh);
@@ -213,7 +210,7 @@ void add_smooth(CLI::App& app) {
   sub->add_option("--lambda-factor", o->lambda_factor,
                   "psm robust: lambda = this x median max|k| of the current mesh, every "
                   "iteration; 0: the fixed --lambda-rel (" + fmt_num(kDefaultLambdaFactor) + ")")
-      ->check(CLI::NonNegativeNumber);
+      ->check(kNonNegative);
   sub->add_option("--back-step", o->back_step,
                   "psm robust: Taubin-style back step factor in [0, 1), 0: off (" +
                       fmt_num(kDefaultBackStep) + ")");
@@ -235,7 +232,7 @@ void add_smooth(CLI::App& app) {
                   "psm robust, --stop risk: the noise level, standard deviation along the "
                   "normals in mesh units (default: estimated from the input; `psm info` "
                   "prints the estimate)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(kNonNegative);
   sub->add_option("--normal-filter", o->normal_filter_max,
                   "psm robust, --stop risk: most normal iterations of the normal-filtering "
                   "stage after the stop (the risk estimate chooses how many), 0..200, 0: off (" +
@@ -244,7 +241,7 @@ void add_smooth(CLI::App& app) {
   sub->add_option("--normal-sigma-s", o->normal_sigma_s,
                   "psm robust's normal-filtering stage and --method normal-filter: range scale "
                   "on face-normal differences, > 0 (" + fmt_num(kDefaultNormalSigmaS) + ")")
-      ->check(CLI::PositiveNumber);
+      ->check(kPositive);
   sub->add_option("--kernel", o->kernel, "psm: heat exp(-Q/4tau) or paper exp(-Q^2/4tau)")
       ->check(CLI::IsMember({"heat", "paper"}))
       ->capture_default_str();
@@ -263,8 +260,9 @@ void add_smooth(CLI::App& app) {
   sub->add_option("--sigma-f-rel", o->sigma_f_rel, "nim: spatial sigma in mean edges (1.0)");
   sub->add_option("--sigma-g-rel", o->sigma_g_rel, "nim: influence sigma in mean edges (1.0)");
   sub->add_option("--dt-rel", o->dt_rel, "mcf: time step in mean edge lengths^2 (0.01)");
-  sub->add_option("--threads", o->threads, "Worker threads (default: all cores)")
-      ->check(CLI::PositiveNumber);
+  sub->add_option("--threads", o->threads, "Worker threads, 1 or more; more than the cores run "
+                                           "as many as the cores (default: all cores)")
+      ->check(CLI::Range(1, 1 << 20));
   sub->add_flag("--json", o->json, "Print one JSON object on stdout");
   sub->add_flag("--ascii", o->ascii, "Write ASCII PLY instead of binary little-endian");
   sub->add_flag("--overwrite-input", o->overwrite, "Allow OUTPUT to be the INPUT file");

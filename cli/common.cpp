@@ -1,6 +1,12 @@
 // Shared pieces of the psm subcommands.
 #include "cli/common.hpp"
 
+#include <tbb/info.h>
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <cstdint>
 #include <filesystem>
 #include <iostream>
 
@@ -23,6 +29,44 @@ void check_output_path(const std::string& input, const std::string& output, bool
   std::error_code ec;
   if (!allow && std::filesystem::equivalent(input, output, ec))
     throw InvalidInput(output + ": output is the input file; pass --overwrite-input to replace it");
+}
+
+namespace {
+
+CLI::Validator number_check(bool zero_allowed) {
+  const char* what = zero_allowed ? "a finite number >= 0" : "a finite number > 0";
+  return CLI::Validator(
+      [zero_allowed, what](std::string& text) -> std::string {
+        double v = 0;
+        if (!CLI::detail::lexical_cast(text, v) || !std::isfinite(v) || v < 0 ||
+            (v == 0 && !zero_allowed))
+          return std::string("expected ") + what + ", got " + text;
+        return {};
+      },
+      zero_allowed ? "NUMBER >= 0" : "NUMBER > 0");
+}
+
+}  // namespace
+
+const CLI::Validator kPositive = number_check(false);
+const CLI::Validator kNonNegative = number_check(true);
+const CLI::Validator kUnsigned64(
+    [](std::string& text) -> std::string {
+      std::uint64_t v = 0;
+      const char* end = text.data() + text.size();
+      const auto [ptr, ec] = std::from_chars(text.data(), end, v);
+      if (text.empty() || ec != std::errc() || ptr != end)
+        return "expected a whole number from 0 to 18446744073709551615, got " + text;
+      return {};
+    },
+    "UINT64");
+
+int limit_threads(int requested, std::optional<tbb::global_control>& limit) {
+  const int cores = tbb::info::default_concurrency();
+  if (requested <= 0) return cores;
+  const int n = std::min(requested, cores);
+  limit.emplace(tbb::global_control::max_allowed_parallelism, std::size_t(n));
+  return n;
 }
 
 nlohmann::json stats_json(const MeshStats& s) {

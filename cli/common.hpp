@@ -8,7 +8,9 @@
 
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
+#include <tbb/global_control.h>
 
+#include <optional>
 #include <string>
 
 namespace psm::cli {
@@ -26,6 +28,17 @@ Loaded load(const std::string& path);
 /// Throws InvalidInput when `output` names the same file as `input` and `allow` is false:
 /// the input is never replaced unless the user asks for it.
 void check_output_path(const std::string& input, const std::string& output, bool allow);
+
+/// Option checks with readable messages (CLI11's PositiveNumber prints DBL_MAX in full): a
+/// finite number > 0, a finite number >= 0, a whole number in [0, 2^64) written in decimal.
+extern const CLI::Validator kPositive;
+extern const CLI::Validator kNonNegative;
+extern const CLI::Validator kUnsigned64;
+
+/// --threads N as a TBB limit: at most the machine's concurrency (a larger N would only make
+/// TBB reserve memory for threads it never starts); none for N == 0 (all cores). Returns the
+/// number of threads that will run.
+int limit_threads(int requested, std::optional<tbb::global_control>& limit);
 
 nlohmann::json stats_json(const MeshStats& s);
 /// The metric keys of `psm eval --json` (SPEC 5).

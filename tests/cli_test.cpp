@@ -7,12 +7,14 @@
 #include <nlohmann/json.hpp>
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <thread>
 
 namespace {
 
@@ -108,6 +110,56 @@ TEST(Cli, ErrorsAreOneLineWithStatus) {
   EXPECT_NE(r.status, 0);
   EXPECT_EQ(r.err.rfind("psm: error: ", 0), 0u) << r.err;
   EXPECT_NE(r.err.find("bad.off"), std::string::npos) << r.err;
+}
+
+TEST(Cli, OptionRangesReadOnlyOutputsAndFaceMatching) {
+  const fs::path dir = psm::test::scratch_dir("cli_ranges");
+  const std::string cube = (dir / "cube.ply").string(), out = (dir / "out.ply").string();
+  write_cube(dir / "cube.ply");
+  // More threads than cores: runs on the cores (TBB would otherwise reserve memory for each).
+  CliRun r = psm_run("smooth " + cube + " -o " + out + " -n 1 --threads 1000000 --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_LE(nlohmann::json::parse(r.out)["threads"].get<int>(),
+            int(std::max(1u, std::thread::hardware_concurrency())));
+  // Out-of-range values: one readable line naming the option (no 300-digit DBL_MAX).
+  for (const char* bad : {"--threads 0", "--threads 2000000", "--noise-sigma -1",
+                          "--normal-sigma-s 0", "--lambda-factor nan", "--normal-sigma-s inf"}) {
+    r = psm_run("smooth " + cube + " -o " + out + " " + bad);
+    EXPECT_EQ(r.status, 1) << bad;
+    EXPECT_EQ(r.err.rfind("psm: error: --", 0), 0u) << bad << ": " << r.err;
+    EXPECT_LT(r.err.size(), 200u) << r.err;
+  }
+  for (const char* bad : {"--seed=-1", "--seed 18446744073709551616", "--seed 1.5",
+                          "--sigma 0.3 --sigma-abs 0.1", "--sigma-abs 0"}) {
+    r = psm_run("noise " + cube + " -o " + out + " " + bad);
+    EXPECT_EQ(r.status, 1) << bad << ": " << r.err;
+  }
+  r = psm_run("noise " + cube + " -o " + out + " --seed 18446744073709551615 --json");
+  EXPECT_EQ(r.status, 0) << r.err;
+
+  // An existing output without write permission is not replaced.
+  fs::permissions(out, fs::perms::owner_read);
+  const std::string kept = slurp(out);
+  r = psm_run("smooth " + cube + " -o " + out + " -n 1");
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("read-only"), std::string::npos) << r.err;
+  EXPECT_EQ(slurp(out), kept);
+  fs::permissions(out, fs::perms::owner_write, fs::perm_options::add);
+
+  // eval matches faces by index: a reordered face list gives a null normal error and a warning.
+  const auto s = psm::shapes::cube(3);
+  std::vector<psm::Index> reversed(s.tri.size());
+  const std::size_t nf = s.tri.size() / 3;
+  for (std::size_t f = 0; f < nf; ++f)
+    for (int k = 0; k < 3; ++k) reversed[3 * f + k] = s.tri[3 * (nf - 1 - f) + k];
+  const std::string shuffled = (dir / "reordered.ply").string();
+  psm::io::write_mesh(shuffled, s.x, s.y, s.z, reversed);
+  r = psm_run("eval " + cube + " " + shuffled + " --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_TRUE(j["normal_error_deg"].is_null()) << r.out;
+  EXPECT_EQ(j["ev"].get<double>(), 0.0);
+  EXPECT_NE(r.err.find("psm: warning: "), std::string::npos) << r.err;
 }
 
 TEST(Cli, InvalidFilesGiveClearErrors) {
