@@ -212,6 +212,12 @@ void AtomicFileSink::commit_file() {
 
 namespace psm::io {
 
+void write_file(const std::string& path, Span<const std::byte> bytes) {
+  detail::AtomicFileSink sink(path);
+  sink.write(bytes.data(), bytes.size());
+  sink.commit_file();
+}
+
 void remove_partial_outputs() noexcept {
   for (detail::TempSlot& t : detail::temp_slots)
     if (t.state.load() == 2) ::unlink(t.path);

@@ -96,6 +96,12 @@ inline std::vector<std::byte> write_mesh_to_memory(Format format, const MeshData
   return write_mesh_to_memory(format, m.x, m.y, m.z, m.triangles, m.vertex_attributes);
 }
 
+/// Writes `bytes` to `path` as write_mesh writes a mesh: a temporary file beside it, renamed into
+/// place when complete; removed on failure (and on a signal, see below); an existing read-only
+/// file is not replaced. For the other outputs of a program (images, reports).
+/// \throws IoError naming the path and the system's reason.
+void write_file(const std::string& path, Span<const std::byte> bytes);
+
 /// Removes the temporary files of the writes in progress (write_mesh's `.<name>.tmp.*`), so
 /// that a program stopped by a signal leaves no partial file behind. Async-signal-safe: meant
 /// for a signal handler; the writes it interrupts then fail.

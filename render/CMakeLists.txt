@@ -18,7 +18,7 @@ target_include_directories(psm_render PUBLIC
     $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
     # internal includes read "render/..."; users write <psm/render/...>
     $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/psm>)
-target_link_libraries(psm_render PUBLIC psm_engine PRIVATE TBB::tbb PNG::PNG)
+target_link_libraries(psm_render PUBLIC psm_engine PRIVATE psm_io TBB::tbb PNG::PNG)
 # Determinism: no FMA contraction, so a pixel's value does not depend on which loop body
 # (vector or scalar remainder) computed it (STYLE section 6; same as the engine).
 target_compile_options(psm_render PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-ffp-contract=off>)

@@ -1,29 +1,18 @@
 // PNG encoding with libpng's simplified API (png_image_write_to_memory, libpng >= 1.6.24): it
 // reports errors through png_image::message instead of longjmp, so no setjmp is needed around
-// C++ objects. The atomic write mirrors io/file_io.cpp (temporary file + rename); render does not
-// link psm::io, so the dozen lines of POSIX are repeated here rather than exported from io.
+// C++ objects. The file is written by io::write_file, as every output of psm (temporary file +
+// rename, read-only files kept, the temporary file removed on failure or a signal).
 #include "render/png.hpp"
 
 #include "engine/types.hpp"
+#include "io/mesh_io.hpp"
 
-#include <fcntl.h>
 #include <png.h>
-#include <sys/stat.h>
-#include <unistd.h>
 
-#include <atomic>
-#include <cerrno>
+#include <cstddef>
 #include <cstring>
-#include <filesystem>
 
 namespace psm::render {
-namespace {
-
-std::string errno_text(int err) {
-  return std::strerror(err);
-}
-
-}  // namespace
 
 std::vector<std::uint8_t> encode_png(const Image& image) {
   if (image.empty())
@@ -60,46 +49,8 @@ std::vector<std::uint8_t> encode_png(const Image& image) {
 
 void write_png(const std::string& path, const Image& image) {
   const std::vector<std::uint8_t> bytes = encode_png(image);
-  namespace fs = std::filesystem;
-  const fs::path target(path);
-  if (!target.has_filename()) throw IoError(path + ": not a file path (it names a folder)");
-  static std::atomic<unsigned> counter{0};
-  std::string temp;
-  int fd = -1;
-  // O_EXCL: never reuse another writer's temporary file; a clash tries the next name.
-  for (int attempt = 0;; ++attempt) {
-    std::string name(1, '.');
-    name += target.filename().string();
-    name += ".tmp." + std::to_string(::getpid()) + "." + std::to_string(counter++);
-    temp = (target.parent_path() / name).string();
-    fd = ::open(temp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
-    if (fd >= 0) break;
-    const int err = errno;
-    if (err != EEXIST || attempt >= 100)
-      throw IoError(path + ": cannot create temporary file " + temp + ": " + errno_text(err));
-  }
-  auto fail = [&](const std::string& what, int err) {
-    if (fd >= 0) ::close(fd);
-    ::unlink(temp.c_str());
-    throw IoError(path + ": " + what + ": " + errno_text(err));
-  };
-  const std::uint8_t* p = bytes.data();
-  std::size_t left = bytes.size();
-  while (left > 0) {
-    const ssize_t put = ::write(fd, p, left);
-    if (put < 0) {
-      if (errno == EINTR) continue;
-      fail("write failed", errno);
-    }
-    if (put == 0) fail("write failed", ENOSPC);
-    p += put;
-    left -= std::size_t(put);
-  }
-  const int rc = ::close(fd);
-  fd = -1;
-  if (rc != 0) fail("close failed", errno);
-  if (::rename(temp.c_str(), path.c_str()) != 0)
-    fail("cannot rename " + temp + " into place", errno);
+  io::write_file(path, Span<const std::byte>(reinterpret_cast<const std::byte*>(bytes.data()),
+                                             bytes.size()));
 }
 
 }  // namespace psm::render

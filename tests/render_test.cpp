@@ -485,6 +485,12 @@ TEST(Png, RoundTripThroughLibpng) {
 
   EXPECT_THROW(render::write_png((dir / "missing" / "x.png").string(), im), psm::IoError);
   EXPECT_THROW(render::encode_png(Image()), psm::InvalidInput);
+  // A read-only existing image is not replaced (io::write_file, as a mesh output).
+  fs::permissions(path, fs::perms::owner_read);
+  EXPECT_THROW(render::write_png(path, Image(3, 2)), psm::IoError);
+  fs::permissions(path, fs::perms::owner_write, fs::perm_options::add);
+  ASSERT_TRUE(decode_png(path, back));
+  EXPECT_TRUE(back == im);
 }
 
 // ---- the CLI -----------------------------------------------------------------------------------
