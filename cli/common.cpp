@@ -64,9 +64,10 @@ const CLI::Validator kUnsigned64(
 int limit_threads(int requested, std::optional<tbb::global_control>& limit) {
   const int cores = tbb::info::default_concurrency();
   if (requested <= 0) return cores;
-  const int n = std::min(requested, cores);
-  limit.emplace(tbb::global_control::max_allowed_parallelism, std::size_t(n));
-  return n;
+  limit.emplace(tbb::global_control::max_allowed_parallelism,
+                std::size_t(std::min(requested, cores)));
+  // The limit in force, as TBB reports it (what `--json` prints as "threads").
+  return int(tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism));
 }
 
 nlohmann::json stats_json(const MeshStats& s) {

@@ -145,13 +145,14 @@ AtomicFileSink::AtomicFileSink(std::string path) : path_(std::move(path)) {
     name += target.filename().string();
     name += ".tmp." + std::to_string(::getpid()) + "." + std::to_string(counter++);
     temp_ = (dir / name).string();
-    // Registered before it exists: a signal between open and registration would leave it.
-    slot_ = register_temp(temp_);
     fd_ = ::open(temp_.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
-    if (fd_ >= 0) break;
+    // Registered once it is ours: a signal handler must never unlink a file of that name that
+    // another process left (the EEXIST case below).
+    if (fd_ >= 0) {
+      slot_ = register_temp(temp_);
+      break;
+    }
     const int err = errno;
-    unregister_temp(slot_);
-    slot_ = -1;
     if (err != EEXIST || attempt >= 100)
       throw IoError(path_ + ": cannot create temporary file " + temp_ + ": " + errno_text(err));
   }

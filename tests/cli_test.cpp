@@ -116,7 +116,8 @@ TEST(Cli, OptionRangesReadOnlyOutputsAndFaceMatching) {
   const fs::path dir = psm::test::scratch_dir("cli_ranges");
   const std::string cube = (dir / "cube.ply").string(), out = (dir / "out.ply").string();
   write_cube(dir / "cube.ply");
-  // More threads than cores: runs on the cores (TBB would otherwise reserve memory for each).
+  // More threads than cores: runs on the cores (TBB would otherwise reserve memory for each);
+  // "threads" is the limit TBB reports in force.
   CliRun r = psm_run("smooth " + cube + " -o " + out + " -n 1 --threads 1000000 --json");
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_LE(nlohmann::json::parse(r.out)["threads"].get<int>(),
