@@ -7,6 +7,8 @@
 // No TBB here: the callers split the ranges.
 #include "engine/detail/psm_kernels.hpp"
 
+#include "engine/detail/transpose.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -158,35 +160,63 @@ void pack_range(const Coords& p, Index begin, Index end, Point4* out) {
 
 namespace {
 
-// The update runs 16 vertices at a time, one per vector lane (every ring of at most kLaneSlots
-// slots: almost all of a mesh). A scalar loop gathers each lane's offsets d = v_j - v_i (one
-// vector load and subtraction per slot from the packed positions) and alphas into the block,
-// slot t of the 16 lanes side by side; per slot index t, a loop over the lanes that the
-// compiler vectorises computes the 16 weights (quadratic form and exp_neg), and explicit 16-lane
-// vectors add w (d, 1) into each lane's sums, masked past the lane's ring (the compiler's own
-// loop kept the sums in memory across t); the finish runs over the 16 lanes at once. Each ring
-// is still summed serially in slot order from the same start with the same per-slot arithmetic,
-// so the result is bitwise that of a plain per-vertex loop. Against blocks of slots with a sum
-// loop per ring (until this change): no metric fills (a lane holds its vertex's metric), one
-// accumulate step for 16 rings, the finish vectorised.
+// The update runs kLanes vertices at a time (16 or 8, below), one per vector lane (every ring of
+// at most kLaneSlots slots: almost all of a mesh). A scalar loop gathers each lane's offsets
+// d = v_j - v_i (one vector load and subtraction per slot from the packed positions) and alphas
+// into the block, slot t of the lanes side by side; per slot index t, a loop over the lanes that
+// the compiler vectorises computes the weights (quadratic form and exp_neg) and also stores d
+// deinterleaved (dx, dy, dz rows), and explicit lane vectors add w (d, 1) into each lane's sums,
+// masked past the lane's ring (the compiler's own loop kept the sums in memory across t); the
+// finish runs over the lanes at once. Each ring is still summed serially in slot order from the
+// same start with the same per-slot arithmetic, so the result is bitwise that of a plain
+// per-vertex loop, for either lane count. Against blocks of slots with a sum loop per ring:
+// no metric fills (a lane holds its vertex's metric), one accumulate step for all lanes, the
+// finish vectorised.
 // A longer ring runs by itself through a block of slots, in pieces of kSlots, in the same order.
-constexpr int kLanes = 16;
-// dst = a where m is all ones (lane by lane). By reference: a 64-byte vector passed by value
-// would change the ABI between the clones.
-[[gnu::always_inline]] inline void select_into(V16& dst, const I16& m, const V16& a) {
-  I16 ia, id;
+// Lanes per block: 16 on CPUs with AVX-512F (32 vector registers), 8 elsewhere: with 16 ymm
+// registers the AVX2 clone spilled the weights loop's constants and the sums at 16 lanes.
+// The sums once deinterleaved the 4-float offsets with 16-lane shuffles, which the AVX2 clone
+// turned into one insert per float: reading the weights loop's dx, dy, dz rows instead, and the
+// shift for the mask (below), took the AVX2 clone's update from 253 to 141 instructions per
+// vertex (callgrind, 100k vertices, 1 thread).
+template <int Lanes>
+struct LaneVectors;
+template <>
+struct LaneVectors<16> {
+  using F = V16;
+  using I = I16;
+};
+template <>
+struct LaneVectors<8> {
+  using F = float __attribute__((vector_size(32)));
+  using I = std::int32_t __attribute__((vector_size(32)));
+};
+template <int Lanes>
+using LaneF = typename LaneVectors<Lanes>::F;
+template <int Lanes>
+using LaneI = typename LaneVectors<Lanes>::I;
+// dst = a where m is all ones (lane by lane). By reference: a vector passed by value would change
+// the ABI between the clones.
+template <int Lanes>
+[[gnu::always_inline]] inline void select_into(LaneF<Lanes>& dst, const LaneI<Lanes>& m,
+                                               const LaneF<Lanes>& a) {
+  LaneI<Lanes> ia, id;
   std::memcpy(&ia, &a, sizeof ia);
   std::memcpy(&id, &dst, sizeof id);
-  const I16 r = (ia & m) | (id & ~m);
+  const LaneI<Lanes> r = (ia & m) | (id & ~m);
   std::memcpy(&dst, &r, sizeof dst);
 }
 constexpr int kLaneSlots = 16;
 constexpr Index kSlots = 512;
 
+template <int kLanes>
 struct LaneBlock {
   alignas(64) float d[kLaneSlots][kLanes][4];  ///< slot t of lane l: dx, dy, dz, 1
   alignas(64) float a[kLaneSlots][kLanes];     ///< slot t of lane l: alpha_j
   alignas(64) float w[kLaneSlots][kLanes];     ///< slot t of lane l: the weight
+  alignas(64) float x[kLaneSlots][kLanes];     ///< slot t of lane l: dx (d deinterleaved by the
+  alignas(64) float y[kLaneSlots][kLanes];     ///< weights loop for the sums), dy
+  alignas(64) float z[kLaneSlots][kLanes];     ///< and dz
   alignas(64) float m[6][kLanes];              ///< each lane's metric
   alignas(64) float self[kLanes];              ///< alpha_i (1 in an unused lane)
   alignas(64) float p[3][kLanes];              ///< v_i
@@ -237,7 +267,7 @@ struct WeightSink {
 // out-of-line helper is compiled once, for the default target, and both clones would call it).
 // Store: also write the normalised weights into `sink` (the robust variant's forward step); the
 // positions it writes are the same function of the same inputs either way.
-template <bool PaperKernel, bool Store>
+template <bool PaperKernel, bool Store, int kLanes>
 [[gnu::always_inline]] inline void update_impl(const MeshView& topo, const StepConsts& c,
                                                const VertexMetric* metric, const Real* alpha,
                                                const Point4* p, Index begin, Index end, Real* ox,
@@ -336,7 +366,9 @@ template <bool PaperKernel, bool Store>
   };
 
   // Vertices [i0, i0 + nl), nl <= kLanes, rings of at most kLaneSlots slots: one per lane.
-  LaneBlock L;
+  LaneBlock<kLanes> L;
+  using VL = LaneF<kLanes>;
+  using IL = LaneI<kLanes>;
   // Slots past a lane's ring hold what an earlier block left there (masked out of the sums):
   // zero at first, so nothing is read uninitialised.
   std::memset(&L, 0, sizeof L);
@@ -377,38 +409,29 @@ template <bool PaperKernel, bool Store>
     for (int t = 0; t < tmax; ++t)
       for (int l = 0; l < kLanes; ++l) {  // vectorised
         const float m[6] = {L.m[0][l], L.m[1][l], L.m[2][l], L.m[3][l], L.m[4][l], L.m[5][l]};
-        L.w[t][l] =
-            slot_weight<PaperKernel>(L.a[t][l], L.d[t][l][0], L.d[t][l][1], L.d[t][l][2], m, s);
+        const float dx = L.d[t][l][0], dy = L.d[t][l][1], dz = L.d[t][l][2];
+        L.x[t][l] = dx, L.y[t][l] = dy, L.z[t][l] = dz;
+        L.w[t][l] = slot_weight<PaperKernel>(L.a[t][l], dx, dy, dz, m, s);
       }
-    // The sums in registers, 16 lanes side by side, each lane in slot order (explicit vectors:
+    // The sums in registers, the lanes side by side, each lane in slot order (explicit vectors:
     // the compiler kept arrays in memory across the slot loop).
-    V16 sx = {}, sy = {}, sz = {}, sw;
-    I16 len;
+    VL sx = {}, sy = {}, sz = {}, sw;
+    IL len;
     std::memcpy(&sw, L.self, sizeof sw);
     std::memcpy(&len, L.len, sizeof len);
     for (int t = 0; t < tmax; ++t) {
-      V16 r[4], w;
-      std::memcpy(r, L.d[t], sizeof r);
+      VL dx, dy, dz, w;
+      std::memcpy(&dx, L.x[t], sizeof dx);
+      std::memcpy(&dy, L.y[t], sizeof dy);
+      std::memcpy(&dz, L.z[t], sizeof dz);
       std::memcpy(&w, L.w[t], sizeof w);
-      const V16 xy0 = __builtin_shufflevector(r[0], r[1], 0, 4, 8, 12, 16, 20, 24, 28, 1, 5, 9, 13,
-                                              17, 21, 25, 29);
-      const V16 xy1 = __builtin_shufflevector(r[2], r[3], 0, 4, 8, 12, 16, 20, 24, 28, 1, 5, 9, 13,
-                                              17, 21, 25, 29);
-      const V16 z0 = __builtin_shufflevector(r[0], r[1], 2, 6, 10, 14, 18, 22, 26, 30, 3, 7, 11, 15,
-                                             19, 23, 27, 31);
-      const V16 z1 = __builtin_shufflevector(r[2], r[3], 2, 6, 10, 14, 18, 22, 26, 30, 3, 7, 11, 15,
-                                             19, 23, 27, 31);
-      const V16 dx =
-          __builtin_shufflevector(xy0, xy1, 0, 1, 2, 3, 4, 5, 6, 7, 16, 17, 18, 19, 20, 21, 22, 23);
-      const V16 dy = __builtin_shufflevector(xy0, xy1, 8, 9, 10, 11, 12, 13, 14, 15, 24, 25, 26, 27,
-                                             28, 29, 30, 31);
-      const V16 dz =
-          __builtin_shufflevector(z0, z1, 0, 1, 2, 3, 4, 5, 6, 7, 16, 17, 18, 19, 20, 21, 22, 23);
-      const I16 in = I16{} + t < len;
-      select_into(sx, in, sx + w * dx);
-      select_into(sy, in, sy + w * dy);
-      select_into(sz, in, sz + w * dz);
-      select_into(sw, in, sw + w);
+      // t < len as (t - len) >> 31 (both at most 16): a vector compare here is scalarised in
+      // the AVX2 clone by GCC 12 (one setl per lane), the shift is not.
+      const IL in = (IL{} + t - len) >> 31;
+      select_into<kLanes>(sx, in, sx + w * dx);
+      select_into<kLanes>(sy, in, sy + w * dy);
+      select_into<kLanes>(sz, in, sz + w * dz);
+      select_into<kLanes>(sw, in, sw + w);
     }
     alignas(64) float ax[kLanes], ay[kLanes], az[kLanes], aw[kLanes];
     std::memcpy(ax, &sx, sizeof ax);
@@ -473,10 +496,15 @@ void update_range(const MeshView& topo, const StepConsts& c, const VertexMetric*
                   const Real* alpha, const Point4* p, Index begin, Index end, Real* ox, Real* oy,
                   Real* oz) {
   WeightSink none;
-  if (c.paper_kernel)
-    update_impl<true, false>(topo, c, metric, alpha, p, begin, end, ox, oy, oz, none);
+  const bool wide = wide_shuffles();  // AVX-512F: 16 lanes (see LaneVectors)
+  if (c.paper_kernel && wide)
+    update_impl<true, false, 16>(topo, c, metric, alpha, p, begin, end, ox, oy, oz, none);
+  else if (c.paper_kernel)
+    update_impl<true, false, 8>(topo, c, metric, alpha, p, begin, end, ox, oy, oz, none);
+  else if (wide)
+    update_impl<false, false, 16>(topo, c, metric, alpha, p, begin, end, ox, oy, oz, none);
   else
-    update_impl<false, false>(topo, c, metric, alpha, p, begin, end, ox, oy, oz, none);
+    update_impl<false, false, 8>(topo, c, metric, alpha, p, begin, end, ox, oy, oz, none);
 }
 
 PSM_VECTOR_CLONES
@@ -484,7 +512,10 @@ Index robust_update_range(const MeshView& topo, const StepConsts& c, const Verte
                           Real* alpha_to_w, float* w_self, const Point4* p, Index begin,
                           Index end, Real* ox, Real* oy, Real* oz, Point4* po) {
   WeightSink sink{alpha_to_w, w_self, po, 0};
-  update_impl<false, true>(topo, c, metric, alpha_to_w, p, begin, end, ox, oy, oz, sink);
+  if (wide_shuffles())
+    update_impl<false, true, 16>(topo, c, metric, alpha_to_w, p, begin, end, ox, oy, oz, sink);
+  else
+    update_impl<false, true, 8>(topo, c, metric, alpha_to_w, p, begin, end, ox, oy, oz, sink);
   return sink.bad;
 }
 
