@@ -200,11 +200,10 @@ using LaneI = typename LaneVectors<Lanes>::I;
 template <int Lanes>
 [[gnu::always_inline]] inline void select_into(LaneF<Lanes>& dst, const LaneI<Lanes>& m,
                                                const LaneF<Lanes>& a) {
-  LaneI<Lanes> ia, id;
-  std::memcpy(&ia, &a, sizeof ia);
-  std::memcpy(&id, &dst, sizeof id);
-  const LaneI<Lanes> r = (ia & m) | (id & ~m);
-  std::memcpy(&dst, &r, sizeof dst);
+  // Casts between vector types of one size reinterpret the bits (no memcpy through memory: with
+  // it the AVX2 clone kept the sums on the stack).
+  using I = LaneI<Lanes>;
+  dst = LaneF<Lanes>((I(a) & m) | (I(dst) & ~m));
 }
 constexpr int kLaneSlots = 16;
 constexpr Index kSlots = 512;
