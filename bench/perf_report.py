@@ -435,6 +435,9 @@ w("| target | measured | |")
 w("|---|---|---|")
 w(f"| whole PSM iteration >= 1.4e7 vertex-it/s at 1M | {fmt_rate(it2)} | {met(it2 and it2 >= 1.4e7)} |")
 w(f"| ... >= 40 x MeshLab TwoStep (3.5e5) | {fmt(ratio(it2, 3.5e5))} x | {met(it2 and it2 >= 40 * 3.5e5)} |")
+if om:
+    w(f"| ... as fast as the fastest peer's plain Laplacian measured in this run (OpenMesh uniform, "
+      f"{fmt_rate(om)}) | {fmt(ratio(it2, om))} x | {met(it2 >= om if it2 else None)} |")
 w(f"| uniform Laplacian >= 3 x OpenMesh ({'measured' if om else 'issue figure'} {fmt_rate(om_ref)}) | "
   f"{fmt(ratio(lap2, om_ref))} x | {met(lap2 and lap2 >= 3 * om_ref)} |")
 w(f"| update pass >= 25% of the bandwidth bound | {fmt(frac, 2)} | {met(frac and frac >= 0.25)} |")
@@ -443,5 +446,8 @@ w(f"| 2 threads >= 1.8 x 1 thread on every pass (1M) | lowest {fmt(min(scal) if 
 w(f"| flat cost per vertex 1M -> 16M (iteration, 1 thread) | largest cost ratio {fmt(max(flat) if flat else None)} | "
   f"{met(max(flat) <= 1.15 if flat else None)} |")
 w("")
+w("1.4e7 and 3.5e5 are the issue's figures, measured on the machine it was filed on (the fastest "
+  "peer's Laplacian and MeshLab's TwoStep there); this run's machine is in the first table, and "
+  "the row under them compares with the peer measured here.\n")
 open(dest, "w").write("\n".join(out) + "\n")
 print(f"perf_report: wrote {dest}")
