@@ -98,11 +98,13 @@ FaceRings face_rings(const MeshView& mesh) {
 }
 
 namespace detail {
+namespace {
 
+// Cloned without a declaration of its own (see PSM_VECTOR_CLONES); filter_normals_range calls it.
 PSM_VECTOR_CLONES
-void filter_normals_range(const FaceRings& rings, const float* centroid, const float* area,
-                          const float* in, double sigma_c, double sigma_s, Index fb, Index fe,
-                          float* out) {
+void filter_normals_kernel(const FaceRings& rings, const float* centroid, const float* area,
+                           const float* in, double sigma_c, double sigma_s, Index fb, Index fe,
+                           float* out) {
   // Float throughout, with the engine's branchless exp (about 2e-7 relative): the weights are
   // smooth in their arguments, so nothing here needs double. Three passes over a block of faces
   // whose ring entries are contiguous in the CSR: the exponents (gathers), the exponentials (a
@@ -149,6 +151,14 @@ void filter_normals_range(const FaceRings& rings, const float* centroid, const f
     }
     f = f1;
   }
+}
+
+}  // namespace
+
+void filter_normals_range(const FaceRings& rings, const float* centroid, const float* area,
+                          const float* in, double sigma_c, double sigma_s, Index fb, Index fe,
+                          float* out) {
+  filter_normals_kernel(rings, centroid, area, in, sigma_c, sigma_s, fb, fe, out);
 }
 
 void fit_vertices_range(const MeshView& m, const float* normal, const std::uint8_t* keep,

@@ -104,3 +104,12 @@ add_test(NAME install_consumer
                  -DGENERATOR=${CMAKE_GENERATOR}
                  -P ${CMAKE_CURRENT_SOURCE_DIR}/install/run_consumer.cmake)
 set_tests_properties(install_consumer PROPERTIES LABELS "install" TIMEOUT 600)
+
+# The kernels' per-CPU clones are really dispatched (x86-64 GCC/Clang builds with clones).
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64" AND CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang"
+   AND NOT CMAKE_CXX_FLAGS MATCHES "PSM_NO_CLONES" AND CMAKE_NM)
+  add_test(NAME vector_clones_dispatched
+           COMMAND ${CMAKE_COMMAND} -DNM=${CMAKE_NM} -DLIB=$<TARGET_FILE:psm_engine>
+                   -P ${CMAKE_CURRENT_SOURCE_DIR}/clones/check_clones.cmake)
+  set_tests_properties(vector_clones_dispatched PROPERTIES LABELS "engine")
+endif()

@@ -133,9 +133,11 @@ struct StarBlock {
 
 }  // namespace
 
+namespace {
+// Cloned without a declaration of its own (see PSM_VECTOR_CLONES); frames_range calls it.
 PSM_VECTOR_CLONES
-void frames_range(const MeshView& topo, const Coords& p, float s, Index begin, Index end,
-                  FramesOut out) {
+void frames_range_kernel(const MeshView& topo, const Coords& p, float s, Index begin, Index end,
+                         FramesOut out) {
   const Index* vfo = topo.vf_offsets.data();
   CornerBlock B;
   StarBlock F;
@@ -216,6 +218,12 @@ void frames_range(const MeshView& topo, const Coords& p, float s, Index begin, I
     }
     i = i1;
   }
+}
+}  // namespace
+
+void frames_range(const MeshView& topo, const Coords& p, float s, Index begin, Index end,
+                  FramesOut out) {
+  frames_range_kernel(topo, p, s, begin, end, out);
 }
 
 namespace {
@@ -341,9 +349,11 @@ struct Block {
 
 }  // namespace
 
+namespace {
+// Cloned without a declaration of its own (see PSM_VECTOR_CLONES); faces_range calls it.
 PSM_VECTOR_CLONES
-void faces_range(const MeshView& topo, Frames fr, float s, Index begin, Index end,
-                 FaceRecord* faces) {
+void faces_range_kernel(const MeshView& topo, Frames fr, float s, Index begin, Index end,
+                        FaceRecord* faces) {
   const Index* tri = topo.triangles.data();
   Block B;
   const bool wide = wide_shuffles();
@@ -388,14 +398,22 @@ void faces_range(const MeshView& topo, Frames fr, float s, Index begin, Index en
     }
   }
 }
+}  // namespace
+
+void faces_range(const MeshView& topo, Frames fr, float s, Index begin, Index end,
+                 FaceRecord* faces) {
+  faces_range_kernel(topo, fr, s, begin, end, faces);
+}
 
 // In blocks, as the smoother's metric pass: a scalar gather of the corner sums and frames, the
 // diagonalisation by block_curvature in a loop the compiler vectorises, then the flags and the
 // stores. The same arithmetic as vertex_curvature, bit for bit (the plain per-vertex loop over it
 // was the largest part of compute_curvature: 31% at 1M vertices).
+namespace {
+// Cloned without a declaration of its own (see PSM_VECTOR_CLONES); curvature_range calls it.
 PSM_VECTOR_CLONES
-void curvature_range(const MeshView& topo, Frames fr, const FaceRecord* faces, float s,
-                     Index begin, Index end, const CurvatureOut& out) {
+void curvature_range_kernel(const MeshView& topo, Frames fr, const FaceRecord* faces, float s,
+                            Index begin, Index end, const CurvatureOut& out) {
   const Index* vfo = topo.vf_offsets.data();
   const double inv_s2 = 1.0 / (double(s) * s);
   CurvatureBlock B;
@@ -450,6 +468,12 @@ void curvature_range(const MeshView& topo, Frames fr, const FaceRecord* faces, f
     for (int r = 0; r < 12; ++r) std::memcpy(dst[r] + i0, src[r], sizeof(float) * nb);
     std::memcpy(out.flags + i0, flags, nb);
   }
+}
+}  // namespace
+
+void curvature_range(const MeshView& topo, Frames fr, const FaceRecord* faces, float s, Index begin,
+                     Index end, const CurvatureOut& out) {
+  curvature_range_kernel(topo, fr, faces, s, begin, end, out);
 }
 
 }  // namespace psm::detail

@@ -63,10 +63,12 @@ namespace {
 
 }  // namespace
 
+namespace {
+// Cloned without a declaration of its own (see PSM_VECTOR_CLONES); metric_range calls it.
 PSM_VECTOR_CLONES
-Index metric_range(const MeshView& topo, const StepConsts& c, const std::uint8_t* pinned,
-                   Frames fr, const FaceRecord* faces, Index begin, Index end,
-                   VertexMetric* metric, Real* alpha) {
+Index metric_range_kernel(const MeshView& topo, const StepConsts& c, const std::uint8_t* pinned,
+                          Frames fr, const FaceRecord* faces, Index begin, Index end,
+                          VertexMetric* metric, Real* alpha) {
   const Index* vvo = topo.vv_offsets.data();
   const Index* vfo = topo.vf_offsets.data();
   const std::uint8_t* vflags = topo.vertex_flags.data();
@@ -133,6 +135,13 @@ Index metric_range(const MeshView& topo, const StepConsts& c, const std::uint8_t
     }
   }
   return unusable;
+}
+}  // namespace
+
+Index metric_range(const MeshView& topo, const StepConsts& c, const std::uint8_t* pinned, Frames fr,
+                   const FaceRecord* faces, Index begin, Index end, VertexMetric* metric,
+                   Real* alpha) {
+  return metric_range_kernel(topo, c, pinned, fr, faces, begin, end, metric, alpha);
 }
 
 // Four vertices at a time: three loads, a 4 x 4 transpose of (x, y, z, 1) by six shuffles, four
@@ -490,10 +499,12 @@ template <bool PaperKernel, bool Store, int kLanes>
 
 }  // namespace
 
+namespace {
+// Cloned without a declaration of its own (see PSM_VECTOR_CLONES); update_range calls it.
 PSM_VECTOR_CLONES
-void update_range(const MeshView& topo, const StepConsts& c, const VertexMetric* metric,
-                  const Real* alpha, const Point4* p, Index begin, Index end, Real* ox, Real* oy,
-                  Real* oz) {
+void update_range_kernel(const MeshView& topo, const StepConsts& c, const VertexMetric* metric,
+                         const Real* alpha, const Point4* p, Index begin, Index end, Real* ox,
+                         Real* oy, Real* oz) {
   WeightSink none;
   const bool wide = wide_shuffles();  // AVX-512F: 16 lanes (see LaneVectors)
   if (c.paper_kernel && wide)
@@ -505,17 +516,35 @@ void update_range(const MeshView& topo, const StepConsts& c, const VertexMetric*
   else
     update_impl<false, false, 8>(topo, c, metric, alpha, p, begin, end, ox, oy, oz, none);
 }
+}  // namespace
 
+void update_range(const MeshView& topo, const StepConsts& c, const VertexMetric* metric,
+                  const Real* alpha, const Point4* p, Index begin, Index end, Real* ox, Real* oy,
+                  Real* oz) {
+  update_range_kernel(topo, c, metric, alpha, p, begin, end, ox, oy, oz);
+}
+
+namespace {
+// Cloned without a declaration of its own (see PSM_VECTOR_CLONES); robust_update_range calls it.
 PSM_VECTOR_CLONES
-Index robust_update_range(const MeshView& topo, const StepConsts& c, const VertexMetric* metric,
-                          Real* alpha_to_w, float* w_self, const Point4* p, Index begin,
-                          Index end, Real* ox, Real* oy, Real* oz, Point4* po) {
+Index robust_update_range_kernel(const MeshView& topo, const StepConsts& c,
+                                 const VertexMetric* metric, Real* alpha_to_w, float* w_self,
+                                 const Point4* p, Index begin, Index end, Real* ox, Real* oy,
+                                 Real* oz, Point4* po) {
   WeightSink sink{alpha_to_w, w_self, po, 0};
   if (wide_shuffles())
     update_impl<false, true, 16>(topo, c, metric, alpha_to_w, p, begin, end, ox, oy, oz, sink);
   else
     update_impl<false, true, 8>(topo, c, metric, alpha_to_w, p, begin, end, ox, oy, oz, sink);
   return sink.bad;
+}
+}  // namespace
+
+Index robust_update_range(const MeshView& topo, const StepConsts& c, const VertexMetric* metric,
+                          Real* alpha_to_w, float* w_self, const Point4* p, Index begin, Index end,
+                          Real* ox, Real* oy, Real* oz, Point4* po) {
+  return robust_update_range_kernel(topo, c, metric, alpha_to_w, w_self, p, begin, end, ox, oy, oz,
+                                    po);
 }
 
 }  // namespace psm::detail

@@ -18,10 +18,13 @@ namespace psm::detail {
 // diagonalisation by block_curvature in a loop the compiler vectorises, then the keep rules. The
 // same arithmetic as vertex_curvature, bit for bit (a plain per-vertex loop over it cost 19% of a
 // whole default smooth at 1M vertices).
+namespace {
+// Cloned without a declaration of its own (see PSM_VECTOR_CLONES); robust_curvature_range calls it.
 PSM_VECTOR_CLONES
-Index robust_curvature_range(const MeshView& topo, bool free_boundary,
-                             const std::uint8_t* pinned, Frames fr, const FaceRecord* faces,
-                             Index begin, Index end, RobustVertex* rec, Real* alpha, float* kabs) {
+Index robust_curvature_range_kernel(const MeshView& topo, bool free_boundary,
+                                    const std::uint8_t* pinned, Frames fr, const FaceRecord* faces,
+                                    Index begin, Index end, RobustVertex* rec, Real* alpha,
+                                    float* kabs) {
   const Index* vvo = topo.vv_offsets.data();
   const Index* vfo = topo.vf_offsets.data();
   const std::uint8_t* vflags = topo.vertex_flags.data();
@@ -79,6 +82,14 @@ Index robust_curvature_range(const MeshView& topo, bool free_boundary,
     }
   }
   return unusable;
+}
+}  // namespace
+
+Index robust_curvature_range(const MeshView& topo, bool free_boundary, const std::uint8_t* pinned,
+                             Frames fr, const FaceRecord* faces, Index begin, Index end,
+                             RobustVertex* rec, Real* alpha, float* kabs) {
+  return robust_curvature_range_kernel(topo, free_boundary, pinned, fr, faces, begin, end, rec,
+                                       alpha, kabs);
 }
 
 Index robust_weights_range(const MeshView& topo, const RobustConsts& c, const RobustVertex* rec,
