@@ -107,7 +107,8 @@ set_tests_properties(install_consumer PROPERTIES LABELS "install" TIMEOUT 600)
 
 # The kernels' per-CPU clones are really dispatched (x86-64 GCC/Clang builds with clones).
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64" AND CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang"
-   AND NOT CMAKE_CXX_FLAGS MATCHES "PSM_NO_CLONES" AND CMAKE_NM)
+   AND NOT CMAKE_CXX_FLAGS MATCHES "PSM_NO_CLONES" AND NOT PSM_SANITIZE MATCHES "thread"
+   AND CMAKE_NM)  # (no clones under TSan: engine/detail/branchless.hpp)
   add_test(NAME vector_clones_dispatched
            COMMAND ${CMAKE_COMMAND} -DNM=${CMAKE_NM} -DLIB=$<TARGET_FILE:psm_engine>
                    -P ${CMAKE_CURRENT_SOURCE_DIR}/clones/check_clones.cmake)

@@ -29,6 +29,16 @@
 // instruction on a CPU without AVX-512 (seen on an AVX2 machine in CI's sanitizer builds, which
 // use Clang); GCC, given the attribute on a header declaration, emits a resolver in every
 // including file that cannot link. tests/clones/check_clones.cmake checks the dispatchers.
+// No clones under ThreadSanitizer: the dynamic loader calls the resolvers while it relocates,
+// before the TSan runtime is initialised, and Clang instruments them (__tsan_func_entry:
+// a segmentation fault at start-up). Every clone computes the same bits anyway.
+#if defined(__SANITIZE_THREAD__)
+#define PSM_NO_CLONES 1
+#elif defined(__has_feature)
+#if __has_feature(thread_sanitizer)
+#define PSM_NO_CLONES 1
+#endif
+#endif
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__)) && !defined(PSM_NO_CLONES)
 #define PSM_VECTOR_CLONES __attribute__((target_clones("arch=x86-64-v4", "avx2", "default")))
 #else
