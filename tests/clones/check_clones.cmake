@@ -7,9 +7,14 @@ execute_process(COMMAND ${NM} ${LIB} OUTPUT_VARIABLE syms RESULT_VARIABLE rc)
 if(rc)
   message(FATAL_ERROR "nm failed on ${LIB}")
 endif()
-foreach(k frames_range faces_range curvature_range metric_range update_range robust_update_range
-          robust_curvature_range filter_normals_kernel)
-  string(REGEX MATCH "[^\n]*${k}[^\n]*resolver" hit "${syms}")
+foreach(k frames_range_kernel faces_range_kernel curvature_range_kernel metric_range_kernel
+          update_range_kernel robust_update_range_kernel robust_curvature_range_kernel
+          filter_normals_kernel)
+  # Mangled in the anonymous namespace: _GLOBAL__N_1, the length, the name
+  # ("_GLOBAL__N_119update_range_kernel"), so that one kernel's name inside another's
+  # ("robust_update_range_kernel") does not count for it.
+  string(LENGTH "${k}" n)
+  string(REGEX MATCH "[^\n]*_GLOBAL__N_1${n}${k}[^\n]*resolver" hit "${syms}")
   if(NOT hit)
     message(FATAL_ERROR "${k}: no dispatcher (resolver) in ${LIB}: the kernel was compiled for "
                         "one target only")
