@@ -94,6 +94,7 @@ struct PassFixture {
   psm::Buffer<psm::detail::Point4> packed;
   std::vector<Real> ox, oy, oz;
   tbb::affinity_partitioner ap[4];
+  bool stream;  // non-temporal record stores, as psm_step decides them
 
   explicit PassFixture(const psm::Mesh& mesh)
       : m(mesh), v(psm::view(mesh)), fb(mesh.num_vertices()),
@@ -101,6 +102,9 @@ struct PassFixture {
         packed(mesh.num_vertices()), ox(mesh.num_vertices()), oy(ox.size()), oz(ox.size()) {
     c = psm::detail::step_consts(
         psm::resolve_step_params(psm::SmoothParams{}, psm::mean_edge_length(v)));
+    stream = psm::detail::stream_records(
+        std::size_t(m.num_vertices()) * sizeof(psm::detail::VertexFrame) +
+        std::size_t(m.num_faces()) * sizeof(psm::detail::FaceRecord));
   }
   psm::detail::Coords p() const { return {m.x.data(), m.y.data(), m.z.data()}; }
   psm::detail::FramesOut fo() { return fb.data(); }
@@ -113,16 +117,16 @@ struct PassFixture {
   void frames() {
     const psm::detail::FramesOut o = fo();
     each(m.num_vertices(), ap[0], [&](Index b, Index e) {
-      psm::detail::frames_range(v, p(), c.s, b, e, o);
+      psm::detail::frames_range(v, p(), c.s, b, e, o, stream);
       // As psm_step: the frames pass also packs the positions for the update (so this row
       // includes pack_range since fa62540).
-      psm::detail::pack_range(p(), b, e, packed.data());
+      psm::detail::pack_range(p(), b, e, packed.data(), stream);
     });
   }
   void face_pass() {
     const psm::detail::Frames f = fr();
     each(m.num_faces(), ap[1], [&](Index b, Index e) {
-      psm::detail::faces_range(v, f, c.s, b, e, faces.data());
+      psm::detail::faces_range(v, f, c.s, b, e, faces.data(), stream);
     });
   }
   void metric_pass() {

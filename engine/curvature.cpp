@@ -69,11 +69,15 @@ void run(const MeshView& topo, Span<const Real> x, Span<const Real> y, Span<cons
   if (w.frames.size() != nv) w.frames = Buffer<detail::VertexFrame>(nv);
   if (w.faces.size() != nf) w.faces = Buffer<detail::FaceRecord>(nf);
   Buffer<detail::FaceRecord>& faces = w.faces;
+  const bool stream = detail::stream_records(std::size_t(nv) * sizeof(detail::VertexFrame) +
+                                             std::size_t(nf) * sizeof(detail::FaceRecord));
   detail::FramesOut fo = w.frames.data();
   const detail::Frames fr = w.frames.data();
-  for_range(parallel, nv, [&](Index b, Index e) { detail::frames_range(topo, p, s, b, e, fo); });
-  for_range(parallel, nf,
-            [&](Index b, Index e) { detail::faces_range(topo, fr, s, b, e, faces.data()); });
+  for_range(parallel, nv,
+            [&](Index b, Index e) { detail::frames_range(topo, p, s, b, e, fo, stream); });
+  for_range(parallel, nf, [&](Index b, Index e) {
+    detail::faces_range(topo, fr, s, b, e, faces.data(), stream);
+  });
   const detail::CurvatureOut o{out.nx.data(),  out.ny.data(),  out.nz.data(),  out.k1.data(),
                                out.k2.data(),  out.e1x.data(), out.e1y.data(), out.e1z.data(),
                                out.e2x.data(), out.e2y.data(), out.e2z.data(), out.point_area.data(),

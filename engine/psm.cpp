@@ -128,13 +128,16 @@ void prepare_faces(const MeshView& topo, const detail::StepConsts& c, const deta
   detail::FramesOut fo = w.frames.data();
   const detail::Frames fr = w.frames.data();
   detail::Point4* packed = w.packed.data();
+  // A mesh whose records outgrow the caches: they are written by non-temporal stores.
+  const bool stream = detail::stream_records(std::size_t(nv) * sizeof(detail::VertexFrame) +
+                                             std::size_t(nf) * sizeof(detail::FaceRecord));
   for_range(parallel, nv, w.ap_frames, [&](Index b, Index e) {
-    detail::frames_range(topo, p, c.s, b, e, fo);
-    detail::pack_range(pu, b, e, packed);
+    detail::frames_range(topo, p, c.s, b, e, fo, stream);
+    detail::pack_range(pu, b, e, packed, stream);
   });
   detail::FaceRecord* faces = w.faces.data();
   for_range(parallel, nf, w.ap_faces,
-            [&](Index b, Index e) { detail::faces_range(topo, fr, c.s, b, e, faces); });
+            [&](Index b, Index e) { detail::faces_range(topo, fr, c.s, b, e, faces, stream); });
 }
 
 // Passes 1-3 (everything the update needs) at positions p.

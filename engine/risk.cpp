@@ -96,7 +96,7 @@ double RiskTracker::advance(StepWorkspace& ws, double back_step, Span<const Real
   const detail::Coords o{ox, ox + n, ox + 2 * std::size_t(n)};
   tbb::parallel_for(tbb::blocked_range<Index>(0, n, kChunk),
                     [&](const tbb::blocked_range<Index>& r) {
-                      detail::pack_range(o, r.begin(), r.end(), pk);
+                      detail::pack_range(o, r.begin(), r.end(), pk, false);
                     });
   // Without a back step the forward map's result is the new probe; with one it is only read
   // packed, and previous_ is scratch until the back step writes it.

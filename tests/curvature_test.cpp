@@ -298,8 +298,29 @@ TEST(Curvature, BlockedVertexPassIsThePerVertexKernel) {
     std::vector<psm::detail::VertexFrame> fr(nv);
     std::vector<psm::detail::FaceRecord> faces(m.num_faces());
     const psm::detail::Coords p{m.x.data(), m.y.data(), m.z.data()};
-    psm::detail::frames_range(v, p, sc, 0, nv, fr.data());
-    psm::detail::faces_range(v, fr.data(), sc, 0, m.num_faces(), faces.data());
+    psm::detail::frames_range(v, p, sc, 0, nv, fr.data(), false);
+    {  // non-temporal stores write the same frames, in any split of the range
+      std::vector<psm::detail::VertexFrame> streamed(nv);
+      std::memset(streamed.data(), 0xff, nv * sizeof(psm::detail::VertexFrame));
+      for (const Index cut : {Index(1), Index(3), nv / 2 + 1, nv})
+        if (cut <= nv) {
+          psm::detail::frames_range(v, p, sc, 0, cut, streamed.data(), true);
+          psm::detail::frames_range(v, p, sc, cut, nv, streamed.data(), true);
+          ASSERT_EQ(std::memcmp(streamed.data(), fr.data(), nv * sizeof(fr[0])), 0) << cut;
+        }
+    }
+    psm::detail::faces_range(v, fr.data(), sc, 0, m.num_faces(), faces.data(), false);
+    {  // non-temporal stores write the same records, in any split of the range
+      const Index nf = m.num_faces();
+      std::vector<psm::detail::FaceRecord> streamed(nf);
+      std::memset(streamed.data(), 0xff, nf * sizeof(psm::detail::FaceRecord));
+      for (const Index cut : {Index(1), Index(3), nf / 2 + 1, nf})
+        if (cut <= nf) {
+          psm::detail::faces_range(v, fr.data(), sc, 0, cut, streamed.data(), true);
+          psm::detail::faces_range(v, fr.data(), sc, cut, nf, streamed.data(), true);
+          ASSERT_EQ(std::memcmp(streamed.data(), faces.data(), nf * sizeof(faces[0])), 0) << cut;
+        }
+    }
     if (run == 1) {
       faces[7].corner[1][1] = std::numeric_limits<float>::infinity();
       faces[300].corner[2][3] = std::numeric_limits<float>::quiet_NaN();

@@ -300,21 +300,22 @@ TEST(PsmKernels, PackRangeIsTheInputPaddedWithOne) {
   for (std::size_t i = 0; i < n; ++i)
     p.x[i] = Real(i) + 0.25f, p.y[i] = -Real(i) * 3, p.z[i] = Real(100 + i);
   const psm::detail::Coords c{p.x.data(), p.y.data(), p.z.data()};
-  for (Index b = 0; b < 4; ++b)
-    for (Index e = b; e <= Index(n); e += 3) {
-      std::vector<psm::detail::Point4> out(n, psm::detail::Point4{-7, -7, -7, -7});
-      psm::detail::pack_range(c, b, e, out.data());
-      for (Index i = 0; i < Index(n); ++i) {
-        const psm::detail::Point4& q = out[i];
-        if (i >= b && i < e) {
-          EXPECT_TRUE(q.x == p.x[i] && q.y == p.y[i] && q.z == p.z[i] && q.w == 1.0f)
-              << "range [" << b << ", " << e << ") vertex " << i;
-        } else {
-          EXPECT_TRUE(q.x == -7 && q.y == -7 && q.z == -7 && q.w == -7)
-              << "range [" << b << ", " << e << ") wrote vertex " << i;
+  for (const bool stream : {false, true})  // ordinary and non-temporal stores
+    for (Index b = 0; b < 4; ++b)
+      for (Index e = b; e <= Index(n); e += 3) {
+        std::vector<psm::detail::Point4> out(n, psm::detail::Point4{-7, -7, -7, -7});
+        psm::detail::pack_range(c, b, e, out.data(), stream);
+        for (Index i = 0; i < Index(n); ++i) {
+          const psm::detail::Point4& q = out[i];
+          if (i >= b && i < e) {
+            EXPECT_TRUE(q.x == p.x[i] && q.y == p.y[i] && q.z == p.z[i] && q.w == 1.0f)
+                << "range [" << b << ", " << e << ") vertex " << i;
+          } else {
+            EXPECT_TRUE(q.x == -7 && q.y == -7 && q.z == -7 && q.w == -7)
+                << "range [" << b << ", " << e << ") wrote vertex " << i;
+          }
         }
       }
-    }
 }
 
 // The update kernel keeps a vertex whose result is not finite (an offset that overflows to inf
@@ -330,7 +331,7 @@ TEST(PsmKernels, UpdateKeepsAVertexWhoseResultIsNotFinite) {
   for (Index i = 0; i < nv; ++i) p.x[i] = m.x[i], p.y[i] = m.y[i], p.z[i] = m.z[i];
   p.x[0] = 3e38f, p.x[far] = -3e38f;  // their difference overflows
   std::vector<psm::detail::Point4> packed(nv);
-  psm::detail::pack_range({p.x.data(), p.y.data(), p.z.data()}, 0, nv, packed.data());
+  psm::detail::pack_range({p.x.data(), p.y.data(), p.z.data()}, 0, nv, packed.data(), false);
   psm::detail::VertexMetric vm{};
   vm.m[0] = vm.m[3] = vm.m[5] = 1, vm.alpha = 1, vm.keep = 0;
   const std::vector<psm::detail::VertexMetric> metric(nv, vm);
@@ -474,7 +475,7 @@ TEST(PsmKernels, UpdateIsItsScalarForm) {
   const Index far = m.vv[m.vv_offsets[9]];
   p.y[9] = 3e38f, p.y[far] = -3e38f;  // their offsets overflow in y
   std::vector<psm::detail::Point4> packed(nv);
-  psm::detail::pack_range({p.x.data(), p.y.data(), p.z.data()}, 0, nv, packed.data());
+  psm::detail::pack_range({p.x.data(), p.y.data(), p.z.data()}, 0, nv, packed.data(), false);
   std::vector<psm::detail::VertexMetric> metric(nv);
   for (Index i = 0; i < nv; ++i) {
     psm::detail::VertexMetric& vm = metric[i];
@@ -575,7 +576,7 @@ TEST(PsmKernels, BackStepIsItsScalarForm) {
   std::vector<Real> w(m.vv.size());
   for (std::size_t k = 0; k < w.size(); ++k) w[k] = 0.05f + 0.1f * float(k % 7) / 7;
   std::vector<psm::detail::Point4> packed(nv), po(nv);
-  psm::detail::pack_range({p.x.data(), p.y.data(), p.z.data()}, 0, nv, packed.data());
+  psm::detail::pack_range({p.x.data(), p.y.data(), p.z.data()}, 0, nv, packed.data(), false);
   const float mu = -0.53f;
   Pos o(nv);
   psm::detail::back_step_range(v, mu, w.data(), packed.data(), 0, nv, o.x.data(), o.y.data(),

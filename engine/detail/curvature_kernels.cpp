@@ -16,6 +16,7 @@
 #include "engine/detail/curvature_kernels.hpp"
 
 #include "engine/detail/branchless.hpp"
+#include "engine/detail/stream.hpp"
 #include "engine/detail/transpose.hpp"
 
 #include <algorithm>
@@ -137,7 +138,7 @@ namespace {
 // Cloned without a declaration of its own (see PSM_VECTOR_CLONES); frames_range calls it.
 PSM_VECTOR_CLONES
 void frames_range_kernel(const MeshView& topo, const Coords& p, float s, Index begin, Index end,
-                         FramesOut out) {
+                         FramesOut out, bool stream) {
   const Index* vfo = topo.vf_offsets.data();
   CornerBlock B;
   StarBlock F;
@@ -201,8 +202,10 @@ void frames_range_kernel(const MeshView& topo, const Coords& p, float s, Index b
         tangent_axis(B, vfo[i + j] - q0, vfo[i + j + 1] - q0, s, n, u);
         for (int d = 0; d < 3; ++d) F.u[d][j] = u[d];
       }
+    // The records by transposes (rows p, n, u, then zeros): 16 at a time where the CPU has
+    // AVX-512F, else 4 at a time; the last ones one by one.
     int j0 = 0;
-    if (wide)  // the records of 16 vertices at a time by a transpose (rows p, n, u, then zeros)
+    if (wide)
       for (; j0 + 16 <= nb; j0 += 16) {
         V16 r[16];
         const float* rows[9] = {p.x + i + j0, p.y + i + j0, p.z + i + j0, F.n[0] + j0, F.n[1] + j0,
@@ -210,20 +213,36 @@ void frames_range_kernel(const MeshView& topo, const Coords& p, float s, Index b
         for (int q = 0; q < 9; ++q) std::memcpy(&r[q], rows[q], sizeof(V16));
         for (int q = 9; q < 16; ++q) r[q] = V16{};
         transpose16(r);
-        for (int j = 0; j < 16; ++j) std::memcpy(&out[i + j0 + j], &r[j], sizeof(V16));
+        for (int j = 0; j < 16; ++j) {
+          const float* v = reinterpret_cast<const float*>(&r[j]);
+          store_record(record_floats(out + i + j0 + j), load_quad(v), load_quad(v + 4),
+                       load_quad(v + 8), load_quad(v + 12), stream);
+        }
       }
+    for (; j0 + 4 <= nb; j0 += 4) {
+      const float* rows[9] = {p.x + i + j0, p.y + i + j0, p.z + i + j0, F.n[0] + j0, F.n[1] + j0,
+                              F.n[2] + j0,  F.u[0] + j0,  F.u[1] + j0,  F.u[2] + j0};
+      Quad q[12];
+      for (int r = 0; r < 9; ++r) q[r] = load_quad(rows[r]);
+      q[9] = q[10] = q[11] = zero_quad();
+      for (int r = 0; r < 12; r += 4) transpose4(q[r], q[r + 1], q[r + 2], q[r + 3]);
+      for (int j = 0; j < 4; ++j)
+        store_record(record_floats(out + i + j0 + j), q[j], q[4 + j], q[8 + j], zero_quad(),
+                     stream);
+    }
     for (int j = j0; j < nb; ++j) {
       for (int d = 0; d < 3; ++d) n[d] = F.n[d][j], u[d] = F.u[d][j];
       store(i + j, n, u);
     }
     i = i1;
   }
+  stream_fence(stream);
 }
 }  // namespace
 
 void frames_range(const MeshView& topo, const Coords& p, float s, Index begin, Index end,
-                  FramesOut out) {
-  frames_range_kernel(topo, p, s, begin, end, out);
+                  FramesOut out, bool stream) {
+  frames_range_kernel(topo, p, s, begin, end, out, stream);
 }
 
 namespace {
@@ -353,7 +372,7 @@ namespace {
 // Cloned without a declaration of its own (see PSM_VECTOR_CLONES); faces_range calls it.
 PSM_VECTOR_CLONES
 void faces_range_kernel(const MeshView& topo, Frames fr, float s, Index begin, Index end,
-                        FaceRecord* faces) {
+                        FaceRecord* faces, bool stream) {
   const Index* tri = topo.triangles.data();
   Block B;
   const bool wide = wide_shuffles();
@@ -380,29 +399,44 @@ void faces_range_kernel(const MeshView& topo, Frames fr, float s, Index begin, I
         for (int q = 0; q < 9; ++q) B.in[9 * k + q][j] = r[q];
       }
     for (int j = 0; j < n; ++j) face_math(B, j, s);  // vectorised
+    // The records, by transposes: 16 at a time where the CPU has AVX-512F, else 4 at a time
+    // (rows 0..12 of the output are the record's 13 floats, then zeros).
     int s0 = 0;
     if (wide)
-      for (; s0 + 16 <= n; s0 += 16) {  // rows 0..12 of the output are the record's 13 floats
+      for (; s0 + 16 <= n; s0 += 16) {
         V16 r[16];
         for (int q = 0; q < 13; ++q) std::memcpy(&r[q], &B.out[q][s0], sizeof(V16));
         for (int q = 13; q < 16; ++q) r[q] = V16{};
         transpose16(r);
-        for (int j = 0; j < 16; ++j) std::memcpy(&faces[f0 + s0 + j], &r[j], sizeof(V16));
+        for (int j = 0; j < 16; ++j) {
+          const float* v = reinterpret_cast<const float*>(&r[j]);
+          store_record(record_floats(faces + f0 + s0 + j), load_quad(v), load_quad(v + 4),
+                       load_quad(v + 8), load_quad(v + 12), stream);
+        }
       }
-    for (int j = s0; j < n; ++j) {  // scatter into this range's own records
-      FaceRecord& r = faces[f0 + j];
-      r.area = B.out[0][j];
-      for (int k = 0; k < 3; ++k)
-        for (int q = 0; q < 4; ++q) r.corner[k][q] = B.out[1 + 4 * k + q][j];
-      r.pad[0] = r.pad[1] = r.pad[2] = 0;
+    for (; s0 + 4 <= n; s0 += 4) {
+      Quad q[16];
+      for (int r = 0; r < 13; ++r) q[r] = load_quad(&B.out[r][s0]);
+      q[13] = q[14] = q[15] = zero_quad();
+      for (int r = 0; r < 16; r += 4) transpose4(q[r], q[r + 1], q[r + 2], q[r + 3]);
+      for (int j = 0; j < 4; ++j)  // record j: columns j of the four transposed quartets
+        store_record(record_floats(faces + f0 + s0 + j), q[j], q[4 + j], q[8 + j], q[12 + j],
+                     stream);
+    }
+    for (int j = s0; j < n; ++j) {  // the last records of the range, one by one
+      alignas(16) float v[16] = {};
+      for (int r = 0; r < 13; ++r) v[r] = B.out[r][j];
+      store_record(record_floats(faces + f0 + j), load_quad(v), load_quad(v + 4), load_quad(v + 8),
+                   load_quad(v + 12), stream);
     }
   }
+  stream_fence(stream);
 }
 }  // namespace
 
 void faces_range(const MeshView& topo, Frames fr, float s, Index begin, Index end,
-                 FaceRecord* faces) {
-  faces_range_kernel(topo, fr, s, begin, end, faces);
+                 FaceRecord* faces, bool stream) {
+  faces_range_kernel(topo, fr, s, begin, end, faces, stream);
 }
 
 // In blocks, as the smoother's metric pass: a scalar gather of the corner sums and frames, the

@@ -25,6 +25,7 @@
 
 #include "engine/curvature.hpp"
 #include "engine/detail/branchless.hpp"
+#include "engine/detail/stream.hpp"
 #include "engine/mesh.hpp"
 #include "engine/types.hpp"
 
@@ -69,18 +70,24 @@ struct FaceRecord {
   float pad[3];
 };
 static_assert(sizeof(FaceRecord) == 64, "FaceRecord must fill exactly one cache line");
+/// A record as its 16 floats, for the stores of whole records.
+inline float* record_floats(FaceRecord* r) { return reinterpret_cast<float*>(r); }
+inline float* record_floats(VertexFrame* r) { return reinterpret_cast<float*>(r); }
 
 /// SPEC 2.1 and 2.3 for vertices [begin, end): the Max (1999) normal gathered over the incident
 /// corners in sorted vf order (the corner weight n / (|a|^2 |c|^2) only needs the corner's own two
 /// edges, so each vertex forms it from the positions: no face storage, no scatter), then
 /// u = normalise(g x N) with g the first edge from the vertex, in sorted order, that is not
 /// parallel to N. n = u = 0 where the normal sum vanishes or is not finite.
+/// `stream`: non-temporal stores, as faces_range.
 void frames_range(const MeshView& topo, const Coords& p, float s, Index begin, Index end,
-                  FramesOut out);
+                  FramesOut out, bool stream);
 
 /// Face pass over faces [begin, end) into faces[begin, end). Needs the frames of all corners.
+/// `stream`: write the records with non-temporal stores (stream.hpp), for an array beyond the
+/// caches; the records are the same either way.
 void faces_range(const MeshView& topo, Frames fr, float s, Index begin, Index end,
-                 FaceRecord* faces);
+                 FaceRecord* faces, bool stream);
 
 /// Vertex pass result for one vertex, scaled units (kept in registers).
 struct VertexCurvature {

@@ -146,7 +146,7 @@ Index metric_range(const MeshView& topo, const StepConsts& c, const std::uint8_t
 
 // Four vertices at a time: three loads, a 4 x 4 transpose of (x, y, z, 1) by six shuffles, four
 // stores (the plain loop compiled to scalar inserts and stores).
-void pack_range(const Coords& p, Index begin, Index end, Point4* out) {
+void pack_range(const Coords& p, Index begin, Index end, Point4* out, bool stream) {
   Index i = begin;
   const F4 one = {1, 1, 1, 1};
   for (; i + 4 <= end; i += 4) {
@@ -162,9 +162,10 @@ void pack_range(const Coords& p, Index begin, Index end, Point4* out) {
                      __builtin_shufflevector(xy0, z10, 2, 3, 6, 7),
                      __builtin_shufflevector(xy1, z11, 0, 1, 4, 5),
                      __builtin_shufflevector(xy1, z11, 2, 3, 6, 7)};
-    std::memcpy(out + i, r, sizeof r);
+    for (int k = 0; k < 4; ++k) store_quad(&out[i + k].x, Quad(r[k]), stream);
   }
   for (; i < end; ++i) out[i] = Point4{p.x[i], p.y[i], p.z[i], 1.0f};
+  stream_fence(stream);
 }
 
 namespace {

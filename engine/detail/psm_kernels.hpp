@@ -91,7 +91,7 @@ using F4 = float __attribute__((vector_size(16)));
 }
 
 /// Positions [begin, end) of p into out[begin, end), w = 1.
-void pack_range(const Coords& p, Index begin, Index end, Point4* out);
+void pack_range(const Coords& p, Index begin, Index end, Point4* out, bool stream);
 
 /// Update pass over vertices [begin, end) (eqs. 13, 14): o = v_i + sum_j w_ij (v_j - v_i) with the
 /// normalised weights of the closed ring (self weight alpha_i, Q_ii = 0). Reads p (iteration k,
