@@ -393,6 +393,21 @@ void faces_range_kernel(const MeshView& topo, Frames fr, float s, Index begin, I
           transpose16(r);
           for (int q = 0; q < 9; ++q) std::memcpy(&B.in[9 * k + q][j0], &r[q], sizeof(V16));
         }
+    for (; j0 + 4 <= n; j0 += 4)  // 4 faces at a time: each corner's p, n, u by transposes
+      for (int k = 0; k < 3; ++k) {
+        const float* r[4];
+        for (int j = 0; j < 4; ++j) r[j] = fr[tri[3 * (std::size_t(f0) + j0 + j) + k]].p;
+        for (int h = 0; h < 2; ++h) {  // floats 0..3, then 4..7 of the records
+          Quad a = load_quad(r[0] + 4 * h), b = load_quad(r[1] + 4 * h),
+               c = load_quad(r[2] + 4 * h), d = load_quad(r[3] + 4 * h);
+          transpose4(a, b, c, d);
+          store_quad(&B.in[9 * k + 4 * h][j0], a, false);
+          store_quad(&B.in[9 * k + 4 * h + 1][j0], b, false);
+          store_quad(&B.in[9 * k + 4 * h + 2][j0], c, false);
+          store_quad(&B.in[9 * k + 4 * h + 3][j0], d, false);
+        }
+        for (int j = 0; j < 4; ++j) B.in[9 * k + 8][j0 + j] = r[j][8];
+      }
     for (int j = j0; j < n; ++j)  // gather (scalar loads through the index)
       for (int k = 0; k < 3; ++k) {
         const float* r = fr[tri[3 * (std::size_t(f0) + j) + k]].p;  // p, n, u: 9 floats
