@@ -93,7 +93,7 @@ struct PassFixture {
   psm::Buffer<Real> alpha;
   psm::Buffer<psm::detail::Point4> packed;
   std::vector<Real> ox, oy, oz;
-  tbb::affinity_partitioner ap[4];
+  tbb::affinity_partitioner ap[5];
   bool stream;  // non-temporal record stores, as psm_step decides them
 
   explicit PassFixture(const psm::Mesh& mesh)
@@ -116,11 +116,12 @@ struct PassFixture {
   }
   void frames() {
     const psm::detail::FramesOut o = fo();
+    // As psm_step: the positions packed for the frames' and the update's gathers, then the
+    // frames (so this row includes pack_range, since fa62540).
+    each(m.num_vertices(), ap[4],
+         [&](Index b, Index e) { psm::detail::pack_range(p(), b, e, packed.data(), false); });
     each(m.num_vertices(), ap[0], [&](Index b, Index e) {
-      psm::detail::frames_range(v, p(), c.s, b, e, o, stream);
-      // As psm_step: the frames pass also packs the positions for the update (so this row
-      // includes pack_range since fa62540).
-      psm::detail::pack_range(p(), b, e, packed.data(), stream);
+      psm::detail::frames_range(v, p(), packed.data(), c.s, b, e, o, stream);
     });
   }
   void face_pass() {

@@ -42,6 +42,7 @@ void for_range(bool parallel, Index n, F&& f) {
 }  // namespace
 
 struct CurvatureWorkspace::Impl {
+  Buffer<Point4> packed;
   Buffer<detail::VertexFrame> frames;
   Buffer<detail::FaceRecord> faces;
 };
@@ -73,8 +74,11 @@ void run(const MeshView& topo, Span<const Real> x, Span<const Real> y, Span<cons
                                              std::size_t(nf) * sizeof(detail::FaceRecord));
   detail::FramesOut fo = w.frames.data();
   const detail::Frames fr = w.frames.data();
+  if (w.packed.size() != nv) w.packed = Buffer<Point4>(nv);
+  Point4* pk = w.packed.data();
+  for_range(parallel, nv, [&](Index b, Index e) { detail::pack_range(p, b, e, pk, false); });
   for_range(parallel, nv,
-            [&](Index b, Index e) { detail::frames_range(topo, p, s, b, e, fo, stream); });
+            [&](Index b, Index e) { detail::frames_range(topo, p, pk, s, b, e, fo, stream); });
   for_range(parallel, nf, [&](Index b, Index e) {
     detail::faces_range(topo, fr, s, b, e, faces.data(), stream);
   });

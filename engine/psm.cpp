@@ -7,11 +7,11 @@
 // Curvatures and Their Derivatives on Triangle Meshes", 3DPVT 2004 (see curvature.cpp). As fixed
 // by SPEC sections 1 and 2; where SPEC and paper differ, SPEC is followed (noted at the code).
 //
-// One iteration = four passes, each a tbb::parallel_for over blocked ranges with its own reused
+// One iteration = five passes, each a tbb::parallel_for over blocked ranges with its own reused
 // affinity_partitioner (the same ranges land on the same threads every iteration, so their data
 // stay in that core's cache):
-//   1. vertex normals and frames (vertices; curvature_kernels), and the positions packed for
-//      the update's gather (psm_kernels::pack_range) on the same chunk
+//   0. positions packed          (vertices; curvature_kernels::pack_range) for the gathers of 1, 4
+//   1. vertex normals and frames (vertices; curvature_kernels)
 //   2. face records              (faces;    curvature_kernels, vectorised over blocks of faces)
 //   3. curvature, metric, alpha  (vertices; psm_kernels::metric_range)
 //   4. Jacobi update             (vertices; psm_kernels::update_range), run on each chunk right
@@ -57,7 +57,7 @@ struct StepWorkspace::Impl {
   Buffer<detail::VertexMetric> metric;  // #V
   Buffer<detail::Point4> packed;        // #V: the update's positions (pack_range)
   Buffer<Real> alpha;                   // #E2 (robust: then the normalised slot weights)
-  tbb::affinity_partitioner ap_frames, ap_faces, ap_metric;
+  tbb::affinity_partitioner ap_pack, ap_frames, ap_faces, ap_metric;
   // Variant::robust only (sized on its first step).
   Buffer<detail::RobustVertex> robust;  // #V
   Buffer<float> kabs;                   // #V: max |k| sample (-1: not sampled)
@@ -65,6 +65,7 @@ struct StepWorkspace::Impl {
   Buffer<Real> front;                   // 3 #V: positions after the forward step
   Buffer<detail::Point4> front_packed;  // #V: the same, packed for the back step
   Buffer<Real> moll;                    // 6 #V: two mollified copies (ping-pong)
+  Buffer<detail::Point4> frames_packed;  // #V: the mollified positions, packed for the frames
   bool last_robust = false;             // the last step was robust: alpha holds its weights
 
   void size_for(const MeshView& m) {
@@ -118,23 +119,29 @@ Index sum_range(bool parallel, Index n, tbb::affinity_partitioner& ap, F&& f) {
       [](Index a, Index b) { return a + b; }, ap);
 }
 
-// Passes 1-2 (frames, face records) at positions p; the frames pass also packs the positions
-// the update will read (pu: p itself, or the unmollified positions of a robust step) on the
-// same chunk, whose positions it has just read.
+// Passes 1-2 (frames, face records) at positions p, after packing the positions: p for the
+// frames pass's gather, and pu, which the update will read (p itself, or the unmollified
+// positions of a robust step).
 void prepare_faces(const MeshView& topo, const detail::StepConsts& c, const detail::Coords& p,
                    const detail::Coords& pu, StepWorkspace::Impl& w, bool parallel) {
   const Index nv = topo.num_vertices(), nf = topo.num_faces();
   w.size_for(topo);
   detail::FramesOut fo = w.frames.data();
   const detail::Frames fr = w.frames.data();
-  detail::Point4* packed = w.packed.data();
   // A mesh whose records outgrow the caches: they are written by non-temporal stores.
   const bool stream = detail::stream_records(std::size_t(nv) * sizeof(detail::VertexFrame) +
                                              std::size_t(nf) * sizeof(detail::FaceRecord));
-  for_range(parallel, nv, w.ap_frames, [&](Index b, Index e) {
-    detail::frames_range(topo, p, c.s, b, e, fo, stream);
-    detail::pack_range(pu, b, e, packed, stream);
+  detail::Point4* packed = w.packed.data();
+  const bool same = p.x == pu.x && p.y == pu.y && p.z == pu.z;
+  if (!same) w.frames_packed.resize(nv);
+  detail::Point4* pk = same ? packed : w.frames_packed.data();
+  for_range(parallel, nv, w.ap_pack, [&](Index b, Index e) {
+    // Ordinary stores: the frames pass reads them next, from the cache where they fit.
+    detail::pack_range(pu, b, e, packed, false);
+    if (!same) detail::pack_range(p, b, e, pk, false);
   });
+  for_range(parallel, nv, w.ap_frames,
+            [&](Index b, Index e) { detail::frames_range(topo, p, pk, c.s, b, e, fo, stream); });
   detail::FaceRecord* faces = w.faces.data();
   for_range(parallel, nf, w.ap_faces,
             [&](Index b, Index e) { detail::faces_range(topo, fr, c.s, b, e, faces, stream); });

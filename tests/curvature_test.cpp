@@ -298,14 +298,16 @@ TEST(Curvature, BlockedVertexPassIsThePerVertexKernel) {
     std::vector<psm::detail::VertexFrame> fr(nv);
     std::vector<psm::detail::FaceRecord> faces(m.num_faces());
     const psm::detail::Coords p{m.x.data(), m.y.data(), m.z.data()};
-    psm::detail::frames_range(v, p, sc, 0, nv, fr.data(), false);
+    std::vector<psm::detail::Point4> pk(nv);
+    psm::detail::pack_range(p, 0, nv, pk.data(), false);
+    psm::detail::frames_range(v, p, pk.data(), sc, 0, nv, fr.data(), false);
     {  // non-temporal stores write the same frames, in any split of the range
       std::vector<psm::detail::VertexFrame> streamed(nv);
       std::memset(streamed.data(), 0xff, nv * sizeof(psm::detail::VertexFrame));
       for (const Index cut : {Index(1), Index(3), nv / 2 + 1, nv})
         if (cut <= nv) {
-          psm::detail::frames_range(v, p, sc, 0, cut, streamed.data(), true);
-          psm::detail::frames_range(v, p, sc, cut, nv, streamed.data(), true);
+          psm::detail::frames_range(v, p, pk.data(), sc, 0, cut, streamed.data(), true);
+          psm::detail::frames_range(v, p, pk.data(), sc, cut, nv, streamed.data(), true);
           ASSERT_EQ(std::memcmp(streamed.data(), fr.data(), nv * sizeof(fr[0])), 0) << cut;
         }
     }

@@ -16,7 +16,7 @@
 #include "engine/detail/curvature_kernels.hpp"
 
 #include "engine/detail/branchless.hpp"
-#include "engine/detail/stream.hpp"
+#include "engine/detail/quad.hpp"
 #include "engine/detail/transpose.hpp"
 
 #include <algorithm>
@@ -31,6 +31,22 @@ float length_scale(double mean_edge) {
   if (!(mean_edge > 0) || !std::isfinite(mean_edge)) return 1.0f;
   const int k = int(std::lround(-std::log2(mean_edge)));
   return std::ldexp(1.0f, std::clamp(k, -120, 120));
+}
+
+// Four vertices at a time: three loads and a transpose of (x, y, z, 1) (the plain loop compiled to
+// scalar inserts and stores).
+void pack_range(const Coords& p, Index begin, Index end, Point4* out, bool stream) {
+  Index i = begin;
+  const float ones[4] = {1, 1, 1, 1};
+  for (; i + 4 <= end; i += 4) {
+    Quad x = load_quad(p.x + i), y = load_quad(p.y + i), z = load_quad(p.z + i),
+         w = load_quad(ones);
+    transpose4(x, y, z, w);
+    store_quad(&out[i].x, x, stream), store_quad(&out[i + 1].x, y, stream);
+    store_quad(&out[i + 2].x, z, stream), store_quad(&out[i + 3].x, w, stream);
+  }
+  for (; i < end; ++i) out[i] = Point4{p.x[i], p.y[i], p.z[i], 1.0f};
+  stream_fence(stream);
 }
 
 namespace {
@@ -137,8 +153,8 @@ struct StarBlock {
 namespace {
 // Cloned without a declaration of its own (see PSM_VECTOR_CLONES); frames_range calls it.
 PSM_VECTOR_CLONES
-void frames_range_kernel(const MeshView& topo, const Coords& p, float s, Index begin, Index end,
-                         FramesOut out, bool stream) {
+void frames_range_kernel(const MeshView& topo, const Coords& p, const Point4* pk, float s,
+                         Index begin, Index end, FramesOut out, bool stream) {
   const Index* vfo = topo.vf_offsets.data();
   CornerBlock B;
   StarBlock F;
@@ -149,13 +165,31 @@ void frames_range_kernel(const MeshView& topo, const Coords& p, float s, Index b
   // 1 thread, 19.3 -> 16.3 on 2; shuffled 172 -> 93 on 1 thread).
   const Index* vfs = topo.vf_slots.data();
   const Index* vv = topo.vv.data();
+  // The neighbours from the packed positions (one 16-byte load each, where the SoA arrays cost
+  // three scattered loads), 4 corners at a time by transposes of the offsets.
   auto gather = [&](Index i, Index q0, Index q1, Index t0) {
-    const float px = p.x[i], py = p.y[i], pz = p.z[i];
-    for (Index q = q0; q < q1; ++q) {
+    const Quad pi = load_quad(&pk[i].x);
+    Index q = q0;
+    for (; q + 4 <= q1; q += 4) {
+      Quad a[4], b[4];
+      for (int k = 0; k < 4; ++k) {
+        const std::size_t c = 2 * (std::size_t(q) + k);
+        a[k] = sub_quad(load_quad(&pk[vv[vfs[c]]].x), pi);
+        b[k] = sub_quad(load_quad(&pk[vv[vfs[c + 1]]].x), pi);
+      }
+      transpose4(a[0], a[1], a[2], a[3]);
+      transpose4(b[0], b[1], b[2], b[3]);
       const Index t = t0 + (q - q0);
-      const Index a = vv[vfs[2 * std::size_t(q)]], b = vv[vfs[2 * std::size_t(q) + 1]];
-      B.a[0][t] = p.x[a] - px, B.a[1][t] = p.y[a] - py, B.a[2][t] = p.z[a] - pz;
-      B.b[0][t] = p.x[b] - px, B.b[1][t] = p.y[b] - py, B.b[2][t] = p.z[b] - pz;
+      for (int d = 0; d < 3; ++d) store_quad(&B.a[d][t], a[d], false);
+      for (int d = 0; d < 3; ++d) store_quad(&B.b[d][t], b[d], false);
+    }
+    const float px = pk[i].x, py = pk[i].y, pz = pk[i].z;
+    for (; q < q1; ++q) {
+      const Index t = t0 + (q - q0);
+      const Point4& a = pk[vv[vfs[2 * std::size_t(q)]]];
+      const Point4& b = pk[vv[vfs[2 * std::size_t(q) + 1]]];
+      B.a[0][t] = a.x - px, B.a[1][t] = a.y - py, B.a[2][t] = a.z - pz;
+      B.b[0][t] = b.x - px, B.b[1][t] = b.y - py, B.b[2][t] = b.z - pz;
     }
   };
   auto store = [&](Index i, const float n[3], const float u[3]) {
@@ -240,9 +274,9 @@ void frames_range_kernel(const MeshView& topo, const Coords& p, float s, Index b
 }
 }  // namespace
 
-void frames_range(const MeshView& topo, const Coords& p, float s, Index begin, Index end,
-                  FramesOut out, bool stream) {
-  frames_range_kernel(topo, p, s, begin, end, out, stream);
+void frames_range(const MeshView& topo, const Coords& p, const Point4* pk, float s, Index begin,
+                  Index end, FramesOut out, bool stream) {
+  frames_range_kernel(topo, p, pk, s, begin, end, out, stream);
 }
 
 namespace {

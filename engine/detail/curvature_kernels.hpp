@@ -4,7 +4,7 @@
 // function serves the serial reference (one call over [0, n)) and the parallel path (one call per
 // TBB chunk), and a mesh partition can run it on its own vertices. Not installed.
 //
-// Three passes:
+// Three passes, after pack_range (the positions as (x, y, z, 1), for the frames' gather):
 //   frames_range  (vertices) normal N (SPEC 2.1) and first tangent axis u (SPEC 2.3);
 //   faces_range   (faces)    area, Voronoi corner areas (2.2), second fundamental form (2.4), and,
 //                            for each corner, that form rotated into the corner vertex's frame and
@@ -25,7 +25,7 @@
 
 #include "engine/curvature.hpp"
 #include "engine/detail/branchless.hpp"
-#include "engine/detail/stream.hpp"
+#include "engine/detail/quad.hpp"
 #include "engine/mesh.hpp"
 #include "engine/types.hpp"
 
@@ -34,6 +34,10 @@
 #include <cstdint>
 
 namespace psm::detail {
+
+/// Positions packed (x, y, z, 1) (types.hpp, pack_range): one 16-byte load a neighbour for the
+/// gathers of the frames and update passes, where the SoA arrays cost three scattered loads.
+using psm::Point4;
 
 /// Read-only SoA triple (positions or vectors), #V each.
 struct Coords {
@@ -79,12 +83,17 @@ inline float* record_floats(VertexFrame* r) { return reinterpret_cast<float*>(r)
 /// edges, so each vertex forms it from the positions: no face storage, no scatter), then
 /// u = normalise(g x N) with g the first edge from the vertex, in sorted order, that is not
 /// parallel to N. n = u = 0 where the normal sum vanishes or is not finite.
+/// Positions [begin, end) of p into out[begin, end), w = 1: the layout the gathers of the frames
+/// and update passes read (one 16-byte load a neighbour). `stream`: non-temporal stores.
+void pack_range(const Coords& p, Index begin, Index end, Point4* out, bool stream);
+
+/// pk: the positions p packed (pack_range), read for the neighbours (every vertex of the stars).
 /// `stream`: non-temporal stores, as faces_range.
-void frames_range(const MeshView& topo, const Coords& p, float s, Index begin, Index end,
-                  FramesOut out, bool stream);
+void frames_range(const MeshView& topo, const Coords& p, const Point4* pk, float s, Index begin,
+                  Index end, FramesOut out, bool stream);
 
 /// Face pass over faces [begin, end) into faces[begin, end). Needs the frames of all corners.
-/// `stream`: write the records with non-temporal stores (stream.hpp), for an array beyond the
+/// `stream`: write the records with non-temporal stores (quad.hpp), for an array beyond the
 /// caches; the records are the same either way.
 void faces_range(const MeshView& topo, Frames fr, float s, Index begin, Index end,
                  FaceRecord* faces, bool stream);

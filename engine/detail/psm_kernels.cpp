@@ -144,30 +144,6 @@ Index metric_range(const MeshView& topo, const StepConsts& c, const std::uint8_t
   return metric_range_kernel(topo, c, pinned, fr, faces, begin, end, metric, alpha);
 }
 
-// Four vertices at a time: three loads, a 4 x 4 transpose of (x, y, z, 1) by six shuffles, four
-// stores (the plain loop compiled to scalar inserts and stores).
-void pack_range(const Coords& p, Index begin, Index end, Point4* out, bool stream) {
-  Index i = begin;
-  const F4 one = {1, 1, 1, 1};
-  for (; i + 4 <= end; i += 4) {
-    F4 x, y, z;
-    std::memcpy(&x, p.x + i, sizeof x);
-    std::memcpy(&y, p.y + i, sizeof y);
-    std::memcpy(&z, p.z + i, sizeof z);
-    const F4 xy0 = __builtin_shufflevector(x, y, 0, 4, 1, 5);    // x0 y0 x1 y1
-    const F4 xy1 = __builtin_shufflevector(x, y, 2, 6, 3, 7);    // x2 y2 x3 y3
-    const F4 z10 = __builtin_shufflevector(z, one, 0, 4, 1, 5);  // z0 1 z1 1
-    const F4 z11 = __builtin_shufflevector(z, one, 2, 6, 3, 7);  // z2 1 z3 1
-    const F4 r[4] = {__builtin_shufflevector(xy0, z10, 0, 1, 4, 5),
-                     __builtin_shufflevector(xy0, z10, 2, 3, 6, 7),
-                     __builtin_shufflevector(xy1, z11, 0, 1, 4, 5),
-                     __builtin_shufflevector(xy1, z11, 2, 3, 6, 7)};
-    for (int k = 0; k < 4; ++k) store_quad(&out[i + k].x, Quad(r[k]), stream);
-  }
-  for (; i < end; ++i) out[i] = Point4{p.x[i], p.y[i], p.z[i], 1.0f};
-  stream_fence(stream);
-}
-
 namespace {
 
 // The update runs kLanes vertices at a time (16 or 8, below), one per vector lane (every ring of

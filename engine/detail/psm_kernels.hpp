@@ -70,10 +70,8 @@ Index metric_range(const MeshView& topo, const StepConsts& c, const std::uint8_t
                    Frames fr, const FaceRecord* faces, Index begin, Index end,
                    VertexMetric* metric, Real* alpha);
 
-/// The update gathers each neighbour as one Point4 (types.hpp) with w = 1: one vector load
-/// instead of three scalar loads from three arrays, and v_j - v_i comes out as (d, 1), the
-/// 4-vector whose weighted sum is (sum w d, sum w).
-using psm::Point4;
+/// The update gathers each neighbour as one Point4 (pack_range) with w = 1, so v_j - v_i comes
+/// out as (d, 1), the 4-vector whose weighted sum is (sum w d, sum w).
 
 /// Four floats in one SSE register (GCC/Clang vector type): a Point4 as the kernels compute with it.
 using F4 = float __attribute__((vector_size(16)));
@@ -89,9 +87,6 @@ using F4 = float __attribute__((vector_size(16)));
   const F4 z = t - t;
   return z[0] + z[1] + z[2] == 0.0f;
 }
-
-/// Positions [begin, end) of p into out[begin, end), w = 1.
-void pack_range(const Coords& p, Index begin, Index end, Point4* out, bool stream);
 
 /// Update pass over vertices [begin, end) (eqs. 13, 14): o = v_i + sum_j w_ij (v_j - v_i) with the
 /// normalised weights of the closed ring (self weight alpha_i, Q_ii = 0). Reads p (iteration k,

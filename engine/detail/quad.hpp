@@ -1,13 +1,17 @@
 #pragma once
-// Internal: writing the 64-byte records of a pass with non-temporal stores.
+// Internal: quads of four floats in one SSE register (SSE2: every x86-64 target, so the cloned
+// kernels use them in every clone), for moving data between 64-byte or 16-byte records and the
+// SoA blocks the vectorised loops use: loads, 4 x 4 transposes, stores, and non-temporal stores.
+// Intrinsics, not generic vectors: GCC turned generic-vector transposes between memory and
+// memory back into scalar moves (measured on the face pass), and has no portable non-temporal
+// store. Pure data movement (and a subtraction, exact): the same floats as the scalar loops.
 //
-// A pass that writes a record array larger than the caches (the face records: 64 bytes a face,
-// 155 MB at 1M vertices) pays for each line twice with ordinary stores: the line is first read
-// from memory (read for ownership), then written back. Non-temporal stores write whole lines
-// without the read. Only the caller knows whether the array outlives the caches, so the range
-// functions take a flag; results do not depend on it (the same floats are stored).
-// SSE2 only: every x86-64 target has it, so the cloned kernels use it in every clone. Elsewhere
-// the records are copied by ordinary stores.
+// Non-temporal stores. A pass that writes a record array larger than the caches (the face
+// records: 64 bytes a face, 155 MB at 1M vertices) pays for each line twice with ordinary
+// stores: the line is first read from memory (read for ownership), then written back.
+// Non-temporal stores write whole lines without the read. Only the caller knows whether the
+// array outlives the caches, so the range functions take a flag; results do not depend on it.
+// Elsewhere than x86-64 the quads are plain arrays and the stores ordinary ones.
 
 #include <cstddef>
 #include <cstring>
@@ -15,7 +19,7 @@
 
 #if defined(__x86_64__) || defined(__SSE2__)
 #include <immintrin.h>
-#define PSM_STREAM_SSE 1
+#define PSM_QUAD_SSE 1
 #endif
 
 namespace psm::detail {
@@ -27,10 +31,11 @@ constexpr std::size_t kStreamBytes = std::size_t(64) << 20;
 /// Whether passes writing `bytes` of records in all write them with non-temporal stores.
 inline bool stream_records(std::size_t bytes) { return bytes >= kStreamBytes; }
 
-#if PSM_STREAM_SSE
+#if PSM_QUAD_SSE
 using Quad = __m128;
 [[gnu::always_inline]] inline Quad load_quad(const float* p) { return _mm_loadu_ps(p); }
 [[gnu::always_inline]] inline Quad zero_quad() { return _mm_setzero_ps(); }
+[[gnu::always_inline]] inline Quad sub_quad(Quad a, Quad b) { return _mm_sub_ps(a, b); }
 /// Four rows of four floats in, the four columns out (r[j][q] -> r[q][j]).
 [[gnu::always_inline]] inline void transpose4(Quad& a, Quad& b, Quad& c, Quad& d) {
   _MM_TRANSPOSE4_PS(a, b, c, d);
@@ -67,6 +72,10 @@ inline Quad load_quad(const float* p) {
   return q;
 }
 inline Quad zero_quad() { return Quad{}; }
+inline Quad sub_quad(Quad a, Quad b) {
+  for (int k = 0; k < 4; ++k) a.v[k] -= b.v[k];
+  return a;
+}
 inline void transpose4(Quad& a, Quad& b, Quad& c, Quad& d) {
   Quad* r[4] = {&a, &b, &c, &d};
   for (int j = 0; j < 4; ++j)
