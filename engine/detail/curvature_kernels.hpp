@@ -237,13 +237,13 @@ template <bool Alpha>
   const Index* vfo = topo.vf_offsets.data();
   const Index* vf = topo.vf.data();
   const Index* vfs = topo.vf_slots.data();
-  float ai = 0, P = 0, ku = 0, kuv = 0, kv = 0;
+  float ai = 0;
+  Quad sum = zero_quad();  // P, ku, kuv, kv: four sums in one register, each in vf order
   for (Index q = vfo[i]; q < vfo[i + 1]; ++q) {
     __builtin_prefetch(faces + vf[q + kPrefetchAhead < q_last ? q + kPrefetchAhead : q_last] / 3);
     const Index cn = vf[q], f = cn / 3;
     const FaceRecord& r = faces[f];
-    const float* t = r.corner[cn - 3 * f];
-    P += t[0], ku += t[1], kuv += t[2], kv += t[3];
+    sum = add_quad(sum, load_quad(r.corner[cn - 3 * f]));
     if constexpr (Alpha) {
       const float a3 = r.area * (1.0f / 3.0f);
       ai += a3;
@@ -251,7 +251,9 @@ template <bool Alpha>
       alpha[vfs[2 * std::size_t(q) + 1]] += a3;
     }
   }
-  B.P[j] = P, B.ku[j] = ku, B.kuv[j] = kuv, B.kv[j] = kv;
+  alignas(16) float t[4];
+  store_quad(t, sum, false);
+  B.P[j] = t[0], B.ku[j] = t[1], B.kuv[j] = t[2], B.kv[j] = t[3];
   for (int d = 0; d < 3; ++d) B.n[d][j] = fr[i].n[d], B.u[d][j] = fr[i].u[d];
   return ai;
 }

@@ -17,7 +17,7 @@
 #include <cstring>
 #include <utility>
 
-#if defined(__x86_64__) || defined(__SSE2__)
+#if (defined(__x86_64__) || defined(__SSE2__)) && !defined(PSM_NO_SSE_QUADS)
 #include <immintrin.h>
 #define PSM_QUAD_SSE 1
 #endif
@@ -36,6 +36,7 @@ using Quad = __m128;
 [[gnu::always_inline]] inline Quad load_quad(const float* p) { return _mm_loadu_ps(p); }
 [[gnu::always_inline]] inline Quad zero_quad() { return _mm_setzero_ps(); }
 [[gnu::always_inline]] inline Quad sub_quad(Quad a, Quad b) { return _mm_sub_ps(a, b); }
+[[gnu::always_inline]] inline Quad add_quad(Quad a, Quad b) { return _mm_add_ps(a, b); }
 /// Four rows of four floats in, the four columns out (r[j][q] -> r[q][j]).
 [[gnu::always_inline]] inline void transpose4(Quad& a, Quad& b, Quad& c, Quad& d) {
   _MM_TRANSPOSE4_PS(a, b, c, d);
@@ -72,6 +73,10 @@ inline Quad load_quad(const float* p) {
   return q;
 }
 inline Quad zero_quad() { return Quad{}; }
+inline Quad add_quad(Quad a, Quad b) {
+  for (int k = 0; k < 4; ++k) a.v[k] += b.v[k];
+  return a;
+}
 inline Quad sub_quad(Quad a, Quad b) {
   for (int k = 0; k < 4; ++k) a.v[k] -= b.v[k];
   return a;
