@@ -10,6 +10,7 @@
 // Implemented from the formulas of SPEC section 2 (no code taken from other implementations).
 //
 // Passes, each a tbb::parallel_for in which an element writes only its own slot:
+//   0. vertices: the positions packed (x, y, z, 1) for the gather of pass 1;
 //   1. vertices: normal and tangent frame (SPEC 2.1, 2.3), gathered over the incident corners;
 //   2. faces:    area, corner areas, second fundamental form, and its rotation into each corner
 //                vertex's frame weighted by the corner area (SPEC 2.2, 2.4, 2.5);

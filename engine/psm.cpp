@@ -55,7 +55,7 @@ struct StepWorkspace::Impl {
   Buffer<detail::VertexFrame> frames;   // #V: position, normal, tangent u
   Buffer<detail::FaceRecord> faces;     // #F
   Buffer<detail::VertexMetric> metric;  // #V
-  Buffer<detail::Point4> packed;        // #V: the update's positions (pack_range)
+  Buffer<detail::Point4> packed;        // #V: the update's (and the frames') positions, packed
   Buffer<Real> alpha;                   // #E2 (robust: then the normalised slot weights)
   tbb::affinity_partitioner ap_pack, ap_frames, ap_faces, ap_metric;
   // Variant::robust only (sized on its first step).

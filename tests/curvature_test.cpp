@@ -278,7 +278,8 @@ namespace {
 // mesh units as SPEC 2.6 says: on every vertex of a noisy torus (many blocks and a partial one),
 // the same torus with poisoned face records (an infinite and a NaN tensor entry: non-finite
 // curvature at finite area), and a soup with isolated, zero-area, collinear and overflowing
-// vertices; every flag occurs.
+// vertices and a vertex of 600 faces; every flag occurs. On the way, the frames and face records
+// of the 4-at-a-time paths (transposes, non-temporal stores) are those of one-element ranges.
 TEST(Curvature, BlockedVertexPassIsThePerVertexKernel) {
   shapes::Soup t = shapes::torus(1.0, 0.35, 120, 41);
   shapes::jitter(t, 0.004, 3);
@@ -289,6 +290,17 @@ TEST(Curvature, BlockedVertexPassIsThePerVertexKernel) {
   const Index a = d.add(2, 0, 0), b = d.add(3, 0, 0), c = d.add(4, 0, 0);
   d.face(a, b, c);                                                 // collinear
   d.face(d.add(0, 0, 9), d.add(3e38f, 0, 9), d.add(0, 3e38f, 9));  // overflows
+  {  // a closed fan of 600 faces: its centre's star is larger than a frames block (kCorners)
+    const Index centre = d.add(20, 0, 0), first = d.add(21, 0, 0);
+    Index prev = first;
+    for (int k = 1; k < 600; ++k) {
+      const double ang = 2 * std::numbers::pi * k / 600;
+      const Index r = d.add(20 + std::cos(ang), std::sin(ang), 0.05 * std::sin(7 * ang));
+      d.face(centre, prev, r);
+      prev = r;
+    }
+    d.face(centre, prev, first);
+  }
   std::vector<std::uint8_t> seen;
   for (int run = 0; run < 3; ++run) {
     const psm::Mesh m = shapes::mesh(run == 2 ? d : t);
@@ -301,27 +313,35 @@ TEST(Curvature, BlockedVertexPassIsThePerVertexKernel) {
     std::vector<psm::detail::Point4> pk(nv);
     psm::detail::pack_range(p, 0, nv, pk.data(), false);
     psm::detail::frames_range(v, p, pk.data(), sc, 0, nv, fr.data(), false);
-    {  // non-temporal stores write the same frames, in any split of the range
+    {  // non-temporal stores write the same frames, in any split of the range; so does a range
+       // per vertex (each record stored by itself, not 4 at a time by transposes)
       std::vector<psm::detail::VertexFrame> streamed(nv);
+      for (const Index cut : {Index(1), Index(3), nv / 2 + 1, nv}) {
+        std::memset(streamed.data(), 0xff, nv * sizeof(psm::detail::VertexFrame));
+        psm::detail::frames_range(v, p, pk.data(), sc, 0, cut, streamed.data(), true);
+        psm::detail::frames_range(v, p, pk.data(), sc, cut, nv, streamed.data(), true);
+        ASSERT_EQ(std::memcmp(streamed.data(), fr.data(), nv * sizeof(fr[0])), 0) << cut;
+      }
       std::memset(streamed.data(), 0xff, nv * sizeof(psm::detail::VertexFrame));
-      for (const Index cut : {Index(1), Index(3), nv / 2 + 1, nv})
-        if (cut <= nv) {
-          psm::detail::frames_range(v, p, pk.data(), sc, 0, cut, streamed.data(), true);
-          psm::detail::frames_range(v, p, pk.data(), sc, cut, nv, streamed.data(), true);
-          ASSERT_EQ(std::memcmp(streamed.data(), fr.data(), nv * sizeof(fr[0])), 0) << cut;
-        }
+      for (Index i = 0; i < nv; ++i)
+        psm::detail::frames_range(v, p, pk.data(), sc, i, i + 1, streamed.data(), false);
+      ASSERT_EQ(std::memcmp(streamed.data(), fr.data(), nv * sizeof(fr[0])), 0);
     }
     psm::detail::faces_range(v, fr.data(), sc, 0, m.num_faces(), faces.data(), false);
-    {  // non-temporal stores write the same records, in any split of the range
+    {  // non-temporal stores write the same records, in any split of the range; so does a range
+       // per face (its corners gathered and its record stored by scalar loops, not by transposes)
       const Index nf = m.num_faces();
       std::vector<psm::detail::FaceRecord> streamed(nf);
+      for (const Index cut : {Index(1), Index(3), nf / 2 + 1, nf}) {
+        std::memset(streamed.data(), 0xff, nf * sizeof(psm::detail::FaceRecord));
+        psm::detail::faces_range(v, fr.data(), sc, 0, cut, streamed.data(), true);
+        psm::detail::faces_range(v, fr.data(), sc, cut, nf, streamed.data(), true);
+        ASSERT_EQ(std::memcmp(streamed.data(), faces.data(), nf * sizeof(faces[0])), 0) << cut;
+      }
       std::memset(streamed.data(), 0xff, nf * sizeof(psm::detail::FaceRecord));
-      for (const Index cut : {Index(1), Index(3), nf / 2 + 1, nf})
-        if (cut <= nf) {
-          psm::detail::faces_range(v, fr.data(), sc, 0, cut, streamed.data(), true);
-          psm::detail::faces_range(v, fr.data(), sc, cut, nf, streamed.data(), true);
-          ASSERT_EQ(std::memcmp(streamed.data(), faces.data(), nf * sizeof(faces[0])), 0) << cut;
-        }
+      for (Index f = 0; f < nf; ++f)
+        psm::detail::faces_range(v, fr.data(), sc, f, f + 1, streamed.data(), false);
+      ASSERT_EQ(std::memcmp(streamed.data(), faces.data(), nf * sizeof(faces[0])), 0);
     }
     if (run == 1) {
       faces[7].corner[1][1] = std::numeric_limits<float>::infinity();
@@ -362,8 +382,28 @@ TEST(Curvature, BlockedVertexPassIsThePerVertexKernel) {
         << "no vertex with flags " << f;
 }
 
+// The 4 x 4 transpose of the passes' SSE paths (quad.hpp), checked directly, and the row
+// subtraction and addition lane by lane.
+TEST(Curvature, Transpose4IsATranspose) {
+  using namespace psm::detail;
+  alignas(16) float in[16], out[16];
+  for (int k = 0; k < 16; ++k) in[k] = float(k) + 0.5f;
+  Quad r[4] = {load_quad(in), load_quad(in + 4), load_quad(in + 8), load_quad(in + 12)};
+  transpose4(r[0], r[1], r[2], r[3]);
+  for (int j = 0; j < 4; ++j) store_quad(out + 4 * j, r[j], j % 2 == 1);  // both store kinds
+  stream_fence(true);
+  for (int j = 0; j < 4; ++j)
+    for (int q = 0; q < 4; ++q) EXPECT_EQ(out[4 * j + q], in[4 * q + j]) << j << " " << q;
+  store_quad(out, add_quad(load_quad(in), load_quad(in + 4)), false);
+  store_quad(out + 4, sub_quad(load_quad(in), load_quad(in + 4)), false);
+  for (int q = 0; q < 4; ++q) {
+    EXPECT_EQ(out[q], in[q] + in[4 + q]);
+    EXPECT_EQ(out[4 + q], in[q] - in[4 + q]);
+  }
+}
+
 // The 16 x 16 transpose of the face and frame passes' wide path (transpose.hpp), checked
-// directly: on a CPU without AVX-512 the passes take the scalar path, so the curvature tests
+// directly: on a CPU without AVX-512 the passes take the 4-wide SSE path, so the curvature tests
 // above do not reach it there.
 TEST(Curvature, Transpose16IsATranspose) {
   using psm::detail::V16;

@@ -488,10 +488,10 @@ void faces_range(const MeshView& topo, Frames fr, float s, Index begin, Index en
   faces_range_kernel(topo, fr, s, begin, end, faces, stream);
 }
 
-// In blocks, as the smoother's metric pass: a scalar gather of the corner sums and frames, the
-// diagonalisation by block_curvature in a loop the compiler vectorises, then the flags and the
-// stores. The same arithmetic as vertex_curvature, bit for bit (the plain per-vertex loop over it
-// was the largest part of compute_curvature: 31% at 1M vertices).
+// In blocks, as the smoother's metric pass: a gather of the corner sums (a quad a corner) and the
+// frames, the diagonalisation by block_curvature in a loop the compiler vectorises, then the flags
+// and the stores. The same arithmetic as vertex_curvature, bit for bit (the plain per-vertex loop
+// over it was the largest part of compute_curvature: 31% at 1M vertices).
 namespace {
 // Cloned without a declaration of its own (see PSM_VECTOR_CLONES); curvature_range calls it.
 PSM_VECTOR_CLONES

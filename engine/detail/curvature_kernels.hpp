@@ -78,15 +78,15 @@ static_assert(sizeof(FaceRecord) == 64, "FaceRecord must fill exactly one cache 
 inline float* record_floats(FaceRecord* r) { return reinterpret_cast<float*>(r); }
 inline float* record_floats(VertexFrame* r) { return reinterpret_cast<float*>(r); }
 
+/// Positions [begin, end) of p into out[begin, end), w = 1: the layout the gathers of the frames
+/// and update passes read (one 16-byte load a neighbour). `stream`: non-temporal stores.
+void pack_range(const Coords& p, Index begin, Index end, Point4* out, bool stream);
+
 /// SPEC 2.1 and 2.3 for vertices [begin, end): the Max (1999) normal gathered over the incident
 /// corners in sorted vf order (the corner weight n / (|a|^2 |c|^2) only needs the corner's own two
 /// edges, so each vertex forms it from the positions: no face storage, no scatter), then
 /// u = normalise(g x N) with g the first edge from the vertex, in sorted order, that is not
 /// parallel to N. n = u = 0 where the normal sum vanishes or is not finite.
-/// Positions [begin, end) of p into out[begin, end), w = 1: the layout the gathers of the frames
-/// and update passes read (one 16-byte load a neighbour). `stream`: non-temporal stores.
-void pack_range(const Coords& p, Index begin, Index end, Point4* out, bool stream);
-
 /// pk: the positions p packed (pack_range), read for the neighbours (every vertex of the stars).
 /// `stream`: non-temporal stores, as faces_range.
 void frames_range(const MeshView& topo, const Coords& p, const Point4* pk, float s, Index begin,

@@ -70,10 +70,9 @@ Index metric_range(const MeshView& topo, const StepConsts& c, const std::uint8_t
                    Frames fr, const FaceRecord* faces, Index begin, Index end,
                    VertexMetric* metric, Real* alpha);
 
-/// The update gathers each neighbour as one Point4 (pack_range) with w = 1, so v_j - v_i comes
+/// Four floats in one SSE register (GCC/Clang vector type): a Point4 as the kernels compute with
+/// it. The update gathers each neighbour as one Point4 (pack_range) with w = 1, so v_j - v_i comes
 /// out as (d, 1), the 4-vector whose weighted sum is (sum w d, sum w).
-
-/// Four floats in one SSE register (GCC/Clang vector type): a Point4 as the kernels compute with it.
 using F4 = float __attribute__((vector_size(16)));
 /// p[v] as an F4.
 [[gnu::always_inline]] inline F4 load4(const Point4* p, Index v) {

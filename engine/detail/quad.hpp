@@ -4,14 +4,15 @@
 // SoA blocks the vectorised loops use: loads, 4 x 4 transposes, stores, and non-temporal stores.
 // Intrinsics, not generic vectors: GCC turned generic-vector transposes between memory and
 // memory back into scalar moves (measured on the face pass), and has no portable non-temporal
-// store. Pure data movement (and a subtraction, exact): the same floats as the scalar loops.
+// store. Data movement, and IEEE adds and subtractions lane by lane: the same floats as the
+// scalar loops.
 //
 // Non-temporal stores. A pass that writes a record array larger than the caches (the face
 // records: 64 bytes a face, 155 MB at 1M vertices) pays for each line twice with ordinary
 // stores: the line is first read from memory (read for ownership), then written back.
 // Non-temporal stores write whole lines without the read. Only the caller knows whether the
 // array outlives the caches, so the range functions take a flag; results do not depend on it.
-// Elsewhere than x86-64 the quads are plain arrays and the stores ordinary ones.
+// Without SSE2 (or with PSM_NO_SSE_QUADS) the quads are plain arrays and the stores ordinary.
 
 #include <cstddef>
 #include <cstring>

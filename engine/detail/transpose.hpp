@@ -42,9 +42,9 @@ template <int T>
   butterfly<0>(r), butterfly<1>(r), butterfly<2>(r), butterfly<3>(r);
 }
 
-/// Whether the transposed paths are taken: on CPUs with AVX-512F, whose clone turns each shuffle
-/// into one instruction (narrower clones would split them into several; they keep the scalar
-/// loops).
+/// Whether the 16-wide transposed paths are taken: on CPUs with AVX-512F, whose clone turns each
+/// shuffle into one instruction (narrower clones would split them into several; they take the
+/// 4-wide SSE transposes of quad.hpp instead).
 inline bool wide_shuffles() {
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__)) && !defined(PSM_NO_CLONES)
   static const bool wide = __builtin_cpu_supports("avx512f");
