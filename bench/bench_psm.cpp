@@ -102,9 +102,7 @@ struct PassFixture {
         packed(mesh.num_vertices()), ox(mesh.num_vertices()), oy(ox.size()), oz(ox.size()) {
     c = psm::detail::step_consts(
         psm::resolve_step_params(psm::SmoothParams{}, psm::mean_edge_length(v)));
-    stream = psm::detail::stream_records(
-        std::size_t(m.num_vertices()) * sizeof(psm::detail::VertexFrame) +
-        std::size_t(m.num_faces()) * sizeof(psm::detail::FaceRecord));
+    stream = psm::detail::stream_curvature_records(m.num_vertices(), m.num_faces());
   }
   psm::detail::Coords p() const { return {m.x.data(), m.y.data(), m.z.data()}; }
   psm::detail::FramesOut fo() { return fb.data(); }

@@ -71,8 +71,7 @@ void run(const MeshView& topo, Span<const Real> x, Span<const Real> y, Span<cons
   if (w.frames.size() != nv) w.frames = Buffer<detail::VertexFrame>(nv);
   if (w.faces.size() != nf) w.faces = Buffer<detail::FaceRecord>(nf);
   Buffer<detail::FaceRecord>& faces = w.faces;
-  const bool stream = detail::stream_records(std::size_t(nv) * sizeof(detail::VertexFrame) +
-                                             std::size_t(nf) * sizeof(detail::FaceRecord));
+  const bool stream = detail::stream_curvature_records(nv, nf);
   detail::FramesOut fo = w.frames.data();
   const detail::Frames fr = w.frames.data();
   if (w.packed.size() != nv) w.packed = Buffer<Point4>(nv);

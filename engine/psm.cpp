@@ -129,8 +129,7 @@ void prepare_faces(const MeshView& topo, const detail::StepConsts& c, const deta
   detail::FramesOut fo = w.frames.data();
   const detail::Frames fr = w.frames.data();
   // A mesh whose records outgrow the caches: they are written by non-temporal stores.
-  const bool stream = detail::stream_records(std::size_t(nv) * sizeof(detail::VertexFrame) +
-                                             std::size_t(nf) * sizeof(detail::FaceRecord));
+  const bool stream = detail::stream_curvature_records(nv, nf);
   detail::Point4* packed = w.packed.data();
   const bool same = p.x == pu.x && p.y == pu.y && p.z == pu.z;
   if (!same) w.frames_packed.resize(nv);

@@ -74,6 +74,12 @@ struct FaceRecord {
   float pad[3];
 };
 static_assert(sizeof(FaceRecord) == 64, "FaceRecord must fill exactly one cache line");
+/// Whether the frames and faces passes over nv vertices and nf faces write their records with
+/// non-temporal stores (quad.hpp): the records of both together outgrow the caches.
+inline bool stream_curvature_records(Index nv, Index nf) {
+  return stream_records(std::size_t(nv) * sizeof(VertexFrame) +
+                        std::size_t(nf) * sizeof(FaceRecord));
+}
 /// A record as its 16 floats, for the stores of whole records.
 inline float* record_floats(FaceRecord* r) { return reinterpret_cast<float*>(r); }
 inline float* record_floats(VertexFrame* r) { return reinterpret_cast<float*>(r); }
