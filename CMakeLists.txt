@@ -13,6 +13,7 @@ option(PSM_NATIVE      "Compile the engine with -march=native"   OFF)
 option(PSM_WERROR      "Treat warnings as errors"                OFF)
 option(PSM_BENCH_PEERS "Benchmark against OpenMesh and VTK when found" OFF)
 option(PSM_BUILD_FUZZERS "Build the libFuzzer targets in fuzz/ (clang only)" OFF)
+option(PSM_PCH "Precompile third-party headers for the CLI and the tests" ON)
 set(PSM_SANITIZE "" CACHE STRING
     "Sanitizers for every psm target: '', 'address,undefined', 'thread' or 'fuzzer' (clang)")
 

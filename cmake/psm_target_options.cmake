@@ -21,3 +21,23 @@ function(psm_target target)
   psm_warnings(${target})
   psm_sanitize(${target})
 endfunction()
+
+# Precompiled headers (PSM_PCH) for targets whose translation units re-parse the same large
+# third-party headers: CLI11 alone takes about 9 s to parse at -O2, and every test file parses
+# GoogleTest. Only third-party and standard headers go in, so our own headers still have to
+# include what they use.
+function(psm_precompile target)
+  if(PSM_PCH)
+    target_precompile_headers(${target} PRIVATE ${ARGN})
+  endif()
+endfunction()
+
+# Code that only drives the libraries (the psm program's option parsing and reports, the tests
+# and their drivers) is compiled at -O1 in the optimised configurations; the libraries keep the
+# build type's level. Every vertex loop runs inside psm_engine / psm_io / psm_render, and -O3 on
+# CLI11's header-only functions and GoogleTest's expanded macros doubles the build for no
+# run-time gain. Floating-point results do not depend on the level (nothing uses -ffast-math).
+function(psm_driver_code target)
+  target_compile_options(${target} PRIVATE
+      $<$<AND:$<CXX_COMPILER_ID:GNU,Clang>,$<CONFIG:Release,RelWithDebInfo,MinSizeRel>>:-O1>)
+endfunction()

@@ -11,7 +11,8 @@
 # (default <build>/fuzz-work) and is kept between local runs.
 #
 # Environment: PSM_FUZZ_BUILD build folder (default build-fuzz; CI reuses build-asan, configured
-# with -DPSM_BUILD_FUZZERS=ON), PSM_FUZZ_WORK, PSM_DATA_DIR.
+# with -DPSM_BUILD_FUZZERS=ON), PSM_FUZZ_WORK, PSM_DATA_DIR, PSM_FUZZ_JOBS (targets run at once,
+# default the number of CPUs).
 # A crash leaves its input in <work>/artifacts/<target>/; reproduce with
 #   <build>/fuzz/fuzz_<target> <artifact>
 # and, once fixed, copy it into fuzz/regressions/<target>/ (it then runs in ctest as
@@ -54,21 +55,31 @@ done
 
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:allocator_may_return_null=0}
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-halt_on_error=1:print_stacktrace=1}
+# One libFuzzer process per target, single-threaded, so PSM_FUZZ_JOBS of them (default: the
+# number of CPUs) run side by side; each still gets SECONDS of wall time and a core of its own.
+jobs=${PSM_FUZZ_JOBS:-$(nproc)}
+fuzz_one() {
+  local t=$1 log="$work/fuzz_$1.log" start rc=0
+  start=$(date +%s)
+  "$build/fuzz/fuzz_$t" -max_total_time="$secs" -timeout=10 -malloc_limit_mb=512 \
+    -rss_limit_mb=2048 -max_len=8192 -print_final_stats=1 \
+    -artifact_prefix="$work/artifacts/$t/" "$work/corpus/$t" "$work/seeds/$t" > "$log" 2>&1 || rc=$?
+  echo "$rc $(( $(date +%s) - start ))" > "$work/fuzz_$t.rc"
+}
+for t in "${targets[@]}"; do
+  rm -f "$work/fuzz_$t.rc"
+  while [ "$(jobs -rp | wc -l)" -ge "$jobs" ]; do wait -n || true; done
+  fuzz_one "$t" &
+done
+wait
 failed=()
 for t in "${targets[@]}"; do
   log="$work/fuzz_$t.log"
-  start=$(date +%s)
-  set +e
-  "$build/fuzz/fuzz_$t" -max_total_time="$secs" -timeout=10 -malloc_limit_mb=512 \
-    -rss_limit_mb=2048 -max_len=8192 -print_final_stats=1 \
-    -artifact_prefix="$work/artifacts/$t/" "$work/corpus/$t" "$work/seeds/$t" > "$log" 2>&1
-  rc=$?
-  set -e
-  end=$(date +%s)
+  read -r rc took < "$work/fuzz_$t.rc" || { rc=1; took=?; }
   runs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$' || true)
   cov=$(grep -o 'cov: [0-9]*' "$log" | tail -1 || true)
-  echo "fuzz_$t: $((end - start)) s, ${runs:-?} inputs, ${cov:-cov: ?}, corpus $(ls "$work/corpus/$t" | wc -l) files, exit $rc"
-  if [ $rc -ne 0 ]; then
+  echo "fuzz_$t: $took s, ${runs:-?} inputs, ${cov:-cov: ?}, corpus $(ls "$work/corpus/$t" | wc -l) files, exit $rc"
+  if [ "$rc" -ne 0 ]; then
     failed+=("$t")
     grep -E 'ERROR|SUMMARY|psm fuzz|Test unit written|deadly|exceeds' "$log" | head -20 || true
     echo "fuzz_$t: full log $log; artifacts in $work/artifacts/$t/"

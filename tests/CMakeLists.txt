@@ -1,13 +1,32 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
-function(psm_test_executable name)
-  add_executable(${name} ${ARGN})
+# What nearly every test file parses (third-party and standard headers only: cmake/
+# psm_target_options.cmake, psm_precompile). Compiled once, with psm_engine_tests, and reused by
+# every other test executable, which therefore share its flags (psm_test_settings).
+set(PSM_TEST_PCH <gtest/gtest.h> <gmock/gmock.h> <tbb/global_control.h> <tbb/parallel_for.h>
+    <tbb/task_arena.h> <algorithm> <array> <chrono> <cmath> <cstdint> <cstdio> <cstdlib>
+    <cstring> <filesystem> <fstream> <functional> <limits> <map> <memory> <numeric> <optional>
+    <random> <set> <sstream> <string> <thread> <vector>)
+
+# Compile and link settings of every test executable.
+function(psm_test_settings name)
   psm_target(${name})
+  psm_driver_code(${name})
   # As the engine: the tests' scalar references of the kernels must round as the kernels do.
   target_compile_options(${name} PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-ffp-contract=off>)
   target_link_libraries(${name} PRIVATE psm_test_support psm::engine psm::io TBB::tbb
                         GTest::gtest GTest::gmock GTest::gtest_main)
+  if(PSM_PCH AND name STREQUAL "psm_engine_tests")
+    target_precompile_headers(${name} PRIVATE ${PSM_TEST_PCH})
+  elseif(PSM_PCH)
+    target_precompile_headers(${name} REUSE_FROM psm_engine_tests)
+  endif()
+endfunction()
+
+function(psm_test_executable name)
+  add_executable(${name} ${ARGN})
+  psm_test_settings(${name})
   gtest_discover_tests(${name} DISCOVERY_MODE PRE_TEST
                        PROPERTIES ENVIRONMENT "PSM_BINARY=$<TARGET_FILE:psm>")
 endfunction()
@@ -71,13 +90,11 @@ target_compile_definitions(psm_render_tests PRIVATE PSM_BINARY_PATH="$<TARGET_FI
 # executable: robustness, determinism, robustness_cli.
 function(psm_robustness_tests name label)
   add_executable(${name} ${ARGN})
-  psm_target(${name})
+  psm_test_settings(${name})
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/fuzz)
   target_compile_definitions(${name} PRIVATE
       PSM_FUZZ_REGRESSIONS="${PROJECT_SOURCE_DIR}/fuzz/regressions"
       PSM_BINARY_PATH="$<TARGET_FILE:psm>")
-  target_link_libraries(${name} PRIVATE psm_test_support psm::engine psm::io TBB::tbb
-                        GTest::gtest GTest::gmock GTest::gtest_main)
   gtest_discover_tests(${name} DISCOVERY_MODE PRE_TEST
                        PROPERTIES ENVIRONMENT "PSM_BINARY=$<TARGET_FILE:psm>"
                                   LABELS ${label} TIMEOUT 600)
