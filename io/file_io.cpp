@@ -47,6 +47,21 @@ void unregister_temp(int slot) {
   if (slot >= 0) temp_slots[slot].state.store(0);
 }
 
+// The file a path names once its symbolic links are followed (the path itself if it is none),
+// so that writing it replaces the link's target. A dangling link names the file to create.
+std::string follow_links(const std::string& path) {
+  namespace fs = std::filesystem;
+  fs::path p(path);
+  for (int hops = 0; hops < 40; ++hops) {  // 40: Linux's own limit (ELOOP)
+    std::error_code ec;
+    if (!fs::is_symlink(fs::symlink_status(p, ec)) || ec) return p.string();
+    const fs::path t = fs::read_symlink(p, ec);
+    if (ec) throw IoError(path + ": cannot read the symbolic link: " + ec.message());
+    p = t.is_absolute() ? t : p.parent_path() / t;
+  }
+  throw IoError(path + ": too many levels of symbolic links");
+}
+
 // Closes a descriptor when leaving scope (read errors throw).
 struct FdGuard {
   int fd;
@@ -127,15 +142,17 @@ void MemorySink::drain(const char* data, std::size_t n) {
 
 AtomicFileSink::AtomicFileSink(std::string path) : path_(std::move(path)) {
   namespace fs = std::filesystem;
-  const fs::path target(path_);
+  if (!fs::path(path_).has_filename()) throw IoError(path_ + ": not a file path (it names a folder)");
+  target_ = follow_links(path_);
+  const fs::path target(target_);
   if (!target.has_filename()) throw IoError(path_ + ": not a file path (it names a folder)");
   const fs::path dir = target.parent_path();
   // An existing file the user may not write is not replaced (the rename would only need the
   // folder's permission). Root passes access(W_OK) for any file: a mode without any write bit
   // counts as read-only too.
   struct stat existing {};
-  if (::stat(path_.c_str(), &existing) == 0 && S_ISREG(existing.st_mode) &&
-      (::access(path_.c_str(), W_OK) != 0 || (existing.st_mode & 0222) == 0))
+  if (::stat(target_.c_str(), &existing) == 0 && S_ISREG(existing.st_mode) &&
+      (::access(target_.c_str(), W_OK) != 0 || (existing.st_mode & 0222) == 0))
     throw IoError(path_ + ": exists and is read-only; not replaced");
   static std::atomic<unsigned> counter{0};
   // O_EXCL: never reuse or clobber another writer's temporary file; a clash just tries the
@@ -160,7 +177,7 @@ AtomicFileSink::AtomicFileSink(std::string path) : path_(std::move(path)) {
   }
   // Keep the permissions of a file being replaced (best effort: a new file gets 0666 & ~umask).
   struct stat st {};
-  if (::stat(path_.c_str(), &st) == 0 && S_ISREG(st.st_mode))
+  if (::stat(target_.c_str(), &st) == 0 && S_ISREG(st.st_mode))
     (void)::fchmod(fd_, st.st_mode & 07777);
 }
 
@@ -197,6 +214,10 @@ void AtomicFileSink::drain(const char* data, std::size_t n) {
 
 void AtomicFileSink::commit_file() {
   flush();
+  // On the disk before the rename: otherwise a crash soon after can leave the new name on an
+  // empty or partial file (file systems may order the rename before the data). EINVAL: a file
+  // system without sync (the data then has nowhere more durable to go).
+  if (::fsync(fd_) != 0 && errno != EINVAL) fail("fsync failed", errno);
   const int fd = fd_;
   fd_ = -1;
   if (::close(fd) != 0) {
@@ -204,10 +225,17 @@ void AtomicFileSink::commit_file() {
     ::unlink(temp_.c_str());
     throw IoError(path_ + ": close failed: " + errno_text(err));
   }
-  if (::rename(temp_.c_str(), path_.c_str()) != 0) {
+  if (::rename(temp_.c_str(), target_.c_str()) != 0) {
     const int err = errno;
     ::unlink(temp_.c_str());
     throw IoError(path_ + ": cannot rename " + temp_ + " into place: " + errno_text(err));
+  }
+  // The rename itself is durable once the folder is synced; the file is complete either way.
+  const std::string dir = std::filesystem::path(target_).parent_path().string();
+  const int dfd = ::open(dir.empty() ? "." : dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (dfd >= 0) {
+    (void)::fsync(dfd);
+    ::close(dfd);
   }
 }
 

@@ -147,6 +147,39 @@ TEST(IoWrite, ReadOnlyOutputIsNotReplaced) {
   EXPECT_NE(slurp(out), "precious");
 }
 
+// A symbolic link is written through: its target gets the new file, the link stays a link (a
+// rename onto the link itself would replace it by a copy and leave the target stale). Relative
+// links resolve from the link's folder; a dangling link creates its target.
+TEST(IoWrite, SymbolicLinksAreWrittenThrough) {
+  const auto dir = scratch_dir("io_write_symlink");
+  fs::create_directories(dir / "results");
+  const std::string target = (dir / "results" / "v1.ply").string();
+  write(target, shapes::cube(2));
+  const std::string old = slurp(target);
+  fs::create_symlink("results/v1.ply", dir / "current.ply");  // relative to its folder
+  fs::create_symlink("current.ply", dir / "again.ply");         // a link to a link
+  const auto torus = shapes::torus(2, 1, 10, 6);
+  write((dir / "again.ply").string(), torus);
+  EXPECT_TRUE(fs::is_symlink(dir / "again.ply"));
+  EXPECT_TRUE(fs::is_symlink(dir / "current.ply"));
+  EXPECT_EQ(fs::read_symlink(dir / "current.ply"), fs::path("results/v1.ply"));
+  EXPECT_NE(slurp(target), old);
+  EXPECT_EQ(io::read_mesh(target).triangles, torus.tri);
+  EXPECT_EQ(files_in(dir / "results"), std::vector<std::string>{"v1.ply"});  // no temporary left
+
+  fs::create_symlink(dir / "results" / "v2.ply", dir / "next.ply");  // absolute, dangling
+  write((dir / "next.ply").string(), torus);
+  EXPECT_TRUE(fs::is_symlink(dir / "next.ply"));
+  EXPECT_EQ(io::read_mesh((dir / "results" / "v2.ply").string()).triangles, torus.tri);
+
+  fs::create_symlink("loop_b.ply", dir / "loop_a.ply");
+  fs::create_symlink("loop_a.ply", dir / "loop_b.ply");
+  const std::string loop = (dir / "loop_a.ply").string();
+  EXPECT_THAT(io_error_of([&] { write(loop, torus); }),
+              AllOf(HasSubstr(loop), HasSubstr("symbolic links")));
+  EXPECT_TRUE(fs::is_symlink(dir / "loop_a.ply"));
+}
+
 TEST(IoWriteDeathTest, SignalDuringAWriteLeavesNoTemporaryFile) {
   // Stopped by SIGTERM (as by Ctrl-C or kill) in the middle of a write, with the handlers the
   // psm command installs: the temporary file is removed, the existing output stays as it was,

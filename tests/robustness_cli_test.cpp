@@ -488,6 +488,12 @@ TEST(RobustCli, OutputEqualToInputNeedsOverwriteInputOnEveryWritingCommand) {
   ASSERT_EQ(r.status, 0) << describe(r);
   EXPECT_NE(slurp(in), original);
   EXPECT_EQ(psm::io::read_mesh(in.string()).x.size(), s.x.size());
+  // Through the symbolic link: the input is replaced (by its ASCII form) and the link stays.
+  r = psm_run({"convert", in.string(), "-o", (dir / "link.ply").string(), "--overwrite-input",
+               "--ascii"});
+  ASSERT_EQ(r.status, 0) << describe(r);
+  EXPECT_TRUE(fs::is_symlink(dir / "link.ply"));
+  EXPECT_EQ(slurp(in).rfind("ply\nformat ascii 1.0\n", 0), 0u);
   EXPECT_TRUE(temp_files(dir).empty());
 }
 

@@ -78,15 +78,18 @@ private:
   std::vector<std::byte> bytes_;
 };
 
-/// Writes `.<name>.tmp.<pid>.<counter>` beside `path`; commit() closes it and renames it onto
-/// path. Destroyed without commit() (an exception on the way), it removes the temporary file,
-/// so a failed write never leaves a partial output and never touches an existing one.
+/// Writes `.<name>.tmp.<pid>.<counter>` beside `path`; commit() flushes it to the disk (fsync),
+/// closes it and renames it onto path. Destroyed without commit() (an exception on the way), it
+/// removes the temporary file, so a failed write never leaves a partial output and never touches
+/// an existing one. A path that is a symbolic link is written through: the file it points to is
+/// replaced and the link stays (renaming onto the link would turn it into a copy).
 class AtomicFileSink final : public ByteSink {
 public:
   explicit AtomicFileSink(std::string path);
   ~AtomicFileSink() override;
 
-  /// Flushes, closes and renames into place. \throws IoError (path, strerror) on any failure.
+  /// Flushes, syncs, closes and renames into place, then syncs the folder (best effort).
+  /// \throws IoError (path, strerror) on any failure.
   void commit_file();
 
   const std::string& temp_path() const { return temp_; }
@@ -97,7 +100,7 @@ protected:
 private:
   [[noreturn]] void fail(const std::string& what, int err);
 
-  std::string path_, temp_;
+  std::string path_, target_, temp_;  // target_: path_ with its symbolic links followed
   int fd_ = -1;
   int slot_ = -1;  // in the registry of remove_partial_outputs(), or -1
 };
