@@ -168,7 +168,7 @@ void run(const Opts& o) {
   if (o.json) {
     std::cout << j.dump() << "\n";
   } else {
-    std::cerr << "psm: " << o.method << ": " << j["iterations"] << " iterations on " << n
+    std::cerr << "psm: method " << o.method << ", " << j["iterations"] << " iterations on " << n
               << " vertices in " << j["seconds"].get<double>() << " s (" << threads
               << " threads); wrote " << o.output << "\n";
   }

@@ -55,7 +55,7 @@ const char* scalar_name(ScalarType t) {
 }
 
 void check_count(std::uint64_t count, std::uint64_t min_bytes, std::uint64_t remaining,
-                 const std::string& what, const std::string& where) {
+                 const std::string& what, const std::string& where, bool faces) {
   if (count > kMaxCount)
     throw IoError(where + ": the header declares " + std::to_string(count) + " " + what +
                   ", more than the limit of " + std::to_string(kMaxCount));
@@ -63,8 +63,10 @@ void check_count(std::uint64_t count, std::uint64_t min_bytes, std::uint64_t rem
   if (min_bytes > 0 && count > remaining / min_bytes)
     throw IoError(where + ": the header declares " + std::to_string(count) + " " + what +
                   ", which need at least " + std::to_string(min_bytes) +
-                  " bytes each, but only " + std::to_string(remaining) +
-                  " bytes follow (truncated file or corrupt header)");
+                  " bytes each" + (faces ? " (with 3 vertex indices, the fewest a face has)" : "") +
+                  ", but only " + std::to_string(remaining) +
+                  " bytes follow (truncated file, corrupt header" +
+                  (faces ? ", or faces of fewer than 3 vertices)" : ")"));
 }
 
 char* put_real(char* p, float v) { return std::to_chars(p, p + 32, v).ptr; }

@@ -62,7 +62,7 @@ MeshData read_off(Span<const std::byte> bytes, const std::string& name) {
   const std::uint64_t nv = std::uint64_t(counts[0]), nf = std::uint64_t(counts[1]);
   // Before allocating: a vertex line takes at least "0 0 0\n" (6 bytes), a face "3 0 1 2\n" (8).
   check_count(nv, 6, s.remaining() + 1, "vertices", where);
-  check_count(nf, 8, s.remaining() + 1 - 6 * nv, "faces", where);
+  check_count(nf, 8, s.remaining() + 1 - 6 * nv, "faces", where, true);
 
   MeshData m;
   resize_fresh(m.x, nv);

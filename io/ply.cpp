@@ -199,7 +199,7 @@ private:
     for (const auto& e : elements_) {
       const std::uint64_t min = e.min_valid_size(ascii, &e == face ? index_prop_ : -1);
       check_count(e.count, min, budget, "'" + e.name + "' elements",
-                  name_ + ": line " + std::to_string(e.line));
+                  name_ + ": line " + std::to_string(e.line), &e == face);
       budget -= e.count * min;
     }
   }

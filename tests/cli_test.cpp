@@ -56,6 +56,30 @@ void write_cube(const fs::path& p) {
   psm::io::write_mesh(p.string(), s.x, s.y, s.z, s.tri);
 }
 
+// The one-line summaries on stderr (without --json): what ran, on what, and where it went;
+// -q drops the progress lines, not the summary.
+TEST(Cli, SummaryLines) {
+  const fs::path dir = psm::test::scratch_dir("cli_summary");
+  const fs::path in = dir / "cube.ply", noisy = dir / "noisy.ply", out = dir / "out.ply";
+  write_cube(in);  // 56 vertices
+  CliRun r = psm_run("noise " + in.string() + " -o " + noisy.string() + " --sigma 0.25");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_TRUE(r.out.empty()) << r.out;
+  EXPECT_NE(r.err.find("psm: noise sigma "), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("(0.25 mean edges) on 56 vertices; wrote " + noisy.string()),
+            std::string::npos) << r.err;
+  r = psm_run("smooth " + noisy.string() + " -o " + out.string() + " --stop none -n 3 -q");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_TRUE(r.out.empty()) << r.out;
+  EXPECT_EQ(r.err.rfind("psm: method psm, 3 iterations on 56 vertices in ", 0), 0u) << r.err;
+  EXPECT_NE(r.err.find("; wrote " + out.string() + "\n"), std::string::npos) << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;  // no progress lines
+  r = psm_run("smooth " + noisy.string() + " -o " + out.string() + " --method laplacian -n 2");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.err.find("psm: method laplacian, 2 iterations on 56 vertices"), std::string::npos)
+      << r.err;
+}
+
 TEST(Cli, HelpForEverySubcommand) {
   for (const char* sub : {"", "info", "convert", "demo", "smooth"}) {
     const CliRun r = psm_run(std::string(sub) + " --help");

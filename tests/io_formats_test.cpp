@@ -12,6 +12,7 @@ namespace psm::test {
 namespace {
 
 using io::Format;
+using ::testing::AllOf;
 using ::testing::HasSubstr;
 
 io::MeshData read(const std::string& text, Format f, const std::string& name = "t") {
@@ -223,6 +224,24 @@ TEST(IoPly, Errors) {
   EXPECT_THAT(error(kPlyHead + "element face 0\nproperty list uchar int vertex_indices\n"
                         "end_header\n", Format::ply_ascii),
               HasSubstr("no 'vertex' element"));
+}
+
+// A face of fewer than 3 vertices: named by its line when the body is long enough for the
+// declared faces at 3 indices each; in a body too short for that, the size check says that such
+// faces are one reason.
+TEST(IoPly, FacesOfFewerThanThreeVertices) {
+  const std::string header = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"
+                             "property float y\nproperty float z\nelement face 1\n"
+                             "property list uchar int vertex_indices\nend_header\n"
+                             "0 0 0\n1 0 0\n0 1 0\n";
+  EXPECT_THAT(error(header + "2 0 1         \n", Format::ply_ascii),
+              HasSubstr("line 13: face 0 has 2 vertices; expected at least 3"));
+  EXPECT_THAT(error(header + "2 0 1\n", Format::ply_ascii),
+              AllOf(HasSubstr("line 7: the header declares 1 'face' elements"),
+                    HasSubstr("fewer than 3 vertices")));
+  EXPECT_THAT(error(header + "0\n", Format::ply_ascii), HasSubstr("fewer than 3 vertices"));
+  EXPECT_THAT(error("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n2 0 1\n", Format::off),
+              HasSubstr("fewer than 3 vertices"));
 }
 
 TEST(IoPly, BinaryErrorsNameTheByteOffset) {

@@ -18,9 +18,11 @@ namespace psm::io::detail {
 constexpr std::uint64_t kMaxCount = 0xFFFFFFFEull;
 
 /// Throws when `count` items of at least `min_bytes` each cannot fit in `remaining` bytes, or
-/// when count exceeds kMaxCount; `where` is the "name: line N" or "name: byte N" prefix.
+/// when count exceeds kMaxCount; `where` is the "name: line N" or "name: byte N" prefix. `faces`:
+/// the items are faces, whose minimum assumes 3 vertex indices (the message says so: a file of
+/// faces with fewer indices also fails here).
 void check_count(std::uint64_t count, std::uint64_t min_bytes, std::uint64_t remaining,
-                 const std::string& what, const std::string& where);
+                 const std::string& what, const std::string& where, bool faces = false);
 
 inline bool is_integer(ScalarType t) { return t != ScalarType::f32 && t != ScalarType::f64; }
 /// "uchar", "float"...: the PLY name.
