@@ -176,6 +176,49 @@ void run(const Opts& o) {
 
 }  // namespace
 
+// Options the chosen method (or PSM variant, or stop rule) does not read: a warning each, since
+// the run would otherwise silently differ from what the command line seems to ask for.
+void warn_unused(const CLI::App& sub, const Opts& o) {
+  const bool psm = o.method == "psm", robust = psm && o.variant == "robust";
+  // Robust's data-driven lambda replaces the fixed one unless its factor is 0.
+  const bool fixed_lambda = psm && !(robust && o.lambda_factor.value_or(kDefaultLambdaFactor) > 0);
+  struct Use {
+    const char* option;
+    bool used;
+    const char* by;
+  };
+  const Use uses[] = {
+      {"--tau-rel", psm, "--method psm"},
+      {"--tau", psm, "--method psm"},
+      {"--lambda-rel", fixed_lambda, "--variant paper, or robust with --lambda-factor 0,"},
+      {"--lambda", fixed_lambda, "--variant paper, or robust with --lambda-factor 0,"},
+      {"--variant", psm, "--method psm"},
+      {"--kernel", psm, "--method psm"},
+      {"--conductance", psm, "--method psm"},
+      {"--lambda-factor", robust, "--method psm --variant robust"},
+      {"--back-step", robust, "--method psm --variant robust"},
+      {"--mollify", robust, "--method psm --variant robust"},
+      {"--stop", robust, "--method psm --variant robust"},
+      {"--stop-ratio", robust && o.stop == "ratio", "--variant robust --stop ratio"},
+      {"--noise-sigma", robust && o.stop == "risk", "--variant robust --stop risk"},
+      {"--normal-filter", robust && o.stop == "risk", "--variant robust --stop risk"},
+      {"--normal-sigma-s", (robust && o.stop == "risk") || o.method == "normal-filter",
+       "--variant robust --stop risk, or --method normal-filter"},
+      {"--step", o.method == "laplacian" || o.method == "taubin", "--method laplacian or taubin"},
+      {"--mu", o.method == "taubin", "--method taubin"},
+      {"--hc-alpha", o.method == "hc", "--method hc"},
+      {"--hc-beta", o.method == "hc", "--method hc"},
+      {"--sigma-c-rel", o.method == "bilateral", "--method bilateral"},
+      {"--sigma-s-rel", o.method == "bilateral", "--method bilateral"},
+      {"--sigma-f-rel", o.method == "nim", "--method nim"},
+      {"--sigma-g-rel", o.method == "nim", "--method nim"},
+      {"--dt-rel", o.method == "mcf", "--method mcf"},
+  };
+  for (const Use& u : uses)
+    if (!u.used && sub.count(u.option) > 0)
+      std::cerr << "psm: warning: " << u.option << " is ignored: only " << u.by << " reads it\n";
+}
+
 void add_smooth(CLI::App& app) {
   auto o = std::make_shared<Opts>();
   CLI::App* sub = app.add_subcommand("smooth", "Smooth a mesh (PSM by default, or a baseline)");
@@ -267,7 +310,10 @@ void add_smooth(CLI::App& app) {
   sub->add_flag("--ascii", o->ascii, "Write ASCII PLY instead of binary little-endian");
   sub->add_flag("--overwrite-input", o->overwrite, "Allow OUTPUT to be the INPUT file");
   sub->add_flag("-q,--quiet", o->quiet, "No progress lines");
-  sub->callback([o] { run(*o); });
+  sub->callback([o, sub] {
+    warn_unused(*sub, *o);
+    run(*o);
+  });
 }
 
 }  // namespace psm::cli

@@ -80,6 +80,38 @@ TEST(Cli, SummaryLines) {
       << r.err;
 }
 
+// An option the chosen method does not read is named in a warning (the run still succeeds);
+// options it reads give none.
+TEST(Cli, OptionsTheMethodIgnoresAreWarnedAbout) {
+  const fs::path dir = psm::test::scratch_dir("cli_unused");
+  const fs::path in = dir / "cube.ply", out = dir / "out.ply";
+  write_cube(in);
+  const std::string base = "smooth " + in.string() + " -o " + out.string() + " -n 2 -q ";
+  CliRun r = psm_run(base + "--method laplacian --tau-rel 0.3 --step 0.4");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.err.find("psm: warning: --tau-rel is ignored: only --method psm reads it"),
+            std::string::npos) << r.err;
+  EXPECT_EQ(r.err.find("--step is ignored"), std::string::npos) << r.err;
+  r = psm_run(base + "--variant paper --back-step 0.5 --tau-rel 0.3");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.err.find("warning: --back-step is ignored: only --method psm --variant robust"),
+            std::string::npos) << r.err;
+  EXPECT_EQ(r.err.find("--tau-rel is ignored"), std::string::npos) << r.err;
+  r = psm_run(base + "--stop none --stop-ratio 0.5 --noise-sigma 0.01");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.err.find("warning: --stop-ratio is ignored"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("warning: --noise-sigma is ignored"), std::string::npos) << r.err;
+  r = psm_run(base + "--lambda-rel 0.3");  // robust: the data-driven lambda
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.err.find("warning: --lambda-rel is ignored: only --variant paper, or robust with "
+                       "--lambda-factor 0, reads it"),
+            std::string::npos) << r.err;
+  r = psm_run(base + "--back-step 0.5 --stop ratio --stop-ratio 0.5 --mollify 1 "
+                     "--lambda-factor 0 --lambda-rel 0.3");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(r.err.find("warning"), std::string::npos) << r.err;
+}
+
 TEST(Cli, HelpForEverySubcommand) {
   for (const char* sub : {"", "info", "convert", "demo", "smooth"}) {
     const CliRun r = psm_run(std::string(sub) + " --help");
