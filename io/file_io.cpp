@@ -21,7 +21,9 @@ std::string errno_text(int err) { return std::strerror(err); }
 
 // The temporary files of the writes in progress, for remove_partial_outputs() (a signal
 // handler's cleanup): fixed slots of lock-free atomics and plain char arrays, since a handler may
-// only use async-signal-safe operations. State 0: free; 1: being filled; 2: holds a path.
+// only use async-signal-safe operations. State 0: free; 1: being filled; 2: holds a path; 3: a
+// cleanup (possibly a handler on another thread) is reading the path, so it may not be freed
+// and refilled under it.
 constexpr int kTempSlots = 16;
 struct TempSlot {
   std::atomic<int> state{0};
@@ -44,7 +46,12 @@ int register_temp(const std::string& path) {
 }
 
 void unregister_temp(int slot) {
-  if (slot >= 0) temp_slots[slot].state.store(0);
+  if (slot < 0) return;
+  // Waits out a cleanup in progress (state 3: it puts 2 back after one unlink).
+  for (int expected = 2; !temp_slots[slot].state.compare_exchange_weak(expected, 0);) {
+    if (expected != 3 && expected != 2) return;  // not held (never happens: one release each)
+    expected = 2;
+  }
 }
 
 // The file a path names once its symbolic links are followed (the path itself if it is none),
@@ -250,8 +257,12 @@ void write_file(const std::string& path, Span<const std::byte> bytes) {
 }
 
 void remove_partial_outputs() noexcept {
-  for (detail::TempSlot& t : detail::temp_slots)
-    if (t.state.load() == 2) ::unlink(t.path);
+  for (detail::TempSlot& t : detail::temp_slots) {
+    int expected = 2;
+    if (!t.state.compare_exchange_strong(expected, 3)) continue;  // free, filling, or being read
+    ::unlink(t.path);
+    t.state.store(2);
+  }
 }
 
 namespace {

@@ -11,7 +11,10 @@
 #include <unistd.h>
 
 #include <csignal>
+#include <atomic>
+#include <chrono>
 #include <filesystem>
+#include <thread>
 
 namespace psm::test {
 namespace {
@@ -178,6 +181,44 @@ TEST(IoWrite, SymbolicLinksAreWrittenThrough) {
   EXPECT_THAT(io_error_of([&] { write(loop, torus); }),
               AllOf(HasSubstr(loop), HasSubstr("symbolic links")));
   EXPECT_TRUE(fs::is_symlink(dir / "loop_a.ply"));
+}
+
+// remove_partial_outputs() racing with writes on another thread (a signal handler may run on
+// any thread): every write either lands whole or fails with IoError, no temporary file stays,
+// and nothing else in the folder is touched.
+TEST(IoWrite, CleanupRacingWithWritesOnAnotherThread) {
+  const auto dir = scratch_dir("io_write_cleanup_race");
+  const std::string keep = (dir / "keep.bin").string(), out = (dir / "out.bin").string();
+  spit(keep, "keep");
+  std::vector<std::byte> bytes(64 << 10);
+  for (std::size_t i = 0; i < bytes.size(); ++i) bytes[i] = std::byte(i * 7);
+  std::atomic<bool> done{false};
+  int landed = 0, failed = 0;
+  std::thread writer([&] {
+    for (int k = 0; k < 300; ++k) {
+      try {
+        io::write_file(out, bytes);
+        ++landed;
+      } catch (const IoError&) {
+        ++failed;
+      }
+    }
+    done = true;
+  });
+  while (!done) {  // paced, so that some writes land between two cleanups
+    io::remove_partial_outputs();
+    std::this_thread::sleep_for(std::chrono::microseconds(300));
+  }
+  writer.join();
+  EXPECT_EQ(landed + failed, 300);
+  EXPECT_GT(failed, 0);  // the cleanup did reach writes in progress
+  EXPECT_EQ(slurp(keep), "keep");
+  if (landed > 0) {
+    EXPECT_EQ(slurp(out).size(), bytes.size());
+  }
+  std::printf("[ cleanup race ] %d writes landed, %d failed\n", landed, failed);
+  const auto names = files_in(dir);
+  for (const auto& n : names) EXPECT_TRUE(n == "keep.bin" || n == "out.bin") << n;
 }
 
 TEST(IoWriteDeathTest, SignalDuringAWriteLeavesNoTemporaryFile) {
