@@ -10,6 +10,7 @@
 #include <tbb/parallel_reduce.h>
 
 #include <algorithm>
+#include <charconv>
 #include <cmath>
 #include <functional>
 #include <string>
@@ -19,8 +20,10 @@ namespace {
 
 constexpr Index kGrain = 8192;
 
+// Shortest form that reads back as v ("0.5", "1e+30", "inf"), not to_string's fixed six decimals.
 std::string num(double v) {
-  return std::to_string(v);
+  char b[32];
+  return std::string(b, std::to_chars(b, b + sizeof b, v).ptr);
 }
 
 bool overlaps(const void* a, std::size_t abytes, const void* b, std::size_t bbytes) {

@@ -309,6 +309,8 @@ TEST(Laplacian, RejectsBadParameters) {
   };
   expect_invalid(m, lap(0), "lambda");
   expect_invalid(m, lap(1.5), "lambda");
+  // The values in their shortest form (not six fixed decimals: 1e30 is not 31 digits).
+  expect_invalid(m, lap(1e30), "lambda must be in (0, 1], got 1e+30");
   expect_invalid(m, lap(std::nan("")), "lambda");
   LaplacianParams it;
   it.iterations = -1;
