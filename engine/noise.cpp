@@ -11,6 +11,7 @@
 
 #include "engine/detail/random.hpp"
 #include "engine/detail/vertex_normal.hpp"
+#include "engine/smoother.hpp"  // detail::num
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -19,6 +20,7 @@
 #include <cmath>
 #include <cstdint>
 #include <functional>
+#include <limits>
 #include <numbers>
 #include <string>
 #include <vector>
@@ -39,8 +41,9 @@ bool overlaps(Span<const Real> a, Span<Real> b) {
   return lt(a.data(), b.data() + b.size()) && lt(b.data(), a.data() + a.size());
 }
 
-void validate(const MeshView& m, const NoiseParams& p, Span<Real> ox, Span<Real> oy,
-              Span<Real> oz) {
+// Returns the largest |coordinate| of the mesh.
+double validate(const MeshView& m, const NoiseParams& p, Span<Real> ox, Span<Real> oy,
+                Span<Real> oz) {
   const std::size_t n = m.x.size();
   if (m.y.size() != n || m.z.size() != n || m.vf_offsets.size() != n + 1 ||
       m.vertex_flags.size() != n)
@@ -61,9 +64,13 @@ void validate(const MeshView& m, const NoiseParams& p, Span<Real> ox, Span<Real>
   }
   // The view may not come from build_mesh: a non-finite position (even of an isolated vertex,
   // which is copied unchanged) must not reach the output.
-  for (std::size_t i = 0; i < n; ++i)
+  double max_abs = 0;
+  for (std::size_t i = 0; i < n; ++i) {
     if (!std::isfinite(m.x[i]) || !std::isfinite(m.y[i]) || !std::isfinite(m.z[i]))
       throw InvalidInput("add_noise: vertex " + std::to_string(i) + " has a non-finite coordinate");
+    max_abs = std::max({max_abs, std::abs(double(m.x[i])), std::abs(double(m.y[i])),
+                        std::abs(double(m.z[i]))});
+  }
   if (!(p.level >= 0) || !std::isfinite(p.level))
     throw InvalidInput("add_noise: level is " + std::to_string(p.level) +
                        "; expected a finite value >= 0 (mean edge lengths)");
@@ -79,6 +86,7 @@ void validate(const MeshView& m, const NoiseParams& p, Span<Real> ox, Span<Real>
       throw InvalidInput("add_noise: direction " + std::to_string(int(p.direction)) +
                          " is not a NoiseDirection");
   }
+  return max_abs;
 }
 
 // The noise kernel over a vertex range; returns the number of vertices left unchanged.
@@ -131,13 +139,20 @@ Index noise_range(const MeshView& m, NoiseDirection dir, double sigma, const Ver
 
 NoiseStats add_noise(const MeshView& mesh, const NoiseParams& params, Span<Real> out_x,
                      Span<Real> out_y, Span<Real> out_z) {
-  validate(mesh, params, out_x, out_y, out_z);
+  const double max_abs = validate(mesh, params, out_x, out_y, out_z);
   NoiseStats stats;
   stats.mean_edge = mean_edge_length(mesh);
   stats.sigma = params.sigma > 0 ? params.sigma : params.level * stats.mean_edge;
   if (!std::isfinite(stats.sigma))
     throw InvalidInput("add_noise: sigma = level * e = " + std::to_string(params.level) + " * " +
                        std::to_string(stats.mean_edge) + " is not finite");
+  // Every sample is at most sqrt(-2 ln 2^-53) < 8.6 in magnitude (Box-Muller on 53-bit
+  // uniforms), so no displacement passes 8.6 sigma in any coordinate: within half the float
+  // range, every noisy coordinate is a finite float.
+  if (max_abs + 8.6 * stats.sigma > 0.5 * double(std::numeric_limits<Real>::max()))
+    throw InvalidInput("add_noise: sigma " + detail::num(stats.sigma) +
+                       " could take coordinates (largest magnitude " + detail::num(max_abs) +
+                       ") out of the float range");
   const Index n = mesh.num_vertices();
   const VertexRandom rng(params.seed);
   // Per-chunk counts summed in order: the count is exact anyway, this just avoids atomics.

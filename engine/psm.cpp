@@ -40,7 +40,6 @@
 
 #include <algorithm>
 #include <array>
-#include <charconv>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
@@ -89,11 +88,7 @@ namespace {
 // on a few cores and for the affinity partitioner to have chunks to place.
 constexpr Index kGrain = 4096;
 
-// Shortest form that reads back as v ("0.5", "1e+30", "inf"), not to_string's fixed six decimals.
-std::string num(double v) {
-  char b[32];
-  return std::string(b, std::to_chars(b, b + sizeof b, v).ptr);
-}
+using detail::num;
 
 void check_positive(const char* who, const char* name, double v) {
   if (!(v > 0) || !std::isfinite(v))

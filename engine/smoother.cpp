@@ -20,12 +20,6 @@ namespace {
 
 constexpr Index kGrain = 8192;
 
-// Shortest form that reads back as v ("0.5", "1e+30", "inf"), not to_string's fixed six decimals.
-std::string num(double v) {
-  char b[32];
-  return std::string(b, std::to_chars(b, b + sizeof b, v).ptr);
-}
-
 bool overlaps(const void* a, std::size_t abytes, const void* b, std::size_t bbytes) {
   if (abytes == 0 || bbytes == 0) return false;
   const std::less<const char*> lt;
@@ -56,6 +50,11 @@ double max_displacement(const MeshView& m, Span<const Real> ox, Span<const Real>
         return acc;
       },
       [](double a, double b) { return std::max(a, b); });  // max is order-free
+}
+
+std::string num(double v) {
+  char b[32];
+  return std::string(b, std::to_chars(b, b + sizeof b, v).ptr);
 }
 
 void check_view(const char* who, const MeshView& m) {

@@ -22,6 +22,7 @@
 #include <chrono>
 #include <cstdint>
 #include <functional>
+#include <string>
 #include <vector>
 
 namespace psm {
@@ -63,6 +64,9 @@ namespace detail {
 // ---- internal: the entry-point checks and the driver of the baselines ------------------------
 // Not part of the user API (they are declared here so that every baseline .cpp shares one copy).
 
+/// v in its shortest form that reads back as v ("0.5", "1e+30", "inf"), for messages (not
+/// to_string's six fixed decimals).
+std::string num(double v);
 /// InvalidInput unless the view is self-consistent (sizes of all arrays; O(1)).
 void check_view(const char* who, const MeshView& mesh);
 /// InvalidInput unless out_x/y/z have #V elements and overlap neither each other nor the input.

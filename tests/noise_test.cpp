@@ -291,6 +291,22 @@ TEST(Noise, RejectsBadArguments) {
   p.sigma = std::nan("");
   EXPECT_NE(message([&] { psm::add_noise(psm::view(m), p, x, y, z); }).find("sigma"),
             std::string::npos);
+  // A sigma that could push coordinates past the float range (a sample reaches 8.6 sigma) is
+  // refused before anything is written; the largest that cannot is accepted, all finite.
+  p.sigma = 1e300;
+  std::fill(x.begin(), x.end(), Real(-7));
+  EXPECT_NE(message([&] { psm::add_noise(psm::view(m), p, x, y, z); })
+                .find("sigma 1e+300 could take coordinates (largest magnitude 0.5) out of the "
+                      "float range"),
+            std::string::npos)
+      << message([&] { psm::add_noise(psm::view(m), p, x, y, z); });
+  for (Real v : x) ASSERT_EQ(v, Real(-7));
+  p.sigma = 1e37;
+  p.direction = psm::NoiseDirection::isotropic;
+  psm::add_noise(psm::view(m), p, x, y, z);
+  for (Index i = 0; i < n; ++i)
+    ASSERT_TRUE(std::isfinite(x[i]) && std::isfinite(y[i]) && std::isfinite(z[i])) << i;
+  p.direction = psm::NoiseDirection::normal;
   // Writing into the input positions is refused.
   Mesh copy = m;
   EXPECT_NE(message([&] {
