@@ -174,8 +174,6 @@ void run(const Opts& o) {
   }
 }
 
-}  // namespace
-
 // Options the chosen method (or PSM variant, or stop rule) does not read: a warning each, since
 // the run would otherwise silently differ from what the command line seems to ask for.
 void warn_unused(const CLI::App& sub, const Opts& o) {
@@ -199,11 +197,15 @@ void warn_unused(const CLI::App& sub, const Opts& o) {
       {"--back-step", robust, "--method psm --variant robust"},
       {"--mollify", robust, "--method psm --variant robust"},
       {"--stop", robust, "--method psm --variant robust"},
-      {"--stop-ratio", robust && o.stop == "ratio", "--variant robust --stop ratio"},
+      {"--stop-ratio", robust && o.stop == "ratio" && o.back_step.value_or(kDefaultBackStep) > 0,
+       "--variant robust --stop ratio with a back step (--back-step > 0)"},
       {"--noise-sigma", robust && o.stop == "risk", "--variant robust --stop risk"},
       {"--normal-filter", robust && o.stop == "risk", "--variant robust --stop risk"},
-      {"--normal-sigma-s", (robust && o.stop == "risk") || o.method == "normal-filter",
-       "--variant robust --stop risk, or --method normal-filter"},
+      {"--normal-sigma-s",
+       (robust && o.stop == "risk" && o.normal_filter_max.value_or(kDefaultNormalFilterMax) > 0) ||
+           o.method == "normal-filter",
+       "--variant robust --stop risk with the stage on (--normal-filter > 0), or --method "
+       "normal-filter"},
       {"--step", o.method == "laplacian" || o.method == "taubin", "--method laplacian or taubin"},
       {"--mu", o.method == "taubin", "--method taubin"},
       {"--hc-alpha", o.method == "hc", "--method hc"},
@@ -218,6 +220,8 @@ void warn_unused(const CLI::App& sub, const Opts& o) {
     if (!u.used && sub.count(u.option) > 0)
       std::cerr << "psm: warning: " << u.option << " is ignored: only " << u.by << " reads it\n";
 }
+
+}  // namespace
 
 void add_smooth(CLI::App& app) {
   auto o = std::make_shared<Opts>();

@@ -199,8 +199,8 @@ BaselineStats taubin_smooth(const MeshView& mesh, const TaubinParams& params, Sp
   detail::check_range(who, "lambda", params.lambda, 0, 1, true, false);
   detail::check_range(who, "mu", params.mu, -1, 0, false, true);
   if (!(params.lambda < -params.mu))
-    throw InvalidInput(std::string(who) + ": lambda (" + std::to_string(params.lambda) +
-                       ") must be smaller than -mu (" + std::to_string(-params.mu) +
+    throw InvalidInput(std::string(who) + ": lambda (" + detail::num(params.lambda) +
+                       ") must be smaller than -mu (" + detail::num(-params.mu) +
                        ") so that 1/lambda + 1/mu > 0 (Taubin's pass band)");
   Setup s = setup(who, mesh, params.iterations, params, out_x, out_y, out_z);
   const Ring g{mesh.vv_offsets.data(), mesh.vv.data()};

@@ -72,10 +72,10 @@ double validate(const MeshView& m, const NoiseParams& p, Span<Real> ox, Span<Rea
                         std::abs(double(m.z[i]))});
   }
   if (!(p.level >= 0) || !std::isfinite(p.level))
-    throw InvalidInput("add_noise: level is " + std::to_string(p.level) +
+    throw InvalidInput("add_noise: level is " + detail::num(p.level) +
                        "; expected a finite value >= 0 (mean edge lengths)");
   if (!(p.sigma >= 0) || !std::isfinite(p.sigma))
-    throw InvalidInput("add_noise: sigma is " + std::to_string(p.sigma) +
+    throw InvalidInput("add_noise: sigma is " + detail::num(p.sigma) +
                        "; expected a finite value >= 0 (model units; 0 means level * e)");
   switch (p.direction) {
     case NoiseDirection::normal:
@@ -144,8 +144,8 @@ NoiseStats add_noise(const MeshView& mesh, const NoiseParams& params, Span<Real>
   stats.mean_edge = mean_edge_length(mesh);
   stats.sigma = params.sigma > 0 ? params.sigma : params.level * stats.mean_edge;
   if (!std::isfinite(stats.sigma))
-    throw InvalidInput("add_noise: sigma = level * e = " + std::to_string(params.level) + " * " +
-                       std::to_string(stats.mean_edge) + " is not finite");
+    throw InvalidInput("add_noise: sigma = level * e = " + detail::num(params.level) + " * " +
+                       detail::num(stats.mean_edge) + " is not finite");
   // Every sample is at most sqrt(-2 ln 2^-53) < 8.6 in magnitude (Box-Muller on 53-bit
   // uniforms), so no displacement passes 8.6 sigma in any coordinate: within half the float
   // range, every noisy coordinate is a finite float.

@@ -38,7 +38,7 @@ std::array<double, 2> chunked_sums(Index n, F&& f) {
 
 RiskTracker::RiskTracker(const MeshView& input, double sigma) : mesh_(input), sigma_(sigma) {
   if (!(sigma >= 0) || !std::isfinite(sigma))
-    throw InvalidInput("RiskTracker: sigma is " + std::to_string(sigma) +
+    throw InvalidInput("RiskTracker: sigma is " + detail::num(sigma) +
                        "; expected a finite value >= 0 (mesh units)");
   detail::check_view("RiskTracker", input);
   const Index n = input.num_vertices();

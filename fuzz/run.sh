@@ -58,6 +58,7 @@ export UBSAN_OPTIONS=${UBSAN_OPTIONS:-halt_on_error=1:print_stacktrace=1}
 # One libFuzzer process per target, single-threaded, so PSM_FUZZ_JOBS of them (default: the
 # number of CPUs) run side by side; each still gets SECONDS of wall time and a core of its own.
 jobs=${PSM_FUZZ_JOBS:-$(nproc)}
+[[ $jobs =~ ^[1-9][0-9]*$ ]] || { echo "fuzz: PSM_FUZZ_JOBS must be a whole number >= 1, got '$jobs'" >&2; exit 2; }
 fuzz_one() {
   local t=$1 log="$work/fuzz_$1.log" start rc=0
   start=$(date +%s)

@@ -21,9 +21,9 @@ std::string errno_text(int err) { return std::strerror(err); }
 
 // The temporary files of the writes in progress, for remove_partial_outputs() (a signal
 // handler's cleanup): fixed slots of lock-free atomics and plain char arrays, since a handler may
-// only use async-signal-safe operations. State 0: free; 1: being filled; 2: holds a path; 3: a
-// cleanup (possibly a handler on another thread) is reading the path, so it may not be freed
-// and refilled under it.
+// only use async-signal-safe operations. State 0: free; 1: being filled; 2 + k: holds a path that
+// k cleanups (handlers, possibly on other threads) are reading, so it may not be freed and
+// refilled under them until k is 0.
 constexpr int kTempSlots = 16;
 struct TempSlot {
   std::atomic<int> state{0};
@@ -47,21 +47,32 @@ int register_temp(const std::string& path) {
 
 void unregister_temp(int slot) {
   if (slot < 0) return;
-  // Waits out a cleanup in progress (state 3: it puts 2 back after one unlink).
+  // Waits out the cleanups reading the path (each is one unlink long).
   for (int expected = 2; !temp_slots[slot].state.compare_exchange_weak(expected, 0);) {
-    if (expected != 3 && expected != 2) return;  // not held (never happens: one release each)
+    if (expected < 2) return;  // not held (never happens: one release each)
     expected = 2;
   }
 }
 
 // The file a path names once its symbolic links are followed (the path itself if it is none),
 // so that writing it replaces the link's target. A dangling link names the file to create.
+// As Linux's protected_symlinks: a link in a sticky world-writable folder (/tmp) is followed
+// only if the user or the folder's owner owns it, so that a link planted there by another user
+// cannot aim the write (a rename in a folder of the victim's) at a file of the victim's.
 std::string follow_links(const std::string& path) {
   namespace fs = std::filesystem;
   fs::path p(path);
-  for (int hops = 0; hops < 40; ++hops) {  // 40: Linux's own limit (ELOOP)
+  for (int hops = 0; hops <= 40; ++hops) {  // 40: Linux's own limit (ELOOP)
+    struct stat link {};
+    if (::lstat(p.c_str(), &link) != 0 || !S_ISLNK(link.st_mode)) return p.string();
+    if (hops == 40) break;
+    const fs::path parent = p.parent_path().empty() ? fs::path(".") : p.parent_path();
+    struct stat dir {};
+    if (::stat(parent.c_str(), &dir) == 0 && (dir.st_mode & S_ISVTX) && (dir.st_mode & S_IWOTH) &&
+        link.st_uid != ::geteuid() && link.st_uid != dir.st_uid)
+      throw IoError(path + ": a symbolic link of another user in a shared sticky folder (" +
+                    parent.string() + "); not followed");
     std::error_code ec;
-    if (!fs::is_symlink(fs::symlink_status(p, ec)) || ec) return p.string();
     const fs::path t = fs::read_symlink(p, ec);
     if (ec) throw IoError(path + ": cannot read the symbolic link: " + ec.message());
     p = t.is_absolute() ? t : p.parent_path() / t;
@@ -152,7 +163,9 @@ AtomicFileSink::AtomicFileSink(std::string path) : path_(std::move(path)) {
   if (!fs::path(path_).has_filename()) throw IoError(path_ + ": not a file path (it names a folder)");
   target_ = follow_links(path_);
   const fs::path target(target_);
-  if (!target.has_filename()) throw IoError(path_ + ": not a file path (it names a folder)");
+  struct stat named {};
+  if (!target.has_filename() || (::stat(target_.c_str(), &named) == 0 && S_ISDIR(named.st_mode)))
+    throw IoError(path_ + ": not a file path (it names a folder)");
   const fs::path dir = target.parent_path();
   // An existing file the user may not write is not replaced (the rename would only need the
   // folder's permission). Root passes access(W_OK) for any file: a mode without any write bit
@@ -258,10 +271,14 @@ void write_file(const std::string& path, Span<const std::byte> bytes) {
 
 void remove_partial_outputs() noexcept {
   for (detail::TempSlot& t : detail::temp_slots) {
-    int expected = 2;
-    if (!t.state.compare_exchange_strong(expected, 3)) continue;  // free, filling, or being read
+    // Counted in as a reader of the path (state 2 + k), unless the slot is free or being filled;
+    // other cleanups reading it at the same time unlink it too (a second unlink is harmless).
+    int s = t.state.load();
+    while (s >= 2 && !t.state.compare_exchange_weak(s, s + 1)) {
+    }
+    if (s < 2) continue;
     ::unlink(t.path);
-    t.state.store(2);
+    t.state.fetch_sub(1);
   }
 }
 
@@ -276,7 +293,8 @@ void remove_partial_outputs_on_signals() {
   struct sigaction sa {};
   sa.sa_handler = remove_and_reraise;
   sa.sa_flags = SA_RESETHAND;
-  sigemptyset(&sa.sa_mask);
+  sigemptyset(&sa.sa_mask);  // the three blocked while one is handled: no nesting on a thread
+  for (int sig : {SIGINT, SIGTERM, SIGHUP}) sigaddset(&sa.sa_mask, sig);
   for (int sig : {SIGINT, SIGTERM, SIGHUP}) ::sigaction(sig, &sa, nullptr);
 }
 

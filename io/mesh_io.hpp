@@ -71,7 +71,8 @@ struct WriteOptions {
   std::optional<Format> format;   ///< when set, overrides the extension (and ply_ascii)
 };
 
-/// Writes atomically (temporary file in the same folder, then rename). x, y, z: #V each;
+/// Writes atomically (temporary file in the same folder, synced, then renamed; a symbolic link
+/// is written through, its target replaced). x, y, z: #V each;
 /// triangles: #F*3; attributes: #V values each, written to PLY only (other formats drop them);
 /// names must be single tokens other than x, y, z, and unique. Positions must be finite (the
 /// readers reject anything else). On failure the temporary file is removed and an existing file

@@ -101,6 +101,11 @@ TEST(Cli, OptionsTheMethodIgnoresAreWarnedAbout) {
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_NE(r.err.find("warning: --stop-ratio is ignored"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("warning: --noise-sigma is ignored"), std::string::npos) << r.err;
+  r = psm_run(base + "--normal-filter 0 --normal-sigma-s 0.5 --back-step 0 --stop ratio "
+                     "--stop-ratio 0.5");  // the stage off; no back step to take a ratio of
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.err.find("warning: --normal-sigma-s is ignored"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("warning: --stop-ratio is ignored"), std::string::npos) << r.err;
   r = psm_run(base + "--lambda-rel 0.3");  // robust: the data-driven lambda
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_NE(r.err.find("warning: --lambda-rel is ignored: only --variant paper, or robust with "

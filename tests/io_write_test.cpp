@@ -11,6 +11,7 @@
 #include <unistd.h>
 
 #include <csignal>
+#include <cstdio>
 #include <atomic>
 #include <chrono>
 #include <filesystem>
@@ -97,10 +98,13 @@ TEST(IoWrite, FailureMidwayKeepsTheExistingOutput) {
 
 TEST(IoWrite, RenameFailureRemovesTheTemporaryFile) {
   const auto dir = scratch_dir("io_write_rename");
-  fs::create_directories(dir / "out.off" / "inside");  // a non-empty folder cannot be replaced
   const std::string path = (dir / "out.off").string();
-  EXPECT_THAT(io_error_of([&] { write(path, shapes::icosphere(1)); }),
-              HasSubstr(path + ": cannot rename"));
+  // A folder named as the output is refused up front; one that appears during the write makes
+  // the rename fail (a non-empty folder cannot be replaced).
+  io::detail::AtomicFileSink sink(path);
+  sink.write("x", 1);
+  fs::create_directories(dir / "out.off" / "inside");
+  EXPECT_THAT(io_error_of([&] { sink.commit_file(); }), HasSubstr(path + ": cannot rename"));
   EXPECT_EQ(files_in(dir), std::vector<std::string>{"out.off"});
   EXPECT_TRUE(fs::is_directory(dir / "out.off" / "inside"));
 }
@@ -175,6 +179,14 @@ TEST(IoWrite, SymbolicLinksAreWrittenThrough) {
   EXPECT_TRUE(fs::is_symlink(dir / "next.ply"));
   EXPECT_EQ(io::read_mesh((dir / "results" / "v2.ply").string()).triangles, torus.tri);
 
+  // A link to a folder, or a folder itself, is refused before anything is written.
+  fs::create_symlink("results", dir / "folder_link.ply");
+  const std::byte one[1] = {std::byte(1)};
+  for (const fs::path& f : {dir / "folder_link.ply", dir / "results"})
+    EXPECT_THAT(io_error_of([&] { io::write_file(f.string(), one); }),
+                AllOf(HasSubstr(f.string()), HasSubstr("names a folder")));
+  EXPECT_EQ(files_in(dir / "results"), (std::vector<std::string>{"v1.ply", "v2.ply"}));
+
   fs::create_symlink("loop_b.ply", dir / "loop_a.ply");
   fs::create_symlink("loop_a.ply", dir / "loop_b.ply");
   const std::string loop = (dir / "loop_a.ply").string();
@@ -219,6 +231,30 @@ TEST(IoWrite, CleanupRacingWithWritesOnAnotherThread) {
   std::printf("[ cleanup race ] %d writes landed, %d failed\n", landed, failed);
   const auto names = files_in(dir);
   for (const auto& n : names) EXPECT_TRUE(n == "keep.bin" || n == "out.bin") << n;
+}
+
+// As protected_symlinks: in a sticky world-writable folder (/tmp), a link owned by another user
+// (and not by the folder's owner) is not followed, so it cannot aim a write at the user's
+// files; the user's own links there are. Needs root (lchown to another user).
+TEST(IoWrite, AnotherUsersLinkInAStickyFolderIsNotFollowed) {
+  const auto dir = scratch_dir("io_write_sticky");
+  fs::create_directories(dir / "private");
+  fs::create_directories(dir / "shared");
+  fs::permissions(dir / "shared", fs::perms::all | fs::perms::sticky_bit);
+  const std::string victim = (dir / "private" / "precious.ply").string();
+  spit(victim, "precious");
+  const fs::path planted = dir / "shared" / "out.ply", own = dir / "shared" / "mine.ply";
+  fs::create_symlink(victim, planted);
+  fs::create_symlink(victim, own);
+  if (::lchown(planted.c_str(), 12345, 12345) != 0)
+    GTEST_SKIP() << "cannot give the link to another user (needs root)";
+  EXPECT_THAT(io_error_of([&] { write(planted.string(), shapes::cube(2)); }),
+              AllOf(HasSubstr(planted.string()), HasSubstr("not followed")));
+  EXPECT_EQ(slurp(victim), "precious");
+  EXPECT_TRUE(fs::is_symlink(planted));
+  write(own.string(), shapes::cube(2));  // the user's own link: followed
+  EXPECT_NE(slurp(victim), "precious");
+  EXPECT_TRUE(fs::is_symlink(own));
 }
 
 TEST(IoWriteDeathTest, SignalDuringAWriteLeavesNoTemporaryFile) {

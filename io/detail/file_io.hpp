@@ -82,7 +82,9 @@ private:
 /// closes it and renames it onto path. Destroyed without commit() (an exception on the way), it
 /// removes the temporary file, so a failed write never leaves a partial output and never touches
 /// an existing one. A path that is a symbolic link is written through: the file it points to is
-/// replaced and the link stays (renaming onto the link would turn it into a copy).
+/// replaced and the link stays (renaming onto the link would turn it into a copy); the
+/// temporary file then sits beside the target. Not followed: another user's link in a sticky
+/// world-writable folder (as protected_symlinks).
 class AtomicFileSink final : public ByteSink {
 public:
   explicit AtomicFileSink(std::string path);
