@@ -14,8 +14,8 @@ add_executable(psm
 )
 psm_target(psm)
 psm_driver_code(psm)
-psm_precompile(psm <CLI/CLI.hpp> <nlohmann/json.hpp> <tbb/global_control.h> <algorithm> <cmath>
-               <filesystem> <iostream> <memory> <optional> <string> <vector>)
+psm_precompile(psm PRIVATE <CLI/CLI.hpp> <nlohmann/json.hpp> <tbb/global_control.h> <algorithm>
+               <cmath> <filesystem> <iostream> <memory> <optional> <string> <vector>)
 target_include_directories(psm PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(psm PRIVATE psm::engine psm::io psm::render TBB::tbb CLI11::CLI11
                       nlohmann_json::nlohmann_json)

@@ -25,10 +25,11 @@ endfunction()
 # Precompiled headers (PSM_PCH) for targets whose translation units re-parse the same large
 # third-party headers: CLI11 alone takes about 9 s to parse at -O2, and every test file parses
 # GoogleTest. Only third-party and standard headers go in, so our own headers still have to
-# include what they use.
+# include what they use. The arguments are target_precompile_headers' (PRIVATE <h>..., or
+# REUSE_FROM another target with the same flags).
 function(psm_precompile target)
   if(PSM_PCH)
-    target_precompile_headers(${target} PRIVATE ${ARGN})
+    target_precompile_headers(${target} ${ARGN})
   endif()
 endfunction()
 

@@ -160,19 +160,18 @@ void MemorySink::drain(const char* data, std::size_t n) {
 
 AtomicFileSink::AtomicFileSink(std::string path) : path_(std::move(path)) {
   namespace fs = std::filesystem;
-  if (!fs::path(path_).has_filename()) throw IoError(path_ + ": not a file path (it names a folder)");
-  target_ = follow_links(path_);
+  target_ = follow_links(path_);  // "dir/" stays as it is (no file name): refused below
   const fs::path target(target_);
-  struct stat named {};
-  if (!target.has_filename() || (::stat(target_.c_str(), &named) == 0 && S_ISDIR(named.st_mode)))
+  struct stat existing {};
+  const bool exists = ::stat(target_.c_str(), &existing) == 0;
+  if (!target.has_filename() || (exists && S_ISDIR(existing.st_mode)))
     throw IoError(path_ + ": not a file path (it names a folder)");
   const fs::path dir = target.parent_path();
   // An existing file the user may not write is not replaced (the rename would only need the
   // folder's permission). Root passes access(W_OK) for any file: a mode without any write bit
   // counts as read-only too.
-  struct stat existing {};
-  if (::stat(target_.c_str(), &existing) == 0 && S_ISREG(existing.st_mode) &&
-      (::access(target_.c_str(), W_OK) != 0 || (existing.st_mode & 0222) == 0))
+  const bool regular = exists && S_ISREG(existing.st_mode);
+  if (regular && (::access(target_.c_str(), W_OK) != 0 || (existing.st_mode & 0222) == 0))
     throw IoError(path_ + ": exists and is read-only; not replaced");
   static std::atomic<unsigned> counter{0};
   // O_EXCL: never reuse or clobber another writer's temporary file; a clash just tries the
@@ -196,9 +195,7 @@ AtomicFileSink::AtomicFileSink(std::string path) : path_(std::move(path)) {
       throw IoError(path_ + ": cannot create temporary file " + temp_ + ": " + errno_text(err));
   }
   // Keep the permissions of a file being replaced (best effort: a new file gets 0666 & ~umask).
-  struct stat st {};
-  if (::stat(target_.c_str(), &st) == 0 && S_ISREG(st.st_mode))
-    (void)::fchmod(fd_, st.st_mode & 07777);
+  if (regular) (void)::fchmod(fd_, existing.st_mode & 07777);
 }
 
 AtomicFileSink::~AtomicFileSink() {
