@@ -1,6 +1,7 @@
 // Noise level of a mesh from the median of a second normal difference (noise_level.hpp).
 #include "engine/noise_level.hpp"
 
+#include "engine/buffer.hpp"
 #include "engine/detail/random.hpp"
 #include "engine/detail/vertex_normal.hpp"
 #include "engine/smoother.hpp"  // detail::check_view
@@ -8,12 +9,12 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_invoke.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <string>
-#include <vector>
 
 namespace psm {
 namespace {
@@ -28,10 +29,12 @@ void for_vertices(Index n, F&& f) {
   });
 }
 
-double median_abs(std::vector<double>& v) {
+// Lower median of |v| (a sample value); reorders v. The order statistic does not depend on the
+// order of v, so any filling order gives the same value.
+double median_abs(Span<double> v) {
   if (v.empty()) return 0;
   for (double& a : v) a = std::abs(a);
-  const auto mid = v.begin() + std::ptrdiff_t((v.size() - 1) / 2);  // lower median: a sample value
+  const auto mid = v.begin() + std::ptrdiff_t((v.size() - 1) / 2);
   std::nth_element(v.begin(), mid, v.end());
   return *mid;
 }
@@ -42,12 +45,16 @@ double estimate_noise_sigma(const MeshView& m) {
   detail::check_view("estimate_noise_sigma", m);
   const Index n = m.num_vertices();
   if (n == 0 || m.num_faces() == 0) return 0;
-  // Unit normals (zero where there is none) and which vertices qualify.
-  std::vector<double> nrm(3 * std::size_t(n));
-  std::vector<std::uint8_t> ok(n);
+  // Buffers, not zero-filled vectors: every entry read below is written first (r and c only
+  // where ok, s and t where has2), and a cold zero fill of ~100 MB at 1M vertices cost as much
+  // as the arithmetic.
+  Buffer<double> nrm(3 * std::size_t(n)), xi(n), r(n), c(n), s(n), t(n);
+  Buffer<std::uint8_t> ok(n), has2(n);
   const auto finite = [&](Index i) {
     return std::isfinite(m.x[i]) && std::isfinite(m.y[i]) && std::isfinite(m.z[i]);
   };
+  // Unit normals (zero where there is none), which vertices qualify, and unit Gaussian noise.
+  const detail::VertexRandom rng(kCalibrationSeed);
   for_vertices(n, [&](Index i) {
     double* v = &nrm[3 * std::size_t(i)];
     const bool has = finite(i) && detail::unit_vertex_normal(m, i, v);
@@ -57,16 +64,11 @@ double estimate_noise_sigma(const MeshView& m) {
     for (Index k = m.vv_offsets[i]; ring_ok && k < m.vv_offsets[i + 1]; ++k)
       ring_ok = finite(m.vv[k]);
     ok[i] = has && interior && ring_ok;
-  });
-  // First differences: of the mesh (r) and of unit Gaussian noise along the normals (c).
-  const detail::VertexRandom rng(kCalibrationSeed);
-  std::vector<double> xi(n);
-  for_vertices(n, [&](Index i) {
     double g0, g1;
     detail::gaussian_pair(rng.word(i, 0), rng.word(i, 1), g0, g1);
     xi[i] = g0;
   });
-  std::vector<double> r(n, 0), c(n, 0);
+  // First differences: of the mesh (r) and of the noise along the normals (c).
   for_vertices(n, [&](Index i) {
     if (!ok[i]) return;
     const double* ni = &nrm[3 * std::size_t(i)];
@@ -82,9 +84,8 @@ double estimate_noise_sigma(const MeshView& m) {
     c[i] = xi[i] - sc * inv;
   });
   // Second differences over the qualifying ring neighbours.
-  std::vector<double> s(n, 0), t(n, 0);
-  std::vector<std::uint8_t> has2(n, 0);
   for_vertices(n, [&](Index i) {
+    has2[i] = 0;
     if (!ok[i]) return;
     double a = 0, b = 0;
     Index cnt = 0;
@@ -96,12 +97,15 @@ double estimate_noise_sigma(const MeshView& m) {
     if (cnt == 0) return;
     s[i] = r[i] - a / double(cnt), t[i] = c[i] - b / double(cnt), has2[i] = 1;
   });
-  std::vector<double> sv, tv;
+  // Compacted in place (write index <= read index); the two medians are independent.
+  std::size_t cnt = 0;
   for (Index i = 0; i < n; ++i)
-    if (has2[i]) sv.push_back(s[i]), tv.push_back(t[i]);
-  const double den = median_abs(tv);
+    if (has2[i]) s[cnt] = s[i], t[cnt] = t[i], ++cnt;
+  double num = 0, den = 0;
+  tbb::parallel_invoke([&] { num = median_abs(Span<double>(s.data(), cnt)); },
+                       [&] { den = median_abs(Span<double>(t.data(), cnt)); });
   if (!(den > 0)) return 0;
-  const double sigma = median_abs(sv) / den;
+  const double sigma = num / den;
   return std::isfinite(sigma) ? sigma : 0;
 }
 
