@@ -253,8 +253,8 @@ void BM_NoiseSigma(benchmark::State& state) {
 
 // The normal-filtering stage of variant robust (normal_filter.hpp), by part. Argument 2:
 // 0 a NormalFilter built on the positions (face centroids, areas, normals, sigma_c),
-// 1 one normal iteration (the bilateral filter of every face normal), 2 one vertex iteration of
-// the fit. Items: vertices (one pass over the mesh each).
+// 1 one normal iteration (the bilateral filter of every face normal), 2 one fit as the stage
+// calls it (kDefaultVertexIterations vertex iterations). Items: vertices (one call each).
 void BM_NormalFilterPass(benchmark::State& state) {
   const psm::Mesh& m = mesh_for(state.range(0), 0);
   tbb::global_control gc(tbb::global_control::max_allowed_parallelism, std::size_t(state.range(1)));
@@ -269,7 +269,7 @@ void BM_NormalFilterPass(benchmark::State& state) {
       f.filter(1);
       benchmark::DoNotOptimize(f.normal(0));
     } else {
-      f.fit(1, {}, v.x, v.y, v.z, ox, oy, oz);
+      f.fit(psm::kDefaultVertexIterations, {}, v.x, v.y, v.z, ox, oy, oz);
       benchmark::DoNotOptimize(ox.data());
     }
   }

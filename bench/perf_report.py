@@ -239,7 +239,7 @@ if sizes and find(psm, "BM_IterationRobust", V=sizes[0], threads=1, ablation=0):
                             for t in (1, 2)])
              for part, label in ((0, "set-up (face rings, centroids, areas, normals, sigma_c)"),
                                  (1, "one normal iteration (bilateral filter of every face normal)"),
-                                 (2, "one vertex iteration of the fit"))]
+                                 (2, "one fit (10 vertex iterations, as the stage calls it)"))]
     stage = [find(psm, "BM_NormalStage", V=n, threads=t) for t in (1, 2)]
     whole = [(st, find(psm, "BM_SmoothRobust", V=n, threads=2, stage=st)) for st in (0, 1)]
     if all(b for _, b in whole):

@@ -161,35 +161,69 @@ void filter_normals_range(const FaceRings& rings, const float* centroid, const f
   filter_normals_kernel(rings, centroid, area, in, sigma_c, sigma_s, fb, fe, out);
 }
 
-void fit_vertices_range(const MeshView& m, const float* normal, const std::uint8_t* keep,
-                        const float* p, Index vb, Index ve, float* o) {
+void fit_faces_range(const MeshView& m, const float* __restrict normal,
+                     const float* __restrict p, Index fb, Index fe, float* __restrict h) {
   const Index* tri = m.triangles.data();
+  for (Index f = fb; f < fe; ++f) {
+    const float n0 = normal[3 * std::size_t(f)], n1 = normal[3 * std::size_t(f) + 1],
+                n2 = normal[3 * std::size_t(f) + 2];
+    float* hf = h + 3 * std::size_t(f);
+    if (n0 == 0 && n1 == 0 && n2 == 0) {  // no normal: a term of 0 (the gather counts it out)
+      hf[0] = hf[1] = hf[2] = 0;
+      continue;
+    }
+    const float* pa = p + 3 * std::size_t(tri[3 * std::size_t(f)]);
+    const float* pb = p + 3 * std::size_t(tri[3 * std::size_t(f) + 1]);
+    const float* pc = p + 3 * std::size_t(tri[3 * std::size_t(f) + 2]);
+    // For corner v, 3 (c_f - x_v) = (a - v) + (b - v) + (c - v) on differences (small next to
+    // the coordinates: little cancellation). One of the three is v - v = 0, and a - b is
+    // -(b - a) exactly (round to nearest is symmetric), so the three sums come from the three
+    // edge vectors: u + w, t - u and -(w + t). Equal to the sums written out but for the sign
+    // of a zero, which the gather's h n cannot carry into its sum (x + -0 = x, and the sum
+    // starts at +0).
+    float s0[3], s1[3], s2[3];
+    for (int d = 0; d < 3; ++d) {
+      const float u = pb[d] - pa[d], w = pc[d] - pa[d], t = pc[d] - pb[d];
+      s0[d] = u + w, s1[d] = t - u, s2[d] = w + t;
+    }
+    hf[0] = (n0 * s0[0] + n1 * s0[1] + n2 * s0[2]) * (1.0f / 3.0f);
+    hf[1] = (n0 * s1[0] + n1 * s1[1] + n2 * s1[2]) * (1.0f / 3.0f);
+    hf[2] = -((n0 * s2[0] + n1 * s2[1] + n2 * s2[2]) * (1.0f / 3.0f));
+  }
+}
+
+void fit_counts_range(const MeshView& m, const float* normal, Index vb, Index ve, float* inv) {
+  for (Index v = vb; v < ve; ++v) {
+    int used = 0;
+    for (Index k = m.vf_offsets[v]; k < m.vf_offsets[v + 1]; ++k) {
+      const float* n = normal + 3 * std::size_t(m.vf[k] / 3);
+      used += !(n[0] == 0 && n[1] == 0 && n[2] == 0);
+    }
+    inv[v] = used > 0 ? 1.0f / float(used) : 0.0f;
+  }
+}
+
+void fit_vertices_range(const MeshView& m, const float* __restrict normal,
+                        const float* __restrict h, const float* __restrict inv,
+                        const std::uint8_t* keep, const float* __restrict p, Index vb, Index ve,
+                        float* __restrict o) {
   for (Index v = vb; v < ve; ++v) {
     const float px = p[3 * std::size_t(v)], py = p[3 * std::size_t(v) + 1],
                 pz = p[3 * std::size_t(v) + 2];
     float* ov = o + 3 * std::size_t(v);
     ov[0] = px, ov[1] = py, ov[2] = pz;
-    if (keep && keep[v]) continue;
+    const float iv = inv[v];
+    if ((keep && keep[v]) || iv == 0) continue;
+    // A face without a normal adds h n = 0 x 0, which leaves the sum as it was (it starts at +0,
+    // so it is never -0): the same bits as skipping it.
     float d0 = 0, d1 = 0, d2 = 0;
-    int used = 0;
     for (Index k = m.vf_offsets[v]; k < m.vf_offsets[v + 1]; ++k) {
-      const Index f = m.vf[k] / 3;
-      const float* n = normal + 3 * std::size_t(f);
-      if (n[0] == 0 && n[1] == 0 && n[2] == 0) continue;
-      const float* a = p + 3 * std::size_t(tri[3 * std::size_t(f)]);
-      const float* b = p + 3 * std::size_t(tri[3 * std::size_t(f) + 1]);
-      const float* c = p + 3 * std::size_t(tri[3 * std::size_t(f) + 2]);
-      // 3 (c_f - x_v), on differences (small next to the coordinates: little cancellation).
-      const float e0 = (a[0] - px) + (b[0] - px) + (c[0] - px);
-      const float e1 = (a[1] - py) + (b[1] - py) + (c[1] - py);
-      const float e2 = (a[2] - pz) + (b[2] - pz) + (c[2] - pz);
-      const float h = (n[0] * e0 + n[1] * e1 + n[2] * e2) * (1.0f / 3.0f);
-      d0 += h * n[0], d1 += h * n[1], d2 += h * n[2];
-      ++used;
+      const Index corner = m.vf[k];
+      const float* n = normal + 3 * std::size_t(corner / 3);
+      const float hc = h[corner];
+      d0 += hc * n[0], d1 += hc * n[1], d2 += hc * n[2];
     }
-    if (used == 0) continue;
-    const float inv = 1.0f / float(used);
-    const float nx = px + d0 * inv, ny = py + d1 * inv, nz = pz + d2 * inv;
+    const float nx = px + d0 * iv, ny = py + d1 * iv, nz = pz + d2 * iv;
     if (std::isfinite(nx) && std::isfinite(ny) && std::isfinite(nz))
       ov[0] = nx, ov[1] = ny, ov[2] = nz;
   }
@@ -289,8 +323,8 @@ void NormalFilter::fit(int iterations, Span<const std::uint8_t> keep, Span<const
   detail::check_outputs(who, n, x0, y0, z0, ox, oy, oz);
   const std::uint8_t* kp = keep.empty() ? nullptr : keep.data();
   // Interleaved positions while iterating: a face's three corners are three cache lines, not
-  // nine as in SoA. Two buffers (Jacobi), kept for the next call.
-  if (work_.size() != 6 * n) work_ = Buffer<float>(6 * n);
+  // nine as in SoA. Two buffers (Jacobi) and the vertices' counts, kept for the next call.
+  if (work_.size() != 7 * n) work_ = Buffer<float>(7 * n);
   float* a = work_.data();
   float* b = work_.data() + 3 * n;
   parallel_range(nv, [&](Index lo, Index hi) {
@@ -298,9 +332,22 @@ void NormalFilter::fit(int iterations, Span<const std::uint8_t> keep, Span<const
       a[3 * std::size_t(i)] = x0[i], a[3 * std::size_t(i) + 1] = y0[i],
       a[3 * std::size_t(i) + 2] = z0[i];
   });
-  for (int k = 0; k < iterations; ++k) {
+  // Each face's corner terms once (not once per corner's vertex), in next_: the filter's
+  // scratch, free between filter() calls, and 3 floats per face as the terms need.
+  // The normals stay during the fit, so does each vertex's 1 / (faces with a normal).
+  float* h = next_.data();
+  float* inv = work_.data() + 6 * n;
+  const Index nf = mesh_.num_faces();
+  if (iterations > 0)
     parallel_range(nv, [&](Index lo, Index hi) {
-      detail::fit_vertices_range(mesh_, normal_.data(), kp, a, lo, hi, b);
+      detail::fit_counts_range(mesh_, normal_.data(), lo, hi, inv);
+    });
+  for (int k = 0; k < iterations; ++k) {
+    parallel_range(nf, [&](Index lo, Index hi) {
+      detail::fit_faces_range(mesh_, normal_.data(), a, lo, hi, h);
+    });
+    parallel_range(nv, [&](Index lo, Index hi) {
+      detail::fit_vertices_range(mesh_, normal_.data(), h, inv, kp, a, lo, hi, b);
     });
     std::swap(a, b);
   }

@@ -86,8 +86,8 @@ public:
   /// Fits positions to the current normals: `iterations` Jacobi vertex iterations starting from
   /// x0, y0, z0 (#V; the positions this object was built on, or others over the same mesh),
   /// result in ox, oy, oz (not overlapping the inputs or each other). A vertex with keep[v] != 0
-  /// (keep empty or #V) or no face with a normal stays where it is. Uses a work buffer of 24
-  /// bytes per vertex, kept for the next call.
+  /// (keep empty or #V) or no face with a normal stays where it is. Uses a work buffer of 28
+  /// bytes per vertex, kept for the next call, and the filter's scratch (3 floats per face).
   void fit(int iterations, Span<const std::uint8_t> keep, Span<const Real> x0,
            Span<const Real> y0, Span<const Real> z0, Span<Real> ox, Span<Real> oy, Span<Real> oz);
 
@@ -97,7 +97,7 @@ private:
   double sigma_s_ = 0, sigma_c_ = 0;
   int done_ = 0;
   Buffer<float> centroid_, area_, normal_, next_;  // 3 #F, #F, 3 #F, 3 #F
-  Buffer<float> work_;                             // 6 #V: the fit's positions (interleaved)
+  Buffer<float> work_;  // 7 #V: the fit's positions (interleaved, two), its 1 / face counts
 };
 
 class RiskTracker;
@@ -106,12 +106,14 @@ class RiskTracker;
 /// normal_sigma_s; boundary, pinned and cancel as smooth() reads them). On entry x, y, z hold an
 /// iterate of Variant::robust, `risk` is the tracker that followed it (its probe J p is that
 /// iterate's) and `risk_in` its estimated risk; on return they hold the candidate of lowest
-/// estimated risk along the schedule 1, 2, 3, 5, 8, ... normal iterations (each followed by
-/// kDefaultVertexIterations fit iterations from the iterate), stopping at the first candidate
-/// that does not lower it; unchanged if the first does not. Returns the normal iterations kept.
-/// Each candidate's divergence: the filter run a second time on the iterate plus 0.05 sigma
-/// times the probe, by finite difference. Extra memory about 80 bytes per face and 72 per
-/// vertex, freed on return. Deterministic for any thread count.
+/// estimated risk along the schedule 1, 2, 4, 8, ..., 128, 200 normal iterations (each
+/// followed by kDefaultVertexIterations fit iterations from the iterate), stopping at the first
+/// candidate that does not lower it; unchanged if the first does not. Returns the normal
+/// iterations kept. Each candidate's divergence: the filter run a second time on the iterate
+/// plus 0.05 sigma times the probe, by finite difference. Extra memory about 80 bytes per face,
+/// the face rings (4 bytes per face and per face sharing a vertex with it: about 52 per face at
+/// valence 6) and about 105 bytes per vertex, freed on return. Deterministic for any thread
+/// count.
 /// \throws Cancelled if params.cancel says so between candidates (x, y, z then hold the best
 ///         candidate so far).
 int normal_filter_stage(const MeshView& mesh, const SmoothParams& params, const RiskTracker& risk,
@@ -123,20 +125,30 @@ namespace detail {
 void filter_normals_range(const FaceRings& rings, const float* centroid, const float* area,
                           const float* in, double sigma_c, double sigma_s, Index fb, Index fe,
                           float* out);
-/// Kernel: one vertex iteration for vertices [vb, ve): positions p (3 #V, interleaved), face
-/// normals (3 #F), keep mask (nullptr: none); writes o (3 #V, interleaved).
-void fit_vertices_range(const MeshView& mesh, const float* normal, const std::uint8_t* keep,
-                        const float* p, Index vb, Index ve, float* o);
+/// Kernel, first half of one fit iteration, faces [fb, fe): for each corner of a face with a
+/// normal n, h = n . (3 centroid - 3 x) / 3 with x the corner's position; 0 for a face without
+/// one. Positions p (3 #V, interleaved), normals (3 #F); writes h (3 #F, by corner).
+void fit_faces_range(const MeshView& mesh, const float* normal, const float* p, Index fb,
+                     Index fe, float* h);
+/// Kernel, once per fit (the normals do not change during it), vertices [vb, ve): inv[v] =
+/// 1 / (v's corners on faces with a normal), 0 if none.
+void fit_counts_range(const MeshView& mesh, const float* normal, Index vb, Index ve, float* inv);
+/// Kernel, second half of one fit iteration, vertices [vb, ve): x + inv[v] times the sum of
+/// h n over the vertex's corners (the h of fit_faces_range on the same p); a vertex with
+/// keep[v] (keep nullptr: none) or inv[v] = 0 stays. Writes o (3 #V, interleaved).
+void fit_vertices_range(const MeshView& mesh, const float* normal, const float* h,
+                        const float* inv, const std::uint8_t* keep, const float* p, Index vb,
+                        Index ve, float* o);
 }  // namespace detail
 
 /// Normal filtering alone (no PSM): `normal_iterations` filter iterations on the input's face
 /// normals, then `vertex_iterations` fit iterations from the input, into out_x/y/z (#V,
 /// caller-allocated, not overlapping the input or each other). Boundary, pinned and isolated
 /// vertices follow SmootherControl. Time O((normal_iterations + vertex_iterations) (V + F)),
-/// parallel; extra memory about 40 bytes per face and 24 per vertex. Deterministic for any
-/// thread count. \throws InvalidInput before any work on bad parameters, sizes, overlap, an
-/// inconsistent view or non-finite input. \throws Cancelled (SmootherControl::cancel, polled
-/// between iterations).
+/// parallel; extra memory about 40 bytes per face, the face rings and 28 bytes per vertex.
+/// Deterministic for any thread count. \throws InvalidInput before any work on bad parameters,
+/// sizes, overlap, an inconsistent view or non-finite input. \throws Cancelled
+/// (SmootherControl::cancel, polled between iterations).
 BaselineStats normal_filter_smooth(const MeshView& mesh, const NormalFilterParams& params,
                                    Span<Real> out_x, Span<Real> out_y, Span<Real> out_z);
 

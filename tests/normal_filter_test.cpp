@@ -92,6 +92,71 @@ TEST(NormalFilter, AMeshIsAFixedPointOfTheFitWithItsOwnNormals) {
   EXPECT_LT(worst, 1e-5);  // float rounding of coordinates of size 1.35
 }
 
+// The fit computes each face's corner terms once from its edge vectors (fit_faces_range) rather
+// than once per corner's vertex; that must be the definition to the bit: the sums
+// (a - x) + (b - x) + (c - x) written out per vertex and face, in vf order, skipping faces
+// without a normal (here a zero-area face), a pinned vertex kept, after a few filter iterations.
+TEST(NormalFilter, TheFitIsItsDefinitionToTheBit) {
+  shapes::Soup s = shapes::torus(1.0, 0.35, 40, 20);
+  shapes::jitter(s, 0.03, 7);
+  const Index a = s.add(0.2, 0.1, 2.0), b = s.add(0.2, 0.1, 2.0), c = s.add(0.2, 0.1, 2.0);
+  s.face(a, b, c);
+  s.face(0, 1, a);  // the zero-area face's corners also touch the torus
+  const psm::Mesh m = shapes::mesh(std::move(s));
+  const psm::MeshView v = psm::view(m);
+  const std::size_t n = m.num_vertices();
+  std::vector<std::uint8_t> keep(n, 0);
+  keep[5] = 1;
+  psm::NormalFilter f(v, v.x, v.y, v.z, psm::kDefaultNormalSigmaS);
+  f.filter(3);
+  constexpr int kIterations = 4;
+  Out o(n);
+  f.fit(kIterations, keep, v.x, v.y, v.z, o.x, o.y, o.z);
+
+  std::vector<float> p(3 * n), q(3 * n);
+  for (std::size_t i = 0; i < n; ++i)
+    p[3 * i] = v.x[i], p[3 * i + 1] = v.y[i], p[3 * i + 2] = v.z[i];
+  for (int k = 0; k < kIterations; ++k) {
+    for (Index i = 0; i < Index(n); ++i) {
+      const float* x = &p[3 * std::size_t(i)];
+      float* y = &q[3 * std::size_t(i)];
+      y[0] = x[0], y[1] = x[1], y[2] = x[2];
+      if (keep[i]) continue;
+      float d[3] = {0, 0, 0};
+      int used = 0;
+      for (Index e = v.vf_offsets[i]; e < v.vf_offsets[i + 1]; ++e) {
+        const Index face = v.vf[e] / 3;
+        const float* nf = f.normal(face);
+        if (nf[0] == 0 && nf[1] == 0 && nf[2] == 0) continue;
+        const Index* t = &v.triangles[3 * std::size_t(face)];
+        float sum[3];
+        for (int j = 0; j < 3; ++j)
+          sum[j] = (p[3 * t[0] + j] - x[j]) + (p[3 * t[1] + j] - x[j]) + (p[3 * t[2] + j] - x[j]);
+        const float h = (nf[0] * sum[0] + nf[1] * sum[1] + nf[2] * sum[2]) * (1.0f / 3.0f);
+        for (int j = 0; j < 3; ++j) d[j] += h * nf[j];
+        ++used;
+      }
+      if (used == 0) continue;
+      const float inv = 1.0f / float(used);
+      const float r[3] = {x[0] + d[0] * inv, x[1] + d[1] * inv, x[2] + d[2] * inv};
+      if (std::isfinite(r[0]) && std::isfinite(r[1]) && std::isfinite(r[2]))
+        y[0] = r[0], y[1] = r[1], y[2] = r[2];
+    }
+    std::swap(p, q);
+  }
+  Index moved = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    ASSERT_EQ(o.x[i], p[3 * i]) << i;
+    ASSERT_EQ(o.y[i], p[3 * i + 1]) << i;
+    ASSERT_EQ(o.z[i], p[3 * i + 2]) << i;
+    moved += o.x[i] != v.x[i] || o.y[i] != v.y[i] || o.z[i] != v.z[i];
+  }
+  EXPECT_GT(moved, Index(n / 2));  // the filtered normals differ from the faces': vertices move
+  EXPECT_EQ(o.x[5], v.x[5]);
+  EXPECT_EQ(o.x[b], v.x[b]);  // only the zero-area face: no normal to fit to
+  EXPECT_NE(o.x[a], v.x[a]);  // the zero-area face and one with a normal
+}
+
 // A noisy plane: the normals are filtered towards +z and the fit flattens the plane.
 TEST(NormalFilter, FlattensANoisyPlane) {
   const Noisy n = noisy(shapes::mesh(shapes::plane(30)), 0.2);
