@@ -23,7 +23,8 @@ void add_convert(CLI::App& app) {
     const Loaded l = load(o->input);  // validated: a bad mesh is never written out
     io::WriteOptions w;
     w.ply_ascii = o->ascii;
-    io::write_mesh(o->output, l.data, w);
+    io::write_mesh(o->output, l.mesh.x, l.mesh.y, l.mesh.z, l.mesh.triangles,
+                   l.data.vertex_attributes, w);
     std::cerr << "psm: wrote " << o->output << " (" << l.mesh.num_vertices() << " vertices, "
               << l.mesh.num_faces() << " faces)\n";
   });

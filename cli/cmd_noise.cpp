@@ -50,7 +50,7 @@ void add_noise(CLI::App& app) {
     const NoiseStats s = add_noise(view(l.mesh), p, ox, oy, oz);
     io::WriteOptions w;
     w.ply_ascii = o->ascii;
-    io::write_mesh(o->output, ox, oy, oz, l.data.triangles, l.data.vertex_attributes, w);
+    io::write_mesh(o->output, ox, oy, oz, l.mesh.triangles, l.data.vertex_attributes, w);
     if (o->json)
       std::cout << nlohmann::json{{"vertices", n}, {"sigma", s.sigma}, {"mean_edge", s.mean_edge},
                                   {"direction", o->direction}, {"seed", o->seed},

@@ -164,7 +164,7 @@ void run(const Opts& o) {
   }
   io::WriteOptions w;
   w.ply_ascii = o.ascii;
-  io::write_mesh(o.output, ox, oy, oz, l.data.triangles, l.data.vertex_attributes, w);
+  io::write_mesh(o.output, ox, oy, oz, l.mesh.triangles, l.data.vertex_attributes, w);
   if (o.json) {
     std::cout << j.dump() << "\n";
   } else {

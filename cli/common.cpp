@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <iostream>
+#include <vector>
 
 namespace psm::cli {
 
@@ -22,6 +23,12 @@ Loaded load(const std::string& path) {
   } catch (const InvalidInput& e) {
     throw InvalidInput(path + ": " + e.what());
   }
+  // The mesh holds its own copies of the positions and triangles: 36 bytes a vertex less at the
+  // peak of a smooth. The file's other vertex attributes stay for the writer.
+  std::vector<Real>().swap(l.data.x);  // swap, not = {}: that keeps the capacity
+  std::vector<Real>().swap(l.data.y);
+  std::vector<Real>().swap(l.data.z);
+  std::vector<Index>().swap(l.data.triangles);
   return l;
 }
 

@@ -21,7 +21,8 @@ struct Loaded {
   Mesh mesh;
 };
 
-/// Reads `path`, prints the reader's warnings to stderr, builds the mesh.
+/// Reads `path`, prints the reader's warnings to stderr, builds the mesh. The positions and
+/// triangles are then in `mesh` only (data keeps the other vertex attributes and the warnings).
 /// \throws IoError for unreadable files, InvalidInput (prefixed with the path) for bad meshes.
 Loaded load(const std::string& path);
 
