@@ -415,8 +415,12 @@ int normal_filter_stage(const MeshView& mesh, const SmoothParams& params, const 
     if (params.cancel && params.cancel()) throw Cancelled();  // out holds the best so far
     f1.filter(target - f1.normal_iterations());
     f2.filter(target - f2.normal_iterations());
+    // One fit's work buffer at a time (28 bytes a vertex less at the stage's peak); the second
+    // allocation reuses the first's pages.
     f1.fit(kDefaultVertexIterations, keep, bx, by, bz, qx, qy, qz);
+    f1.release_work();
     f2.fit(kDefaultVertexIterations, keep, b2x, b2y, b2z, q2x, q2y, q2z);
+    f2.release_work();
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 8192),
                       [&](const tbb::blocked_range<std::size_t>& r) {
                         for (std::size_t i = r.begin(); i < r.end(); ++i) {

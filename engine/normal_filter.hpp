@@ -90,6 +90,9 @@ public:
   /// bytes per vertex, kept for the next call, and the filter's scratch (3 floats per face).
   void fit(int iterations, Span<const std::uint8_t> keep, Span<const Real> x0,
            Span<const Real> y0, Span<const Real> z0, Span<Real> ox, Span<Real> oy, Span<Real> oz);
+  /// Frees fit()'s work buffer (the next fit() allocates it again): for a caller that fits
+  /// several filters in turn and needs only one buffer at a time.
+  void release_work() { work_ = Buffer<float>(); }
 
 private:
   MeshView mesh_;
@@ -112,7 +115,7 @@ class RiskTracker;
 /// iterations kept. Each candidate's divergence: the filter run a second time on the iterate
 /// plus 0.05 sigma times the probe, by finite difference. Extra memory about 80 bytes per face,
 /// the face rings (4 bytes per face and per face sharing a vertex with it: about 52 per face at
-/// valence 6) and about 105 bytes per vertex, freed on return. Deterministic for any thread
+/// valence 6) and about 77 bytes per vertex, freed on return. Deterministic for any thread
 /// count.
 /// \throws Cancelled if params.cancel says so between candidates (x, y, z then hold the best
 ///         candidate so far).

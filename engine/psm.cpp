@@ -517,7 +517,10 @@ SmoothStats smooth_impl(const MeshView& mesh, const SmoothParams& params, Span<R
     }
   }
   if (risk && params.normal_filter_max > 0 && st.noise_sigma > 0 && st.iterations_run > 0) {
-    ws = StepWorkspace{};  // the iteration's buffers are done with: the stage reuses the memory
+    // The iteration's buffers are done with (the result is in out): the stage reuses the memory.
+    ws = StepWorkspace{};
+    scratch = Buffer<Real>();
+    risk->release_scratch();
     st.normal_iterations = normal_filter_stage(mesh, params, *risk, last_risk, out_x, out_y, out_z);
   }
   st.max_displacement = max_displacement(mesh.x, mesh.y, mesh.z, out_x, out_y, out_z, parallel);

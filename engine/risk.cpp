@@ -44,8 +44,6 @@ RiskTracker::RiskTracker(const MeshView& input, double sigma) : mesh_(input), si
   const Index n = input.num_vertices();
   normal_.assign(3 * std::size_t(n), 0.0f);
   probe_.assign(3 * std::size_t(n), Real(0));
-  packed_.resize(n);  // packed_front_: on the first advance with a back step
-  previous_.assign(3 * std::size_t(n), Real(0));
   sign_.assign(n, 0.0f);
   const detail::VertexRandom rng(kProbeSeed);
   tbb::parallel_for(Index(0), n, [&](Index i) {
@@ -87,10 +85,12 @@ double RiskTracker::advance(StepWorkspace& ws, double back_step, Span<const Real
   // packed points (one vector load per neighbour): the probe is packed first, the forward map
   // writes its result packed for the back step.
   // The new probe goes into previous_, then the two swap: previous_ keeps J_{k-1} p.
+  const bool back = back_step > 0;
+  if (previous_.size() != 3 * std::size_t(n)) previous_.resize(3 * std::size_t(n));
+  if (packed_.size() != std::size_t(n)) packed_.resize(n);
+  if (back && packed_front_.size() != std::size_t(n)) packed_front_.resize(n);
   const Real* ox = probe_.data();
   Real* px = previous_.data();
-  const bool back = back_step > 0;
-  if (back && packed_front_.size() != std::size_t(n)) packed_front_.resize(n);
   detail::Point4* pk = packed_.data();
   detail::Point4* fk = packed_front_.data();
   const detail::Coords o{ox, ox + n, ox + 2 * std::size_t(n)};
@@ -116,6 +116,13 @@ double RiskTracker::advance(StepWorkspace& ws, double back_step, Span<const Real
   probe_.swap(previous_);
   can_undo_ = true;
   return risk(x, y, z, probe_);
+}
+
+void RiskTracker::release_scratch() {
+  packed_ = Buffer<Point4>();
+  packed_front_ = Buffer<Point4>();
+  previous_ = Buffer<Real>();
+  can_undo_ = false;
 }
 
 void RiskTracker::undo_last() {

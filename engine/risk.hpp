@@ -20,6 +20,7 @@
 // most 22%; at most 0.05 sigma^2 on R_k. Weights that follow the positions are what it leaves
 // out.)
 
+#include "engine/buffer.hpp"
 #include "engine/mesh.hpp"
 #include "engine/psm.hpp"
 #include "engine/types.hpp"
@@ -29,8 +30,9 @@
 namespace psm {
 
 /// Tracks R_k along one run of Variant::robust (psm_step after psm_step on the same mesh).
-/// Holds about 72 bytes per vertex. A partition of a distributed mesh can run it on its local
-/// mesh; the sums are then local (add them across partitions for the global risk).
+/// Holds about 72 bytes per vertex (28 after release_scratch()). A partition of a distributed
+/// mesh can run it on its local mesh; the sums are then local (add them across partitions for
+/// the global risk).
 class RiskTracker {
 public:
   /// `input`: the mesh at its noisy positions (iterate 0; the view must outlive the tracker).
@@ -56,6 +58,11 @@ public:
   /// advance() to take back.
   void undo_last();
 
+  /// Frees what advance() works in and undo_last() needs (44 bytes per vertex) for a stage that
+  /// only reads probe() and risk(); a later advance() allocates it again. undo_last() then has
+  /// nothing to take back until the next advance().
+  void release_scratch();
+
   /// J_k p after the steps so far (SoA: x of all vertices, then y, then z; 3 #V). A stage that
   /// follows the iteration (e.g. normal filtering) extends the divergence by pushing this
   /// through its own Jacobian, e.g. by a finite difference, and hands the result to risk().
@@ -70,10 +77,11 @@ private:
   MeshView mesh_;
   double sigma_ = 0;
   std::vector<float> normal_;  // 3 #V, unit (zero where there is none)
-  std::vector<Real> probe_;    // 3 #V: J_k p, p_i = +-1 along n_i at k = 0
-  std::vector<Point4> packed_;        // #V: J_{k-1} p packed (the kernels' input)
-  std::vector<Point4> packed_front_;  // #V: W J_{k-1} p packed (before the back step)
-  std::vector<Real> previous_; // 3 #V: J_{k-1} p (for undo_last)
+  Buffer<Real> probe_;    // 3 #V: J_k p, p_i = +-1 along n_i at k = 0
+  // advance()'s memory, sized by it (release_scratch() frees it):
+  Buffer<Point4> packed_;        // #V: J_{k-1} p packed (the kernels' input)
+  Buffer<Point4> packed_front_;  // #V: W J_{k-1} p packed (before the back step)
+  Buffer<Real> previous_;        // 3 #V: J_{k-1} p (for undo_last)
   bool can_undo_ = false;
   std::vector<float> sign_;    // #V: p_i (0: no normal)
   Index probed_ = 0;           // vertices with p_i != 0

@@ -257,6 +257,33 @@ TEST(Risk, RejectsBadArguments) {
   EXPECT_THROW(risk.advance(ws, 0.9, shorter, shorter, shorter), psm::InvalidInput);
 }
 
+// release_scratch() between steps changes no estimate: a tracker that frees its working memory
+// after every advance() returns the same risks, bit for bit, as one that keeps it; undo_last()
+// has nothing to take back after a release, and works again after the next advance().
+TEST(Risk, ReleasingTheScratchChangesNoEstimate) {
+  const Noisy n = noisy(shapes::icosphere(4), 0.3);
+  const psm::MeshView in = n.view();
+  const psm::StepParams sp = psm::resolve_step_params(robust(), psm::mean_edge_length(in));
+  psm::RiskTracker kept(in, n.sigma), released(in, n.sigma);
+  psm::StepWorkspace ws;
+  std::vector<Real> ax = n.x, ay = n.y, az = n.z, bx(ax.size()), by(ax.size()), bz(ax.size());
+  for (int k = 0; k < 6; ++k) {
+    psm::psm_step(in, sp, {}, ax, ay, az, bx, by, bz, ws);
+    const double a = kept.advance(ws, sp.back_step, bx, by, bz);
+    const double b = released.advance(ws, sp.back_step, bx, by, bz);
+    EXPECT_EQ(a, b) << "iteration " << k;
+    released.release_scratch();
+    EXPECT_THROW(released.undo_last(), psm::InvalidInput);
+    ASSERT_EQ(kept.probe().size(), released.probe().size());
+    EXPECT_TRUE(std::equal(kept.probe().begin(), kept.probe().end(), released.probe().begin()));
+    EXPECT_EQ(kept.risk(bx, by, bz, kept.probe()), released.risk(bx, by, bz, released.probe()));
+    std::swap(ax, bx), std::swap(ay, by), std::swap(az, bz);
+  }
+  psm::psm_step(in, sp, {}, ax, ay, az, bx, by, bz, ws);
+  released.advance(ws, sp.back_step, bx, by, bz);
+  EXPECT_NO_THROW(released.undo_last());
+}
+
 // ---- real meshes ---------------------------------------------------------------------------
 
 // A CAD part and a scan from ../shared/data with the protocol's noise: the default robust
