@@ -4,7 +4,8 @@
 //  - default-initialises on resize(n) (no zero fill: every such array is fully written by a
 //    parallel pass anyway, and the fill was a quarter of the CSR build time), and
 //  - backs allocations of 2 MiB and more with transparent huge pages (madvise), which cuts the
-//    page faults of a first touch ~500x: on this class of VM they were another third of the build.
+//    page faults of a first touch ~500x: on this class of VM they were another third of the build;
+//    they are mapped directly (buffer.cpp: freed, they go back to the system, not to a heap).
 // Values are still value-initialised by assign(n, v), insert, and vector(n, v).
 
 #include <cstddef>

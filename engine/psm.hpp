@@ -227,7 +227,7 @@ struct SmoothStats {
 /// mesh (64 per face, 64 + 32 + 16 per vertex, 4 per CSR entry, one 12-byte position buffer);
 /// Variant::robust adds 76 per vertex (its curvature records, self weights and forward result,
 /// also packed), with StopRule::risk its tracker and normal-filtering stage (peak of `psm smooth`
-/// on a 1.2M-vertex scan, everything included: about 670 bytes per vertex, docs/PERFORMANCE.md).
+/// on a 1.2M-vertex scan, everything included: about 630 bytes per vertex, docs/PERFORMANCE.md).
 /// Parallel (TBB); the result does not depend on the thread count.
 /// \throws InvalidInput before any work if a parameter is out of range, an output or the pinned
 ///         mask has the wrong size, an output overlaps the input, or the view is inconsistent.
