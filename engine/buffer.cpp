@@ -30,7 +30,9 @@ std::size_t rounded_size(std::size_t bytes) { return (bytes + kHuge - 1) / kHuge
 // mapping goes back to the system when freed.
 void* allocate_large(std::size_t bytes) {
   if (bytes < kHuge) return ::operator new(bytes);
-  if (bytes > SIZE_MAX - 2 * kHuge) throw std::bad_alloc();  // the rounding would wrap
+  // Past x86-64's user address space (128 TiB) no allocator can succeed: refused here, before
+  // the rounding could wrap and before a sanitizer's allocator would abort on the size.
+  if (bytes > (std::size_t(1) << 47)) throw std::bad_alloc();
   const std::size_t size = rounded_size(bytes);
 #ifdef PSM_BUFFER_MALLOC
   void* p = std::aligned_alloc(kHuge, size);

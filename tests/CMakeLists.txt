@@ -33,6 +33,7 @@ endfunction()
 
 # Engine: mesh core, curvature, smoother.
 psm_test_executable(psm_engine_tests
+  buffer_test.cpp
   mesh_test.cpp
   curvature_test.cpp
   psm_test.cpp

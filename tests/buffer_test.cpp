@@ -1,0 +1,55 @@
+// Buffer (engine/buffer.hpp): the large-array type. Blocks of 2 MiB and more are mapped on
+// huge-page boundaries and returned to the system when freed; smaller ones come from new.
+#include "engine/buffer.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cstdint>
+#include <limits>
+#include <new>
+#include <stdexcept>
+
+namespace {
+
+TEST(Buffer, LargeBlocksStartOnAHugePageAndHoldWhatIsWritten) {
+  for (const std::size_t n : {std::size_t(1000), std::size_t(3) << 20, (std::size_t(5) << 20) + 7}) {
+    psm::Buffer<float> b(n);
+    ASSERT_EQ(b.size(), n);
+    if (n * sizeof(float) >= (std::size_t(2) << 20)) {
+      EXPECT_EQ(reinterpret_cast<std::uintptr_t>(b.data()) % (std::uintptr_t(2) << 20), 0u) << n;
+    }
+    for (std::size_t i = 0; i < n; ++i) b[i] = float(i % 1000);
+    double sum = 0;
+    for (std::size_t i = 0; i < n; ++i) sum += b[i];
+    double expect = 0;
+    for (std::size_t i = 0; i < n; ++i) expect += double(i % 1000);
+    EXPECT_EQ(sum, expect) << n;
+    // Growing copies into a new block and frees the old one; the values follow.
+    b.resize(2 * n);
+    EXPECT_EQ(b[n - 1], float((n - 1) % 1000));
+  }
+}
+
+TEST(Buffer, AssignStillValueInitialises) {
+  psm::Buffer<int> b;
+  b.assign(std::size_t(1) << 20, 0);  // 4 MiB: a mapped block
+  for (const int v : b) ASSERT_EQ(v, 0);
+}
+
+TEST(Buffer, AnImpossibleSizeIsAnAllocationFailureNotACrash) {
+  psm::Buffer<char> b;
+  // Larger than any address space: refused by the mapping (or by the vector's own size check).
+  const std::size_t huge = std::numeric_limits<std::size_t>::max() / 4;
+  bool failed = false;
+  try {
+    b.resize(huge);
+  } catch (const std::bad_alloc&) {
+    failed = true;
+  } catch (const std::length_error&) {
+    failed = true;
+  }
+  EXPECT_TRUE(failed);
+  EXPECT_TRUE(b.empty());
+}
+
+}  // namespace
