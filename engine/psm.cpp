@@ -62,18 +62,34 @@ struct StepWorkspace::Impl {
   Buffer<detail::RobustVertex> robust;  // #V
   Buffer<float> kabs;                   // #V: max |k| sample (-1: not sampled)
   Buffer<float> w_self;                 // #V
-  Buffer<Real> front;                   // 3 #V: positions after the forward step
-  Buffer<detail::Point4> front_packed;  // #V: the same, packed for the back step
+  Buffer<Real> front;                   // 3 #V: positions after the forward step, and
+  Buffer<detail::Point4> front_packed;  // #V: the same packed for the back step, when `faces`
+                                        // cannot hold them (robust_step)
   Buffer<Real> moll;                    // 6 #V: two mollified copies (ping-pong)
   Buffer<detail::Point4> frames_packed;  // #V: the mollified positions, packed for the frames
   bool last_robust = false;             // the last step was robust: alpha holds its weights
 
-  void size_for(const MeshView& m) {
+  // `metric`: the paper's step only (a robust step keeps its metric records in `frames`).
+  void size_for(const MeshView& m, bool with_metric) {
     frames.resize(m.num_vertices());
     faces.resize(m.num_faces());
-    metric.resize(m.num_vertices());
+    if (with_metric) metric.resize(m.num_vertices());
     packed.resize(m.num_vertices());
     alpha.resize(m.vv.size());
+  }
+
+  // A robust step reads the frames and the face records only up to its curvature pass; after
+  // it their storage holds what the rest of the step (and the risk tracker's advance(), before
+  // the next step) needs: the metric records in `frames`, the forward result and other scratch
+  // in `faces` (records of trivially copyable floats; every use writes before it reads).
+  detail::VertexMetric* robust_metric() {
+    static_assert(sizeof(detail::VertexFrame) >= sizeof(detail::VertexMetric) &&
+                  alignof(detail::VertexFrame) >= alignof(detail::VertexMetric));
+    return reinterpret_cast<detail::VertexMetric*>(frames.data());
+  }
+  void* robust_scratch(std::size_t bytes) {
+    return faces.size() * sizeof(detail::FaceRecord) >= bytes ? static_cast<void*>(faces.data())
+                                                               : nullptr;
   }
 };
 
@@ -120,9 +136,10 @@ Index sum_range(bool parallel, Index n, tbb::affinity_partitioner& ap, F&& f) {
 // frames pass's gather, and pu, which the update will read (p itself, or the unmollified
 // positions of a robust step).
 void prepare_faces(const MeshView& topo, const detail::StepConsts& c, const detail::Coords& p,
-                   const detail::Coords& pu, StepWorkspace::Impl& w, bool parallel) {
+                   const detail::Coords& pu, StepWorkspace::Impl& w, bool parallel,
+                   bool with_metric) {
   const Index nv = topo.num_vertices(), nf = topo.num_faces();
-  w.size_for(topo);
+  w.size_for(topo, with_metric);
   detail::FramesOut fo = w.frames.data();
   const detail::Frames fr = w.frames.data();
   // A mesh whose records outgrow the caches: they are written by non-temporal stores.
@@ -146,7 +163,7 @@ void prepare_faces(const MeshView& topo, const detail::StepConsts& c, const deta
 // Passes 1-3 (everything the update needs) at positions p.
 Index prepare(const MeshView& topo, const detail::StepConsts& c, const std::uint8_t* pinned,
               const detail::Coords& p, StepWorkspace::Impl& w, bool parallel) {
-  prepare_faces(topo, c, p, p, w, parallel);
+  prepare_faces(topo, c, p, p, w, parallel, true);
   const detail::Frames fr = w.frames.data();
   const detail::FaceRecord* faces = w.faces.data();
   detail::VertexMetric* metric = w.metric.data();
@@ -171,7 +188,7 @@ StepStats step(const MeshView& topo, const StepParams& params, Span<const std::u
   const detail::Coords p{x.data(), y.data(), z.data()};
   StepStats st;
   w.last_robust = false;
-  prepare_faces(topo, c, p, p, w, parallel);
+  prepare_faces(topo, c, p, p, w, parallel, true);
   // Passes 3 and 4 fused per chunk: the update of vertex i reads only i's own metric record and
   // i's own ring of alpha slots, which metric_range writes for the same chunk just before, so
   // the chunk's metric and alpha are still in cache (no round trip through memory) and the
@@ -253,7 +270,7 @@ StepStats robust_step(const MeshView& topo, const StepParams& params,
       pc = detail::Coords{dx, dy, dz};
     }
   }
-  prepare_faces(topo, c, pc, p, w, parallel);
+  prepare_faces(topo, c, pc, p, w, parallel, false);
   w.robust.resize(nv), w.kabs.resize(nv), w.w_self.resize(nv);
   const detail::Frames fr = w.frames.data();
   const detail::FaceRecord* faces = w.faces.data();
@@ -282,13 +299,22 @@ StepStats robust_step(const MeshView& topo, const StepParams& params,
   Real *fx = ox.data(), *fy = oy.data(), *fz = oz.data();
   detail::Point4* fp = nullptr;
   if (back) {
-    w.front.resize(3 * std::size_t(nv));
-    w.front_packed.resize(nv);
-    fx = w.front.data(), fy = fx + nv, fz = fx + 2 * std::size_t(nv);
-    fp = w.front_packed.data();
+    // The forward result, packed then SoA, where the face records were (dead from here on).
+    const std::size_t bytes = std::size_t(nv) * (sizeof(detail::Point4) + 3 * sizeof(Real));
+    if (void* at = w.robust_scratch(bytes)) {
+      w.front = Buffer<Real>(), w.front_packed = Buffer<detail::Point4>();
+      fp = static_cast<detail::Point4*>(at);
+      fx = reinterpret_cast<Real*>(fp + nv);
+    } else {
+      w.front.resize(3 * std::size_t(nv));
+      w.front_packed.resize(nv);
+      fx = w.front.data();
+      fp = w.front_packed.data();
+    }
+    fy = fx + nv, fz = fx + 2 * std::size_t(nv);
   }
   float* wself = w.w_self.data();
-  detail::VertexMetric* metric = w.metric.data();
+  detail::VertexMetric* metric = w.robust_metric();
   st.unusable += sum_range(parallel, nv, w.ap_faces, [&](Index b, Index e) {
     return detail::robust_weights_range(topo, rc, rec, w.packed.data(), b, e, metric, alpha, wself,
                                         fx, fy, fz, fp);
@@ -684,6 +710,13 @@ const Real* robust_slot_weights(StepWorkspace& ws, const MeshView& mesh) {
       w.w_self.size() != std::size_t(mesh.num_vertices()))
     return nullptr;
   return w.alpha.data();
+}
+
+void* robust_step_scratch(StepWorkspace& ws, const MeshView& mesh, std::size_t bytes) {
+  StepWorkspace::Impl& w = ws.impl();
+  if (!robust_slot_weights(ws, mesh) || w.faces.size() != std::size_t(mesh.num_faces()))
+    return nullptr;
+  return w.robust_scratch(bytes);
 }
 
 StepStats psm_step_reference(const MeshView& topo, const StepParams& params,

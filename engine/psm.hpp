@@ -225,9 +225,11 @@ struct SmoothStats {
 /// A mesh without faces or with zero mean edge length is copied unchanged.
 /// Time O(iterations * (V + F)); extra memory about 275 bytes per vertex on a closed manifold
 /// mesh (64 per face, 64 + 32 + 16 per vertex, 4 per CSR entry, one 12-byte position buffer);
-/// Variant::robust adds 76 per vertex (its curvature records, self weights and forward result,
-/// also packed), with StopRule::risk its tracker and normal-filtering stage (peak of `psm smooth`
-/// on a 1.2M-vertex scan, everything included: about 630 bytes per vertex, docs/PERFORMANCE.md).
+/// Variant::robust keeps no metric records of its own (32 per vertex less: they live in the
+/// frames' storage once the curvature is done, its forward result in the face records') and adds
+/// 48 per vertex (curvature records, |k| samples, self weights), with StopRule::risk its tracker
+/// and normal-filtering stage (peak of `psm smooth` on a 1.2M-vertex scan, everything included:
+/// about 570 bytes per vertex, docs/PERFORMANCE.md).
 /// Parallel (TBB); the result does not depend on the thread count.
 /// \throws InvalidInput before any work if a parameter is out of range, an output or the pinned
 ///         mask has the wrong size, an output overlaps the input, or the view is inconsistent.

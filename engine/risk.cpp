@@ -87,12 +87,22 @@ double RiskTracker::advance(StepWorkspace& ws, double back_step, Span<const Real
   // The new probe goes into previous_, then the two swap: previous_ keeps J_{k-1} p.
   const bool back = back_step > 0;
   if (previous_.size() != 3 * std::size_t(n)) previous_.resize(3 * std::size_t(n));
-  if (packed_.size() != std::size_t(n)) packed_.resize(n);
-  if (back && packed_front_.size() != std::size_t(n)) packed_front_.resize(n);
+  // The two packed arrays live in the step's workspace where it has room (its face records,
+  // dead until the next step rewrites them), else in the tracker's own buffers.
+  detail::Point4* pk = nullptr;
+  detail::Point4* fk = nullptr;
+  if (void* at = detail::robust_step_scratch(ws, mesh_, 2 * std::size_t(n) * sizeof(Point4))) {
+    packed_ = Buffer<Point4>(), packed_front_ = Buffer<Point4>();
+    pk = static_cast<detail::Point4*>(at);
+    fk = pk + n;
+  } else {
+    if (packed_.size() != std::size_t(n)) packed_.resize(n);
+    if (back && packed_front_.size() != std::size_t(n)) packed_front_.resize(n);
+    pk = packed_.data();
+    fk = packed_front_.data();
+  }
   const Real* ox = probe_.data();
   Real* px = previous_.data();
-  detail::Point4* pk = packed_.data();
-  detail::Point4* fk = packed_front_.data();
   const detail::Coords o{ox, ox + n, ox + 2 * std::size_t(n)};
   tbb::parallel_for(tbb::blocked_range<Index>(0, n, kChunk),
                     [&](const tbb::blocked_range<Index>& r) {

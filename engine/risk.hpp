@@ -30,9 +30,10 @@
 namespace psm {
 
 /// Tracks R_k along one run of Variant::robust (psm_step after psm_step on the same mesh).
-/// Holds about 72 bytes per vertex (28 after release_scratch()). A partition of a distributed
-/// mesh can run it on its local mesh; the sums are then local (add them across partitions for
-/// the global risk).
+/// Holds about 40 bytes per vertex (28 after release_scratch()), and 32 more where the step's
+/// workspace cannot lend them (a mesh of fewer than half as many faces as vertices). A
+/// partition of a distributed mesh can run it on its local mesh; the sums are then local (add
+/// them across partitions for the global risk).
 class RiskTracker {
 public:
   /// `input`: the mesh at its noisy positions (iterate 0; the view must outlive the tracker).
@@ -58,9 +59,9 @@ public:
   /// advance() to take back.
   void undo_last();
 
-  /// Frees what advance() works in and undo_last() needs (44 bytes per vertex) for a stage that
-  /// only reads probe() and risk(); a later advance() allocates it again. undo_last() then has
-  /// nothing to take back until the next advance().
+  /// Frees what advance() works in and undo_last() needs (12 bytes per vertex, 44 without the
+  /// workspace's room) for a stage that only reads probe() and risk(); a later advance()
+  /// allocates it again. undo_last() then has nothing to take back until the next advance().
   void release_scratch();
 
   /// J_k p after the steps so far (SoA: x of all vertices, then y, then z; 3 #V). A stage that

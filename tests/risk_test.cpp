@@ -284,6 +284,34 @@ TEST(Risk, ReleasingTheScratchChangesNoEstimate) {
   EXPECT_NO_THROW(released.undo_last());
 }
 
+// The tracker's packed arrays live in the step's workspace when its face records have room for
+// them (at least half as many faces as vertices), else in the tracker's own buffers. A sphere
+// with 8000 isolated vertices appended has too few faces; its smooth must match the sphere's
+// alone, vertex for vertex and bit for bit (isolated vertices add nothing to any sum), and so
+// must the iterations the risk stop and the normal stage chose.
+TEST(Risk, TheTrackerWithoutTheWorkspacesRoomGivesTheSameRun) {
+  const Noisy n = noisy(shapes::icosphere(4), 0.3);
+  const Index nv = n.clean.num_vertices();
+  std::vector<Real> x = n.x, y = n.y, z = n.z;
+  for (int i = 0; i < 8000; ++i)
+    x.push_back(5.0f + 0.001f * float(i)), y.push_back(5.0f), z.push_back(5.0f);
+  const std::vector<Index> tri(n.clean.triangles.begin(), n.clean.triangles.end());
+  const psm::Mesh big = psm::build_mesh(x, y, z, tri);
+  ASSERT_LT(2 * std::size_t(big.num_faces()), std::size_t(big.num_vertices()));
+  std::vector<Real> ax(nv), ay(nv), az(nv), bx(x.size()), by(x.size()), bz(x.size());
+  const psm::SmoothStats a = psm::smooth(n.view(), robust(), ax, ay, az);
+  const psm::SmoothStats b = psm::smooth(psm::view(big), robust(), bx, by, bz);
+  EXPECT_EQ(a.iterations_run, b.iterations_run);
+  EXPECT_EQ(a.normal_iterations, b.normal_iterations);
+  EXPECT_TRUE(a.stopped);
+  for (Index i = 0; i < nv; ++i) {
+    ASSERT_EQ(ax[i], bx[i]) << i;
+    ASSERT_EQ(ay[i], by[i]) << i;
+    ASSERT_EQ(az[i], bz[i]) << i;
+  }
+  for (std::size_t i = nv; i < x.size(); ++i) ASSERT_EQ(bx[i], x[i]);  // isolated: kept
+}
+
 // ---- real meshes ---------------------------------------------------------------------------
 
 // A CAD part and a scan from ../shared/data with the protocol's noise: the default robust

@@ -27,6 +27,10 @@ namespace psm::detail {
 /// The normalised slot weights W of the last psm_step run with `ws` if that step was of
 /// Variant::robust on a mesh of this size (its back step used them), else nullptr (psm.cpp).
 const Real* robust_slot_weights(StepWorkspace& ws, const MeshView& mesh);
+/// After such a step and until the next: `bytes` of 16-byte aligned scratch in the workspace
+/// (the storage of its face records, which the next step rewrites first), or nullptr if the
+/// step was not robust on this mesh or the records are too small (psm.cpp).
+void* robust_step_scratch(StepWorkspace& ws, const MeshView& mesh, std::size_t bytes);
 
 /// Per-vertex curvature record of the robust pass (scaled units, as VertexCurvature).
 struct RobustVertex {
