@@ -251,7 +251,6 @@ NormalFilter::NormalFilter(const MeshView& mesh, std::shared_ptr<const FaceRings
   centroid_ = Buffer<float>(3 * std::size_t(nf));  // every entry written below
   area_ = Buffer<float>(nf);
   normal_ = Buffer<float>(3 * std::size_t(nf));
-  next_ = Buffer<float>(3 * std::size_t(nf));
   parallel_range(nf, [&](Index b, Index e) {
     for (Index f = b; f < e; ++f) {
       const Index* t = &mesh.triangles[3 * std::size_t(f)];
@@ -300,6 +299,8 @@ void NormalFilter::filter(int count) {
     return;
   }
   const Index nf = mesh_.num_faces();
+  if (count > 0 && next_.size() != 3 * std::size_t(nf))
+    next_ = Buffer<float>(3 * std::size_t(nf));
   for (int k = 0; k < count; ++k) {
     parallel_range(nf, [&](Index b, Index e) {
       detail::filter_normals_range(*rings_, centroid_.data(), area_.data(), normal_.data(),
@@ -335,9 +336,10 @@ void NormalFilter::fit(int iterations, Span<const std::uint8_t> keep, Span<const
   // Each face's corner terms once (not once per corner's vertex), in next_: the filter's
   // scratch, free between filter() calls, and 3 floats per face as the terms need.
   // The normals stay during the fit, so does each vertex's 1 / (faces with a normal).
+  const Index nf = mesh_.num_faces();
+  if (next_.size() != 3 * std::size_t(nf)) next_ = Buffer<float>(3 * std::size_t(nf));
   float* h = next_.data();
   float* inv = work_.data() + 6 * n;
-  const Index nf = mesh_.num_faces();
   if (iterations > 0)
     parallel_range(nv, [&](Index lo, Index hi) {
       detail::fit_counts_range(mesh_, normal_.data(), lo, hi, inv);
@@ -413,14 +415,14 @@ int normal_filter_stage(const MeshView& mesh, const SmoothParams& params, const 
     const int target = std::min(count, params.normal_filter_max);
     if (target <= kept || target <= f1.normal_iterations()) break;
     if (params.cancel && params.cancel()) throw Cancelled();  // out holds the best so far
+    // One filter's scratch at a time (12 bytes a face and 28 a vertex less at the stage's peak);
+    // the second allocation reuses the first's pages.
     f1.filter(target - f1.normal_iterations());
-    f2.filter(target - f2.normal_iterations());
-    // One fit's work buffer at a time (28 bytes a vertex less at the stage's peak); the second
-    // allocation reuses the first's pages.
     f1.fit(kDefaultVertexIterations, keep, bx, by, bz, qx, qy, qz);
-    f1.release_work();
+    f1.release_scratch();
+    f2.filter(target - f2.normal_iterations());
     f2.fit(kDefaultVertexIterations, keep, b2x, b2y, b2z, q2x, q2y, q2z);
-    f2.release_work();
+    f2.release_scratch();
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 8192),
                       [&](const tbb::blocked_range<std::size_t>& r) {
                         for (std::size_t i = r.begin(); i < r.end(); ++i) {

@@ -90,16 +90,18 @@ public:
   /// bytes per vertex, kept for the next call, and the filter's scratch (3 floats per face).
   void fit(int iterations, Span<const std::uint8_t> keep, Span<const Real> x0,
            Span<const Real> y0, Span<const Real> z0, Span<Real> ox, Span<Real> oy, Span<Real> oz);
-  /// Frees fit()'s work buffer (the next fit() allocates it again): for a caller that fits
-  /// several filters in turn and needs only one buffer at a time.
-  void release_work() { work_ = Buffer<float>(); }
+  /// Frees the scratch of filter() and fit() (12 bytes per face and 28 per vertex; the next
+  /// call allocates it again): for a caller that runs several filters in turn and needs only
+  /// one scratch at a time.
+  void release_scratch() { next_ = Buffer<float>(), work_ = Buffer<float>(); }
 
 private:
   MeshView mesh_;
   std::shared_ptr<const FaceRings> rings_;
   double sigma_s_ = 0, sigma_c_ = 0;
   int done_ = 0;
-  Buffer<float> centroid_, area_, normal_, next_;  // 3 #F, #F, 3 #F, 3 #F
+  Buffer<float> centroid_, area_, normal_;  // 3 #F, #F, 3 #F
+  Buffer<float> next_;  // 3 #F, sized on use: the filter's next normals, the fit's corner terms
   Buffer<float> work_;  // 7 #V: the fit's positions (interleaved, two), its 1 / face counts
 };
 
@@ -113,7 +115,7 @@ class RiskTracker;
 /// followed by kDefaultVertexIterations fit iterations from the iterate), stopping at the first
 /// candidate that does not lower it; unchanged if the first does not. Returns the normal
 /// iterations kept. Each candidate's divergence: the filter run a second time on the iterate
-/// plus 0.05 sigma times the probe, by finite difference. Extra memory about 80 bytes per face,
+/// plus 0.05 sigma times the probe, by finite difference. Extra memory about 68 bytes per face,
 /// the face rings (4 bytes per face and per face sharing a vertex with it: about 52 per face at
 /// valence 6) and about 77 bytes per vertex, freed on return. Deterministic for any thread
 /// count.

@@ -229,7 +229,7 @@ struct SmoothStats {
 /// frames' storage once the curvature is done, its forward result in the face records') and adds
 /// 48 per vertex (curvature records, |k| samples, self weights), with StopRule::risk its tracker
 /// and normal-filtering stage (peak of `psm smooth` on a 1.2M-vertex scan, everything included:
-/// about 570 bytes per vertex, docs/PERFORMANCE.md).
+/// about 545 bytes per vertex, docs/PERFORMANCE.md).
 /// Parallel (TBB); the result does not depend on the thread count.
 /// \throws InvalidInput before any work if a parameter is out of range, an output or the pinned
 ///         mask has the wrong size, an output overlaps the input, or the view is inconsistent.
