@@ -6,18 +6,26 @@
 #include <cstdint>
 #include <cstdlib>
 
-// Under AddressSanitizer the blocks come from its allocator (aligned_alloc), which checks their
-// bounds; mapped pages would be invisible to it.
+// Under AddressSanitizer or MemorySanitizer the blocks come from their allocator (aligned_alloc),
+// which checks bounds and initialisation; mapped pages (zero-filled, untracked) would hide what
+// they look for. -DPSM_BUFFER_MALLOC=1 asks for the same elsewhere (e.g. under Valgrind).
+#if !defined(PSM_BUFFER_MALLOC)
 #if defined(__SANITIZE_ADDRESS__)
 #define PSM_BUFFER_MALLOC 1
 #elif defined(__has_feature)
-#if __has_feature(address_sanitizer)
+#if __has_feature(address_sanitizer) || __has_feature(memory_sanitizer)
 #define PSM_BUFFER_MALLOC 1
 #endif
+#endif
+#endif
+#if defined(PSM_BUFFER_MALLOC) && !PSM_BUFFER_MALLOC
+#undef PSM_BUFFER_MALLOC
 #endif
 
 namespace psm::detail {
 namespace {
+// The small blocks come from operator new: 16-byte alignment there is what Point4 arrays need.
+static_assert(__STDCPP_DEFAULT_NEW_ALIGNMENT__ >= 16);
 constexpr std::size_t kHuge = std::size_t(2) << 20;  // 2 MiB: x86-64 huge page
 
 std::size_t rounded_size(std::size_t bytes) { return (bytes + kHuge - 1) / kHuge * kHuge; }
@@ -30,8 +38,8 @@ std::size_t rounded_size(std::size_t bytes) { return (bytes + kHuge - 1) / kHuge
 // mapping goes back to the system when freed.
 void* allocate_large(std::size_t bytes) {
   if (bytes < kHuge) return ::operator new(bytes);
-  // Past x86-64's user address space (128 TiB) no allocator can succeed: refused here, before
-  // the rounding could wrap and before a sanitizer's allocator would abort on the size.
+  // Past the 128 TiB of a 4-level x86-64 user address space: refused as bad_alloc here, before
+  // the rounding could wrap (a sanitizer's allocator may still abort on smaller sizes).
   if (bytes > (std::size_t(1) << 47)) throw std::bad_alloc();
   const std::size_t size = rounded_size(bytes);
 #ifdef PSM_BUFFER_MALLOC

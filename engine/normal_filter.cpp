@@ -322,6 +322,12 @@ void NormalFilter::fit(int iterations, Span<const std::uint8_t> keep, Span<const
     throw InvalidInput(std::string(who) + ": keep has " + std::to_string(keep.size()) +
                        " entries, expected 0 or " + std::to_string(nv));
   detail::check_outputs(who, n, x0, y0, z0, ox, oy, oz);
+  if (iterations == 0) {  // the start is the result: no scratch needed
+    std::copy(x0.begin(), x0.end(), ox.begin());
+    std::copy(y0.begin(), y0.end(), oy.begin());
+    std::copy(z0.begin(), z0.end(), oz.begin());
+    return;
+  }
   const std::uint8_t* kp = keep.empty() ? nullptr : keep.data();
   // Interleaved positions while iterating: a face's three corners are three cache lines, not
   // nine as in SoA. Two buffers (Jacobi) and the vertices' counts, kept for the next call.
@@ -340,10 +346,9 @@ void NormalFilter::fit(int iterations, Span<const std::uint8_t> keep, Span<const
   if (next_.size() != 3 * std::size_t(nf)) next_ = Buffer<float>(3 * std::size_t(nf));
   float* h = next_.data();
   float* inv = work_.data() + 6 * n;
-  if (iterations > 0)
-    parallel_range(nv, [&](Index lo, Index hi) {
-      detail::fit_counts_range(mesh_, normal_.data(), lo, hi, inv);
-    });
+  parallel_range(nv, [&](Index lo, Index hi) {
+    detail::fit_counts_range(mesh_, normal_.data(), lo, hi, inv);
+  });
   for (int k = 0; k < iterations; ++k) {
     parallel_range(nf, [&](Index lo, Index hi) {
       detail::fit_faces_range(mesh_, normal_.data(), a, lo, hi, h);
@@ -415,8 +420,7 @@ int normal_filter_stage(const MeshView& mesh, const SmoothParams& params, const 
     const int target = std::min(count, params.normal_filter_max);
     if (target <= kept || target <= f1.normal_iterations()) break;
     if (params.cancel && params.cancel()) throw Cancelled();  // out holds the best so far
-    // One filter's scratch at a time (12 bytes a face and 28 a vertex less at the stage's peak);
-    // the second allocation reuses the first's pages.
+    // One filter's scratch at a time: 12 bytes a face and 28 a vertex less at the stage's peak.
     f1.filter(target - f1.normal_iterations());
     f1.fit(kDefaultVertexIterations, keep, bx, by, bz, qx, qy, qz);
     f1.release_scratch();

@@ -86,7 +86,7 @@ enum class StopRule : std::uint8_t {
   /// does (bunny_small 0.1 e: 4 against the oracle's 3; fandisk 0.3 e: 40 against 40), and too
   /// early on unevenly sampled CAD at high noise (casting 0.5 e: 14 against 34-40). Costs two
   /// sparse products per iteration (about +15% on a robust iteration, 1.2M vertices, 1 thread),
-  /// one noise estimate (about one paper iteration) and about 72 bytes per vertex (the tracker,
+  /// one noise estimate (about one paper iteration) and about 40 bytes per vertex (the tracker,
   /// risk.hpp). Also runs the normal-filtering stage (SmoothParams::normal_filter_max).
   risk,
   /// Stop once the back step undoes more than stop_ratio of what it could (see stop_ratio).
@@ -226,7 +226,8 @@ struct SmoothStats {
 /// Time O(iterations * (V + F)); extra memory about 275 bytes per vertex on a closed manifold
 /// mesh (64 per face, 64 + 32 + 16 per vertex, 4 per CSR entry, one 12-byte position buffer);
 /// Variant::robust keeps no metric records of its own (32 per vertex less: they live in the
-/// frames' storage once the curvature is done, its forward result in the face records') and adds
+/// frames' storage once the curvature is done, its forward result in the face records', or in
+/// 28 bytes per vertex of its own on a mesh of fewer than 0.44 faces per vertex) and adds
 /// 48 per vertex (curvature records, |k| samples, self weights), with StopRule::risk its tracker
 /// and normal-filtering stage (peak of `psm smooth` on a 1.2M-vertex scan, everything included:
 /// about 545 bytes per vertex, docs/PERFORMANCE.md).

@@ -91,7 +91,8 @@ double RiskTracker::advance(StepWorkspace& ws, double back_step, Span<const Real
   // dead until the next step rewrites them), else in the tracker's own buffers.
   detail::Point4* pk = nullptr;
   detail::Point4* fk = nullptr;
-  if (void* at = detail::robust_step_scratch(ws, mesh_, 2 * std::size_t(n) * sizeof(Point4))) {
+  const std::size_t arrays = back ? 2 : 1;
+  if (void* at = detail::robust_step_scratch(ws, mesh_, arrays * n * sizeof(Point4))) {
     packed_ = Buffer<Point4>(), packed_front_ = Buffer<Point4>();
     pk = static_cast<detail::Point4*>(at);
     fk = pk + n;

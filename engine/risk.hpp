@@ -49,7 +49,9 @@ public:
 
   /// After one psm_step of Variant::robust on this mesh with workspace `ws` and back step factor
   /// `back_step` (StepParams::back_step), which wrote the iterate x, y, z: pushes the probe through
-  /// that step's weights and returns R_k (mesh units^2). Call once per step, in order.
+  /// that step's weights and returns R_k (mesh units^2). Call once per step, in order. Uses the
+  /// step's face-record storage in `ws` as scratch (the next step rewrites it first): nothing
+  /// else may use `ws` while it runs.
   /// \throws InvalidInput if the sizes differ or ws holds no robust step of this mesh.
   double advance(StepWorkspace& ws, double back_step, Span<const Real> x, Span<const Real> y,
                  Span<const Real> z);

@@ -30,10 +30,19 @@ TEST(Buffer, LargeBlocksStartOnAHugePageAndHoldWhatIsWritten) {
   }
 }
 
+// resize() leaves entries uninitialised (the point of Buffer); assign() still sets them, on
+// both paths: a small block (operator new, after a dirty block of the same size was freed) and
+// a mapped one.
 TEST(Buffer, AssignStillValueInitialises) {
-  psm::Buffer<int> b;
-  b.assign(std::size_t(1) << 20, 0);  // 4 MiB: a mapped block
-  for (const int v : b) ASSERT_EQ(v, 0);
+  for (const std::size_t n : {std::size_t(1) << 16, std::size_t(1) << 20}) {
+    {
+      psm::Buffer<int> dirty(n);
+      for (int& v : dirty) v = -1;
+    }
+    psm::Buffer<int> b;
+    b.assign(n, 7);
+    for (const int v : b) ASSERT_EQ(v, 7) << n;
+  }
 }
 
 TEST(Buffer, AnImpossibleSizeIsAnAllocationFailureNotACrash) {

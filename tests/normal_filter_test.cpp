@@ -100,6 +100,7 @@ TEST(NormalFilter, TheFitIsItsDefinitionToTheBit) {
   shapes::Soup s = shapes::torus(1.0, 0.35, 40, 20);
   shapes::jitter(s, 0.03, 7);
   const Index a = s.add(0.2, 0.1, 2.0), b = s.add(0.2, 0.1, 2.0), c = s.add(0.2, 0.1, 2.0);
+  const Index zero_face = s.num_faces();
   s.face(a, b, c);
   s.face(0, 1, a);  // the zero-area face's corners also touch the torus
   const psm::Mesh m = shapes::mesh(std::move(s));
@@ -109,6 +110,10 @@ TEST(NormalFilter, TheFitIsItsDefinitionToTheBit) {
   keep[5] = 1;
   psm::NormalFilter f(v, v.x, v.y, v.z, psm::kDefaultNormalSigmaS);
   f.filter(3);
+  // The zero-area face has no normal (its ring's normals are not spread onto it): the fit must
+  // skip it, which the reference below does by testing for zero.
+  const float* nz = f.normal(zero_face);
+  ASSERT_TRUE(nz[0] == 0 && nz[1] == 0 && nz[2] == 0);
   constexpr int kIterations = 4;
   Out o(n);
   f.fit(kIterations, keep, v.x, v.y, v.z, o.x, o.y, o.z);

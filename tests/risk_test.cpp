@@ -257,47 +257,59 @@ TEST(Risk, RejectsBadArguments) {
   EXPECT_THROW(risk.advance(ws, 0.9, shorter, shorter, shorter), psm::InvalidInput);
 }
 
+// The noisy mesh with `count` isolated vertices appended (away from it).
+psm::Mesh with_isolated_vertices(const Noisy& n, int count) {
+  std::vector<Real> x = n.x, y = n.y, z = n.z;
+  for (int i = 0; i < count; ++i)
+    x.push_back(5.0f + 0.001f * float(i)), y.push_back(5.0f), z.push_back(5.0f);
+  const std::vector<Index> tri(n.clean.triangles.begin(), n.clean.triangles.end());
+  return psm::build_mesh(x, y, z, tri);
+}
+
 // release_scratch() between steps changes no estimate: a tracker that frees its working memory
 // after every advance() returns the same risks, bit for bit, as one that keeps it; undo_last()
 // has nothing to take back after a release, and works again after the next advance().
 TEST(Risk, ReleasingTheScratchChangesNoEstimate) {
   const Noisy n = noisy(shapes::icosphere(4), 0.3);
-  const psm::MeshView in = n.view();
-  const psm::StepParams sp = psm::resolve_step_params(robust(), psm::mean_edge_length(in));
-  psm::RiskTracker kept(in, n.sigma), released(in, n.sigma);
-  psm::StepWorkspace ws;
-  std::vector<Real> ax = n.x, ay = n.y, az = n.z, bx(ax.size()), by(ax.size()), bz(ax.size());
-  for (int k = 0; k < 6; ++k) {
+  // The sphere (the tracker borrows the workspace) and with isolated vertices (it cannot).
+  const psm::Mesh sparse = with_isolated_vertices(n, 10000);
+  psm::MeshView sparse_view = psm::view(sparse);
+  for (const psm::MeshView& in : {n.view(), sparse_view}) {
+    const psm::StepParams sp = psm::resolve_step_params(robust(), psm::mean_edge_length(in));
+    psm::RiskTracker kept(in, n.sigma), released(in, n.sigma);
+    psm::StepWorkspace ws;
+    std::vector<Real> ax(in.x.begin(), in.x.end()), ay(in.y.begin(), in.y.end()),
+        az(in.z.begin(), in.z.end()), bx(ax.size()), by(ax.size()), bz(ax.size());
+    for (int k = 0; k < 6; ++k) {
+      psm::psm_step(in, sp, {}, ax, ay, az, bx, by, bz, ws);
+      const double a = kept.advance(ws, sp.back_step, bx, by, bz);
+      const double b = released.advance(ws, sp.back_step, bx, by, bz);
+      EXPECT_EQ(a, b) << "iteration " << k;
+      released.release_scratch();
+      EXPECT_THROW(released.undo_last(), psm::InvalidInput);
+      ASSERT_EQ(kept.probe().size(), released.probe().size());
+      EXPECT_TRUE(std::equal(kept.probe().begin(), kept.probe().end(), released.probe().begin()));
+      EXPECT_EQ(kept.risk(bx, by, bz, kept.probe()), released.risk(bx, by, bz, released.probe()));
+      std::swap(ax, bx), std::swap(ay, by), std::swap(az, bz);
+    }
     psm::psm_step(in, sp, {}, ax, ay, az, bx, by, bz, ws);
-    const double a = kept.advance(ws, sp.back_step, bx, by, bz);
-    const double b = released.advance(ws, sp.back_step, bx, by, bz);
-    EXPECT_EQ(a, b) << "iteration " << k;
-    released.release_scratch();
-    EXPECT_THROW(released.undo_last(), psm::InvalidInput);
-    ASSERT_EQ(kept.probe().size(), released.probe().size());
-    EXPECT_TRUE(std::equal(kept.probe().begin(), kept.probe().end(), released.probe().begin()));
-    EXPECT_EQ(kept.risk(bx, by, bz, kept.probe()), released.risk(bx, by, bz, released.probe()));
-    std::swap(ax, bx), std::swap(ay, by), std::swap(az, bz);
+    released.advance(ws, sp.back_step, bx, by, bz);
+    EXPECT_NO_THROW(released.undo_last());
   }
-  psm::psm_step(in, sp, {}, ax, ay, az, bx, by, bz, ws);
-  released.advance(ws, sp.back_step, bx, by, bz);
-  EXPECT_NO_THROW(released.undo_last());
 }
 
-// The tracker's packed arrays live in the step's workspace when its face records have room for
-// them (at least half as many faces as vertices), else in the tracker's own buffers. A sphere
-// with 8000 isolated vertices appended has too few faces; its smooth must match the sphere's
-// alone, vertex for vertex and bit for bit (isolated vertices add nothing to any sum), and so
-// must the iterations the risk stop and the normal stage chose.
+// The step's forward result and the tracker's packed arrays live in the workspace's face records
+// when those have room (about half as many faces as vertices), else in buffers of their own. A
+// sphere with 10000 isolated vertices appended has too few faces for either; its smooth must
+// match the sphere's alone, vertex for vertex and bit for bit (isolated vertices add nothing to
+// any sum), and so must the iterations the risk stop and the normal stage chose.
 TEST(Risk, TheTrackerWithoutTheWorkspacesRoomGivesTheSameRun) {
   const Noisy n = noisy(shapes::icosphere(4), 0.3);
   const Index nv = n.clean.num_vertices();
-  std::vector<Real> x = n.x, y = n.y, z = n.z;
-  for (int i = 0; i < 8000; ++i)
-    x.push_back(5.0f + 0.001f * float(i)), y.push_back(5.0f), z.push_back(5.0f);
-  const std::vector<Index> tri(n.clean.triangles.begin(), n.clean.triangles.end());
-  const psm::Mesh big = psm::build_mesh(x, y, z, tri);
-  ASSERT_LT(2 * std::size_t(big.num_faces()), std::size_t(big.num_vertices()));
+  const psm::Mesh big = with_isolated_vertices(n, 10000);
+  const std::vector<Real> x(big.x.begin(), big.x.end());
+  // Too small for the forward result (28 bytes a vertex) and for the tracker's (32).
+  ASSERT_LT(std::size_t(big.num_faces()) * 64, std::size_t(big.num_vertices()) * 28);
   std::vector<Real> ax(nv), ay(nv), az(nv), bx(x.size()), by(x.size()), bz(x.size());
   const psm::SmoothStats a = psm::smooth(n.view(), robust(), ax, ay, az);
   const psm::SmoothStats b = psm::smooth(psm::view(big), robust(), bx, by, bz);
