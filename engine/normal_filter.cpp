@@ -340,8 +340,8 @@ void NormalFilter::fit(int iterations, Span<const std::uint8_t> keep, Span<const
       a[3 * std::size_t(i) + 2] = z0[i];
   });
   // Each face's corner terms once (not once per corner's vertex), in next_: the filter's
-  // scratch, free between filter() calls, and 3 floats per face as the terms need.
-  // The normals stay during the fit, so does each vertex's 1 / (faces with a normal).
+  // scratch, free between filter() calls, and 3 floats per face as the terms need. The normals
+  // stay during the fit, and so does each vertex's 1 / (faces with a normal).
   const Index nf = mesh_.num_faces();
   if (next_.size() != 3 * std::size_t(nf)) next_ = Buffer<float>(3 * std::size_t(nf));
   float* h = next_.data();
@@ -420,13 +420,14 @@ int normal_filter_stage(const MeshView& mesh, const SmoothParams& params, const 
     const int target = std::min(count, params.normal_filter_max);
     if (target <= kept || target <= f1.normal_iterations()) break;
     if (params.cancel && params.cancel()) throw Cancelled();  // out holds the best so far
-    // One filter's scratch at a time: 12 bytes a face and 28 a vertex less at the stage's peak.
+    // One scratch for both filters, passed back and forth: 12 bytes a face and 28 a vertex less
+    // at the stage's peak, and no allocation after the first candidate.
     f1.filter(target - f1.normal_iterations());
     f1.fit(kDefaultVertexIterations, keep, bx, by, bz, qx, qy, qz);
-    f1.release_scratch();
+    f1.pass_scratch_to(f2);
     f2.filter(target - f2.normal_iterations());
     f2.fit(kDefaultVertexIterations, keep, b2x, b2y, b2z, q2x, q2y, q2z);
-    f2.release_scratch();
+    f2.pass_scratch_to(f1);
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 8192),
                       [&](const tbb::blocked_range<std::size_t>& r) {
                         for (std::size_t i = r.begin(); i < r.end(); ++i) {

@@ -31,6 +31,7 @@
 #include "engine/types.hpp"
 
 #include <memory>
+#include <utility>
 #include <vector>
 
 namespace psm {
@@ -90,10 +91,13 @@ public:
   /// bytes per vertex, kept for the next call, and the filter's scratch (3 floats per face).
   void fit(int iterations, Span<const std::uint8_t> keep, Span<const Real> x0,
            Span<const Real> y0, Span<const Real> z0, Span<Real> ox, Span<Real> oy, Span<Real> oz);
-  /// Frees the scratch of filter() and fit() (12 bytes per face and 28 per vertex; the next
-  /// call allocates it again): for a caller that runs several filters in turn and needs only
-  /// one scratch at a time.
-  void release_scratch() { next_ = Buffer<float>(), work_ = Buffer<float>(); }
+  /// Hands the scratch of filter() and fit() (12 bytes per face and 28 per vertex) to `other`
+  /// of the same mesh (its own is freed; this one allocates again when next called): filters
+  /// run in turn then hold one scratch between them, and pass it on without reallocating.
+  void pass_scratch_to(NormalFilter& other) {
+    other.next_ = std::move(next_), other.work_ = std::move(work_);
+    next_ = Buffer<float>(), work_ = Buffer<float>();
+  }
 
 private:
   MeshView mesh_;

@@ -45,6 +45,15 @@ TEST(Buffer, AssignStillValueInitialises) {
   }
 }
 
+// A byte count whose rounding up to whole huge pages would wrap around to a tiny block: refused
+// (without the check the allocator would hand back 2 MiB for it).
+TEST(Buffer, ASizeThatWouldWrapWhenRoundedIsRefused) {
+  const std::size_t sizes[] = {std::numeric_limits<std::size_t>::max(),
+                               std::numeric_limits<std::size_t>::max() - (std::size_t(1) << 20)};
+  for (const std::size_t bytes : sizes)
+    EXPECT_THROW(psm::detail::allocate_large(bytes), std::bad_alloc) << bytes;
+}
+
 TEST(Buffer, AnImpossibleSizeIsAnAllocationFailureNotACrash) {
   psm::Buffer<char> b;
   // Larger than any address space: refused by the mapping (or by the vector's own size check).

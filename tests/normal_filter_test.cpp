@@ -162,6 +162,38 @@ TEST(NormalFilter, TheFitIsItsDefinitionToTheBit) {
   EXPECT_NE(o.x[a], v.x[a]);  // the zero-area face and one with a normal
 }
 
+// Two filters run in turn with one scratch passed between them (as the stage runs them) give
+// what each gives alone, bit for bit; the scratch's previous contents (the other filter's normals
+// and terms, on other positions) must not leak into either.
+TEST(NormalFilter, PassingTheScratchChangesNothing) {
+  const Noisy n = noisy(shapes::mesh(shapes::torus(1.0, 0.35, 40, 20)), 0.2);
+  const psm::MeshView v = n.view();
+  const std::size_t nv = n.x.size();
+  std::vector<Real> x2(nv), y2(nv), z2(nv);  // other positions, as the stage's perturbed copy
+  for (std::size_t i = 0; i < nv; ++i)
+    x2[i] = n.x[i] + 0.01f, y2[i] = n.y[i] - 0.02f, z2[i] = n.z[i] * 1.01f;
+  psm::NormalFilter a(v, n.x, n.y, n.z, psm::kDefaultNormalSigmaS);
+  psm::NormalFilter b(v, x2, y2, z2, psm::kDefaultNormalSigmaS);
+  psm::NormalFilter a_alone(v, n.x, n.y, n.z, psm::kDefaultNormalSigmaS);
+  psm::NormalFilter b_alone(v, x2, y2, z2, psm::kDefaultNormalSigmaS);
+  Out oa(nv), ob(nv), ea(nv), eb(nv);
+  for (const int count : {1, 2, 4}) {
+    a.filter(count - a.normal_iterations());
+    a.fit(5, {}, n.x, n.y, n.z, oa.x, oa.y, oa.z);
+    a.pass_scratch_to(b);
+    b.filter(count - b.normal_iterations());
+    b.fit(5, {}, x2, y2, z2, ob.x, ob.y, ob.z);
+    b.pass_scratch_to(a);
+    a_alone.filter(count - a_alone.normal_iterations());
+    a_alone.fit(5, {}, n.x, n.y, n.z, ea.x, ea.y, ea.z);
+    b_alone.filter(count - b_alone.normal_iterations());
+    b_alone.fit(5, {}, x2, y2, z2, eb.x, eb.y, eb.z);
+    EXPECT_TRUE(oa == ea) << count;
+    EXPECT_TRUE(ob == eb) << count;
+    EXPECT_FALSE(oa == ob);  // the two inputs differ, so must the fits
+  }
+}
+
 // A noisy plane: the normals are filtered towards +z and the fit flattens the plane.
 TEST(NormalFilter, FlattensANoisyPlane) {
   const Noisy n = noisy(shapes::mesh(shapes::plane(30)), 0.2);
