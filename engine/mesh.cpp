@@ -13,6 +13,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <numeric>
 #include <string>
@@ -150,84 +151,83 @@ Mesh build_mesh(Span<const Real> x, Span<const Real> y, Span<const Real> z,
       std::sort(m.vf.begin() + vfo[i], m.vf.begin() + vfo[i + 1]);
   });
 
-  // The sorted, unique ring of i from its incident faces (two candidates per corner).
-  auto gather_ring = [&](std::size_t i, std::vector<Index>& ring) {
-    ring.clear();
-    for (Index p = vfo[i]; p < vfo[i + 1]; ++p) {
-      const Index c = m.vf[p], f = c / 3, k = c % 3;
-      ring.push_back(tri[3 * f + (k + 1) % 3]);
-      ring.push_back(tri[3 * f + (k + 2) % 3]);
-    }
-    std::sort(ring.begin(), ring.end());
-    ring.erase(std::unique(ring.begin(), ring.end()), ring.end());
-  };
-
-  // 2. Ring sizes, prefix sum (the ring is gathered twice rather than kept: no 8-bytes-per-corner
-  //    temporary, and a ring of ~12 entries sorts in cache).
+  // 2. Per vertex: its ring candidates (each incident corner's two other vertices) as keys
+  //    j << 32 | candidate, candidate = 2 q + side for the q-th incident corner, sorted, so equal
+  //    j lie side by side in ascending order and each run is one ring slot (the sorted, unique
+  //    ring, and each run's length is the edge's face count). Written now: the ring size, the
+  //    flags, and each candidate's local slot in vf_slots (made absolute in step 3). A vertex
+  //    writes only its own entries, so there are no races.
   m.vv_offsets.resize(nv + 1);
   m.vv_offsets[0] = 0;
+  m.vf_slots.resize(2 * nc);
+  m.vertex_flags.resize(nv);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nv, kGrain), [&](const auto& r) {
-    std::vector<Index> ring;
+    std::vector<std::uint64_t> keys;
+    std::vector<Index> parent;  // union-find over the incident faces of one vertex (fan count)
     for (std::size_t i = r.begin(); i < r.end(); ++i) {
-      gather_ring(i, ring);
-      m.vv_offsets[i + 1] = Index(ring.size());
+      const Index q0 = vfo[i], nfi = vfo[i + 1] - q0;
+      if (nfi == 0) {
+        m.vv_offsets[i + 1] = 0;
+        m.vertex_flags[i] = kIsolated;
+        continue;
+      }
+      keys.resize(2 * std::size_t(nfi));
+      for (Index q = 0; q < nfi; ++q) {
+        const Index c = m.vf[q0 + q], f = c / 3, k = c % 3;
+        const std::uint64_t j1 = tri[3 * f + (k + 1) % 3], j2 = tri[3 * f + (k + 2) % 3];
+        keys[2 * q] = j1 << 32 | (2 * q);
+        keys[2 * q + 1] = j2 << 32 | (2 * q + 1);
+      }
+      std::sort(keys.begin(), keys.end());
+      parent.resize(nfi);
+      std::iota(parent.begin(), parent.end(), Index(0));
+      auto root = [&](Index a) {
+        while (parent[a] != a) a = parent[a] = parent[parent[a]];
+        return a;
+      };
+      Index* local = m.vf_slots.data() + 2 * std::size_t(q0);
+      Index deg = 0, fans = nfi;
+      std::uint8_t flags = 0;
+      for (std::size_t a = 0, n = keys.size(); a < n; ++deg) {
+        const std::uint64_t j = keys[a] >> 32;
+        const Index qa = Index(keys[a]) / 2;  // the run's other faces join this face's fan
+        local[Index(keys[a])] = deg;
+        std::size_t b = a + 1;
+        for (; b < n && keys[b] >> 32 == j; ++b) {
+          local[Index(keys[b])] = deg;
+          if (const Index ra = root(qa), rb = root(Index(keys[b]) / 2); ra != rb) {
+            parent[rb] = ra;
+            --fans;
+          }
+        }
+        if (b - a == 1) flags |= kBoundary;     // an edge of one face
+        if (b - a > 2) flags |= kNonManifold;  // of three or more
+        a = b;
+      }
+      if (fans > 1) flags |= kNonManifold;
+      m.vv_offsets[i + 1] = deg;
+      m.vertex_flags[i] = flags;
     }
   });
   counts_to_offsets(m.vv_offsets);
   const Index* vvo = m.vv_offsets.data();
 
-  // 3. Per vertex, fused: write the ring; for each incident corner the ring slots of the face's
-  //    other two corners; faces per edge; flags. A vertex writes only its own ring and corners,
-  //    so there are no races.
+  // 3. Per vertex: the ring and the faces per edge from the local slots, which become vv slots.
   m.vv.resize(vvo[nv]);
   m.edge_faces.resize(vvo[nv]);
-  m.vf_slots.resize(2 * nc);
-  m.vertex_flags.resize(nv);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nv, kGrain), [&](const auto& r) {
-    std::vector<Index> ring;
-    std::vector<Index> parent;  // union-find over the incident faces of one vertex (fan count)
-    std::vector<Index> first;   // per ring slot: the first incident face (local) seen on it
     for (std::size_t i = r.begin(); i < r.end(); ++i) {
-      const Index nfi = vfo[i + 1] - vfo[i];
-      if (nfi == 0) {
-        m.vertex_flags[i] = kIsolated;
-        continue;
-      }
-      gather_ring(i, ring);
-      const Index deg = Index(ring.size()), base = vvo[i];
-      std::copy(ring.begin(), ring.end(), m.vv.begin() + base);
-      std::fill_n(m.edge_faces.begin() + base, deg, Index(0));
-      parent.resize(nfi);
-      std::iota(parent.begin(), parent.end(), Index(0));
-      first.assign(deg, kNone);
-      auto root = [&](Index a) {
-        while (parent[a] != a) a = parent[a] = parent[parent[a]];
-        return a;
-      };
-      Index fans = nfi;
-      for (Index q = 0; q < nfi; ++q) {
-        const Index p = vfo[i] + q, c = m.vf[p], f = c / 3, k = c % 3;
+      const Index base = vvo[i];
+      std::fill(m.edge_faces.begin() + base, m.edge_faces.begin() + vvo[i + 1], Index(0));
+      for (Index p = vfo[i]; p < vfo[i + 1]; ++p) {
+        const Index c = m.vf[p], f = c / 3, k = c % 3;
         for (Index side = 0; side < 2; ++side) {
-          const Index j = tri[3 * f + (k + 1 + side) % 3];
-          const Index local = Index(std::lower_bound(ring.begin(), ring.end(), j) - ring.begin());
-          m.vf_slots[2 * std::size_t(p) + side] = base + local;
-          ++m.edge_faces[base + local];
-          Index& f0 = first[local];
-          if (f0 == kNone) {
-            f0 = q;
-          } else if (const Index ra = root(f0), rb = root(q); ra != rb) {
-            parent[rb] = ra;
-            --fans;
-          }
+          Index& slot = m.vf_slots[2 * std::size_t(p) + side];
+          slot += base;
+          m.vv[slot] = tri[3 * f + (k + 1 + side) % 3];
+          ++m.edge_faces[slot];
         }
       }
-      std::uint8_t flags = 0;
-      for (Index s = base; s < base + deg; ++s) {
-        if (m.edge_faces[s] == 1) flags |= kBoundary;
-        if (m.edge_faces[s] > 2) flags |= kNonManifold;
-      }
-      if (fans > 1) flags |= kNonManifold;
-      m.vertex_flags[i] = flags;
     }
   });
   return m;

@@ -10,6 +10,8 @@
 #include <cmath>
 #include <numbers>
 #include <set>
+#include <tuple>
+#include <vector>
 
 namespace {
 
@@ -165,6 +167,85 @@ TEST(Mesh, IsolatedAndDegenerate) {
   EXPECT_EQ(s.degenerate_faces, 1u);
   // The isolated vertex at (7,7,7) is not part of the surface's bounding box.
   EXPECT_DOUBLE_EQ(s.bbox.max[0], 2.0);
+}
+
+// Flags by their definition: boundary if an edge of i has one face, non-manifold if one has
+// three or more or i's faces form more than one fan (faces joined through shared edges at i).
+std::uint8_t brute_force_flags(const Mesh& m, Index i) {
+  std::vector<Index> faces;
+  for (Index f = 0; f < m.num_faces(); ++f)
+    if (m.triangles[3 * f] == i || m.triangles[3 * f + 1] == i || m.triangles[3 * f + 2] == i)
+      faces.push_back(f);
+  if (faces.empty()) return psm::kIsolated;
+  auto has = [&](Index f, Index v) {
+    return m.triangles[3 * f] == v || m.triangles[3 * f + 1] == v || m.triangles[3 * f + 2] == v;
+  };
+  std::uint8_t flags = 0;
+  std::set<Index> ring;
+  for (const Index f : faces)
+    for (int k = 0; k < 3; ++k)
+      if (m.triangles[3 * f + k] != i) ring.insert(m.triangles[3 * f + k]);
+  for (const Index j : ring) {
+    const auto n = std::count_if(faces.begin(), faces.end(), [&](Index f) { return has(f, j); });
+    if (n == 1) flags |= psm::kBoundary;
+    if (n > 2) flags |= psm::kNonManifold;
+  }
+  // Fans: flood fill over the faces at i, two joined when they share another vertex.
+  std::vector<int> fan(faces.size(), -1);
+  int fans = 0;
+  for (std::size_t s = 0; s < faces.size(); ++s) {
+    if (fan[s] >= 0) continue;
+    std::vector<std::size_t> todo{s};
+    fan[s] = fans;
+    while (!todo.empty()) {
+      const std::size_t a = todo.back();
+      todo.pop_back();
+      for (std::size_t b = 0; b < faces.size(); ++b)
+        if (fan[b] < 0 && std::any_of(ring.begin(), ring.end(), [&](Index j) {
+              return has(faces[a], j) && has(faces[b], j);
+            }))
+          fan[b] = fans, todo.push_back(b);
+    }
+    ++fans;
+  }
+  if (fans > 1) flags |= psm::kNonManifold;
+  return flags;
+}
+
+TEST(Mesh, RandomSoupsMatchTheDefinitions) {
+  // Faces on random vertices of a small set: rings of every size (up to about 100 entries),
+  // edges of one to many faces, duplicate faces, several fans at a vertex, isolated vertices;
+  // then a closed shape with one vertex joined to many extra faces.
+  for (const auto& [nv, nf, seed] : {std::tuple{12u, 40u, 1u}, {30u, 200u, 2u}, {200u, 3000u, 3u},
+                                    {1000u, 600u, 4u}, {60u, 60u, 5u}}) {
+    shapes::Soup s;
+    for (Index i = 0; i < nv; ++i) s.add(i, 0.5 * i, 0.25 * i);
+    for (Index f = 0; f < nf; ++f) {
+      Index t[3];
+      for (int k = 0; k < 3; ++k) {
+        bool fresh = false;
+        for (std::uint64_t r = 0; !fresh; ++r) {
+          t[k] = Index((shapes::hash_unit(seed, 5ull * (3ull * f + k) + r) + 1) / 2 * nv) % nv;
+          fresh = k == 0 || (t[k] != t[0] && (k == 1 || t[k] != t[1]));
+        }
+      }
+      s.face(t[0], t[1], t[2]);
+    }
+    const Mesh m = psm::build_mesh(s.x, s.y, s.z, s.tri);
+    SCOPED_TRACE(::testing::Message() << nv << " vertices, " << nf << " faces");
+    expect_csr_consistent(m);
+    for (Index i = 0; i < nv; ++i)
+      EXPECT_EQ(int(m.vertex_flags[i]), int(brute_force_flags(m, i))) << "vertex " << i;
+  }
+  shapes::Soup s = shapes::icosphere(1, 2);
+  const Index hub = 0, n0 = s.num_vertices();
+  for (Index k = 0; k < 150; ++k) s.add(3 + 0.01 * k, 0, 0);
+  for (Index k = 0; k + 1 < 150; ++k) s.face(hub, n0 + k, n0 + k + 1);
+  const Mesh m = psm::build_mesh(s.x, s.y, s.z, s.tri);
+  expect_csr_consistent(m);
+  for (Index i = 0; i < m.num_vertices(); ++i)
+    EXPECT_EQ(int(m.vertex_flags[i]), int(brute_force_flags(m, i))) << "vertex " << i;
+  EXPECT_EQ(m.vertex_flags[hub], psm::kBoundary | psm::kNonManifold);  // two fans, an open one
 }
 
 TEST(Mesh, EmptyMesh) {
