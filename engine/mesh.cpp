@@ -1,9 +1,9 @@
-// CSR adjacency of an indexed triangle set, built in parallel by count / prefix sum / scatter,
-// then each ring sorted so the arrays do not depend on the thread count (the scatter order does,
-// the sorted result does not).
+// CSR adjacency of an indexed triangle set: vertex -> corners by count / prefix sum / scatter in
+// corner order, then per vertex in parallel the sorted ring from its corners, so the arrays do
+// not depend on the thread count.
 //
 // Based on: the three-pass CSR build of meshoptimizer (updateEdgeAdjacency) and of the GAP
-// benchmark suite (CountDegrees -> ParallelPrefixSum -> SquishCSR), made deterministic by sorting.
+// benchmark suite (CountDegrees -> ParallelPrefixSum -> SquishCSR).
 #include "engine/mesh.hpp"
 
 #include <tbb/blocked_range.h>
@@ -11,7 +11,6 @@
 #include <tbb/parallel_reduce.h>
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -125,31 +124,22 @@ Mesh build_mesh(Span<const Real> x, Span<const Real> y, Span<const Real> z,
   const std::size_t nc = m.triangles.size();
   const Index* tri = m.triangles.data();
 
-  // 1. vertex -> incident corners: count, prefix sum, scatter, sort each range. Atomic counts
-  //    and cursors are order-free in their results once each range is sorted.
+  // 1. vertex -> incident corners: count, prefix sum, scatter in corner order, so each range
+  //    comes out sorted. Serial: the parallel version's atomic counts and cursors, and the sort
+  //    its scatter order then needs, took longer on one thread than this on two.
   parallel_fill(m.vf_offsets, nv + 1, Index(0));
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nc, 3 * kGrain), [&](const auto& r) {
-    for (std::size_t c = r.begin(); c < r.end(); ++c)
-      std::atomic_ref<Index>(m.vf_offsets[tri[c] + 1]).fetch_add(1, std::memory_order_relaxed);
-  });
+  Index* vfo_w = m.vf_offsets.data();
+  for (std::size_t c = 0; c < nc; ++c) ++vfo_w[tri[c] + 1];
   counts_to_offsets(m.vf_offsets);
   const Index* vfo = m.vf_offsets.data();
   m.vf.resize(nc);
   {
     Buffer<Index> cursor;
     parallel_copy(Span<const Index>(vfo, nv), cursor);
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nc, 3 * kGrain), [&](const auto& r) {
-      for (std::size_t c = r.begin(); c < r.end(); ++c) {
-        const Index at =
-            std::atomic_ref<Index>(cursor[tri[c]]).fetch_add(1, std::memory_order_relaxed);
-        m.vf[at] = Index(c);
-      }
-    });
+    Index* at = cursor.data();
+    Index* vf = m.vf.data();
+    for (std::size_t c = 0; c < nc; ++c) vf[at[tri[c]]++] = Index(c);
   }
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nv, kGrain), [&](const auto& r) {
-    for (std::size_t i = r.begin(); i < r.end(); ++i)
-      std::sort(m.vf.begin() + vfo[i], m.vf.begin() + vfo[i + 1]);
-  });
 
   // 2. Per vertex: its ring candidates (each incident corner's two other vertices) as keys
   //    j << 32 | candidate, candidate = 2 q + side for the q-th incident corner, sorted, so equal
