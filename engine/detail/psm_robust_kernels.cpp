@@ -122,23 +122,36 @@ Index robust_weights_range(const MeshView& topo, const RobustConsts& c, const Ro
 }
 
 // 4-wide over the packed points: lanes 0-2 x, y, z, each summed in slot order as the scalar
-// form would (lane 3 is 1 - 0 per slot, not used).
-void back_step_range(const MeshView& topo, float mu, const Real* w, const Point4* p, Index begin,
-                     Index end, Real* ox, Real* oy, Real* oz, Point4* po) {
+// form would (lane 3 is 1 - 0 per slot, not used). Cloned: the AVX2 clone loads each weight
+// broadcast in one instruction (the same arithmetic: no contraction, -ffp-contract=off).
+namespace {
+// Cloned without a declaration of its own (see PSM_VECTOR_CLONES); back_step_range calls it.
+PSM_VECTOR_CLONES
+void back_step_range_kernel(const MeshView& topo, float mu, const Real* w, const Point4* p,
+                            Index begin, Index end, Real* ox, Real* oy, Real* oz, Point4* po) {
   const Index* vvo = topo.vv_offsets.data();
   const Index* vv = topo.vv.data();
   auto load = [&](Index v) { return load4(p, v); };
   // The neighbour kPrefetchAhead slots ahead is requested at each slot, as in the update (perf:
-  // without it a third of the pass waited on the neighbours' loads).
+  // without it a third of the pass waited on the neighbours' loads); clamped to the range's
+  // last slot only in its last rings.
   const std::size_t k_last = vvo[end] > vvo[begin] ? vvo[end] - 1 : vvo[begin];
   for (Index i = begin; i < end; ++i) {
     const F4 pi = load(i);
     F4 ci = pi;
     ci[3] = 0;
     F4 s = {0, 0, 0, 0};
-    for (Index k = vvo[i]; k < vvo[i + 1]; ++k) {
-      __builtin_prefetch(p + vv[std::min<std::size_t>(k + kPrefetchAhead, k_last)]);
-      s += w[k] * (load(vv[k]) - ci);
+    const std::size_t k0 = vvo[i], k1 = vvo[i + 1];
+    if (k1 + kPrefetchAhead <= k_last) {
+      for (std::size_t k = k0; k < k1; ++k) {
+        __builtin_prefetch(p + vv[k + kPrefetchAhead]);
+        s += w[k] * (load(vv[k]) - ci);
+      }
+    } else {
+      for (std::size_t k = k0; k < k1; ++k) {
+        __builtin_prefetch(p + vv[std::min<std::size_t>(k + kPrefetchAhead, k_last)]);
+        s += w[k] * (load(vv[k]) - ci);
+      }
     }
     const F4 t = pi + mu * s;
     F4 o = finite_xyz(t) ? t : pi;
@@ -146,6 +159,12 @@ void back_step_range(const MeshView& topo, float mu, const Real* w, const Point4
     ox[i] = o[0], oy[i] = o[1], oz[i] = o[2];
     if (po) std::memcpy(po + i, &o, sizeof o);
   }
+}
+}  // namespace
+
+void back_step_range(const MeshView& topo, float mu, const Real* w, const Point4* p, Index begin,
+                     Index end, Real* ox, Real* oy, Real* oz, Point4* po) {
+  back_step_range_kernel(topo, mu, w, p, begin, end, ox, oy, oz, po);
 }
 
 void mollify_range(const MeshView& topo, const Coords& p, Index begin, Index end, Real* ox,
