@@ -62,7 +62,8 @@ struct MeshView {
 MeshView view(const Mesh& mesh);
 
 /// Builds the CSR adjacency of an indexed triangle set (the arrays are copied into the Mesh).
-/// O(V + F) work in parallel; about 2 x 4 bytes per corner and 3 x 4 per directed edge.
+/// O(V + F) work, in parallel per vertex after a serial count and scatter of the corners; about
+/// 4 x 4 bytes per corner and 2 x 4 per directed edge.
 /// x, y, z: #V each; triangles: #F*3.
 /// Faces that repeat a vertex index are rejected (they have no area and no well-defined edges);
 /// zero-area faces with three distinct indices are kept (they contribute nothing to areas).
