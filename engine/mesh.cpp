@@ -125,8 +125,8 @@ Mesh build_mesh(Span<const Real> x, Span<const Real> y, Span<const Real> z,
   const Index* tri = m.triangles.data();
 
   // 1. vertex -> incident corners: count, prefix sum, scatter in corner order, so each range
-  //    comes out sorted. Serial: the parallel version's atomic counts and cursors, and the sort
-  //    its scatter order then needs, took longer on one thread than this on two.
+  //    comes out sorted. Serial: on two threads, atomic counts and cursors plus the sort of each
+  //    range that their order then needs took longer than this.
   parallel_fill(m.vf_offsets, nv + 1, Index(0));
   Index* vfo_w = m.vf_offsets.data();
   for (std::size_t c = 0; c < nc; ++c) ++vfo_w[tri[c] + 1];
@@ -134,9 +134,9 @@ Mesh build_mesh(Span<const Real> x, Span<const Real> y, Span<const Real> z,
   const Index* vfo = m.vf_offsets.data();
   m.vf.resize(nc);
   {
-    Buffer<Index> cursor;
-    parallel_copy(Span<const Index>(vfo, nv), cursor);
+    Buffer<Index> cursor(nv);
     Index* at = cursor.data();
+    std::copy(vfo, vfo + nv, at);
     Index* vf = m.vf.data();
     for (std::size_t c = 0; c < nc; ++c) vf[at[tri[c]]++] = Index(c);
   }
@@ -199,7 +199,15 @@ Mesh build_mesh(Span<const Real> x, Span<const Real> y, Span<const Real> z,
       m.vertex_flags[i] = flags;
     }
   });
-  counts_to_offsets(m.vv_offsets);
+  // Up to 2 #C directed edges: more than 32-bit slots hold on a huge non-manifold input.
+  std::uint64_t total = 0;
+  for (std::size_t i = 1; i <= nv; ++i) {
+    total += m.vv_offsets[i];
+    if (total >= kNone)
+      throw InvalidInput("build_mesh: the vertex rings add up to " + std::to_string(total) +
+                         "+ directed edges, more than 32-bit indices hold (at most 4294967294)");
+    m.vv_offsets[i] = Index(total);
+  }
   const Index* vvo = m.vv_offsets.data();
 
   // 3. Per vertex: the ring and the faces per edge from the local slots, which become vv slots.

@@ -16,8 +16,9 @@
 //
 // Everything a smoothing kernel needs per vertex is a contiguous range of these arrays, so every
 // kernel runs over a vertex range with no other state (one partition of a distributed mesh is a
-// Mesh whose halo vertices are pinned). Built in parallel by count / prefix sum / scatter, then
-// each ring sorted: the arrays are identical for any thread count.
+// Mesh whose halo vertices are pinned). Built by a count / prefix sum / scatter of the corners,
+// then per vertex in parallel (its sorted ring from its corners): the arrays are identical for
+// any thread count.
 
 #include "engine/buffer.hpp"
 #include "engine/types.hpp"

@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <numbers>
 #include <set>
 #include <tuple>
@@ -44,8 +45,10 @@ void expect_csr_consistent(const Mesh& m) {
       const Index c = m.vf[p], f = c / 3, k = c % 3;
       EXPECT_EQ(m.vv[m.vf_slots[2 * p]], m.triangles[3 * f + (k + 1) % 3]);
       EXPECT_EQ(m.vv[m.vf_slots[2 * p + 1]], m.triangles[3 * f + (k + 2) % 3]);
-      EXPECT_GE(m.vf_slots[2 * p], m.vv_offsets[i]);
-      EXPECT_LT(m.vf_slots[2 * p + 1], m.vv_offsets[i + 1]);
+      for (int side = 0; side < 2; ++side) {  // in i's own ring (its entries are distinct)
+        EXPECT_GE(m.vf_slots[2 * p + side], m.vv_offsets[i]);
+        EXPECT_LT(m.vf_slots[2 * p + side], m.vv_offsets[i + 1]);
+      }
     }
   }
   // edge_faces by brute force
@@ -169,6 +172,22 @@ TEST(Mesh, IsolatedAndDegenerate) {
   EXPECT_DOUBLE_EQ(s.bbox.max[0], 2.0);
 }
 
+// nf faces on random distinct vertices among [first, first + n) of s.
+void add_random_faces(shapes::Soup& s, Index first, Index n, Index nf, std::uint64_t seed) {
+  for (Index f = 0; f < nf; ++f) {
+    Index t[3];
+    for (int k = 0; k < 3; ++k) {
+      bool fresh = false;
+      for (std::uint64_t r = 0; !fresh; ++r) {
+        const double u = (shapes::hash_unit(seed, 3ull * (3ull * f + k) + (r << 40)) + 1) / 2;
+        t[k] = first + Index(u * n) % n;
+        fresh = k == 0 || (t[k] != t[0] && (k == 1 || t[k] != t[1]));
+      }
+    }
+    s.face(t[0], t[1], t[2]);
+  }
+}
+
 // Flags by their definition: boundary if an edge of i has one face, non-manifold if one has
 // three or more or i's faces form more than one fan (faces joined through shared edges at i).
 std::uint8_t brute_force_flags(const Mesh& m, Index i) {
@@ -220,17 +239,7 @@ TEST(Mesh, RandomSoupsMatchTheDefinitions) {
                                     {1000u, 600u, 4u}, {60u, 60u, 5u}}) {
     shapes::Soup s;
     for (Index i = 0; i < nv; ++i) s.add(i, 0.5 * i, 0.25 * i);
-    for (Index f = 0; f < nf; ++f) {
-      Index t[3];
-      for (int k = 0; k < 3; ++k) {
-        bool fresh = false;
-        for (std::uint64_t r = 0; !fresh; ++r) {
-          t[k] = Index((shapes::hash_unit(seed, 5ull * (3ull * f + k) + r) + 1) / 2 * nv) % nv;
-          fresh = k == 0 || (t[k] != t[0] && (k == 1 || t[k] != t[1]));
-        }
-      }
-      s.face(t[0], t[1], t[2]);
-    }
+    add_random_faces(s, 0, nv, nf, seed);
     const Mesh m = psm::build_mesh(s.x, s.y, s.z, s.tri);
     SCOPED_TRACE(::testing::Message() << nv << " vertices, " << nf << " faces");
     expect_csr_consistent(m);
@@ -292,7 +301,8 @@ TEST(Mesh, SetPositionsChecks) {
 }
 
 TEST(Mesh, BuildIsIndependentOfThreadCount) {
-  // A shuffled vertex order makes the parallel scatter interleave differently per run.
+  // A shuffled torus and a random soup of many fans, boundaries and non-manifold edges: several
+  // tasks per pass, each vertex's ring from corners anywhere in the face list.
   auto soup = shapes::torus(3, 1, 120, 60);
   const Index n = soup.num_vertices();
   std::vector<Index> perm(n);
@@ -300,6 +310,8 @@ TEST(Mesh, BuildIsIndependentOfThreadCount) {
   for (Index i = n - 1; i > 0; --i)
     std::swap(perm[i], perm[Index((shapes::hash_unit(7, i) + 1) / 2 * (i + 1)) % (i + 1)]);
   for (auto& c : soup.tri) c = perm[c];
+  for (Index i = 0; i < 10000; ++i) soup.add(i, 0.5 * i, 0.25 * i);
+  add_random_faces(soup, n, 10000, 15000, 9);
   auto build = [&](int threads) {
     tbb::global_control gc(tbb::global_control::max_allowed_parallelism, std::size_t(threads));
     return shapes::mesh(soup);
