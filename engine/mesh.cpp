@@ -37,8 +37,16 @@ std::size_t first_bad(std::size_t n, Pred bad) {
 }
 
 // In place: entries 1..n hold counts on entry (entry 0 is 0); on exit, exclusive offsets.
-void counts_to_offsets(Buffer<Index>& a) {
-  for (std::size_t i = 1; i < a.size(); ++i) a[i] += a[i - 1];
+// \throws InvalidInput if the total reaches kNone (`what`: the entries counted, for the message).
+void counts_to_offsets(Buffer<Index>& a, const char* what) {
+  std::uint64_t total = 0;
+  for (std::size_t i = 1; i < a.size(); ++i) {
+    total += a[i];
+    if (total >= kNone)
+      throw InvalidInput(std::string("build_mesh: more than 4294967294 ") + what +
+                         ", which 32-bit indices cannot hold");
+    a[i] = Index(total);
+  }
 }
 
 template <class T>
@@ -130,7 +138,7 @@ Mesh build_mesh(Span<const Real> x, Span<const Real> y, Span<const Real> z,
   parallel_fill(m.vf_offsets, nv + 1, Index(0));
   Index* vfo_w = m.vf_offsets.data();
   for (std::size_t c = 0; c < nc; ++c) ++vfo_w[tri[c] + 1];
-  counts_to_offsets(m.vf_offsets);
+  counts_to_offsets(m.vf_offsets, "incident corners");  // below kNone: validated
   const Index* vfo = m.vf_offsets.data();
   m.vf.resize(nc);
   {
@@ -200,14 +208,7 @@ Mesh build_mesh(Span<const Real> x, Span<const Real> y, Span<const Real> z,
     }
   });
   // Up to 2 #C directed edges: more than 32-bit slots hold on a huge non-manifold input.
-  std::uint64_t total = 0;
-  for (std::size_t i = 1; i <= nv; ++i) {
-    total += m.vv_offsets[i];
-    if (total >= kNone)
-      throw InvalidInput("build_mesh: the vertex rings add up to " + std::to_string(total) +
-                         "+ directed edges, more than 32-bit indices hold (at most 4294967294)");
-    m.vv_offsets[i] = Index(total);
-  }
+  counts_to_offsets(m.vv_offsets, "directed edges in the vertex rings");
   const Index* vvo = m.vv_offsets.data();
 
   // 3. Per vertex: the ring and the faces per edge from the local slots, which become vv slots.
