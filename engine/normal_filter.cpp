@@ -161,35 +161,63 @@ void filter_normals_range(const FaceRings& rings, const float* centroid, const f
   filter_normals_kernel(rings, centroid, area, in, sigma_c, sigma_s, fb, fe, out);
 }
 
-void fit_faces_range(const MeshView& m, const float* __restrict normal,
-                     const float* __restrict p, Index fb, Index fe, float* __restrict h) {
+namespace {
+// Faces per block of the fit's face half: the block arrays (15 rows) stay in L1.
+constexpr int kFitBlock = 64;
+
+// Cloned without a declaration of its own (see PSM_VECTOR_CLONES); fit_faces_range calls it.
+// A block of faces at a time: a scalar gather of the corners' positions and the normal into
+// rows, the terms in one branch-free loop the compiler vectorises (a face without a normal is
+// selected to 0 rather than skipped), the terms stored. The same operations in the same order
+// per face as the plain loop, so the same bits.
+PSM_VECTOR_CLONES
+void fit_faces_kernel(const MeshView& m, const float* __restrict normal,
+                      const float* __restrict p, Index fb, Index fe, float* __restrict h) {
   const Index* tri = m.triangles.data();
-  for (Index f = fb; f < fe; ++f) {
-    const float n0 = normal[3 * std::size_t(f)], n1 = normal[3 * std::size_t(f) + 1],
-                n2 = normal[3 * std::size_t(f) + 2];
-    float* hf = h + 3 * std::size_t(f);
-    if (n0 == 0 && n1 == 0 && n2 == 0) {  // no normal: a term of 0 (the gather counts it out)
-      hf[0] = hf[1] = hf[2] = 0;
-      continue;
+  alignas(64) float P[9][kFitBlock];  // corners a, b, c: x, y, z each
+  alignas(64) float N[3][kFitBlock];
+  alignas(64) float H[3][kFitBlock];
+  for (Index f0 = fb; f0 < fe; f0 += kFitBlock) {
+    const int n = int(std::min<Index>(kFitBlock, fe - f0));
+    for (int j = 0; j < n; ++j) {
+      const std::size_t f = std::size_t(f0) + std::size_t(j);
+      for (int k = 0; k < 3; ++k) {
+        const float* pk = p + 3 * std::size_t(tri[3 * f + k]);
+        P[3 * k][j] = pk[0], P[3 * k + 1][j] = pk[1], P[3 * k + 2][j] = pk[2];
+      }
+      N[0][j] = normal[3 * f], N[1][j] = normal[3 * f + 1], N[2][j] = normal[3 * f + 2];
     }
-    const float* pa = p + 3 * std::size_t(tri[3 * std::size_t(f)]);
-    const float* pb = p + 3 * std::size_t(tri[3 * std::size_t(f) + 1]);
-    const float* pc = p + 3 * std::size_t(tri[3 * std::size_t(f) + 2]);
-    // For corner v, 3 (c_f - x_v) = (a - v) + (b - v) + (c - v) on differences (small next to
-    // the coordinates: little cancellation). One of the three is v - v = 0, and a - b is
-    // -(b - a) exactly (round to nearest is symmetric), so the three sums come from the three
-    // edge vectors: u + w, t - u and -(w + t). Equal to the sums written out but for the sign
-    // of a zero, which the gather's h n cannot carry into its sum (x + -0 = x, and the sum
-    // starts at +0).
-    float s0[3], s1[3], s2[3];
-    for (int d = 0; d < 3; ++d) {
-      const float u = pb[d] - pa[d], w = pc[d] - pa[d], t = pc[d] - pb[d];
-      s0[d] = u + w, s1[d] = t - u, s2[d] = w + t;
+    for (int j = 0; j < n; ++j) {
+      const float n0 = N[0][j], n1 = N[1][j], n2 = N[2][j];
+      // For corner v, 3 (c_f - x_v) = (a - v) + (b - v) + (c - v) on differences (small next
+      // to the coordinates: little cancellation). One of the three is v - v = 0, and a - b is
+      // -(b - a) exactly (round to nearest is symmetric), so the three sums come from the three
+      // edge vectors: u + w, t - u and -(w + t). Equal to the sums written out but for the
+      // sign of a zero, which the gather's h n cannot carry into its sum (x + -0 = x, and the
+      // sum starts at +0).
+      float s0[3], s1[3], s2[3];
+      for (int d = 0; d < 3; ++d) {
+        const float u = P[3 + d][j] - P[d][j], w = P[6 + d][j] - P[d][j],
+                    t = P[6 + d][j] - P[3 + d][j];
+        s0[d] = u + w, s1[d] = t - u, s2[d] = w + t;
+      }
+      // No normal (n = 0, either sign): a term of 0 (the gather counts the face out).
+      const Mask has = ~(is_zero(n0) & is_zero(n1) & is_zero(n2));
+      H[0][j] = sel(has, (n0 * s0[0] + n1 * s0[1] + n2 * s0[2]) * (1.0f / 3.0f), 0.0f);
+      H[1][j] = sel(has, (n0 * s1[0] + n1 * s1[1] + n2 * s1[2]) * (1.0f / 3.0f), 0.0f);
+      H[2][j] = sel(has, -((n0 * s2[0] + n1 * s2[1] + n2 * s2[2]) * (1.0f / 3.0f)), 0.0f);
     }
-    hf[0] = (n0 * s0[0] + n1 * s0[1] + n2 * s0[2]) * (1.0f / 3.0f);
-    hf[1] = (n0 * s1[0] + n1 * s1[1] + n2 * s1[2]) * (1.0f / 3.0f);
-    hf[2] = -((n0 * s2[0] + n1 * s2[1] + n2 * s2[2]) * (1.0f / 3.0f));
+    float* hb = h + 3 * std::size_t(f0);
+    for (int j = 0; j < n; ++j)
+      hb[3 * j] = H[0][j], hb[3 * j + 1] = H[1][j], hb[3 * j + 2] = H[2][j];
   }
+}
+
+}  // namespace
+
+void fit_faces_range(const MeshView& m, const float* normal, const float* p, Index fb, Index fe,
+                     float* h) {
+  fit_faces_kernel(m, normal, p, fb, fe, h);
 }
 
 void fit_counts_range(const MeshView& m, const float* normal, Index vb, Index ve, float* inv) {

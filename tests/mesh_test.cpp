@@ -172,22 +172,6 @@ TEST(Mesh, IsolatedAndDegenerate) {
   EXPECT_DOUBLE_EQ(s.bbox.max[0], 2.0);
 }
 
-// nf faces on random distinct vertices among [first, first + n) of s.
-void add_random_faces(shapes::Soup& s, Index first, Index n, Index nf, std::uint64_t seed) {
-  for (Index f = 0; f < nf; ++f) {
-    Index t[3];
-    for (int k = 0; k < 3; ++k) {
-      bool fresh = false;
-      for (std::uint64_t r = 0; !fresh; ++r) {
-        const double u = (shapes::hash_unit(seed, 3ull * (3ull * f + k) + (r << 40)) + 1) / 2;
-        t[k] = first + Index(u * n) % n;
-        fresh = k == 0 || (t[k] != t[0] && (k == 1 || t[k] != t[1]));
-      }
-    }
-    s.face(t[0], t[1], t[2]);
-  }
-}
-
 // Flags by their definition: boundary if an edge of i has one face, non-manifold if one has
 // three or more or i's faces form more than one fan (faces joined through shared edges at i).
 std::uint8_t brute_force_flags(const Mesh& m, Index i) {
@@ -239,7 +223,7 @@ TEST(Mesh, RandomSoupsMatchTheDefinitions) {
                                     {1000u, 600u, 4u}, {60u, 60u, 5u}}) {
     shapes::Soup s;
     for (Index i = 0; i < nv; ++i) s.add(i, 0.5 * i, 0.25 * i);
-    add_random_faces(s, 0, nv, nf, seed);
+    shapes::add_random_faces(s, 0, nv, nf, seed);
     const Mesh m = psm::build_mesh(s.x, s.y, s.z, s.tri);
     SCOPED_TRACE(::testing::Message() << nv << " vertices, " << nf << " faces");
     expect_csr_consistent(m);
@@ -311,7 +295,7 @@ TEST(Mesh, BuildIsIndependentOfThreadCount) {
     std::swap(perm[i], perm[Index((shapes::hash_unit(7, i) + 1) / 2 * (i + 1)) % (i + 1)]);
   for (auto& c : soup.tri) c = perm[c];
   for (Index i = 0; i < 10000; ++i) soup.add(i, 0.5 * i, 0.25 * i);
-  add_random_faces(soup, n, 10000, 15000, 9);
+  shapes::add_random_faces(soup, n, 10000, 15000, 9);
   auto build = [&](int threads) {
     tbb::global_control gc(tbb::global_control::max_allowed_parallelism, std::size_t(threads));
     return shapes::mesh(soup);

@@ -16,6 +16,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <tuple>
 #include <vector>
 
 namespace {
@@ -304,6 +305,65 @@ TEST(NormalFilter, HubVerticesKeepTheRingsSmall) {
   psm::normal_filter_smooth(psm::view(m), p, o.x, o.y, o.z);
   for (std::size_t i = 0; i < o.x.size(); ++i)
     ASSERT_TRUE(std::isfinite(o.x[i]) && std::isfinite(o.y[i]) && std::isfinite(o.z[i])) << i;
+}
+
+// The rings by their definition (normal_filter.hpp), written out with the faces' own vertices:
+// around corner 0 in vf order without f, then around corner 1 without the faces having
+// corner 0's vertex, then around corner 2 without those having corner 0's or 1's; a corner of
+// more than 128 faces neither contributes nor excludes. Random soups (edges of one to many
+// faces, duplicate faces, several fans at a vertex), and an icosphere with two hubs of 150 and
+// 129 faces (over the limit) and one of 128 (at it).
+TEST(NormalFilter, FaceRingsMatchTheirDefinition) {
+  auto check = [](const psm::Mesh& m) {
+    const psm::MeshView v = psm::view(m);
+    const psm::FaceRings r = psm::face_rings(v);
+    ASSERT_EQ(r.offsets.size(), std::size_t(m.num_faces()) + 1);
+    auto has = [&](Index h, Index x) {
+      const Index* t = &m.triangles[3 * std::size_t(h)];
+      return t[0] == x || t[1] == x || t[2] == x;
+    };
+    for (Index f = 0; f < m.num_faces(); ++f) {
+      const Index* t = &m.triangles[3 * std::size_t(f)];
+      bool used[3];
+      for (int c = 0; c < 3; ++c) used[c] = v.vf_offsets[t[c] + 1] - v.vf_offsets[t[c]] <= 128;
+      std::vector<Index> want;
+      for (int c = 0; c < 3; ++c) {
+        if (!used[c]) continue;
+        for (Index k = v.vf_offsets[t[c]]; k < v.vf_offsets[t[c] + 1]; ++k) {
+          const Index h = v.vf[k] / 3;
+          if (h == f || (c >= 1 && used[0] && has(h, t[0])) || (c == 2 && used[1] && has(h, t[1])))
+            continue;
+          want.push_back(h);
+        }
+      }
+      const Index* ring = r.faces.data();
+      const std::vector<Index> got(ring + r.offsets[f], ring + r.offsets[f + 1]);
+      ASSERT_EQ(got, want) << "face " << f;
+    }
+  };
+  for (const auto& [nv, nf, seed] : {std::tuple{12u, 40u, 1u}, {30u, 200u, 2u}, {200u, 3000u, 3u},
+                                    {1000u, 600u, 4u}, {60u, 60u, 5u}}) {
+    shapes::Soup s;
+    for (Index i = 0; i < nv; ++i) s.add(i, 0.5 * i, 0.25 * i);
+    shapes::add_random_faces(s, 0, nv, nf, seed);
+    SCOPED_TRACE(::testing::Message() << nv << " vertices, " << nf << " faces");
+    check(shapes::mesh(std::move(s)));
+  }
+  // Hubs of exactly `fan` faces, each fan's first rim vertex on the sphere (so the sphere's
+  // faces there reach into the fan).
+  shapes::Soup s = shapes::icosphere(2);
+  Index rim0 = 0;
+  for (const Index fan : {150u, 129u, 128u}) {
+    const Index hub = s.add(3, 0.1 * rim0, 0), n0 = s.num_vertices();
+    for (Index k = 0; k < fan; ++k) s.add(3 + 0.01 * k, 0.1 * rim0, 1);
+    s.face(hub, rim0, n0);
+    for (Index k = 0; k + 1 < fan; ++k) s.face(hub, n0 + k, n0 + k + 1);
+    rim0 += 7;
+  }
+  const psm::Mesh m = shapes::mesh(std::move(s));
+  const Index hubs = m.num_vertices() - 150 - 129 - 128 - 3;  // the first hub's index
+  EXPECT_EQ(m.vf_offsets[hubs + 1] - m.vf_offsets[hubs], 150u);
+  check(m);
 }
 
 TEST(NormalFilter, BadArguments) {

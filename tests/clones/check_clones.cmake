@@ -9,7 +9,7 @@ if(rc)
 endif()
 foreach(k frames_range_kernel faces_range_kernel curvature_range_kernel metric_range_kernel
           update_range_kernel robust_update_range_kernel robust_curvature_range_kernel
-          filter_normals_kernel back_step_range_kernel)
+          filter_normals_kernel back_step_range_kernel fit_faces_kernel)
   # Mangled in the anonymous namespace: _GLOBAL__N_1, the length, the name
   # ("_GLOBAL__N_119update_range_kernel"), so that one kernel's name inside another's
   # ("robust_update_range_kernel") does not count for it.
@@ -20,4 +20,4 @@ foreach(k frames_range_kernel faces_range_kernel curvature_range_kernel metric_r
                         "one target only")
   endif()
 endforeach()
-message(STATUS "all 9 cloned kernels have a dispatcher")
+message(STATUS "all 10 cloned kernels have a dispatcher")
