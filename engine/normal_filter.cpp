@@ -9,6 +9,7 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_reduce.h>
 
 #include <algorithm>
 #include <array>
@@ -69,31 +70,66 @@ FaceRings face_rings(const MeshView& mesh) {
   r.offsets = Buffer<Index>(std::size_t(nf) + 1);
   Index* off = r.offsets.data();
   off[0] = 0;
-  parallel_range(nf, [&](Index b, Index e) {
-    for (Index f = b; f < e; ++f) {
-      Index c = 0;
-      for_each_neighbour_face(mesh, f, [&](Index) { ++c; });
-      off[f + 1] = c;
+  // Each ring is enumerated once (the enumeration is the cost: a count pass and a fill pass
+  // doubled it), block by block: into a scratch block at offsets that an upper bound gives (the
+  // used corners' fan sizes, f included), then copied into place once the block's counts are
+  // summed. The rings' storage is reserved at the bound for the whole mesh, but written from
+  // its start without gaps: pages past the true size are never touched, so they cost no memory.
+  const Index* vfo = mesh.vf_offsets.data();
+  auto bound = [&](Index f) {
+    const Index* t = &mesh.triangles[3 * std::size_t(f)];
+    Index b = 0;
+    for (int c = 0; c < 3; ++c) {
+      const Index fan = vfo[t[c] + 1] - vfo[t[c]];
+      b += fan <= kMaxFan ? fan : 0;
     }
-  });
-  // Sum of the squared fan sizes: at most 3 x 128 per face, which can pass 2^32 on a huge mesh
-  // of high valence everywhere; checked in 64 bits rather than wrapped.
-  std::uint64_t total = 0;
-  for (Index f = 0; f < nf; ++f) {
-    total += off[f + 1];
-    if (total > std::numeric_limits<Index>::max())
-      throw InvalidInput("face_rings: the faces sharing a vertex with each face add up to more "
-                         "than 2^32 entries (" + std::to_string(nf) + " faces)");
-    off[f + 1] = Index(total);
-  }
-  r.faces = Buffer<Index>(off[nf]);
+    return b;  // at most 3 x 128
+  };
+  // Sum of the rings (at most the bound, 3 x 128 a face), which can pass 2^32 on a huge mesh of
+  // high valence everywhere: checked in 64 bits rather than wrapped.
+  constexpr std::uint64_t kMaxEntries = std::numeric_limits<Index>::max();
+  const std::uint64_t reserve = std::min(
+      kMaxEntries, tbb::parallel_reduce(
+                       tbb::blocked_range<Index>(0, nf, kGrain), std::uint64_t(0),
+                       [&](const tbb::blocked_range<Index>& br, std::uint64_t acc) {
+                         for (Index f = br.begin(); f < br.end(); ++f) acc += bound(f);
+                         return acc;
+                       },
+                       [](std::uint64_t a, std::uint64_t b) { return a + b; }));
+  r.faces = Buffer<Index>(reserve);
   Index* ring = r.faces.data();
-  parallel_range(nf, [&](Index b, Index e) {
-    for (Index f = b; f < e; ++f) {
-      Index k = off[f];
-      for_each_neighbour_face(mesh, f, [&](Index g) { ring[k++] = g; });
+  constexpr Index kRingBlock = 1 << 16;  // faces per block: a scratch of a few MB at valence 6
+  std::vector<Index> start(std::size_t(std::min<Index>(nf, kRingBlock)) + 1);
+  Buffer<Index> scratch;
+  std::uint64_t total = 0;
+  for (Index b0 = 0; b0 < nf; b0 += kRingBlock) {
+    const Index b1 = std::min<Index>(nf, b0 + kRingBlock), nb = b1 - b0;
+    start[0] = 0;
+    for (Index f = b0; f < b1; ++f) start[f - b0 + 1] = start[f - b0] + bound(f);
+    if (scratch.size() < start[nb]) scratch.resize(start[nb]);
+    Index* sc = scratch.data();
+    parallel_range(nb, [&](Index lo, Index hi) {
+      for (Index j = lo; j < hi; ++j) {
+        Index k = start[j];
+        for_each_neighbour_face(mesh, b0 + j, [&](Index g) { sc[k++] = g; });
+        off[b0 + j + 1] = k - start[j];
+      }
+    });
+    for (Index f = b0; f < b1; ++f) {
+      total += off[f + 1];
+      if (total > kMaxEntries)
+        throw InvalidInput("face_rings: the faces sharing a vertex with each face add up to more "
+                           "than 2^32 entries (" + std::to_string(nf) + " faces)");
+      off[f + 1] = Index(total);
     }
-  });
+    parallel_range(nb, [&](Index lo, Index hi) {
+      for (Index j = lo; j < hi; ++j) {
+        const Index* from = sc + start[j];
+        std::copy(from, from + (off[b0 + j + 1] - off[b0 + j]), ring + off[b0 + j]);
+      }
+    });
+  }
+  r.faces.resize(off[nf]);
   return r;
 }
 
