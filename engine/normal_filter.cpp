@@ -38,6 +38,12 @@ inline bool has_vertex(const Index* t, Index v) { return t[0] == v || t[1] == v 
 // whole fan, quadratic in its size (a cone apex, a hub of thousands of faces in a bad file).
 constexpr Index kMaxFan = 128;
 
+// Faces around vertex v if they are a path between faces (at most kMaxFan), else 0.
+inline Index fan_size(const MeshView& m, Index v) {
+  const Index n = m.vf_offsets[v + 1] - m.vf_offsets[v];
+  return n <= kMaxFan ? n : 0;
+}
+
 // Calls g(face) once for every face != f sharing a vertex with f: all faces around corner 0,
 // those around corner 1 without corner 0, those around corner 2 without corners 0 and 1;
 // corners with more than kMaxFan faces are skipped (the faces across f's edges are still
@@ -46,7 +52,7 @@ template <class G>
 inline void for_each_neighbour_face(const MeshView& m, Index f, G&& g) {
   const Index* t = &m.triangles[3 * std::size_t(f)];
   bool used[3];
-  for (int c = 0; c < 3; ++c) used[c] = m.vf_offsets[t[c] + 1] - m.vf_offsets[t[c]] <= kMaxFan;
+  for (int c = 0; c < 3; ++c) used[c] = fan_size(m, t[c]) > 0;
   for (int c = 0; c < 3; ++c) {
     if (!used[c]) continue;
     const Index v = t[c];
@@ -71,42 +77,45 @@ FaceRings face_rings(const MeshView& mesh) {
   Index* off = r.offsets.data();
   off[0] = 0;
   // Each ring is enumerated once (the enumeration is the cost: a count pass and a fill pass
-  // doubled it), block by block: into a scratch block at offsets that an upper bound gives (the
-  // used corners' fan sizes, f included), then copied into place once the block's counts are
-  // summed. The rings' storage is reserved at the bound for the whole mesh, but written from
-  // its start without gaps: pages past the true size are never touched, so they cost no memory.
-  const Index* vfo = mesh.vf_offsets.data();
-  auto bound = [&](Index f) {
-    const Index* t = &mesh.triangles[3 * std::size_t(f)];
-    Index b = 0;
-    for (int c = 0; c < 3; ++c) {
-      const Index fan = vfo[t[c] + 1] - vfo[t[c]];
-      b += fan <= kMaxFan ? fan : 0;
+  // doubled it), block by block: into a scratch at offsets an upper bound gives (the used
+  // corners' fan sizes, f included: off[f + 1] holds it until the count replaces it), then
+  // copied into place once the block's counts are summed. The storage is reserved at the bound
+  // and written from its start without gaps: pages past the true size are never touched.
+  parallel_range(nf, [&](Index b, Index e) {
+    for (Index f = b; f < e; ++f) {
+      const Index* t = &mesh.triangles[3 * std::size_t(f)];
+      off[f + 1] = fan_size(mesh, t[0]) + fan_size(mesh, t[1]) + fan_size(mesh, t[2]);
     }
-    return b;  // at most 3 x 128
-  };
-  // Sum of the rings (at most the bound, 3 x 128 a face), which can pass 2^32 on a huge mesh of
-  // high valence everywhere: checked in 64 bits rather than wrapped.
+  });
   constexpr std::uint64_t kMaxEntries = std::numeric_limits<Index>::max();
-  const std::uint64_t reserve = std::min(
-      kMaxEntries, tbb::parallel_reduce(
-                       tbb::blocked_range<Index>(0, nf, kGrain), std::uint64_t(0),
-                       [&](const tbb::blocked_range<Index>& br, std::uint64_t acc) {
-                         for (Index f = br.begin(); f < br.end(); ++f) acc += bound(f);
-                         return acc;
-                       },
-                       [](std::uint64_t a, std::uint64_t b) { return a + b; }));
+  std::uint64_t reserve = 0;
+  for (Index f = 0; f < nf; ++f) reserve += off[f + 1];
+  if (reserve > kMaxEntries) {
+    // The bound passes 2^32 (a huge mesh of high valence, or of many duplicate faces): the true
+    // total decides, counted first (the rings are then enumerated twice), before anything of
+    // that size is allocated.
+    reserve = tbb::parallel_reduce(
+        tbb::blocked_range<Index>(0, nf, kGrain), std::uint64_t(0),
+        [&](const tbb::blocked_range<Index>& br, std::uint64_t acc) {
+          for (Index f = br.begin(); f < br.end(); ++f)
+            for_each_neighbour_face(mesh, f, [&](Index) { ++acc; });
+          return acc;
+        },
+        [](std::uint64_t a, std::uint64_t b) { return a + b; });  // integers: exact, any order
+    if (reserve > kMaxEntries)
+      throw InvalidInput("face_rings: the faces sharing a vertex with each face add up to more "
+                         "than 2^32 entries (" + std::to_string(nf) + " faces)");
+  }
   r.faces = Buffer<Index>(reserve);
   Index* ring = r.faces.data();
   constexpr Index kRingBlock = 1 << 16;  // faces per block: a scratch of a few MB at valence 6
   std::vector<Index> start(std::size_t(std::min<Index>(nf, kRingBlock)) + 1);
   Buffer<Index> scratch;
-  std::uint64_t total = 0;
   for (Index b0 = 0; b0 < nf; b0 += kRingBlock) {
     const Index b1 = std::min<Index>(nf, b0 + kRingBlock), nb = b1 - b0;
     start[0] = 0;
-    for (Index f = b0; f < b1; ++f) start[f - b0 + 1] = start[f - b0] + bound(f);
-    if (scratch.size() < start[nb]) scratch.resize(start[nb]);
+    for (Index j = 0; j < nb; ++j) start[j + 1] = start[j] + off[b0 + j + 1];
+    if (scratch.size() < start[nb]) scratch = Buffer<Index>(start[nb]);
     Index* sc = scratch.data();
     parallel_range(nb, [&](Index lo, Index hi) {
       for (Index j = lo; j < hi; ++j) {
@@ -115,13 +124,8 @@ FaceRings face_rings(const MeshView& mesh) {
         off[b0 + j + 1] = k - start[j];
       }
     });
-    for (Index f = b0; f < b1; ++f) {
-      total += off[f + 1];
-      if (total > kMaxEntries)
-        throw InvalidInput("face_rings: the faces sharing a vertex with each face add up to more "
-                           "than 2^32 entries (" + std::to_string(nf) + " faces)");
-      off[f + 1] = Index(total);
-    }
+    // No wrap: the total is at most `reserve`, which fits.
+    for (Index f = b0; f < b1; ++f) off[f + 1] += off[f];
     parallel_range(nb, [&](Index lo, Index hi) {
       for (Index j = lo; j < hi; ++j) {
         const Index* from = sc + start[j];
@@ -204,8 +208,9 @@ constexpr int kFitBlock = 64;
 // Cloned without a declaration of its own (see PSM_VECTOR_CLONES); fit_faces_range calls it.
 // A block of faces at a time: a scalar gather of the corners' positions and the normal into
 // rows, the terms in one branch-free loop the compiler vectorises (a face without a normal is
-// selected to 0 rather than skipped), the terms stored. The same operations in the same order
-// per face as the plain loop, so the same bits.
+// selected to 0 rather than skipped), the terms stored. Per face the operations of the fit's
+// definition in their order (tests: TheFitIsItsDefinitionToTheBit), so the same values (a NaN's
+// payload aside).
 PSM_VECTOR_CLONES
 void fit_faces_kernel(const MeshView& m, const float* __restrict normal,
                       const float* __restrict p, Index fb, Index fe, float* __restrict h) {

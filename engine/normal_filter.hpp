@@ -54,13 +54,16 @@ struct NormalFilterParams : SmootherControl {
 /// A vertex with more than 128 faces is no path: its fan would make every ring of the fan as
 /// large as the fan (quadratic); faces across an edge are still reached through the edge's other
 /// end.
-/// About 52 bytes per face on a closed manifold mesh. Depends on the topology only: the filters
-/// of several position sets over one mesh share it.
+/// About 52 bytes per face on a closed manifold mesh (resident; `faces` keeps the address space
+/// of an upper bound, about 1.5 times that, whose pages past the rings are never touched).
+/// Depends on the topology only: the filters of several position sets over one mesh share it.
 struct FaceRings {
   Buffer<Index> offsets;  ///< #F + 1
   Buffer<Index> faces;    ///< offsets[#F]
 };
-/// O(F), parallel, deterministic. \throws InvalidInput on an inconsistent view.
+/// O(F), parallel, deterministic; a scratch of a few MB while it runs (at most 100 MB, with
+/// 128-face fans everywhere). \throws InvalidInput on an inconsistent view, or if the rings add
+/// up to more than 2^32 entries.
 FaceRings face_rings(const MeshView& mesh);
 
 /// The filter state over one set of input positions: face centroids and areas (fixed), sigma_c,

@@ -17,6 +17,7 @@
 #include <cmath>
 #include <cstdio>
 #include <tuple>
+#include <utility>
 #include <vector>
 
 namespace {
@@ -318,6 +319,7 @@ TEST(NormalFilter, FaceRingsMatchTheirDefinition) {
     const psm::MeshView v = psm::view(m);
     const psm::FaceRings r = psm::face_rings(v);
     ASSERT_EQ(r.offsets.size(), std::size_t(m.num_faces()) + 1);
+    ASSERT_EQ(r.faces.size(), std::size_t(r.offsets[m.num_faces()]));
     auto has = [&](Index h, Index x) {
       const Index* t = &m.triangles[3 * std::size_t(h)];
       return t[0] == x || t[1] == x || t[2] == x;
@@ -349,6 +351,22 @@ TEST(NormalFilter, FaceRingsMatchTheirDefinition) {
     SCOPED_TRACE(::testing::Message() << nv << " vertices, " << nf << " faces");
     check(shapes::mesh(std::move(s)));
   }
+  {
+    // Several blocks of the construction (65536 faces each, the last one partial), each split
+    // into several tasks: the same rings on 1 thread and on 2.
+    shapes::Soup s;
+    for (Index i = 0; i < 40000; ++i) s.add(i, 0.5 * i, 0.25 * i);
+    shapes::add_random_faces(s, 0, 40000, 150000, 6);
+    const psm::Mesh m = shapes::mesh(std::move(s));
+    check(m);
+    auto rings_on = [&](int threads) {
+      tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+      const psm::FaceRings r = psm::face_rings(psm::view(m));
+      return std::pair{std::vector<Index>(r.offsets.begin(), r.offsets.end()),
+                       std::vector<Index>(r.faces.begin(), r.faces.end())};
+    };
+    EXPECT_TRUE(rings_on(1) == rings_on(2));
+  }
   // Hubs of exactly `fan` faces, each fan's first rim vertex on the sphere (so the sphere's
   // faces there reach into the fan).
   shapes::Soup s = shapes::icosphere(2);
@@ -363,6 +381,8 @@ TEST(NormalFilter, FaceRingsMatchTheirDefinition) {
   const psm::Mesh m = shapes::mesh(std::move(s));
   const Index hubs = m.num_vertices() - 150 - 129 - 128 - 3;  // the first hub's index
   EXPECT_EQ(m.vf_offsets[hubs + 1] - m.vf_offsets[hubs], 150u);
+  EXPECT_EQ(m.vf_offsets[hubs + 152] - m.vf_offsets[hubs + 151], 129u);
+  EXPECT_EQ(m.vf_offsets[hubs + 282] - m.vf_offsets[hubs + 281], 128u);
   check(m);
 }
 

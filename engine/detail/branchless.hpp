@@ -11,10 +11,10 @@
 #include <bit>
 #include <cstdint>
 
-// The frames, face, curvature, metric, robust curvature and update passes and the normal filter
-// are also compiled for AVX2 and for x86-64-v4 (AVX-512) and picked at load time (GCC/Clang
-// function multiversioning on x86-64). Results do not depend on the clone: the loops use only
-// IEEE-exact operations without contraction, whatever the vector width (checked: psm smooth of
+// The frames, face, curvature, metric, robust curvature, update and back-step passes, the normal
+// filter and its fit are also compiled for AVX2 and for x86-64-v4 (AVX-512) and picked at load time
+// (GCC/Clang function multiversioning on x86-64). Results do not depend on the clone: the loops use
+// only IEEE-exact operations without contraction, whatever the vector width (checked: psm smooth of
 // fandisk, bunny_small and igea gives the same bytes from the x86-64-v4 clone and from a build
 // without clones). The vectorised helpers a cloned range function calls must be inlined into it
 // ([[gnu::always_inline]]): an out-of-line helper is compiled once, for the default target, and
@@ -22,16 +22,15 @@
 // 382 instructions per vertex, the update 457 -> 349; Google Benchmark CPU time of the face pass at
 // 1M vertices 62 -> 42 ms. The x86-64-v4 clone, on the AVX-512 machine of docs/PERFORMANCE.md: a
 // whole iteration at 1M vertices on 2 threads 92.2 -> 83.2 ms (median of 3, side by side), the face
-// pass 31.2 -> 26.2.
-// A cloned function has no other declaration: each public range function calls a cloned
-// `*_kernel` in an anonymous namespace. Clang 14 compiles a function first declared without the
-// attribute as a single version for the first target (AVX-512) with no dispatch, an illegal
-// instruction on a CPU without AVX-512 (seen on an AVX2 machine in CI's sanitizer builds, which
-// use Clang); GCC, given the attribute on a header declaration, emits a resolver in every
-// including file that cannot link. tests/clones/check_clones.cmake checks the dispatchers.
-// No clones under ThreadSanitizer: the dynamic loader calls the resolvers while it relocates,
-// before the TSan runtime is initialised, and Clang instruments them (__tsan_func_entry:
-// a segmentation fault at start-up). Every clone computes the same bits anyway.
+// pass 31.2 -> 26.2. A cloned function has no other declaration: each public range function calls a
+// cloned `*_kernel` in an anonymous namespace. Clang 14 compiles a function first declared without
+// the attribute as a single version for the first target (AVX-512) with no dispatch, an illegal
+// instruction on a CPU without AVX-512 (seen on an AVX2 machine in CI's sanitizer builds, which use
+// Clang); GCC, given the attribute on a header declaration, emits a resolver in every including
+// file that cannot link. tests/clones/check_clones.cmake checks the dispatchers. No clones under
+// ThreadSanitizer: the dynamic loader calls the resolvers while it relocates, before the TSan
+// runtime is initialised, and Clang instruments them (__tsan_func_entry: a segmentation fault at
+// start-up). Every clone computes the same bits anyway.
 #if defined(__SANITIZE_THREAD__)
 #define PSM_NO_CLONES 1
 #elif defined(__has_feature)
