@@ -24,6 +24,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <type_traits>
 
 namespace psm::detail {
 
@@ -167,13 +168,23 @@ void frames_range_kernel(const MeshView& topo, const Coords& p, const Point4* pk
   const Index* vv = topo.vv.data();
   // The neighbours from the packed positions (one 16-byte load each, where the SoA arrays cost
   // three scattered loads), 4 corners at a time by transposes of the offsets.
-  auto gather = [&](Index i, Index q0, Index q1, Index t0) {
+  // The neighbour of the corner kPrefetchAhead corners ahead is requested at each corner (on a
+  // poorly ordered mesh the gather otherwise waits on every position in turn); the clamp to the
+  // range's last corner only where the gather comes within that distance of it.
+  const Index q_last = vfo[end] > vfo[begin] ? vfo[end] - 1 : vfo[begin];
+  auto gather_impl = [&](Index i, Index q0, Index q1, Index t0, auto clamp) {
+    auto prefetch = [&](Index q) __attribute__((always_inline)) {
+      std::size_t ahead = std::size_t(q) + kPrefetchAhead;
+      if constexpr (decltype(clamp)::value) ahead = std::min<std::size_t>(ahead, q_last);
+      __builtin_prefetch(pk + vv[vfs[2 * ahead]]);
+    };
     const Quad pi = load_quad(&pk[i].x);
     Index q = q0;
     for (; q + 4 <= q1; q += 4) {
       Quad a[4], b[4];
       for (int k = 0; k < 4; ++k) {
         const std::size_t c = 2 * (std::size_t(q) + k);
+        prefetch(q + k);
         a[k] = sub_quad(load_quad(&pk[vv[vfs[c]]].x), pi);
         b[k] = sub_quad(load_quad(&pk[vv[vfs[c + 1]]].x), pi);
       }
@@ -186,11 +197,18 @@ void frames_range_kernel(const MeshView& topo, const Coords& p, const Point4* pk
     const float px = pk[i].x, py = pk[i].y, pz = pk[i].z;
     for (; q < q1; ++q) {
       const Index t = t0 + (q - q0);
+      prefetch(q);
       const Point4& a = pk[vv[vfs[2 * std::size_t(q)]]];
       const Point4& b = pk[vv[vfs[2 * std::size_t(q) + 1]]];
       B.a[0][t] = a.x - px, B.a[1][t] = a.y - py, B.a[2][t] = a.z - pz;
       B.b[0][t] = b.x - px, B.b[1][t] = b.y - py, B.b[2][t] = b.z - pz;
     }
+  };
+  auto gather = [&](Index i, Index q0, Index q1, Index t0) {
+    if (std::size_t(q1) + kPrefetchAhead <= std::size_t(q_last))
+      gather_impl(i, q0, q1, t0, std::false_type{});
+    else
+      gather_impl(i, q0, q1, t0, std::true_type{});
   };
   auto store = [&](Index i, const float n[3], const float u[3]) {
     VertexFrame& r = out[i];
