@@ -29,9 +29,12 @@
 #include "engine/mesh.hpp"
 #include "engine/types.hpp"
 
+#include <algorithm>
 #include <bit>
 #include <cmath>
+#include <cstddef>
 #include <cstdint>
+#include <type_traits>
 
 namespace psm::detail {
 
@@ -82,6 +85,10 @@ inline bool stream_curvature_records(Index nv, Index nf) {
 }
 /// A record as its 16 floats, for the stores of whole records.
 inline float* record_floats(FaceRecord* r) { return reinterpret_cast<float*>(r); }
+inline const float* record_floats(const FaceRecord* r) {
+  static_assert(offsetof(FaceRecord, area) == 0 && offsetof(FaceRecord, corner) == 4);
+  return reinterpret_cast<const float*>(r);
+}
 inline float* record_floats(VertexFrame* r) { return reinterpret_cast<float*>(r); }
 
 /// Positions [begin, end) of p into out[begin, end), w = 1: the layout the gathers of the frames
@@ -245,18 +252,28 @@ template <bool Alpha>
   const Index* vfs = topo.vf_slots.data();
   float ai = 0;
   Quad sum = zero_quad();  // P, ku, kuv, kv: four sums in one register, each in vf order
-  for (Index q = vfo[i]; q < vfo[i + 1]; ++q) {
-    __builtin_prefetch(faces + vf[q + kPrefetchAhead < q_last ? q + kPrefetchAhead : q_last] / 3);
+  // The records as floats: corner k of face f is floats 16 f + 1 + 4 k, i.e. 4 (f + cn) + 1 for
+  // its corner number cn = 3 f + k (no multiply back from f).
+  const float* rf = record_floats(faces);
+  auto corner = [&](Index q, auto clamp) __attribute__((always_inline)) {
+    std::size_t ahead = std::size_t(q) + kPrefetchAhead;
+    if constexpr (decltype(clamp)::value) ahead = std::min<std::size_t>(ahead, q_last);
+    __builtin_prefetch(faces + vf[ahead] / 3);
     const Index cn = vf[q], f = cn / 3;
-    const FaceRecord& r = faces[f];
-    sum = add_quad(sum, load_quad(r.corner[cn - 3 * f]));
+    sum = add_quad(sum, load_quad(rf + 4 * (std::size_t(f) + cn) + 1));
     if constexpr (Alpha) {
-      const float a3 = r.area * (1.0f / 3.0f);
+      const float a3 = rf[16 * std::size_t(f)] * (1.0f / 3.0f);  // FaceRecord::area
       ai += a3;
       alpha[vfs[2 * std::size_t(q)]] += a3;
       alpha[vfs[2 * std::size_t(q) + 1]] += a3;
     }
-  }
+  };
+  // The clamp to q_last only where the star comes within the prefetch distance of it.
+  const Index q0 = vfo[i], q1 = vfo[i + 1];
+  if (std::size_t(q1) + kPrefetchAhead <= std::size_t(q_last))
+    for (Index q = q0; q < q1; ++q) corner(q, std::false_type{});
+  else
+    for (Index q = q0; q < q1; ++q) corner(q, std::true_type{});
   alignas(16) float t[4];
   store_quad(t, sum, false);
   B.P[j] = t[0], B.ku[j] = t[1], B.kuv[j] = t[2], B.kv[j] = t[3];
