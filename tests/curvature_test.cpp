@@ -402,6 +402,58 @@ TEST(Curvature, Transpose4IsATranspose) {
   }
 }
 
+// The kernels' block loops and prefetch bounds (curvature_kernels.hpp): a loop over blocks ends
+// at its end even next to the 32-bit index limit (an i += k step would wrap there and run on),
+// and no entry a gather prefetches lies past the range's last entry, in either branch of the
+// clamp, for ranges at, near and far from the end.
+TEST(Curvature, BlockStepsAndPrefetchesStayInTheirRange) {
+  using namespace psm::detail;
+  constexpr Index kMax = std::numeric_limits<Index>::max();
+  EXPECT_EQ(next_block(0, 100, 64), 64u);
+  EXPECT_EQ(next_block(64, 100, 64), 100u);
+  EXPECT_EQ(next_block(36, 100, 64), 100u);  // the block [36, 100) is the last
+  for (const Index end : {Index(kMax - 1), kMax}) {
+    std::vector<Index> starts;
+    for (Index i = end - 200; i < end && starts.size() < 10; i = next_block(i, end, 64))
+      starts.push_back(i);
+    EXPECT_EQ(starts, (std::vector<Index>{end - 200, end - 136, end - 72, end - 8}));
+  }
+  const Index off[] = {0, 0, 5, 5, 9};
+  EXPECT_EQ(last_entry(off, 0, 1), 0u);  // no entries: never read
+  EXPECT_EQ(last_entry(off, 0, 2), 4u);
+  EXPECT_EQ(last_entry(off, 2, 3), 5u);
+  EXPECT_EQ(last_entry(off, 1, 4), 8u);
+  for (const std::size_t last : {std::size_t(0), std::size_t(10), std::size_t(kPrefetchAhead),
+                                 std::size_t(5000), std::size_t(kMax) - 1}) {
+    // Range ends at the start, around the switch of the clamp (e = last - kPrefetchAhead), at
+    // the last entry and in between.
+    std::vector<std::size_t> ends;
+    const auto span = [&](std::size_t lo, std::size_t hi) {
+      for (std::size_t e = std::max<std::size_t>(lo, 1); e <= std::min(hi, last + 1); ++e)
+        ends.push_back(e);
+    };
+    span(1, 50);
+    if (const std::size_t sw = last > kPrefetchAhead ? last - kPrefetchAhead : 0; sw > 0)
+      span(sw > 50 ? sw - 50 : 1, sw + 50);
+    span(last > 50 ? last - 50 : 1, last + 1);
+    for (std::size_t e = 64; e <= last; e *= 2) ends.push_back(e);
+    for (const std::size_t e : ends) {
+      bool fast = false;
+      with_prefetch_clamp(e, last, [&](auto clamp) {
+        fast = !decltype(clamp)::value;
+        for (std::size_t k = e > 40 ? e - 40 : 0; k < e; ++k) {
+          const std::size_t at = prefetch_entry(k, last, clamp);
+          ASSERT_LE(at, last) << "entry " << k << " of a range ending at " << e;
+          if (fast) {
+            ASSERT_EQ(at, k + kPrefetchAhead);
+          }
+        }
+      });
+      EXPECT_EQ(fast, e + kPrefetchAhead <= last) << e << " " << last;
+    }
+  }
+}
+
 // The 16 x 16 transpose of the face and frame passes' wide path (transpose.hpp), checked
 // directly: on a CPU without AVX-512 the passes take the 4-wide SSE path, so the curvature tests
 // above do not reach it there.

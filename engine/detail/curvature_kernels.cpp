@@ -167,48 +167,43 @@ void frames_range_kernel(const MeshView& topo, const Coords& p, const Point4* pk
   const Index* vfs = topo.vf_slots.data();
   const Index* vv = topo.vv.data();
   // The neighbours from the packed positions (one 16-byte load each, where the SoA arrays cost
-  // three scattered loads), 4 corners at a time by transposes of the offsets.
-  // The neighbour of the corner kPrefetchAhead corners ahead is requested at each corner (on a
-  // poorly ordered mesh the gather otherwise waits on every position in turn); the clamp to the
-  // range's last corner only where the gather comes within that distance of it.
-  const Index q_last = vfo[end] > vfo[begin] ? vfo[end] - 1 : vfo[begin];
-  auto gather_impl = [&](Index i, Index q0, Index q1, Index t0, auto clamp) {
-    auto prefetch = [&](Index q) __attribute__((always_inline)) {
-      std::size_t ahead = std::size_t(q) + kPrefetchAhead;
-      if constexpr (decltype(clamp)::value) ahead = std::min<std::size_t>(ahead, q_last);
-      __builtin_prefetch(pk + vv[vfs[2 * ahead]]);
-    };
-    const Quad pi = load_quad(&pk[i].x);
-    Index q = q0;
-    for (; q + 4 <= q1; q += 4) {
-      Quad a[4], b[4];
-      for (int k = 0; k < 4; ++k) {
-        const std::size_t c = 2 * (std::size_t(q) + k);
-        prefetch(q + k);
-        a[k] = sub_quad(load_quad(&pk[vv[vfs[c]]].x), pi);
-        b[k] = sub_quad(load_quad(&pk[vv[vfs[c + 1]]].x), pi);
+  // three scattered loads), 4 corners at a time by transposes of the offsets. Each corner
+  // prefetches the next vertex (only: each neighbour of an interior vertex is the next vertex of
+  // one of its corners) of the corner kPrefetchAhead corners ahead.
+  const std::size_t q_last = last_entry(vfo, begin, end);
+  // Inlined: a lambda compiled out of line is compiled once, for the default target, and the
+  // clones would call it.
+  auto gather = [&](Index i, Index q0, Index q1, Index t0) __attribute__((always_inline)) {
+    with_prefetch_clamp(q1, q_last, [&](auto clamp) __attribute__((always_inline)) {
+      auto prefetch = [&](Index q) __attribute__((always_inline)) {
+        __builtin_prefetch(pk + vv[vfs[2 * prefetch_entry(q, q_last, clamp)]]);
+      };
+      const Quad pi = load_quad(&pk[i].x);
+      Index q = q0;
+      for (; q + 4 <= q1; q += 4) {
+        Quad a[4], b[4];
+        for (int k = 0; k < 4; ++k) {
+          const std::size_t c = 2 * (std::size_t(q) + k);
+          prefetch(q + k);
+          a[k] = sub_quad(load_quad(&pk[vv[vfs[c]]].x), pi);
+          b[k] = sub_quad(load_quad(&pk[vv[vfs[c + 1]]].x), pi);
+        }
+        transpose4(a[0], a[1], a[2], a[3]);
+        transpose4(b[0], b[1], b[2], b[3]);
+        const Index t = t0 + (q - q0);
+        for (int d = 0; d < 3; ++d) store_quad(&B.a[d][t], a[d], false);
+        for (int d = 0; d < 3; ++d) store_quad(&B.b[d][t], b[d], false);
       }
-      transpose4(a[0], a[1], a[2], a[3]);
-      transpose4(b[0], b[1], b[2], b[3]);
-      const Index t = t0 + (q - q0);
-      for (int d = 0; d < 3; ++d) store_quad(&B.a[d][t], a[d], false);
-      for (int d = 0; d < 3; ++d) store_quad(&B.b[d][t], b[d], false);
-    }
-    const float px = pk[i].x, py = pk[i].y, pz = pk[i].z;
-    for (; q < q1; ++q) {
-      const Index t = t0 + (q - q0);
-      prefetch(q);
-      const Point4& a = pk[vv[vfs[2 * std::size_t(q)]]];
-      const Point4& b = pk[vv[vfs[2 * std::size_t(q) + 1]]];
-      B.a[0][t] = a.x - px, B.a[1][t] = a.y - py, B.a[2][t] = a.z - pz;
-      B.b[0][t] = b.x - px, B.b[1][t] = b.y - py, B.b[2][t] = b.z - pz;
-    }
-  };
-  auto gather = [&](Index i, Index q0, Index q1, Index t0) {
-    if (std::size_t(q1) + kPrefetchAhead <= std::size_t(q_last))
-      gather_impl(i, q0, q1, t0, std::false_type{});
-    else
-      gather_impl(i, q0, q1, t0, std::true_type{});
+      const float px = pk[i].x, py = pk[i].y, pz = pk[i].z;
+      for (; q < q1; ++q) {
+        const Index t = t0 + (q - q0);
+        prefetch(q);
+        const Point4& a = pk[vv[vfs[2 * std::size_t(q)]]];
+        const Point4& b = pk[vv[vfs[2 * std::size_t(q) + 1]]];
+        B.a[0][t] = a.x - px, B.a[1][t] = a.y - py, B.a[2][t] = a.z - pz;
+        B.b[0][t] = b.x - px, B.b[1][t] = b.y - py, B.b[2][t] = b.z - pz;
+      }
+    });
   };
   auto store = [&](Index i, const float n[3], const float u[3]) {
     VertexFrame& r = out[i];
@@ -222,8 +217,8 @@ void frames_range_kernel(const MeshView& topo, const Coords& p, const Point4* pk
     float n[3], u[3];
     if (vfo[i + 1] - q0 > kCorners) {  // one star larger than a block: in pieces, same order
       float sx = 0, sy = 0, sz = 0;
-      for (Index k0 = q0; k0 < vfo[i + 1]; k0 += kCorners) {
-        const Index k1 = std::min(vfo[i + 1], k0 + kCorners);
+      for (Index k0 = q0, k1; k0 < vfo[i + 1]; k0 = k1) {
+        k1 = next_block(k0, vfo[i + 1], kCorners);
         gather(i, k0, k1, 0);
         corner_normals(B, k1 - k0, s);
         for (Index t = 0; t < k1 - k0; ++t) sx += B.w[0][t], sy += B.w[1][t], sz += B.w[2][t];
@@ -521,8 +516,8 @@ void curvature_range_kernel(const MeshView& topo, Frames fr, const FaceRecord* f
   alignas(64) float n[3][kVertexBlock], e1[3][kVertexBlock], e2[3][kVertexBlock];
   alignas(64) float k1[kVertexBlock], k2[kVertexBlock], area[kVertexBlock];
   std::uint8_t flags[kVertexBlock];
-  const Index q_last = vfo[end] > vfo[begin] ? vfo[end] - 1 : vfo[begin];
-  for (Index i0 = begin; i0 < end; i0 += kVertexBlock) {
+  const std::size_t q_last = last_entry(vfo, begin, end);
+  for (Index i0 = begin; i0 < end; i0 = next_block(i0, end, kVertexBlock)) {
     const int nb = int(std::min<Index>(kVertexBlock, end - i0));
     for (int j = 0; j < nb; ++j) {  // gather (scalar)
       const Index i = i0 + Index(j);

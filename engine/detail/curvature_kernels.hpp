@@ -77,16 +77,18 @@ struct FaceRecord {
   float pad[3];
 };
 static_assert(sizeof(FaceRecord) == 64, "FaceRecord must fill exactly one cache line");
+static_assert(offsetof(FaceRecord, area) == 0 && offsetof(FaceRecord, corner) == 4,
+              "gather_corners addresses the records as floats");
 /// Whether the frames and faces passes over nv vertices and nf faces write their records with
 /// non-temporal stores (quad.hpp): the records of both together outgrow the caches.
 inline bool stream_curvature_records(Index nv, Index nf) {
   return stream_records(std::size_t(nv) * sizeof(VertexFrame) +
                         std::size_t(nf) * sizeof(FaceRecord));
 }
-/// A record as its 16 floats, for the stores of whole records.
+/// A record as its 16 floats: for the stores of whole records, and (const) the loads of
+/// gather_corners.
 inline float* record_floats(FaceRecord* r) { return reinterpret_cast<float*>(r); }
 inline const float* record_floats(const FaceRecord* r) {
-  static_assert(offsetof(FaceRecord, area) == 0 && offsetof(FaceRecord, corner) == 4);
   return reinterpret_cast<const float*>(r);
 }
 inline float* record_floats(VertexFrame* r) { return reinterpret_cast<float*>(r); }
@@ -189,6 +191,10 @@ inline VertexCurvature vertex_curvature(const MeshView& topo, Frames fr,
   return out;
 }
 
+/// The start of the block after the one at i of [.., end), blocks of k: i + k, or end for the
+/// last block (so a loop over blocks cannot wrap past 2^32 near the index limit).
+inline Index next_block(Index i, Index end, Index k) { return end - i > k ? i + k : end; }
+
 /// A block of vertices whose curvature is diagonalised by one branch-free loop that the compiler
 /// vectorises (curvature_range, and the smoother's metric_range and robust_curvature_range): the
 /// gathered corner sums and frame in, the unusable mask out.
@@ -233,20 +239,47 @@ struct CurvatureBlock {
   B.bad[j] = no_area | ~finite;
 }
 
+/// Software prefetch distance, in CSR entries, of the kernels' gathers through an index: the
+/// entry kPrefetchAhead ahead of the one gathered is requested at each entry (on a poorly
+/// ordered mesh a gather otherwise waits on every load in turn; measured: 3.6x on a shuffled
+/// mesh for the metric pass). Corners for the face records (gather_corners) and the frames pass's
+/// neighbours, ring slots for the update's and the back step's neighbours.
+constexpr Index kPrefetchAhead = 640;
+/// The last entry of the CSR entries [off[begin], off[end]) of a range, which bounds its
+/// prefetches (off[begin] if there are none: then no prefetch runs, each being at an entry).
+inline std::size_t last_entry(const Index* off, Index begin, Index end) {
+  return off[end] > off[begin] ? std::size_t(off[end]) - 1 : std::size_t(off[begin]);
+}
+/// Runs body(clamp) for a gather of entries before e of a range whose last entry is `last`:
+/// clamp is std::false_type when e + kPrefetchAhead <= last (every entry requested, at most
+/// e - 1 + kPrefetchAhead, is then within the range: nearly always), else std::true_type;
+/// prefetch_entry(k, last, clamp) gives the entry to request at entry k. So the clamp (a compare
+/// and a move per entry) runs only in a range's last stars or rings.
+template <class Body>
+[[gnu::always_inline]] inline void with_prefetch_clamp(std::size_t e, std::size_t last,
+                                                       Body&& body) {
+  if (e + kPrefetchAhead <= last)
+    body(std::false_type{});
+  else
+    body(std::true_type{});
+}
+template <class Clamp>
+[[gnu::always_inline]] inline std::size_t prefetch_entry(std::size_t k, std::size_t last, Clamp) {
+  if constexpr (Clamp::value) return std::min(k + kPrefetchAhead, last);
+  return k + kPrefetchAhead;
+}
+
 /// Gathers vertex i into block lane j: the tensor sums of vertex_curvature over its incident
 /// corners in sorted vf order and its frame; with Alpha (the smoother's metric_range and
 /// robust_curvature_range) also eq. (10): alpha_i = sum of the incident faces' |S| / 3
 /// (returned), alpha_j (slot of j in i's ring) = sum of |S| / 3 over the faces containing i and
 /// j, added into i's own slots (each face reaches its two other corners). Float: a few positive
-/// terms. The record kPrefetchAhead corners ahead
-/// (at most q_last, the range's last corner) is requested at each corner: on a poorly ordered
-/// mesh the gather otherwise waits on every record in turn (measured: 3.6x on a shuffled one).
-/// The same distance, in CSR slots, serves the update's gather of neighbour positions.
-constexpr Index kPrefetchAhead = 640;
+/// terms. Each corner prefetches a record kPrefetchAhead corners ahead, up to q_last (the
+/// range's last corner, last_entry).
 template <bool Alpha>
 [[gnu::always_inline]] inline float gather_corners(CurvatureBlock& B, int j, const MeshView& topo,
                                                    Frames fr, const FaceRecord* faces, Index i,
-                                                   Index q_last, Real* alpha) {
+                                                   std::size_t q_last, Real* alpha) {
   const Index* vfo = topo.vf_offsets.data();
   const Index* vf = topo.vf.data();
   const Index* vfs = topo.vf_slots.data();
@@ -255,25 +288,20 @@ template <bool Alpha>
   // The records as floats: corner k of face f is floats 16 f + 1 + 4 k, i.e. 4 (f + cn) + 1 for
   // its corner number cn = 3 f + k (no multiply back from f).
   const float* rf = record_floats(faces);
-  auto corner = [&](Index q, auto clamp) __attribute__((always_inline)) {
-    std::size_t ahead = std::size_t(q) + kPrefetchAhead;
-    if constexpr (decltype(clamp)::value) ahead = std::min<std::size_t>(ahead, q_last);
-    __builtin_prefetch(faces + vf[ahead] / 3);
-    const Index cn = vf[q], f = cn / 3;
-    sum = add_quad(sum, load_quad(rf + 4 * (std::size_t(f) + cn) + 1));
-    if constexpr (Alpha) {
-      const float a3 = rf[16 * std::size_t(f)] * (1.0f / 3.0f);  // FaceRecord::area
-      ai += a3;
-      alpha[vfs[2 * std::size_t(q)]] += a3;
-      alpha[vfs[2 * std::size_t(q) + 1]] += a3;
-    }
-  };
-  // The clamp to q_last only where the star comes within the prefetch distance of it.
   const Index q0 = vfo[i], q1 = vfo[i + 1];
-  if (std::size_t(q1) + kPrefetchAhead <= std::size_t(q_last))
-    for (Index q = q0; q < q1; ++q) corner(q, std::false_type{});
-  else
-    for (Index q = q0; q < q1; ++q) corner(q, std::true_type{});
+  with_prefetch_clamp(q1, q_last, [&](auto clamp) __attribute__((always_inline)) {
+    for (Index q = q0; q < q1; ++q) {
+      __builtin_prefetch(faces + vf[prefetch_entry(q, q_last, clamp)] / 3);
+      const Index cn = vf[q], f = cn / 3;
+      sum = add_quad(sum, load_quad(rf + 4 * (std::size_t(f) + cn) + 1));
+      if constexpr (Alpha) {
+        const float a3 = rf[16 * std::size_t(f)] * (1.0f / 3.0f);  // FaceRecord::area
+        ai += a3;
+        alpha[vfs[2 * std::size_t(q)]] += a3;
+        alpha[vfs[2 * std::size_t(q) + 1]] += a3;
+      }
+    }
+  });
   alignas(16) float t[4];
   store_quad(t, sum, false);
   B.P[j] = t[0], B.ku[j] = t[1], B.kuv[j] = t[2], B.kv[j] = t[3];

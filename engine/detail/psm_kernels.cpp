@@ -78,8 +78,8 @@ Index metric_range_kernel(const MeshView& topo, const StepConsts& c, const std::
   enum : std::uint8_t { kCompute, kRule, kNoRingArea, kIsotropic };
   std::uint8_t mode[kVertexBlock];
   float ring_area[kVertexBlock];
-  const Index q_last = vfo[end] > vfo[begin] ? vfo[end] - 1 : vfo[begin];
-  for (Index i0 = begin; i0 < end; i0 += kVertexBlock) {
+  const std::size_t q_last = last_entry(vfo, begin, end);
+  for (Index i0 = begin; i0 < end; i0 = next_block(i0, end, kVertexBlock)) {
     const int nb = int(std::min<Index>(kVertexBlock, end - i0));
     // The block's rings are contiguous in CSR order: one fill. Zeroed for kept vertices too: the
     // update's gather reads every slot of every ring.
@@ -260,30 +260,24 @@ template <bool PaperKernel, bool Store, int kLanes>
   const Index* vvo = topo.vv_offsets.data();
   const Index* vv = topo.vv.data();
   const float s = c.s;
-  const Index k_last = vvo[end] > vvo[begin] ? vvo[end] - 1 : vvo[begin];
+  const std::size_t k_last = last_entry(vvo, begin, end);
   auto load = [&](Index v) { return load4(p, v); };
   // Slots [k0, k1) of centre v: put(u, d_u, k0 + u) with d_u = v_j - v_i as (dx, dy, dz, 1).
   // The neighbour kPrefetchAhead slots ahead is requested at each slot (a poorly ordered mesh
   // otherwise waits on every position in turn). In the gather loop rather than a loop of its
   // own: measured faster on a well-ordered mesh, where the prefetches fill this loop's idle
-  // slots. 64-bit counts, and the clamp to the range's last slot only in the range's last rings.
+  // slots. 64-bit counts.
   auto gather = [&](Index v, Index k0, Index k1, auto&& put) __attribute__((always_inline)) {
     F4 ci = load(v);
     ci[3] = 0.0f;  // so that each offset's last lane is 1 - 0 = 1
     const Index* nb = vv + k0;
     const std::size_t n = k1 - k0;
-    if (std::size_t(k1) + kPrefetchAhead <= k_last) {
+    with_prefetch_clamp(k1, k_last, [&](auto clamp) __attribute__((always_inline)) {
       for (std::size_t u = 0; u < n; ++u) {
-        __builtin_prefetch(p + nb[u + kPrefetchAhead]);
+        __builtin_prefetch(p + vv[prefetch_entry(std::size_t(k0) + u, k_last, clamp)]);
         put(u, load(nb[u]) - ci, std::size_t(k0) + u);
       }
-    } else {
-      for (std::size_t u = 0; u < n; ++u) {
-        const std::size_t ahead = std::size_t(k0) + u + kPrefetchAhead;
-        __builtin_prefetch(p + vv[std::min<std::size_t>(ahead, k_last)]);
-        put(u, load(nb[u]) - ci, std::size_t(k0) + u);
-      }
-    }
+    });
   };
   // Writes v's new position from its sums (lanes 0-2: sum w d, lane 3: sum w; for a ring by
   // itself); returns 1 / sum if v moved (its weights are then usable), else -1.
@@ -327,8 +321,8 @@ template <bool PaperKernel, bool Store, int kLanes>
       slot_weights<PaperKernel>(b, alpha + k0, k1 - k0, s);
     };
     F4 a = {0, 0, 0, vm.alpha};
-    for (Index k0 = vvo[v]; k0 < vvo[v + 1]; k0 += kSlots) {
-      const Index k1 = std::min(vvo[v + 1], k0 + kSlots);
+    for (Index k0 = vvo[v], k1; k0 < vvo[v + 1]; k0 = k1) {
+      k1 = next_block(k0, vvo[v + 1], kSlots);
       piece(k0, k1);
       for (Index t = 0; t < k1 - k0; ++t) {
         F4 d;
@@ -341,8 +335,8 @@ template <bool PaperKernel, bool Store, int kLanes>
       // A ring of several pieces: the weights again, piece by piece (each piece reads its own
       // slots before it stores them); a ring of one piece still has them in the block.
       const bool one_piece = vvo[v + 1] - vvo[v] <= kSlots;
-      for (Index k0 = vvo[v]; k0 < vvo[v + 1]; k0 += kSlots) {
-        const Index k1 = std::min(vvo[v + 1], k0 + kSlots);
+      for (Index k0 = vvo[v], k1; k0 < vvo[v + 1]; k0 = k1) {
+        k1 = next_block(k0, vvo[v + 1], kSlots);
         if (!one_piece) piece(k0, k1);
         for (Index k = k0; k < k1; ++k) sink.slot[k] = inv >= 0 ? b.w[k - k0] * inv : 0;
       }

@@ -34,8 +34,8 @@ Index robust_curvature_range_kernel(const MeshView& topo, bool free_boundary,
   std::uint8_t mode[kVertexBlock];
   float ring_area[kVertexBlock];
   alignas(64) float e1[3][kVertexBlock], e2[3][kVertexBlock], k1[kVertexBlock], k2[kVertexBlock];
-  const Index q_last = vfo[end] > vfo[begin] ? vfo[end] - 1 : vfo[begin];
-  for (Index i0 = begin; i0 < end; i0 += kVertexBlock) {
+  const std::size_t q_last = last_entry(vfo, begin, end);
+  for (Index i0 = begin; i0 < end; i0 = next_block(i0, end, kVertexBlock)) {
     const int nb = int(std::min<Index>(kVertexBlock, end - i0));
     std::fill(alpha + vvo[i0], alpha + vvo[i0 + Index(nb)], Real(0));
     for (int j = 0; j < nb; ++j) {  // gather (scalar)
@@ -133,26 +133,20 @@ void back_step_range_kernel(const MeshView& topo, float mu, const Real* w, const
   const Index* vv = topo.vv.data();
   auto load = [&](Index v) { return load4(p, v); };
   // The neighbour kPrefetchAhead slots ahead is requested at each slot, as in the update (perf:
-  // without it a third of the pass waited on the neighbours' loads); clamped to the range's
-  // last slot only in its last rings.
-  const std::size_t k_last = vvo[end] > vvo[begin] ? vvo[end] - 1 : vvo[begin];
+  // without it a third of the pass waited on the neighbours' loads).
+  const std::size_t k_last = last_entry(vvo, begin, end);
   for (Index i = begin; i < end; ++i) {
     const F4 pi = load(i);
     F4 ci = pi;
     ci[3] = 0;
     F4 s = {0, 0, 0, 0};
     const std::size_t k0 = vvo[i], k1 = vvo[i + 1];
-    if (k1 + kPrefetchAhead <= k_last) {
+    with_prefetch_clamp(k1, k_last, [&](auto clamp) __attribute__((always_inline)) {
       for (std::size_t k = k0; k < k1; ++k) {
-        __builtin_prefetch(p + vv[k + kPrefetchAhead]);
+        __builtin_prefetch(p + vv[prefetch_entry(k, k_last, clamp)]);
         s += w[k] * (load(vv[k]) - ci);
       }
-    } else {
-      for (std::size_t k = k0; k < k1; ++k) {
-        __builtin_prefetch(p + vv[std::min<std::size_t>(k + kPrefetchAhead, k_last)]);
-        s += w[k] * (load(vv[k]) - ci);
-      }
-    }
+    });
     const F4 t = pi + mu * s;
     F4 o = finite_xyz(t) ? t : pi;
     o[3] = 1;
