@@ -411,8 +411,17 @@ if peers:
                 "C1" not in base_name and kv.get("shuffled") == 0:
             om = ips(b) if om is None else max(om, ips(b))
 om_ref = om or 1.42e7
-upd2 = find(psm, "BM_Pass/update", V=n1, threads=2, order=0)
+# The update at 1M from the scaling run where it has it (more repetitions, as the 2/1 target):
+# one pass's time moves by up to a third between repetitions here.
+upd2_src = scaling if find(scaling, "BM_Pass/update", V=n1, threads=2, order=0) else psm
+upd2 = find(upd2_src, "BM_Pass/update", V=n1, threads=2, order=0)
 frac = ratio((upd2 or {}).get("update_bytes_per_second"), bw[2])
+frac_main = ratio((find(psm, "BM_Pass/update", V=n1, threads=2, order=0) or {})
+                  .get("update_bytes_per_second"), bw[2])
+frac_note = ""
+if upd2_src is scaling:
+    frac_note = (f" ({info.get('scaling_repetitions', '?')} repetitions; the main run's "
+                 f"{info.get('repetitions', '?')}: {fmt(frac_main, 2)})")
 scal = []
 for key, _ in passes[:-1]:
     r = two_over_one(key, n1)
@@ -440,7 +449,8 @@ if om:
       f"{fmt_rate(om)}) | {fmt(ratio(it2, om))} x | {met(it2 >= om if it2 else None)} |")
 w(f"| uniform Laplacian >= 3 x OpenMesh ({'measured' if om else 'issue figure'} {fmt_rate(om_ref)}) | "
   f"{fmt(ratio(lap2, om_ref))} x | {met(lap2 and lap2 >= 3 * om_ref)} |")
-w(f"| update pass >= 25% of the bandwidth bound | {fmt(frac, 2)} | {met(frac and frac >= 0.25)} |")
+w(f"| update pass >= 25% of the bandwidth bound (1M) | {fmt(frac, 2)}{frac_note} | "
+  f"{met(frac and frac >= 0.25)} |")
 w(f"| 2 threads >= 1.8 x 1 thread on every pass (1M) | lowest {fmt(min(scal) if scal else None)} | "
   f"{met(min(scal) >= 1.8 if scal else None)} |")
 w(f"| flat cost per vertex 1M -> 16M (iteration, 1 thread) | largest cost ratio {fmt(max(flat) if flat else None)} | "
