@@ -131,4 +131,15 @@ if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64" AND CMAKE_CXX_COMPILER_ID MATCH
            COMMAND ${CMAKE_COMMAND} -DNM=${CMAKE_NM} -DLIB=$<TARGET_FILE:psm_engine>
                    -P ${CMAKE_CURRENT_SOURCE_DIR}/clones/check_clones.cmake)
   set_tests_properties(vector_clones_dispatched PROPERTIES LABELS "engine")
+  # ... and compute the same bits: natively (AVX-512 clones where the CPU has it) and under
+  # Valgrind (AVX2). Not in sanitizer builds, which Valgrind cannot run.
+  if(NOT PSM_SANITIZE)
+    find_program(PSM_VALGRIND valgrind)
+    add_test(NAME vector_clones_same_bits
+             COMMAND ${CMAKE_COMMAND} -DPSM=$<TARGET_FILE:psm> -DVALGRIND=${PSM_VALGRIND}
+                     -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/clones_same_bits
+                     -P ${CMAKE_CURRENT_SOURCE_DIR}/clones/same_bits_across_clones.cmake)
+    set_tests_properties(vector_clones_same_bits PROPERTIES LABELS "engine" TIMEOUT 600
+                         SKIP_REGULAR_EXPRESSION "SKIPPED:")
+  endif()
 endif()
