@@ -290,6 +290,9 @@ for n in sizes:
           f"{fmt_rate(traffic, 'B/s')} | {fmt_rate(bw[t], 'B/s')} | "
           f"{fmt(ratio(traffic, bw[t]), 2)} |")
 w("")
+if scaling:
+    w("The target (below) reads the update at 1M on 2 threads from the run of the 1M passes alone "
+      "(more repetitions), this table the main run.\n")
 
 # ---- vertex order
 if sizes:
@@ -413,13 +416,13 @@ if peers:
 om_ref = om or 1.42e7
 # The update at 1M from the scaling run where it has it (more repetitions, as the 2/1 target):
 # one pass's time moves by up to a third between repetitions here.
-upd2_src = scaling if find(scaling, "BM_Pass/update", V=n1, threads=2, order=0) else psm
-upd2 = find(upd2_src, "BM_Pass/update", V=n1, threads=2, order=0)
+upd_s = find(scaling, "BM_Pass/update", V=n1, threads=2, order=0)
+upd_m = find(psm, "BM_Pass/update", V=n1, threads=2, order=0)
+upd2 = upd_s or upd_m
 frac = ratio((upd2 or {}).get("update_bytes_per_second"), bw[2])
-frac_main = ratio((find(psm, "BM_Pass/update", V=n1, threads=2, order=0) or {})
-                  .get("update_bytes_per_second"), bw[2])
+frac_main = ratio((upd_m or {}).get("update_bytes_per_second"), bw[2])
 frac_note = ""
-if upd2_src is scaling:
+if upd_s is not None and info.get("scaling_repetitions") != info.get("repetitions"):
     frac_note = (f" ({info.get('scaling_repetitions', '?')} repetitions; the main run's "
                  f"{info.get('repetitions', '?')}: {fmt(frac_main, 2)})")
 scal = []

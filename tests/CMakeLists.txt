@@ -132,8 +132,9 @@ if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64" AND CMAKE_CXX_COMPILER_ID MATCH
                    -P ${CMAKE_CURRENT_SOURCE_DIR}/clones/check_clones.cmake)
   set_tests_properties(vector_clones_dispatched PROPERTIES LABELS "engine")
   # ... and compute the same bits: natively (AVX-512 clones where the CPU has it) and under
-  # Valgrind (AVX2). Not in sanitizer builds, which Valgrind cannot run.
-  if(NOT PSM_SANITIZE)
+  # Valgrind (AVX2). Not in sanitizer builds, which Valgrind cannot run, nor with -march=native
+  # (PSM_NATIVE), which puts the host's AVX-512 into every clone.
+  if(NOT PSM_SANITIZE AND NOT PSM_NATIVE AND NOT CMAKE_CXX_FLAGS MATCHES "-march")
     find_program(PSM_VALGRIND valgrind)
     add_test(NAME vector_clones_same_bits
              COMMAND ${CMAKE_COMMAND} -DPSM=$<TARGET_FILE:psm> -DVALGRIND=${PSM_VALGRIND}

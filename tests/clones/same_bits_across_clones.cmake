@@ -1,21 +1,28 @@
 # Every clone of the kernels computes the same bits (engine/detail/branchless.hpp): the psm CLI
-# run natively and under Valgrind writes the same bytes. Valgrind's virtual CPU has no AVX-512,
-# so under it the resolvers pick the AVX2 clones; natively, on a CPU with AVX-512, the
-# x86-64-v4 ones (16 lanes in the update, 16-wide transposes). The outputs of the variants that
-# reach every cloned kernel are compared: robust (frames, faces, robust curvature, robust update,
-# back step, normal filter and fit), paper (metric, update), and the curvature image of
-# `psm render` (curvature_range).
-# Skips (prints SKIPPED) without valgrind or without AVX-512, where both runs take one clone.
+# run natively and under Valgrind writes the same bytes. Valgrind's virtual CPU (3.19, Debian 12)
+# has no AVX-512, so under it the resolvers pick the AVX2 clones; natively, on a CPU with the
+# x86-64-v4 features, the x86-64-v4 ones (16 lanes in the update, 16-wide transposes). (A
+# Valgrind that emulated AVX-512 would make both runs take one clone and this test vacuous.)
+# Compared: smooths with robust (frames, faces, robust curvature, robust update, back step,
+# normal filter and fit), paper (metric, update), paper with its kernel and the continuous
+# conductance, normal-filter alone, and the curvature image of `psm render` (curvature_range).
+# Skips (prints SKIPPED) without valgrind or x86-64-v4, where both runs take one clone.
 # Usage: cmake -DPSM=psm -DVALGRIND=valgrind -DWORK_DIR=dir -P same_bits_across_clones.cmake
 if(NOT VALGRIND OR NOT EXISTS "${VALGRIND}")
-  message("SKIPPED: valgrind not found (install it to compare the clones)")
+  message("SKIPPED: valgrind not found (install it and reconfigure to compare the clones)")
+  return()
+endif()
+if(NOT EXISTS /proc/cpuinfo)
+  message("SKIPPED: no /proc/cpuinfo to tell whether the CPU has AVX-512")
   return()
 endif()
 file(READ /proc/cpuinfo cpuinfo LIMIT 200000)
-if(NOT cpuinfo MATCHES "avx512f")
-  message("SKIPPED: this CPU has no AVX-512F: natively and under valgrind the same clone runs")
-  return()
-endif()
+foreach(f avx512f avx512bw avx512cd avx512dq avx512vl)  # the x86-64-v4 clone's AVX-512 part
+  if(NOT cpuinfo MATCHES " ${f}( |\n)")
+    message("SKIPPED: this CPU has no ${f}: natively and under valgrind the same clone runs")
+    return()
+  endif()
+endforeach()
 file(REMOVE_RECURSE "${WORK_DIR}")
 file(MAKE_DIRECTORY "${WORK_DIR}")
 
@@ -23,12 +30,13 @@ function(run)
   execute_process(COMMAND ${ARGN} WORKING_DIRECTORY "${WORK_DIR}" RESULT_VARIABLE rc
                   OUTPUT_VARIABLE out ERROR_VARIABLE err)
   if(rc)
-    message(FATAL_ERROR "failed (${rc}): ${ARGN}\n${out}${err}")
+    list(JOIN ARGN " " cmd)
+    message(FATAL_ERROR "failed (${rc}): ${cmd}\n${out}${err}")
   endif()
 endfunction()
-set(vg ${VALGRIND} -q --tool=none --error-exitcode=3)
+set(vg ${VALGRIND} -q --tool=none)  # (a crash or an illegal instruction fails run())
 
-# Natively made inputs: the demo's box (its robust result) with noise again.
+# Natively made inputs: the demo's box (its result by the paper's method) with noise again.
 run(${PSM} demo --resolution 20 -o box.ply)
 run(${PSM} noise box.ply -o noisy.ply --sigma 0.3 --seed 7)
 
@@ -39,7 +47,7 @@ foreach(cfg robust paper paperk nf)
   elseif(cfg STREQUAL "paper")
     set(flags --variant paper)
   elseif(cfg STREQUAL "paperk")
-    set(flags --variant paper --kernel paper --conductance continuous --boundary free)
+    set(flags --variant paper --kernel paper --conductance continuous)  # (closed box: no boundary)
   else()
     set(flags --method normal-filter)
   endif()
@@ -48,7 +56,8 @@ foreach(cfg robust paper paperk nf)
   execute_process(COMMAND ${CMAKE_COMMAND} -E compare_files native_${cfg}.ply valgrind_${cfg}.ply
                   WORKING_DIRECTORY "${WORK_DIR}" RESULT_VARIABLE differ)
   if(differ)
-    message(FATAL_ERROR "psm smooth (${cfg}: ${flags}): the AVX-512 and AVX2 clones wrote "
+    list(JOIN flags " " shown)
+    message(FATAL_ERROR "psm smooth (${cfg}: ${shown}): the AVX-512 and AVX2 clones wrote "
                         "different bytes "
                         "(${WORK_DIR}/native_${cfg}.ply, valgrind_${cfg}.ply)")
   endif()
