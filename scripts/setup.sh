@@ -18,6 +18,7 @@ packages=(
   libtbb-dev libeigen3-dev libnanoflann-dev      # engine
   libcli11-dev libfast-float-dev nlohmann-json3-dev libpng-dev  # io, cli
   libgtest-dev libgmock-dev libbenchmark-dev     # tests, benchmarks
+  valgrind                                       # test vector_clones_same_bits (the AVX2 clones)
   gnuplot-nox                                    # plots of the quality experiment (bench/quality/plot.py)
 )
 
