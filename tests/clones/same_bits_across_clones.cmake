@@ -5,7 +5,8 @@
 # Valgrind that emulated AVX-512 would make both runs take one clone and this test vacuous.)
 # Compared: smooths with robust (frames, faces, robust curvature, robust update, back step,
 # normal filter and fit), paper (metric, update), paper with its kernel and the continuous
-# conductance, normal-filter alone, and the curvature image of `psm render` (curvature_range).
+# conductance, normal-filter alone, the first two also on a mesh with long stars and rings, and
+# the curvature image of `psm render` (curvature_range).
 # Skips (prints SKIPPED) without valgrind or x86-64-v4, where both runs take one clone.
 # Usage: cmake -DPSM=psm -DVALGRIND=valgrind -DWORK_DIR=dir -P same_bits_across_clones.cmake
 if(NOT VALGRIND OR NOT EXISTS "${VALGRIND}")
@@ -36,23 +37,50 @@ function(run)
 endfunction()
 set(vg ${VALGRIND} -q --tool=none)  # (a crash or an illegal instruction fails run())
 
-# Natively made inputs: the demo's box (its result by the paper's method) with noise again.
+# Natively made inputs: the demo's box (its result by the paper's method) with noise again, and a
+# bipyramid over a square outline of 600 vertices with noise: its two apexes have stars of 600
+# corners and rings of 600 slots, past the frames pass's block of 512 corners and the update's 16
+# lanes and 512-slot pieces (their paths for long stars and rings).
 run(${PSM} demo --resolution 20 -o box.ply)
 run(${PSM} noise box.ply -o noisy.ply --sigma 0.3 --seed 7)
+set(off "OFF\n602 1200 0\n")
+foreach(t RANGE 0 599)  # the outline, counter-clockwise in the plane z = 0
+  math(EXPR side "${t} / 150")
+  math(EXPR k "${t} % 150")
+  math(EXPR back "150 - ${k}")
+  set(xy "${k} 0;150 ${k};${back} 150;0 ${back}")
+  list(GET xy ${side} p)
+  string(APPEND off "${p} 0\n")
+endforeach()
+string(APPEND off "75 75 60\n75 75 -60\n")  # apexes 600 and 601
+foreach(t RANGE 0 599)
+  math(EXPR u "(${t} + 1) % 600")
+  string(APPEND off "3 600 ${t} ${u}\n3 601 ${u} ${t}\n")
+endforeach()
+file(WRITE "${WORK_DIR}/bipyramid.off" "${off}")
+run(${PSM} noise bipyramid.off -o noisy_fan.ply --sigma 0.02 --seed 7)
 
 set(n 0)
-foreach(cfg robust paper paperk nf)
+foreach(cfg robust paper paperk nf fan_robust fan_paper)
   if(cfg STREQUAL "robust")
     set(flags "")
   elseif(cfg STREQUAL "paper")
     set(flags --variant paper)
   elseif(cfg STREQUAL "paperk")
     set(flags --variant paper --kernel paper --conductance continuous)  # (closed box: no boundary)
-  else()
+  elseif(cfg STREQUAL "nf")
     set(flags --method normal-filter)
+  elseif(cfg STREQUAL "fan_robust")
+    set(flags "")
+  else()
+    set(flags --variant paper)
   endif()
-  run(${PSM} smooth noisy.ply -o native_${cfg}.ply -q ${flags})
-  run(${vg} ${PSM} smooth noisy.ply -o valgrind_${cfg}.ply -q ${flags})
+  set(in noisy.ply)
+  if(cfg MATCHES "^fan_")
+    set(in noisy_fan.ply)
+  endif()
+  run(${PSM} smooth ${in} -o native_${cfg}.ply -q ${flags})
+  run(${vg} ${PSM} smooth ${in} -o valgrind_${cfg}.ply -q ${flags})
   execute_process(COMMAND ${CMAKE_COMMAND} -E compare_files native_${cfg}.ply valgrind_${cfg}.ply
                   WORKING_DIRECTORY "${WORK_DIR}" RESULT_VARIABLE differ)
   if(differ)
