@@ -21,6 +21,7 @@ namespace {
 
 constexpr std::size_t kGrain = 4096;
 constexpr std::uint64_t kCalibrationSeed = 0x5eed0f5167a;  // any fixed value
+constexpr std::size_t kPlanarSample = 1024;  // vertices tested for exact piecewise planarity
 
 template <class F>
 void for_vertices(Index n, F&& f) {
@@ -37,6 +38,64 @@ double median_abs(Span<double> v) {
   const auto mid = v.begin() + std::ptrdiff_t((v.size() - 1) / 2);
   std::nth_element(v.begin(), mid, v.end());
   return *mid;
+}
+
+// Whether the faces around vertex i lie in fewer planes than there are faces, to the rounding of
+// the coordinates: a corner, crease or flat vertex of a clean piecewise-planar tessellation (a
+// CAD export, where every vertex may lie on a crease). On a noisy mesh two faces of a star are
+// coplanar only by chance (a neighbour's offset within the bound below). A face is in the plane
+// of an earlier one (through v_i, normal n = a x b of that face's edges a, b from v_i) when its
+// two other vertices are within the plane's rounding bound: 4 u (1 + |d| (|a| + |b|) / |n|) for
+// a point at offset d, u the float spacing of the largest coordinate of the star (the positions
+// are stored as float, so a vertex of an exact plane lies off it by up to half a unit in each
+// coordinate, and the representative face's normal tilts by that over its edges).
+bool exactly_piecewise_planar(const MeshView& m, Index i) {
+  const Index q0 = m.vf_offsets[i], q1 = m.vf_offsets[i + 1];
+  if (q1 - q0 < 2) return false;
+  constexpr int kPlanes = 8;  // more distinct planes than this at one vertex: treated as curved
+  struct Plane {
+    double n[3], len, reach;  // normal (not unit), |n|, (|a| + |b|) / |n|
+  };
+  Plane planes[kPlanes];
+  int np = 0;
+  const double p[3] = {m.x[i], m.y[i], m.z[i]};
+  double big = std::max({std::abs(p[0]), std::abs(p[1]), std::abs(p[2])});
+  for (Index q = q0; q < q1; ++q) {
+    const Index f = m.vf[q] / 3;
+    for (int k = 0; k < 3; ++k) {
+      const Index v = m.triangles[3 * std::size_t(f) + k];
+      big = std::max({big, std::abs(double(m.x[v])), std::abs(double(m.y[v])),
+                      std::abs(double(m.z[v]))});
+    }
+  }
+  const double u = big * 0x1p-23;  // float spacing at the largest coordinate (or above)
+  for (Index q = q0; q < q1; ++q) {
+    const Index c = m.vf[q], f = c / 3, k = c - 3 * f;
+    const Index va = m.triangles[3 * std::size_t(f) + (k + 1) % 3];
+    const Index vb = m.triangles[3 * std::size_t(f) + (k + 2) % 3];
+    const double a[3] = {m.x[va] - p[0], m.y[va] - p[1], m.z[va] - p[2]};
+    const double b[3] = {m.x[vb] - p[0], m.y[vb] - p[1], m.z[vb] - p[2]};
+    const double n[3] = {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                         a[0] * b[1] - a[1] * b[0]};
+    const double len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+    const double la = std::sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
+    const double lb = std::sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2]);
+    if (!(len > 0) || !std::isfinite(len)) return false;  // a degenerate face: no plane to read
+    bool found = false;
+    for (int t = 0; t < np && !found; ++t) {
+      const Plane& pl = planes[t];
+      const auto off = [&](const double (&d)[3], double ld) {
+        const double dist = std::abs(pl.n[0] * d[0] + pl.n[1] * d[1] + pl.n[2] * d[2]) / pl.len;
+        return dist <= 4 * u * (1 + ld * pl.reach);
+      };
+      const bool same_side = pl.n[0] * n[0] + pl.n[1] * n[1] + pl.n[2] * n[2] > 0;
+      found = same_side && off(a, la) && off(b, lb);
+    }
+    if (found) continue;
+    if (np == kPlanes) return false;
+    planes[np++] = Plane{{n[0], n[1], n[2]}, len, (la + lb) / len};
+  }
+  return Index(np) < q1 - q0;
 }
 
 }  // namespace
@@ -101,6 +160,19 @@ double estimate_noise_sigma(const MeshView& m) {
   std::size_t cnt = 0;
   for (Index i = 0; i < n; ++i)
     if (has2[i]) s[cnt] = s[i], t[cnt] = t[i], ++cnt;
+  if (cnt == 0) return 0;
+  // Most vertices exactly piecewise planar: a clean tessellation of planes (a CAD export, where
+  // nearly every vertex is on a crease or a corner and the medians would read those as noise).
+  // Judged on every k-th vertex that entered, in index order (k = cnt / kPlanarSample, at least
+  // 1): over all of them the test cost as much as the rest of the estimate (BM_NoiseSigma at 1M,
+  // 2 threads: 91 -> 205 ms). On a noisy mesh only chance near-coplanar face pairs qualify (0.1%
+  // of noisy igea's vertices at 0.3 e, 1.5% of the 1M scan-scale input, counted over all).
+  const std::size_t stride = std::max<std::size_t>(1, cnt / kPlanarSample);
+  std::size_t sampled = 0, exact = 0, skip = 0;
+  for (Index i = 0; i < n; ++i)
+    if (has2[i] && skip-- == 0)
+      skip = stride - 1, ++sampled, exact += exactly_piecewise_planar(m, i);
+  if (2 * exact > sampled) return 0;
   double num = 0, den = 0;
   tbb::parallel_invoke([&] { num = median_abs(Span<double>(s.data(), cnt)); },
                        [&] { den = median_abs(Span<double>(t.data(), cnt)); });

@@ -19,6 +19,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <numbers>
+#include <utility>
 #include <vector>
 
 namespace {
@@ -66,6 +68,75 @@ TEST(NoiseLevel, CleanShapesReadAsAlmostNoiseless) {
   const double e = psm::mean_edge_length(psm::view(sphere));
   // What the sampling does not resolve of a smooth sphere: far below any noise worth removing.
   EXPECT_LT(psm::estimate_noise_sigma(psm::view(sphere)), 0.01 * e);
+}
+
+// Clean piecewise-planar tessellations as CAD exports write them, where (nearly) every vertex is
+// on a crease or a corner: a cube of 12 triangles, a cube of 4 x 4 grids, a cylinder whose caps
+// are fans (every vertex on a rim but the two centres) and a bipyramid over a square outline of
+// 160 vertices. Turned by a generic rotation and moved far from the origin, so that the float
+// coordinates are rounded off their planes.
+std::vector<std::pair<const char*, shapes::Soup>> clean_cad_shapes() {
+  std::vector<std::pair<const char*, shapes::Soup>> out;
+  out.emplace_back("cube of 12 triangles", shapes::cube(1, 10.0));
+  out.emplace_back("cube 4 x 4", shapes::cube(4, 10.0));
+  shapes::Soup cyl;
+  const int nu = 64;
+  for (int z = 0; z < 2; ++z)
+    for (int i = 0; i < nu; ++i) {
+      const double a = 2 * std::numbers::pi * i / nu;
+      cyl.add(10 * std::cos(a), 10 * std::sin(a), 20.0 * z);
+    }
+  const Index c0 = cyl.add(0, 0, 0), c1 = cyl.add(0, 0, 20);
+  for (int i = 0; i < nu; ++i) {
+    const Index j = Index((i + 1) % nu), ii = Index(i);
+    cyl.face(ii, j, nu + j), cyl.face(ii, nu + j, nu + ii);
+    cyl.face(c0, j, ii), cyl.face(c1, nu + ii, nu + j);
+  }
+  out.emplace_back("capped cylinder", std::move(cyl));
+  shapes::Soup bi;
+  for (int t = 0; t < 160; ++t) {
+    const double k = t % 40, side = t / 40;
+    const double xy[4][2] = {{k, 0}, {40, k}, {40 - k, 40}, {0, 40 - k}};
+    bi.add(xy[int(side)][0], xy[int(side)][1], 0);
+  }
+  const Index top = bi.add(20, 20, 15), bottom = bi.add(20, 20, -15);
+  for (Index t = 0; t < 160; ++t) bi.face(top, t, (t + 1) % 160), bi.face(bottom, (t + 1) % 160, t);
+  out.emplace_back("bipyramid", std::move(bi));
+  for (auto& [name, soup] : out) {
+    (void)name;
+    const double c = std::cos(0.7), sn = std::sin(0.7), c2 = std::cos(0.3), s2 = std::sin(0.3);
+    for (std::size_t i = 0; i < soup.x.size(); ++i) {
+      const double x = soup.x[i], y = soup.y[i], z = soup.z[i];
+      const double x1 = c * x - sn * y, y1 = sn * x + c * y;  // about z, then about x
+      soup.x[i] = Real(x1 + 1000.0);
+      soup.y[i] = Real(c2 * y1 - s2 * z - 300.0);
+      soup.z[i] = Real(s2 * y1 + c2 * z + 20.0);
+    }
+  }
+  return out;
+}
+
+// They read as noiseless (each of their vertices is exactly piecewise planar, to the rounding of
+// the coordinates), so the default smooth stops before its first step and returns them unchanged;
+// the same shapes with noise still read as noisy. (Before: 0.45 mean edges of "noise" on the
+// 12-triangle cube, whose default smooth lost 81% of its volume.)
+TEST(NoiseLevel, CleanPiecewisePlanarTessellationsReadAsNoiseless) {
+  for (auto& [name, soup] : clean_cad_shapes()) {
+    const psm::Mesh m = shapes::mesh(soup);
+    const psm::MeshView v = psm::view(m);
+    EXPECT_EQ(psm::estimate_noise_sigma(v), 0.0) << name;
+    std::vector<Real> x(v.num_vertices()), y(x.size()), z(x.size());
+    const psm::SmoothStats st = psm::smooth(v, robust(), x, y, z);  // psm smooth's defaults
+    EXPECT_EQ(st.iterations_run, 0) << name;
+    EXPECT_TRUE(std::equal(x.begin(), x.end(), v.x.begin()) &&
+                std::equal(y.begin(), y.end(), v.y.begin()) &&
+                std::equal(z.begin(), z.end(), v.z.begin()))
+        << name;
+    const Noisy n = noisy(soup, 0.05);
+    const double est = psm::estimate_noise_sigma(n.view());
+    std::printf("[ %s ] noise 0.05 e: estimate / true %.3f\n", name, est / n.sigma);
+    EXPECT_GT(est, 0.5 * n.sigma) << name;
+  }
 }
 
 TEST(NoiseLevel, ScalesWithTheMeshAndIgnoresThreadCount) {
