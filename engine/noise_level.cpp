@@ -21,7 +21,7 @@ namespace {
 
 constexpr std::size_t kGrain = 4096;
 constexpr std::uint64_t kCalibrationSeed = 0x5eed0f5167a;  // any fixed value
-constexpr std::size_t kPlanarSample = 1024;  // vertices tested for exact piecewise planarity
+constexpr std::size_t kPlanarSample = 1024;  // the sample's size: 1024 to 2047 vertices
 
 template <class F>
 void for_vertices(Index n, F&& f) {
@@ -40,19 +40,18 @@ double median_abs(Span<double> v) {
   return *mid;
 }
 
-// Whether the faces around vertex i lie in fewer planes than there are faces, to the rounding of
-// the coordinates: a corner, crease or flat vertex of a clean piecewise-planar tessellation (a
-// CAD export, where every vertex may lie on a crease). On a noisy mesh two faces of a star are
-// coplanar only by chance (a neighbour's offset within the bound below). A face is in the plane
-// of an earlier one (through v_i, normal n = a x b of that face's edges a, b from v_i) when its
-// two other vertices are within the plane's rounding bound: 4 u (1 + |d| (|a| + |b|) / |n|) for
-// a point at offset d, u the float spacing of the largest coordinate of the star (the positions
-// are stored as float, so a vertex of an exact plane lies off it by up to half a unit in each
-// coordinate, and the representative face's normal tilts by that over its edges).
+// Whether two faces around vertex i lie in one plane, to the rounding of the coordinates: a flat,
+// crease or corner vertex of a clean piecewise-planar tessellation (a CAD export, where every
+// vertex may lie on a crease), or, on a noisy or quantised mesh, a chance near-coplanar pair. A
+// face is in the plane of an earlier one (through v_i, normal n = a x b of that face's edges a, b
+// from v_i) when its two other vertices are within the plane's rounding bound
+// 4 u (1 + |d| (|a| + |b|) / |n|) for a point at offset d, u the float spacing of the largest
+// coordinate of the star (the positions are stored as float, so a vertex of an exact plane lies
+// off it by up to half a unit in each coordinate, and the representative face's normal tilts by
+// that over its edges). Zero-area faces are passed over.
 bool exactly_piecewise_planar(const MeshView& m, Index i) {
   const Index q0 = m.vf_offsets[i], q1 = m.vf_offsets[i + 1];
-  if (q1 - q0 < 2) return false;
-  constexpr int kPlanes = 8;  // more distinct planes than this at one vertex: treated as curved
+  constexpr int kPlanes = 8;  // this many distinct planes and no pair: curved (a cost cap)
   struct Plane {
     double n[3], len, reach;  // normal (not unit), |n|, (|a| + |b|) / |n|
   };
@@ -78,24 +77,22 @@ bool exactly_piecewise_planar(const MeshView& m, Index i) {
     const double n[3] = {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
                          a[0] * b[1] - a[1] * b[0]};
     const double len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+    if (!(len > 0) || !std::isfinite(len)) continue;  // a zero-area face: no plane to read
     const double la = std::sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
     const double lb = std::sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2]);
-    if (!(len > 0) || !std::isfinite(len)) return false;  // a degenerate face: no plane to read
-    bool found = false;
-    for (int t = 0; t < np && !found; ++t) {
+    for (int t = 0; t < np; ++t) {
       const Plane& pl = planes[t];
       const auto off = [&](const double (&d)[3], double ld) {
         const double dist = std::abs(pl.n[0] * d[0] + pl.n[1] * d[1] + pl.n[2] * d[2]) / pl.len;
         return dist <= 4 * u * (1 + ld * pl.reach);
       };
       const bool same_side = pl.n[0] * n[0] + pl.n[1] * n[1] + pl.n[2] * n[2] > 0;
-      found = same_side && off(a, la) && off(b, lb);
+      if (same_side && off(a, la) && off(b, lb)) return true;
     }
-    if (found) continue;
     if (np == kPlanes) return false;
     planes[np++] = Plane{{n[0], n[1], n[2]}, len, (la + lb) / len};
   }
-  return Index(np) < q1 - q0;
+  return false;
 }
 
 }  // namespace
@@ -156,23 +153,30 @@ double estimate_noise_sigma(const MeshView& m) {
     if (cnt == 0) return;
     s[i] = r[i] - a / double(cnt), t[i] = c[i] - b / double(cnt), has2[i] = 1;
   });
-  // Compacted in place (write index <= read index); the two medians are independent.
-  std::size_t cnt = 0;
-  for (Index i = 0; i < n; ++i)
-    if (has2[i]) s[cnt] = s[i], t[cnt] = t[i], ++cnt;
-  if (cnt == 0) return 0;
-  // Most vertices exactly piecewise planar: a clean tessellation of planes (a CAD export, where
-  // nearly every vertex is on a crease or a corner and the medians would read those as noise).
-  // Judged on every k-th vertex that entered, in index order (k = cnt / kPlanarSample, at least
-  // 1): over all of them the test cost as much as the rest of the estimate (BM_NoiseSigma at 1M,
-  // 2 threads: 91 -> 205 ms). On a noisy mesh only chance near-coplanar face pairs qualify (0.1%
-  // of noisy igea's vertices at 0.3 e, 1.5% of the 1M scan-scale input, counted over all).
-  const std::size_t stride = std::max<std::size_t>(1, cnt / kPlanarSample);
+  // Nearly every vertex exactly piecewise planar (exactly_piecewise_planar; over 90% of them): a
+  // clean tessellation of planes, such as a CAD export where nearly every vertex is on a crease
+  // or a corner and the medians would read those as noise: 0. Judged on every k-th entering
+  // vertex in index order (k = entering / kPlanarSample, at least 1: 1024 to 2047 of them), as
+  // the test over every vertex costs as much as the rest of the estimate (BM_NoiseSigma at 1M,
+  // 2 threads: 91 -> 205 ms). Measured fractions: 97.5-100% on the clean shapes of the tests, 83%
+  // and 84% on clean block and fandisk (estimated as before: their curved parts and single-face
+  // corners read as a little noise), 0.1% on noisy igea at 0.3 e, 1.5% on the 1M scan-scale
+  // input. Above 90% by chance: a mesh whose noise is within a few float spacings of its
+  // coordinates (far from the origin), or a heightfield quantised to terraces; its estimate is
+  // then 0 and the default smooth leaves it as it is.
+  std::size_t entering = 0;
+  for (Index i = 0; i < n; ++i) entering += has2[i];
+  if (entering == 0) return 0;
+  const std::size_t stride = std::max<std::size_t>(1, entering / kPlanarSample);
   std::size_t sampled = 0, exact = 0, skip = 0;
   for (Index i = 0; i < n; ++i)
     if (has2[i] && skip-- == 0)
       skip = stride - 1, ++sampled, exact += exactly_piecewise_planar(m, i);
-  if (2 * exact > sampled) return 0;
+  if (10 * exact > 9 * sampled) return 0;
+  // Compacted in place (write index <= read index); the two medians are independent.
+  std::size_t cnt = 0;
+  for (Index i = 0; i < n; ++i)
+    if (has2[i]) s[cnt] = s[i], t[cnt] = t[i], ++cnt;
   double num = 0, den = 0;
   tbb::parallel_invoke([&] { num = median_abs(Span<double>(s.data(), cnt)); },
                        [&] { den = median_abs(Span<double>(t.data(), cnt)); });

@@ -22,12 +22,14 @@ namespace psm {
 /// * e along the normals: 1.02-1.33 sigma at 0.1 e (coarse sampling of curved detail and sharp
 /// edges read as noise), 0.99-1.05 at 0.3 e, 0.90-1.00 at 0.5 e (the normals are read on the
 /// noisy mesh).
-/// A mesh without noise gives what its sampling cannot resolve (0 for a plane). When most of the
-/// vertices that enter are exactly piecewise planar (their incident faces lie in fewer planes
-/// than there are faces, to the rounding of float coordinates: the flat, crease and corner
-/// vertices of a clean tessellation of planes), the estimate is 0: a clean CAD export, where
-/// nearly every vertex is on a crease or a corner, would otherwise read its creases as noise
-/// (0.45 mean edges on a cube of 12 triangles). On a noisy mesh such vertices are a chance few.
+/// A mesh without noise gives what its sampling cannot resolve (0 for a plane). When over 90% of
+/// the vertices that enter (judged on a sample of about a thousand) are exactly piecewise planar
+/// (two of their incident faces lie in one plane, to the rounding of float coordinates: the flat,
+/// crease and corner vertices of a clean tessellation of planes), the estimate is 0: a clean CAD
+/// export, where nearly every vertex is on a crease or a corner, would otherwise read its creases
+/// as noise (0.45 mean edges on a cube of 12 triangles). On a noisy mesh such vertices are a chance
+/// few; noise within a few float spacings of the coordinates, or a heightfield quantised to
+/// terraces, can also read as 0.
 ///
 /// Returns 0 if no vertex qualifies (no faces, all boundary). Non-finite positions are skipped.
 /// O(V + F), parallel; the result does not depend on the thread count.

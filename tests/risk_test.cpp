@@ -139,6 +139,25 @@ TEST(NoiseLevel, CleanPiecewisePlanarTessellationsReadAsNoiseless) {
   }
 }
 
+// Not every mesh with many coplanar face pairs reads as clean: a grid of spacing 10 whose heights
+// are integers (a quantised range image) with noise of one quantum still reads its noise. (The
+// exact vertices are about three quarters of it: under the 90% a clean tessellation needs.)
+TEST(NoiseLevel, AQuantisedNoisyGridStillReadsItsNoise) {
+  shapes::Soup g = shapes::plane(60);
+  double var = 0;
+  for (Index i = 0; i < g.num_vertices(); ++i) {
+    g.x[i] *= 600, g.y[i] *= 600;  // spacing 10, integer coordinates
+    // Uniform in [-1.73, 1.73) (standard deviation 1), rounded to an integer height.
+    g.z[i] = Real(std::round(std::sqrt(3.0) * shapes::hash_unit(7, i)));
+    var += double(g.z[i]) * g.z[i];
+  }
+  const double sigma = std::sqrt(var / g.num_vertices());
+  const psm::Mesh m = shapes::mesh(g);
+  const double est = psm::estimate_noise_sigma(psm::view(m));
+  std::printf("quantised grid: sigma %.3f, estimate %.3f\n", sigma, est);
+  EXPECT_GT(est, 0.5 * sigma);
+}
+
 TEST(NoiseLevel, ScalesWithTheMeshAndIgnoresThreadCount) {
   const Noisy n = noisy(shapes::icosphere(5), 0.2);
   const double a = psm::estimate_noise_sigma(n.view());
