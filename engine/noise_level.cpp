@@ -153,30 +153,30 @@ double estimate_noise_sigma(const MeshView& m) {
     if (cnt == 0) return;
     s[i] = r[i] - a / double(cnt), t[i] = c[i] - b / double(cnt), has2[i] = 1;
   });
+  // Compacted in place (write index <= read index; has2 is kept for the sample below).
+  std::size_t cnt = 0;
+  for (Index i = 0; i < n; ++i)
+    if (has2[i]) s[cnt] = s[i], t[cnt] = t[i], ++cnt;
+  if (cnt == 0) return 0;
   // Nearly every vertex exactly piecewise planar (exactly_piecewise_planar; over 90% of them): a
   // clean tessellation of planes, such as a CAD export where nearly every vertex is on a crease
   // or a corner and the medians would read those as noise: 0. Judged on every k-th entering
-  // vertex in index order (k = entering / kPlanarSample, at least 1: 1024 to 2047 of them), as
+  // vertex in index order (k = cnt / kPlanarSample, at least 1: 1024 to 2047 of them), as
   // the test over every vertex costs as much as the rest of the estimate (BM_NoiseSigma at 1M,
-  // 2 threads: 91 -> 205 ms). Measured fractions: 97.5-100% on the clean shapes of the tests, 83%
-  // and 84% on clean block and fandisk (estimated as before: their curved parts and single-face
+  // 2 threads: 91 -> 205 ms). Measured fractions: 97.5% (a bipyramid) to 100% (cubes, a capped
+  // cylinder) on the clean shapes of the tests, 0-3% on them with noise 0.05 e, 83% and 84% on
+  // clean block and fandisk (estimated as before: their curved parts and single-face
   // corners read as a little noise), 0.1% on noisy igea at 0.3 e, 1.5% on the 1M scan-scale
   // input. Above 90% by chance: a mesh whose noise is within a few float spacings of its
   // coordinates (far from the origin), or a heightfield quantised to terraces; its estimate is
   // then 0 and the default smooth leaves it as it is.
-  std::size_t entering = 0;
-  for (Index i = 0; i < n; ++i) entering += has2[i];
-  if (entering == 0) return 0;
-  const std::size_t stride = std::max<std::size_t>(1, entering / kPlanarSample);
+  const std::size_t stride = std::max<std::size_t>(1, cnt / kPlanarSample);
   std::size_t sampled = 0, exact = 0, skip = 0;
   for (Index i = 0; i < n; ++i)
     if (has2[i] && skip-- == 0)
       skip = stride - 1, ++sampled, exact += exactly_piecewise_planar(m, i);
   if (10 * exact > 9 * sampled) return 0;
-  // Compacted in place (write index <= read index); the two medians are independent.
-  std::size_t cnt = 0;
-  for (Index i = 0; i < n; ++i)
-    if (has2[i]) s[cnt] = s[i], t[cnt] = t[i], ++cnt;
+  // The two medians are independent.
   double num = 0, den = 0;
   tbb::parallel_invoke([&] { num = median_abs(Span<double>(s.data(), cnt)); },
                        [&] { den = median_abs(Span<double>(t.data(), cnt)); });

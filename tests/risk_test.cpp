@@ -19,7 +19,6 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
-#include <numbers>
 #include <utility>
 #include <vector>
 
@@ -79,18 +78,12 @@ std::vector<std::pair<const char*, shapes::Soup>> clean_cad_shapes() {
   std::vector<std::pair<const char*, shapes::Soup>> out;
   out.emplace_back("cube of 12 triangles", shapes::cube(1, 10.0));
   out.emplace_back("cube 4 x 4", shapes::cube(4, 10.0));
-  shapes::Soup cyl;
-  const int nu = 64;
-  for (int z = 0; z < 2; ++z)
-    for (int i = 0; i < nu; ++i) {
-      const double a = 2 * std::numbers::pi * i / nu;
-      cyl.add(10 * std::cos(a), 10 * std::sin(a), 20.0 * z);
-    }
+  const Index nu = 64;
+  shapes::Soup cyl = shapes::cylinder(10, 20, int(nu), 1);  // rims: vertices [0, nu), [nu, 2 nu)
   const Index c0 = cyl.add(0, 0, 0), c1 = cyl.add(0, 0, 20);
-  for (int i = 0; i < nu; ++i) {
-    const Index j = Index((i + 1) % nu), ii = Index(i);
-    cyl.face(ii, j, nu + j), cyl.face(ii, nu + j, nu + ii);
-    cyl.face(c0, j, ii), cyl.face(c1, nu + ii, nu + j);
+  for (Index i = 0; i < nu; ++i) {
+    const Index j = (i + 1) % nu;
+    cyl.face(c0, j, i), cyl.face(c1, nu + i, nu + j);
   }
   out.emplace_back("capped cylinder", std::move(cyl));
   shapes::Soup bi;
@@ -102,8 +95,8 @@ std::vector<std::pair<const char*, shapes::Soup>> clean_cad_shapes() {
   const Index top = bi.add(20, 20, 15), bottom = bi.add(20, 20, -15);
   for (Index t = 0; t < 160; ++t) bi.face(top, t, (t + 1) % 160), bi.face(bottom, (t + 1) % 160, t);
   out.emplace_back("bipyramid", std::move(bi));
-  for (auto& [name, soup] : out) {
-    (void)name;
+  for (auto& entry : out) {
+    shapes::Soup& soup = entry.second;
     const double c = std::cos(0.7), sn = std::sin(0.7), c2 = std::cos(0.3), s2 = std::sin(0.3);
     for (std::size_t i = 0; i < soup.x.size(); ++i) {
       const double x = soup.x[i], y = soup.y[i], z = soup.z[i];
