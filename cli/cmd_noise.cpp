@@ -37,7 +37,7 @@ void add_noise(CLI::App& app) {
   sub->add_flag("--overwrite-input", o->overwrite, "Allow OUTPUT to be the INPUT file");
   sub->callback([o] {
     check_output_path(o->input, o->output, o->overwrite);
-    const Loaded l = load(o->input);
+    Loaded l = load(o->input);
     NoiseParams p;
     p.level = o->level;
     if (o->sigma_abs) p.sigma = *o->sigma_abs;
@@ -50,6 +50,7 @@ void add_noise(CLI::App& app) {
     const NoiseStats s = add_noise(view(l.mesh), p, ox, oy, oz);
     io::WriteOptions w;
     w.ply_ascii = o->ascii;
+    refresh_normals(l, o->input, ox, oy, oz);
     io::write_mesh(o->output, ox, oy, oz, l.mesh.triangles, l.data.vertex_attributes, w);
     if (o->json)
       std::cout << nlohmann::json{{"vertices", n}, {"sigma", s.sigma}, {"mean_edge", s.mean_edge},

@@ -75,7 +75,7 @@ void run(const Opts& o) {
   std::optional<tbb::global_control> limit;
   const int threads = limit_threads(o.threads, limit);
 
-  const Loaded l = load(o.input);
+  Loaded l = load(o.input);
   const MeshView v = view(l.mesh);
   const Index n = l.mesh.num_vertices();
   std::vector<Real> ox(n), oy(n), oz(n);
@@ -164,6 +164,7 @@ void run(const Opts& o) {
   }
   io::WriteOptions w;
   w.ply_ascii = o.ascii;
+  refresh_normals(l, o.input, ox, oy, oz);
   io::write_mesh(o.output, ox, oy, oz, l.mesh.triangles, l.data.vertex_attributes, w);
   if (o.json) {
     std::cout << j.dump() << "\n";

@@ -32,6 +32,16 @@ Loaded load(const std::string& path) {
   return l;
 }
 
+void refresh_normals(Loaded& l, const std::string& path, Span<const Real> ox,
+                     Span<const Real> oy, Span<const Real> oz) {
+  const io::NormalAttributes r =
+      io::refresh_normal_attributes(l.data.vertex_attributes, view(l.mesh), ox, oy, oz);
+  if (r == io::NormalAttributes::kept)
+    std::cerr << "psm: warning: " << path
+              << ": the vertex normals nx, ny, nz are not float or double; written as read, "
+                 "not recomputed for the new positions\n";
+}
+
 void check_output_path(const std::string& input, const std::string& output, bool allow) {
   std::error_code ec;
   if (!allow && std::filesystem::equivalent(input, output, ec))

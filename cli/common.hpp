@@ -26,6 +26,12 @@ struct Loaded {
 /// \throws IoError for unreadable files, InvalidInput (prefixed with the path) for bad meshes.
 Loaded load(const std::string& path);
 
+/// Before writing the moved positions ox, oy, oz of `l`: its nx, ny, nz attributes become the
+/// normals of the new surface (io::refresh_normal_attributes); a warning on stderr when they
+/// are of a type that cannot hold them (written as read).
+void refresh_normals(Loaded& l, const std::string& path, Span<const Real> ox,
+                     Span<const Real> oy, Span<const Real> oz);
+
 /// Throws InvalidInput when `output` names the same file as `input` and `allow` is false:
 /// the input is never replaced unless the user asks for it.
 void check_output_path(const std::string& input, const std::string& output, bool allow);

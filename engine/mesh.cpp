@@ -6,6 +6,8 @@
 // benchmark suite (CountDegrees -> ParallelPrefixSum -> SquishCSR).
 #include "engine/mesh.hpp"
 
+#include "engine/detail/vertex_normal.hpp"
+
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
@@ -118,6 +120,22 @@ Index find_slot(const MeshView& m, Index i, Index j) {
   const Index* e = m.vv.data() + m.vv_offsets[i + 1];
   const Index* it = std::lower_bound(b, e, j);
   return (it != e && *it == j) ? Index(it - m.vv.data()) : kNone;
+}
+
+void vertex_normals(const MeshView& m, Span<float> nx, Span<float> ny, Span<float> nz) {
+  const std::size_t n = m.num_vertices();
+  if (nx.size() != n || ny.size() != n || nz.size() != n)
+    throw InvalidInput("vertex_normals: the outputs have " + std::to_string(nx.size()) + ", " +
+                       std::to_string(ny.size()) + " and " + std::to_string(nz.size()) +
+                       " entries; expected " + std::to_string(n) + " each");
+  tbb::parallel_for(tbb::blocked_range<Index>(0, Index(n), 4096),
+                    [&](const tbb::blocked_range<Index>& r) {
+                      for (Index i = r.begin(); i < r.end(); ++i) {
+                        double v[3];
+                        detail::unit_vertex_normal(m, i, v);  // zero when it has no length
+                        nx[i] = float(v[0]), ny[i] = float(v[1]), nz[i] = float(v[2]);
+                      }
+                    });
 }
 
 Mesh build_mesh(Span<const Real> x, Span<const Real> y, Span<const Real> z,

@@ -120,6 +120,13 @@ std::vector<std::vector<Index>> boundary_loops(const MeshView& mesh);
 /// Face indices whose area is zero (|e0 x e1| == 0 in double).
 std::vector<Index> degenerate_faces(const MeshView& mesh);
 
+/// Unit area-weighted vertex normals: for each vertex the sum over its incident faces of
+/// (b - a) x (c - a), scaled to unit length (the normal psm's smoothers and noise model read),
+/// into nx, ny, nz (#V each); 0, 0, 0 where it has no length (an isolated vertex, a fan of zero
+/// area). Parallel, O(V + F); the same bits for any thread count.
+/// \throws InvalidInput if a span's size differs from mesh.num_vertices().
+void vertex_normals(const MeshView& mesh, Span<float> nx, Span<float> ny, Span<float> nz);
+
 /// The vv slot of neighbour j in the ring of i, or Index(-1). O(log deg).
 Index find_slot(const MeshView& mesh, Index i, Index j);
 

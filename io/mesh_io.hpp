@@ -4,6 +4,7 @@
 // position) plus the per-vertex properties a PLY carries, so they can be written back unchanged.
 // Writers go to a temporary file in the target folder and rename it into place.
 
+#include "engine/mesh.hpp"
 #include "engine/types.hpp"
 
 #include <cstddef>
@@ -86,6 +87,28 @@ void write_mesh(const std::string& path, Span<const Real> x, Span<const Real> y,
 inline void write_mesh(const std::string& path, const MeshData& m, const WriteOptions& opt = {}) {
   write_mesh(path, m.x, m.y, m.z, m.triangles, m.vertex_attributes, opt);
 }
+
+/// What refresh_normal_attributes() found.
+enum class NormalAttributes : std::uint8_t {
+  absent,      ///< no nx, ny, nz (or not all three): nothing to do
+  recomputed,  ///< nx, ny, nz now hold the normals of the new positions
+  kept,        ///< nx, ny, nz are not all float or double (e.g. quantised): left as they were
+};
+
+/// After the positions of a mesh changed (a smooth, added noise): the vertex attributes nx, ny,
+/// nz, when all three are present as float or double, are recomputed as the unit vertex normals
+/// of the new positions x, y, z (psm::vertex_normals) at every vertex whose star moved (the
+/// vertex or a neighbour), so that a file's normals describe its new surface instead of the old
+/// one's; where nothing moved they stay as read (a scanner's normals, say), and so does every
+/// other attribute. The file's orientation is kept: when the old normals point against the new
+/// ones on the whole (a negative sum of the dot products; normals that disagree with the
+/// winding), all new ones are flipped. A vertex without a normal in the new positions (isolated,
+/// a fan of zero area) keeps its old one. `before`: the mesh at the positions the attributes
+/// were read with. Deterministic for any thread count.
+/// \throws IoError if an attribute or x, y, z does not hold before.num_vertices() values.
+NormalAttributes refresh_normal_attributes(std::vector<VertexAttribute>& attributes,
+                                           const MeshView& before, Span<const Real> x,
+                                           Span<const Real> y, Span<const Real> z);
 
 /// The bytes write_mesh would write in `format` (validated the same way; "<memory>" in messages).
 /// \throws IoError when sizes are inconsistent, an index is out of range or a position is not

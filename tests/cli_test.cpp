@@ -1,4 +1,5 @@
 // The psm program as a user runs it: exit statuses, `psm: error:` lines, JSON output, files.
+#include "engine/mesh.hpp"
 #include "engine/shapes.hpp"
 #include "io/mesh_io.hpp"
 #include "test_support.hpp"
@@ -8,6 +9,8 @@
 #include <sys/wait.h>
 
 #include <algorithm>
+#include <cmath>
+#include <cstring>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -369,6 +372,70 @@ TEST(Cli, SmoothNoiseEvalPipeline) {
   r = psm_run("smooth " + noisy + " -o " + noisy);
   EXPECT_EQ(r.status, 1);
   EXPECT_NE(r.err.find("--overwrite-input"), std::string::npos) << r.err;
+}
+
+// A PLY's vertex normals describe the surface that is written: `noise` and `smooth` recompute
+// nx, ny, nz for their new positions (the old code wrote the input's normals back beside the
+// moved vertices), keep the other attributes, and `smooth -n 0` leaves the normals as read.
+TEST(Cli, NormalsInTheFileFollowTheSurface) {
+  const fs::path dir = psm::test::scratch_dir("cli_normals");
+  const auto soup = psm::shapes::icosphere(4);
+  const std::size_t n = soup.x.size();
+  std::vector<float> radial[3];
+  for (auto& v : radial) v.resize(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const float r =
+        std::sqrt(soup.x[i] * soup.x[i] + soup.y[i] * soup.y[i] + soup.z[i] * soup.z[i]);
+    radial[0][i] = soup.x[i] / r, radial[1][i] = soup.y[i] / r, radial[2][i] = soup.z[i] / r;
+  }
+  std::vector<psm::io::VertexAttribute> attrs;
+  for (int d = 0; d < 3; ++d) {
+    psm::io::VertexAttribute a{std::string("n") + "xyz"[d], psm::io::ScalarType::f32,
+                               std::vector<std::byte>(n * 4)};
+    std::memcpy(a.data.data(), radial[d].data(), n * 4);
+    attrs.push_back(std::move(a));
+  }
+  attrs.push_back({"confidence", psm::io::ScalarType::u8, std::vector<std::byte>(n, std::byte{9})});
+  const std::string clean = (dir / "clean.ply").string(), noisy = (dir / "noisy.ply").string(),
+                    smooth = (dir / "smooth.ply").string(), same = (dir / "same.ply").string();
+  psm::io::write_mesh(clean, soup.x, soup.y, soup.z, soup.tri, attrs);
+  ASSERT_EQ(psm_run("noise " + clean + " -o " + noisy + " --sigma 0.3").status, 0);
+  ASSERT_EQ(psm_run("smooth " + noisy + " -o " + smooth + " -q").status, 0);
+  ASSERT_EQ(psm_run("smooth " + clean + " -o " + same + " -q -n 0").status, 0);
+  // Mean angle (degrees) of a file's normals to the clean sphere's; whether they are the vertex
+  // normals of its own positions, bit for bit.
+  const auto read = [&](const std::string& path, bool& own) {
+    const psm::io::MeshData d = psm::io::read_mesh(path);
+    const psm::Mesh m = psm::build_mesh(d.x, d.y, d.z, d.triangles);
+    std::vector<float> e[3];
+    for (auto& v : e) v.resize(n);
+    psm::vertex_normals(psm::view(m), e[0], e[1], e[2]);
+    EXPECT_EQ(d.vertex_attributes.size(), 4u);
+    EXPECT_EQ(d.vertex_attributes.at(3).data, attrs[3].data) << path;
+    own = true;
+    double sum = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+      float g[3];
+      for (int k = 0; k < 3; ++k)
+        std::memcpy(&g[k], d.vertex_attributes.at(k).data.data() + 4 * i, 4);
+      own = own && g[0] == e[0][i] && g[1] == e[1][i] && g[2] == e[2][i];
+      const double c = g[0] * radial[0][i] + g[1] * radial[1][i] + g[2] * radial[2][i];
+      sum += std::acos(std::clamp(c, -1.0, 1.0)) * 180 / 3.141592653589793;
+    }
+    return sum / double(n);
+  };
+  bool own_noisy = false, own_smooth = false;
+  const double a_noisy = read(noisy, own_noisy), a_smooth = read(smooth, own_smooth);
+  std::printf("[ normals ] mean angle to the clean normals: noisy %.2f, smoothed %.2f degrees\n",
+              a_noisy, a_smooth);
+  EXPECT_TRUE(own_noisy);
+  EXPECT_TRUE(own_smooth);
+  EXPECT_GT(a_noisy, 5.0);             // the noise tilts them
+  EXPECT_LT(a_smooth, 0.5 * a_noisy);  // smoothing straightens them again
+  // Nothing moved: the file's own normals, byte for byte.
+  const psm::io::MeshData d = psm::io::read_mesh(same);
+  ASSERT_EQ(d.vertex_attributes.size(), 4u);
+  for (int k = 0; k < 3; ++k) EXPECT_EQ(d.vertex_attributes[k].data, attrs[k].data) << k;
 }
 
 TEST(Cli, DemoRuns) {

@@ -243,5 +243,117 @@ TEST(IoRoundTrip, FormatFromPath) {
   EXPECT_THROW(io::format_from_path("dir.ply/mesh"), IoError);
 }
 
+// ---- attributes that follow the positions --------------------------------------------------
+
+template <class T>
+io::VertexAttribute attribute_of(const std::string& name, io::ScalarType type,
+                                 const std::vector<T>& v) {
+  io::VertexAttribute a{name, type, std::vector<std::byte>(v.size() * sizeof(T))};
+  std::memcpy(a.data.data(), v.data(), a.data.size());
+  return a;
+}
+template <class T>
+std::vector<T> values_of(const io::VertexAttribute& a) {
+  std::vector<T> v(a.data.size() / sizeof(T));
+  std::memcpy(v.data(), a.data.data(), a.data.size());
+  return v;
+}
+
+// nx, ny, nz become the normals of the moved surface where a star moved, stay where none did,
+// keep the file's orientation and type; other attributes stay; types that cannot hold a unit
+// normal are kept; without all three nothing happens.
+TEST(IoAttributes, NormalsFollowTheMovedPositions) {
+  const shapes::Soup soup = shapes::icosphere(2);
+  const Mesh m = shapes::mesh(soup);
+  const MeshView before = view(m);
+  const std::size_t n = m.num_vertices();
+  std::vector<float> rx(n), ry(n), rz(n);  // the file's normals: radial (outward)
+  for (std::size_t i = 0; i < n; ++i) {
+    const float r = std::sqrt(m.x[i] * m.x[i] + m.y[i] * m.y[i] + m.z[i] * m.z[i]);
+    rx[i] = m.x[i] / r, ry[i] = m.y[i] / r, rz[i] = m.z[i] / r;
+  }
+  // Moved: every vertex along its radius by a varying amount.
+  std::vector<Real> x(n), y(n), z(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const float s = 1.0f + 0.05f * float(shapes::hash_unit(3, Index(i)));
+    x[i] = m.x[i] * s, y[i] = m.y[i] * s, z[i] = m.z[i] * s;
+  }
+  MeshView moved = before;
+  moved.x = x, moved.y = y, moved.z = z;
+  std::vector<float> ex(n), ey(n), ez(n);
+  vertex_normals(moved, ex, ey, ez);
+  const std::vector<std::uint8_t> red(n, 7);
+  for (const bool flipped : {false, true}) {
+    const float sg = flipped ? -1.0f : 1.0f;
+    std::vector<float> ox(n), oy(n), oz(n);
+    for (std::size_t i = 0; i < n; ++i) ox[i] = sg * rx[i], oy[i] = sg * ry[i], oz[i] = sg * rz[i];
+    std::vector<io::VertexAttribute> a{attribute_of("red", io::ScalarType::u8, red),
+                                       attribute_of("nx", io::ScalarType::f32, ox),
+                                       attribute_of("ny", io::ScalarType::f32, oy),
+                                       attribute_of("nz", io::ScalarType::f32, oz)};
+    ASSERT_EQ(io::refresh_normal_attributes(a, before, x, y, z), io::NormalAttributes::recomputed);
+    EXPECT_EQ(values_of<std::uint8_t>(a[0]), red);
+    const auto gx = values_of<float>(a[1]), gy = values_of<float>(a[2]),
+               gz = values_of<float>(a[3]);
+    for (std::size_t i = 0; i < n; ++i) {
+      EXPECT_EQ(gx[i], sg * ex[i]) << i;
+      EXPECT_EQ(gy[i], sg * ey[i]) << i;
+      EXPECT_EQ(gz[i], sg * ez[i]) << i;
+    }
+  }
+  // Double attributes stay double.
+  {
+    std::vector<double> dx(rx.begin(), rx.end()), dy(ry.begin(), ry.end()),
+        dz(rz.begin(), rz.end());
+    std::vector<io::VertexAttribute> a{attribute_of("nx", io::ScalarType::f64, dx),
+                                       attribute_of("ny", io::ScalarType::f64, dy),
+                                       attribute_of("nz", io::ScalarType::f64, dz)};
+    ASSERT_EQ(io::refresh_normal_attributes(a, before, x, y, z), io::NormalAttributes::recomputed);
+    EXPECT_EQ(a[0].type, io::ScalarType::f64);
+    EXPECT_EQ(values_of<double>(a[2])[5], double(ez[5]));
+  }
+  // Only vertex 0 moves: its star's normals change, every other vertex keeps the file's.
+  {
+    std::vector<Real> px(m.x.begin(), m.x.end()), py(m.y.begin(), m.y.end()),
+        pz(m.z.begin(), m.z.end());
+    px[0] *= 1.1f, py[0] *= 1.1f, pz[0] *= 1.1f;
+    std::vector<io::VertexAttribute> a{attribute_of("nx", io::ScalarType::f32, rx),
+                                       attribute_of("ny", io::ScalarType::f32, ry),
+                                       attribute_of("nz", io::ScalarType::f32, rz)};
+    ASSERT_EQ(io::refresh_normal_attributes(a, before, px, py, pz),
+              io::NormalAttributes::recomputed);
+    const auto gx = values_of<float>(a[0]);
+    std::vector<bool> in_star(n, false);
+    in_star[0] = true;
+    for (Index k = m.vv_offsets[0]; k < m.vv_offsets[1]; ++k) in_star[m.vv[k]] = true;
+    std::size_t changed = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+      if (!in_star[i]) {
+        EXPECT_EQ(gx[i], rx[i]) << i;
+      }
+      changed += gx[i] != rx[i];
+    }
+    EXPECT_GT(changed, 3u);  // the moved vertex's neighbours tilt
+  }
+  // Quantised normals are kept; without nz nothing is done; a wrong size is an error.
+  {
+    const std::vector<std::int8_t> q(n, 1);
+    std::vector<io::VertexAttribute> a{attribute_of("nx", io::ScalarType::i8, q),
+                                       attribute_of("ny", io::ScalarType::i8, q),
+                                       attribute_of("nz", io::ScalarType::i8, q)};
+    EXPECT_EQ(io::refresh_normal_attributes(a, before, x, y, z), io::NormalAttributes::kept);
+    EXPECT_EQ(values_of<std::int8_t>(a[1]), q);
+    std::vector<io::VertexAttribute> two{attribute_of("nx", io::ScalarType::f32, rx),
+                                         attribute_of("ny", io::ScalarType::f32, ry)};
+    EXPECT_EQ(io::refresh_normal_attributes(two, before, x, y, z), io::NormalAttributes::absent);
+    EXPECT_EQ(values_of<float>(two[0]), rx);
+    std::vector<io::VertexAttribute> bad{attribute_of("nx", io::ScalarType::f32, rx),
+                                         attribute_of("ny", io::ScalarType::f32, ry),
+                                         attribute_of("nz", io::ScalarType::f32,
+                                                      std::vector<float>(n - 1))};
+    EXPECT_THROW(io::refresh_normal_attributes(bad, before, x, y, z), IoError);
+  }
+}
+
 }  // namespace
 }  // namespace psm::test

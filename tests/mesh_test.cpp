@@ -7,8 +7,10 @@
 #include <tbb/global_control.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <numbers>
 #include <set>
 #include <tuple>
@@ -311,6 +313,47 @@ TEST(Mesh, BuildIsIndependentOfThreadCount) {
   }
   const auto sa = psm::mesh_stats(psm::view(a)), sc = psm::mesh_stats(psm::view(c));
   EXPECT_EQ(sa.mean_edge, sc.mean_edge);  // bitwise: deterministic sum
+}
+
+// Vertex normals: radial on a sphere (outward, as its faces wind), the same bits for any thread
+// count, zero at an isolated vertex and on a fan of zero area, and sizes checked.
+TEST(Mesh, VertexNormalsAreTheUnitAreaWeightedNormals) {
+  auto soup = shapes::icosphere(3, 2.0);
+  soup.add(5, 5, 5);  // isolated
+  const Index iso = soup.num_vertices() - 1;
+  const Mesh m = shapes::mesh(soup);
+  const Index n = m.num_vertices();
+  auto normals = [&](int threads) {
+    tbb::global_control gc(tbb::global_control::max_allowed_parallelism, std::size_t(threads));
+    std::vector<float> nx(n), ny(n), nz(n);
+    psm::vertex_normals(psm::view(m), nx, ny, nz);
+    return std::array<std::vector<float>, 3>{nx, ny, nz};
+  };
+  const auto a = normals(1), b = normals(2);
+  EXPECT_TRUE(a == b);
+  double worst = 0;
+  for (Index i = 0; i < iso; ++i) {
+    const double r = std::sqrt(double(m.x[i]) * m.x[i] + double(m.y[i]) * m.y[i] +
+                               double(m.z[i]) * m.z[i]);
+    const double len = std::sqrt(double(a[0][i]) * a[0][i] + double(a[1][i]) * a[1][i] +
+                                 double(a[2][i]) * a[2][i]);
+    EXPECT_NEAR(len, 1.0, 1e-6) << i;
+    const double c = (a[0][i] * m.x[i] + a[1][i] * m.y[i] + a[2][i] * m.z[i]) / r;
+    worst = std::max(worst, std::acos(std::min(1.0, c)));
+  }
+  std::printf("[ sphere ] largest angle of a vertex normal to the radius: %.3g degrees\n",
+              worst * 180 / std::numbers::pi);
+  EXPECT_LT(worst * 180 / std::numbers::pi, 2.0);  // measured 0.68
+  EXPECT_EQ(a[0][iso], 0.0f);
+  EXPECT_EQ(a[1][iso], 0.0f);
+  EXPECT_EQ(a[2][iso], 0.0f);
+  // A fan of zero area: all corners on one line.
+  const Mesh flat = psm::build_mesh({0, 1, 2, 3}, {0, 0, 0, 0}, {0, 0, 0, 0}, {0, 1, 2, 0, 2, 3});
+  std::vector<float> fx(4, 9), fy(4, 9), fz(4, 9);
+  psm::vertex_normals(psm::view(flat), fx, fy, fz);
+  for (int i = 0; i < 4; ++i) EXPECT_TRUE(fx[i] == 0 && fy[i] == 0 && fz[i] == 0) << i;
+  std::vector<float> shorter(3);
+  EXPECT_THROW(psm::vertex_normals(psm::view(flat), shorter, fy, fz), psm::InvalidInput);
 }
 
 }  // namespace

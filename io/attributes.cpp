@@ -1,0 +1,118 @@
+// Vertex attributes that follow the positions: the normals of a mesh whose vertices moved
+// (mesh_io.hpp, refresh_normal_attributes).
+#include "io/mesh_io.hpp"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <array>
+#include <cstdint>
+#include <cstring>
+#include <string>
+#include <vector>
+
+namespace psm::io {
+namespace {
+
+template <class T>
+T get(const VertexAttribute& a, std::size_t i) {
+  T v;
+  std::memcpy(&v, a.data.data() + i * sizeof(T), sizeof(T));
+  return v;
+}
+
+template <class T>
+void put(VertexAttribute& a, std::size_t i, T v) {
+  std::memcpy(a.data.data() + i * sizeof(T), &v, sizeof(T));
+}
+
+double value(const VertexAttribute& a, std::size_t i) {
+  return a.type == ScalarType::f32 ? double(get<float>(a, i)) : get<double>(a, i);
+}
+
+void store(VertexAttribute& a, std::size_t i, float v) {
+  if (a.type == ScalarType::f32)
+    put<float>(a, i, v);
+  else
+    put<double>(a, i, double(v));
+}
+
+}  // namespace
+
+NormalAttributes refresh_normal_attributes(std::vector<VertexAttribute>& attributes,
+                                           const MeshView& before, Span<const Real> x,
+                                           Span<const Real> y, Span<const Real> z) {
+  std::array<VertexAttribute*, 3> a{nullptr, nullptr, nullptr};
+  const char* names[3] = {"nx", "ny", "nz"};
+  for (VertexAttribute& at : attributes)
+    for (int d = 0; d < 3; ++d)
+      if (at.name == names[d]) a[d] = &at;
+  if (!a[0] || !a[1] || !a[2]) return NormalAttributes::absent;
+  for (const VertexAttribute* at : a)
+    if (at->type != ScalarType::f32 && at->type != ScalarType::f64) return NormalAttributes::kept;
+  const std::size_t n = before.num_vertices();
+  if (x.size() != n || y.size() != n || z.size() != n)
+    throw IoError("refresh_normal_attributes: the new positions have " +
+                  std::to_string(x.size()) + " vertices; the mesh has " + std::to_string(n));
+  for (const VertexAttribute* at : a)
+    if (at->data.size() != n * scalar_size(at->type))
+      throw IoError("refresh_normal_attributes: attribute '" + at->name + "' holds " +
+                    std::to_string(at->data.size() / scalar_size(at->type)) +
+                    " values; the mesh has " + std::to_string(n) + " vertices");
+  MeshView moved = before;
+  moved.x = x, moved.y = y, moved.z = z;
+  std::vector<float> nx(n), ny(n), nz(n);
+  vertex_normals(moved, nx, ny, nz);
+  // Which vertices' stars moved (bits compared: a position written back unchanged is unchanged).
+  const auto same = [](Real p, Real q) { return std::memcmp(&p, &q, sizeof(Real)) == 0; };
+  std::vector<std::uint8_t> self(n), star(n);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 8192),
+                    [&](const tbb::blocked_range<std::size_t>& r) {
+                      for (std::size_t i = r.begin(); i < r.end(); ++i)
+                        self[i] = !(same(x[i], before.x[i]) && same(y[i], before.y[i]) &&
+                                    same(z[i], before.z[i]));
+                    });
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 8192),
+                    [&](const tbb::blocked_range<std::size_t>& r) {
+                      for (std::size_t i = r.begin(); i < r.end(); ++i) {
+                        bool m = self[i];
+                        for (Index k = before.vv_offsets[i]; !m && k < before.vv_offsets[i + 1];
+                             ++k)
+                          m = self[before.vv[k]];
+                        // Only where there is a new normal to write.
+                        star[i] = m && !(nx[i] == 0 && ny[i] == 0 && nz[i] == 0);
+                      }
+                    });
+  // The orientation of the file's normals: the sum of old . new over those vertices, in fixed
+  // chunks added in order (the same sum for any thread count).
+  constexpr std::size_t kChunk = 8192;
+  const std::size_t chunks = (n + kChunk - 1) / kChunk;
+  std::vector<double> part(chunks, 0.0);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, chunks),
+                    [&](const tbb::blocked_range<std::size_t>& r) {
+                      for (std::size_t c = r.begin(); c < r.end(); ++c) {
+                        double s = 0;
+                        for (std::size_t i = c * kChunk; i < std::min(n, (c + 1) * kChunk); ++i)
+                          if (star[i])
+                            s += value(*a[0], i) * nx[i] + value(*a[1], i) * ny[i] +
+                                 value(*a[2], i) * nz[i];
+                        part[c] = s;
+                      }
+                    });
+  double dot = 0;
+  for (const double s : part) dot += s;
+  const float sign = dot < 0 ? -1.0f : 1.0f;
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 8192),
+                    [&](const tbb::blocked_range<std::size_t>& r) {
+                      for (std::size_t i = r.begin(); i < r.end(); ++i) {
+                        if (!star[i]) continue;
+                        store(*a[0], i, sign * nx[i]);
+                        store(*a[1], i, sign * ny[i]);
+                        store(*a[2], i, sign * nz[i]);
+                      }
+                    });
+  return NormalAttributes::recomputed;
+}
+
+}  // namespace psm::io
