@@ -8,6 +8,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <cstring>
 #include <cctype>
 #include <charconv>
 #include <cmath>
@@ -261,6 +262,13 @@ void finish_mesh(MeshData& m, const std::string& name) {
 MeshData read_mesh_from_memory(Span<const std::byte> bytes, Format format,
                                const std::string& name) {
   if (bytes.empty()) throw IoError(name + ": empty file (0 bytes), expected a mesh");
+  // A UTF-8 byte-order mark (text editors and .NET write one) starts the text of OBJ, OFF and a
+  // PLY header: read what follows it (byte offsets in messages then count from there). STL
+  // decides for itself: a binary STL's 80-byte header may begin with any bytes.
+  constexpr unsigned char kBom[3] = {0xEF, 0xBB, 0xBF};
+  if (format != Format::stl && bytes.size() >= 3 && std::memcmp(bytes.data(), kBom, 3) == 0)
+    bytes = bytes.subspan(3);
+  if (bytes.empty()) throw IoError(name + ": empty file (a byte-order mark only), expected a mesh");
   switch (format) {
     case Format::ply_binary:
     case Format::ply_ascii: return detail::read_ply(bytes, name);

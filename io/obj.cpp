@@ -86,7 +86,7 @@ private:
         if (!e) s_.fail("face " + face_no() + ": malformed corner " + quote(s_.peek_word()));
       }
     }
-    if (e != s_.end() && !is_space(*e))
+    if (e != s_.end() && !is_space(*e) && *e != '#')  // '#': a comment follows
       s_.fail("face " + face_no() + ": malformed corner " + quote(s_.peek_word()) +
               " (expected v, v/vt, v//vn or v/vt/vn)");
     s_.set_pos(e);
@@ -95,7 +95,7 @@ private:
 
   void face() {
     poly_.clear();
-    while (!s_.at_eol()) poly_.push_back(corner());
+    while (!s_.at_eol() && *s_.pos() != '#') poly_.push_back(corner());  // "# ..." ends it
     if (poly_.size() < 3)
       s_.fail("face " + face_no() + " has " + std::to_string(poly_.size()) +
               " vertices; expected at least 3");

@@ -1,5 +1,6 @@
 // Object File Format (Geomview OFF) reader and writer: the OFF, COFF, NOFF, CNOFF and STOFF
-// headers (counts on the keyword line or the next one), '#' comments, one vertex or face per
+// headers (counts on the keyword line or the next one, or joined to the keyword as in
+// "OFF490 518 0"), '#' comments, one vertex or face per
 // line. What follows x y z on a vertex line (colour, normal, texture coordinates) and the
 // colour after a face's indices are ignored. 4D, n-dimensional and binary OFF are rejected.
 #include "io/detail/common.hpp"
@@ -38,7 +39,14 @@ MeshData read_off(Span<const std::byte> bytes, const std::string& name) {
   TextScanner s(begin, begin + bytes.size(), name);
   if (!s.skip_empty_lines('#')) s.fail("no OFF header, only comments");
   std::string why;
-  if (!supported_keyword(s.word(), why)) s.fail(why);
+  std::string_view keyword = s.word();
+  std::string joined;  // "OFF490 518 0": the keyword and the vertex count without a blank
+  if (keyword.size() > 3 && keyword.starts_with("OFF") && keyword[3] >= '0' && keyword[3] <= '9') {
+    joined = std::string(keyword);
+    s.set_pos(keyword.data() + 3);
+    keyword = keyword.substr(0, 3);
+  }
+  if (!supported_keyword(keyword, why)) s.fail(why);
   s.skip_blanks();
   if (s.peek_word() == "BINARY") s.fail("binary OFF is not supported");
   // Counts: on the keyword line, or on the next content line. The edge count is optional
@@ -65,6 +73,8 @@ MeshData read_off(Span<const std::byte> bytes, const std::string& name) {
   check_count(nf, 8, s.remaining() + 1 - 6 * nv, "faces", where, true);
 
   MeshData m;
+  if (!joined.empty())  // as written by some exporters (ModelNet's OFF files, for one)
+    m.warnings.push_back("header " + quote(joined) + " read as 'OFF' then the vertex count");
   resize_fresh(m.x, nv);
   resize_fresh(m.y, nv);
   resize_fresh(m.z, nv);

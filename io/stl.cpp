@@ -1,7 +1,8 @@
 // STL reader (ASCII and binary) and binary STL writer. STL stores every triangle's corners as
-// positions; the reader welds corners whose float triples are bitwise equal into one vertex,
-// numbered in order of first occurrence, so the result is an indexed mesh (and slivers whose
-// corners coincide become faces repeating an index, which finish_mesh drops with a warning).
+// positions; the reader welds corners whose float triples are equal (bitwise, with -0 read as 0:
+// exporters print both for one corner) into one vertex, numbered in order of first occurrence,
+// so the result is an indexed mesh (and slivers whose corners coincide become faces repeating an
+// index, which finish_mesh drops with a warning).
 //
 // ASCII or binary: a binary file is exactly 84 + 50 n bytes for the n in its header, and some
 // binary files start with "solid" too, so the size decides; a "solid" file of another size
@@ -27,7 +28,11 @@ public:
     reserve_fresh(m_.z, expected_vertices);
   }
 
-  Index add(const float p[3]) {
+  Index add(const float corner[3]) {
+    // -0 as 0, so that a corner printed "-0" and "0" by an exporter is one vertex (any other
+    // pair of distinct values stays two: the rule is exact, not geometric).
+    const float p[3] = {corner[0] == 0 ? 0.0f : corner[0], corner[1] == 0 ? 0.0f : corner[1],
+                        corner[2] == 0 ? 0.0f : corner[2]};
     const std::uint32_t b0 = std::bit_cast<std::uint32_t>(p[0]);
     const std::uint32_t b1 = std::bit_cast<std::uint32_t>(p[1]);
     const std::uint32_t b2 = std::bit_cast<std::uint32_t>(p[2]);
@@ -184,7 +189,9 @@ MeshData read_ascii(const char* begin, const char* end, const std::string& name)
 MeshData read_stl(Span<const std::byte> bytes, const std::string& name) {
   const char* text = reinterpret_cast<const char*>(bytes.data());
   const std::size_t size = bytes.size();
-  std::size_t lead = 0;
+  // ASCII after a UTF-8 byte-order mark (from a text editor) when "solid" follows it.
+  const std::size_t bom = size >= 3 && std::memcmp(text, "\xEF\xBB\xBF", 3) == 0 ? 3 : 0;
+  std::size_t lead = bom;
   while (lead < size && is_space(text[lead])) ++lead;
   const bool solid = size - lead >= 5 && iequals(std::string_view(text + lead, 5), "solid");
   const bool has_nul = std::memchr(text, 0, std::min<std::size_t>(size, 84)) != nullptr;
@@ -206,7 +213,7 @@ MeshData read_stl(Span<const std::byte> bytes, const std::string& name) {
                   " bytes: too short for binary STL (84-byte header) and not ASCII STL "
                   "(expected 'solid')");
   }
-  m = read_ascii(text, text + size, name);
+  m = read_ascii(text + bom, text + size, name);
   finish_mesh(m, name);
   return m;
 }

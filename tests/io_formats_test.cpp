@@ -412,6 +412,14 @@ TEST(IoObj, CornerFormsNegativeIndicesAndIgnoredStatements) {
   EXPECT_THAT(m.warnings[0], HasSubstr("triangle 2 has the vertices of triangle 1"));
 }
 
+TEST(IoObj, ACommentEndsAFaceLine) {
+  const auto m = read("v 0 0 0\nv 1 0 0 # x\nv 0 1 0\nf 1 2 3 # a triangle\nf 1 3 2#\n",
+                      Format::obj);
+  EXPECT_EQ(m.triangles, (std::vector<Index>{0, 1, 2, 0, 2, 1}));
+  EXPECT_THAT(error("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 # 3\n", Format::obj),
+              HasSubstr("has 2 vertices; expected at least 3"));
+}
+
 TEST(IoObj, PolygonsAndUnknownStatements) {
   std::string obj;
   for (int i = 0; i < 7; ++i) obj += "v " + std::to_string(i) + " 0 " + std::to_string(i % 2) + "\n";
@@ -483,6 +491,17 @@ TEST(IoOff, HeadersColoursCommentsPolygons) {
   EXPECT_EQ(noff.x[1], 1.0f);
 }
 
+TEST(IoOff, KeywordJoinedToTheVertexCount) {
+  // "OFF3 1 0" as some exporters write it (ModelNet's files): read, with a warning.
+  const auto m = read("OFF3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n", Format::off);
+  EXPECT_EQ(m.x.size(), 3u);
+  EXPECT_EQ(m.triangles, (std::vector<Index>{0, 1, 2}));
+  ASSERT_EQ(m.warnings.size(), 1u);
+  EXPECT_THAT(m.warnings[0], HasSubstr("header 'OFF3' read as 'OFF' then the vertex count"));
+  EXPECT_THAT(error("OFFx 1 0\n", Format::off), HasSubstr("expected an OFF header"));
+  EXPECT_THAT(error("COFF3 1 0\n", Format::off), HasSubstr("found 'COFF3'"));
+}
+
 TEST(IoOff, Errors) {
   EXPECT_THAT(error("PLY\n", Format::off, "a.off"), HasSubstr("a.off: line 1: expected an OFF header"));
   EXPECT_THAT(error("4OFF\n", Format::off), HasSubstr("not supported"));
@@ -518,19 +537,36 @@ TEST(IoStl, AsciiWeldsAndTriangulates) {
   EXPECT_EQ(m.triangles, (std::vector<Index>{0, 1, 2, 0, 2, 3, 4, 5, 6, 4, 6, 7}));
 }
 
-TEST(IoStl, WeldingIsBitwiseAndSliversAreDropped) {
-  // Corner 0.0 and -0.0 differ in bits: two vertices (the rule is exact, not geometric).
+TEST(IoStl, WeldingIsExactAndSliversAreDropped) {
+  // Corners weld when their floats are equal: -0.0 is 0.0 (exporters print either for one
+  // corner: a crack otherwise), 1e-45 (the smallest denormal) is not 0 (the rule is exact, not
+  // geometric).
   const std::string stl =
       "solid s\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 1 0\n"
-      "endloop\nendfacet\nfacet normal 0 0 1\nouter loop\nvertex -0 0 0\nvertex 1 0 0\n"
+      "endloop\nendfacet\nfacet normal 0 0 1\nouter loop\nvertex -0 0 -0.0\nvertex 1 0 0\n"
       "vertex 0 -1 0\nendloop\nendfacet\n"
+      "facet normal 0 0 1\nouter loop\nvertex 1e-45 0 0\nvertex 1 0 0\nvertex 0 -1 0\n"
+      "endloop\nendfacet\n"
       "facet normal 0 0 0\nouter loop\nvertex 1 0 0\nvertex 1 0 0\nvertex 0 1 0\n"
       "endloop\nendfacet\nendsolid s\n";
   const auto m = read(stl, Format::stl, "s.stl");
   EXPECT_EQ(m.x.size(), 5u);
-  EXPECT_EQ(m.triangles, (std::vector<Index>{0, 1, 2, 3, 1, 4}));
+  EXPECT_EQ(m.triangles, (std::vector<Index>{0, 1, 2, 0, 1, 3, 4, 1, 3}));
+  EXPECT_FALSE(std::signbit(m.x[0]) || std::signbit(m.z[0]));
   ASSERT_EQ(m.warnings.size(), 1u);
   EXPECT_THAT(m.warnings[0], HasSubstr("dropped 1 face(s) that repeat a vertex index"));
+  // Binary: the same corner as 0 and as -0 (sign bit only) is one vertex.
+  ByteWriter b;
+  b.text(std::string(80, ' ')).put(std::uint32_t(2));
+  const float tri[2][9] = {{0, 0, 0, 1, 0, 0, 0, 1, 0}, {-0.0f, 0, 0, 0, -1, 0, 1, 0, 0}};
+  for (const auto& t : tri) {
+    b.put(0.0f).put(0.0f).put(1.0f);
+    for (const float v : t) b.put(v);
+    b.put(std::uint16_t(0));
+  }
+  const auto mb = read(b.str(), Format::stl, "b.stl");
+  EXPECT_EQ(mb.x.size(), 4u);
+  EXPECT_EQ(mb.triangles, (std::vector<Index>{0, 1, 2, 0, 3, 1}));
 }
 
 TEST(IoStl, BinaryStartingWithSolidIsBinary) {
@@ -579,6 +615,35 @@ TEST(IoStl, Errors) {
   inf.put(std::uint16_t(0));
   EXPECT_THAT(error(inf.str(), Format::stl),
               HasSubstr("byte 120: triangle 0 corner 2 has a non-finite coordinate"));
+}
+
+// A UTF-8 byte-order mark before the text of any text format is skipped (it had shifted an
+// OBJ's vertex numbering with only a warning); a binary STL whose header begins with the same
+// three bytes stays binary.
+TEST(IoRead, AByteOrderMarkIsSkipped) {
+  const std::string bom = "\xEF\xBB\xBF";
+  const auto obj = read(bom + "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\n", Format::obj);
+  EXPECT_EQ(obj.x.size(), 4u);
+  EXPECT_EQ(obj.triangles, (std::vector<Index>{0, 1, 2}));
+  EXPECT_TRUE(obj.warnings.empty());
+  EXPECT_EQ(read(bom + "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n", Format::off).x.size(), 3u);
+  const std::string ply = kPlyHead +
+                          "element vertex 3\nproperty float x\nproperty float y\n"
+                          "property float z\nelement face 1\nproperty list uchar int "
+                          "vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n";
+  EXPECT_EQ(read(bom + ply, Format::ply_ascii).triangles, (std::vector<Index>{0, 1, 2}));
+  const auto stl = read(bom + "solid s\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\n"
+                              "vertex 1 0 0\nvertex 0 1 0\nendloop\nendfacet\nendsolid s\n",
+                        Format::stl);
+  EXPECT_EQ(stl.x.size(), 3u);
+  ByteWriter b;
+  std::string header = bom + "binary";
+  header.resize(80, ' ');
+  b.text(header).put(std::uint32_t(1)).put(0.0f).put(0.0f).put(1.0f);
+  for (const float v : {0.0f, 0.0f, 0.0f, 1.0f, 0.0f, 0.0f, 0.0f, 1.0f, 0.0f}) b.put(v);
+  b.put(std::uint16_t(0));
+  EXPECT_EQ(read(b.str(), Format::stl).triangles, (std::vector<Index>{0, 1, 2}));
+  EXPECT_THAT(error(bom, Format::obj, "b.obj"), HasSubstr("b.obj: empty file"));
 }
 
 TEST(IoRead, FileErrorsNameThePath) {

@@ -52,14 +52,16 @@ const char* format_name(Format f) {
 }
 
 // STL has no shared vertices: check that every corner lands on a vertex with the original
-// corner's exact position, and that welding recovered one vertex per original position.
+// corner's exact position (-0 read as 0, the welder's rule), and that welding recovered one
+// vertex per original position.
 void expect_same_corners(const io::MeshData& got, const shapes::Soup& want) {
   ASSERT_EQ(got.triangles.size(), want.tri.size());
+  const auto bits = [](float v) { return std::bit_cast<std::uint32_t>(v == 0 ? 0.0f : v); };
   for (std::size_t c = 0; c < want.tri.size(); ++c) {
     const Index g = got.triangles[c], w = want.tri[c];
-    ASSERT_EQ(std::bit_cast<std::uint32_t>(got.x[g]), std::bit_cast<std::uint32_t>(want.x[w]));
-    ASSERT_EQ(std::bit_cast<std::uint32_t>(got.y[g]), std::bit_cast<std::uint32_t>(want.y[w]));
-    ASSERT_EQ(std::bit_cast<std::uint32_t>(got.z[g]), std::bit_cast<std::uint32_t>(want.z[w]));
+    ASSERT_EQ(std::bit_cast<std::uint32_t>(got.x[g]), bits(want.x[w]));
+    ASSERT_EQ(std::bit_cast<std::uint32_t>(got.y[g]), bits(want.y[w]));
+    ASSERT_EQ(std::bit_cast<std::uint32_t>(got.z[g]), bits(want.z[w]));
   }
   EXPECT_EQ(got.x.size(), want.x.size());  // every shape here uses each (distinct) vertex
 }
