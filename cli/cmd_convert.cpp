@@ -22,6 +22,7 @@ void add_convert(CLI::App& app) {
     check_output_path(o->input, o->output, o->overwrite);
     const Loaded l = load(o->input);  // validated: a bad mesh is never written out
     io::WriteOptions w;
+    w.obj_texture = &l.data.obj_texture;  // a textured OBJ keeps its mapping
     w.ply_ascii = o->ascii;
     io::write_mesh(o->output, l.mesh.x, l.mesh.y, l.mesh.z, l.mesh.triangles,
                    l.data.vertex_attributes, w);

@@ -49,6 +49,7 @@ void add_noise(CLI::App& app) {
     std::vector<Real> ox(n), oy(n), oz(n);
     const NoiseStats s = add_noise(view(l.mesh), p, ox, oy, oz);
     io::WriteOptions w;
+    w.obj_texture = &l.data.obj_texture;  // a textured OBJ keeps its mapping
     w.ply_ascii = o->ascii;
     refresh_normals(l, o->input, ox, oy, oz);
     io::write_mesh(o->output, ox, oy, oz, l.mesh.triangles, l.data.vertex_attributes, w);

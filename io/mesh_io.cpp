@@ -227,6 +227,11 @@ void finish_mesh(MeshData& m, const std::string& name) {
   const std::size_t nf = t.size() / 3, nv = m.x.size();
   // One pass: drop faces repeating an index.
   Index* tri = t.data();
+  // An OBJ's per-corner texture coordinates and per-face materials go with their faces.
+  Index* cuv =
+      m.obj_texture.corner_uv.size() == t.size() ? m.obj_texture.corner_uv.data() : nullptr;
+  Index* fmat = m.obj_texture.face_material.size() == nf ? m.obj_texture.face_material.data()
+                                                          : nullptr;
   std::size_t w = 0, dropped = 0, first = 0;
   Index fa = 0, fb = 0, fc = 0;
   for (std::size_t f = 0; f < nf; ++f) {
@@ -235,10 +240,16 @@ void finish_mesh(MeshData& m, const std::string& name) {
       if (dropped++ == 0) first = f, fa = a, fb = b, fc = c;
       continue;
     }
-    if (dropped) tri[3 * w] = a, tri[3 * w + 1] = b, tri[3 * w + 2] = c;  // compact after a drop
+    if (dropped) {  // compact after a drop
+      tri[3 * w] = a, tri[3 * w + 1] = b, tri[3 * w + 2] = c;
+      if (cuv) std::copy(cuv + 3 * f, cuv + 3 * f + 3, cuv + 3 * w);
+      if (fmat) fmat[w] = fmat[f];
+    }
     ++w;
   }
   t.resize(3 * w);
+  if (cuv) m.obj_texture.corner_uv.resize(3 * w);
+  if (fmat) m.obj_texture.face_material.resize(w);
   if (dropped)
     m.warnings.push_back("dropped " + std::to_string(dropped) +
                          " face(s) that repeat a vertex index (first: triangle " +
@@ -327,6 +338,29 @@ void validate(const std::string& name, const detail::MeshRef& m) {
                     " bytes; expected " + std::to_string(nv) + " values of " +
                     std::to_string(size) + " bytes");
   }
+  if (const ObjTexture* t = m.obj_texture) {
+    const std::size_t nf = m.triangles.size() / 3, nuv = t->uv.size() / 2;
+    if (t->uv.size() % 2 != 0 || !(t->corner_uv.empty() || t->corner_uv.size() == 3 * nf) ||
+        !(t->face_material.empty() || t->face_material.size() == nf))
+      throw IoError(name + ": the OBJ texture has " + std::to_string(t->uv.size()) +
+                    " uv values, " + std::to_string(t->corner_uv.size()) + " corners and " +
+                    std::to_string(t->face_material.size()) +
+                    " face materials; expected pairs, 0 or 3 x the " + std::to_string(nf) +
+                    " triangles, 0 or one per triangle");
+    for (const Index c : t->corner_uv)
+      if (c != kNoUv && c >= nuv)
+        throw IoError(name + ": a corner's texture coordinate " + std::to_string(c) +
+                      " is out of range (" + std::to_string(nuv) + " coordinates)");
+    for (const Index f : t->face_material)
+      if (f != kNoMaterial && f >= t->materials.size())
+        throw IoError(name + ": a triangle's material " + std::to_string(f) +
+                      " is out of range (" + std::to_string(t->materials.size()) + " materials)");
+    for (const auto& text : {std::cref(t->mtllib), std::cref(t->materials)})
+      for (const std::string& w : text.get())
+        if (w.empty() || w.find_first_of("\r\n") != std::string::npos)
+          throw IoError(name + ": an OBJ material or library name " + detail::quote(w) +
+                        " is empty or holds a line break");
+  }
 }
 
 void encode(detail::ByteSink& out, Format format, const detail::MeshRef& m) {
@@ -346,7 +380,7 @@ void write_mesh(const std::string& path, Span<const Real> x, Span<const Real> y,
                 const std::vector<VertexAttribute>& attributes, const WriteOptions& opt) {
   Format format = opt.format ? *opt.format : format_from_path(path);
   if (!opt.format && format == Format::ply_binary && opt.ply_ascii) format = Format::ply_ascii;
-  const detail::MeshRef m{x, y, z, triangles, attributes};
+  const detail::MeshRef m{x, y, z, triangles, attributes, opt.obj_texture};
   validate(path, m);
   detail::AtomicFileSink sink(path);
   encode(sink, format, m);
@@ -355,8 +389,9 @@ void write_mesh(const std::string& path, Span<const Real> x, Span<const Real> y,
 
 std::vector<std::byte> write_mesh_to_memory(Format format, Span<const Real> x, Span<const Real> y,
                                             Span<const Real> z, Span<const Index> triangles,
-                                            const std::vector<VertexAttribute>& attributes) {
-  const detail::MeshRef m{x, y, z, triangles, attributes};
+                                            const std::vector<VertexAttribute>& attributes,
+                                            const ObjTexture* obj_texture) {
+  const detail::MeshRef m{x, y, z, triangles, attributes, obj_texture};
   validate("<memory>", m);
   detail::MemorySink sink;
   encode(sink, format, m);

@@ -29,11 +29,29 @@ struct VertexAttribute {
   std::vector<std::byte> data;
 };
 
+inline constexpr Index kNoUv = Index(-1);        ///< ObjTexture::corner_uv: a corner without
+inline constexpr Index kNoMaterial = Index(-1);  ///< ObjTexture::face_material: no usemtl yet
+
+/// What a textured OBJ needs to keep its texture mapping through psm, whose smoothers move the
+/// positions only: its texture coordinates, each triangle corner's coordinate, its material
+/// libraries and each triangle's material. Read from OBJ (empty for the other formats and for an
+/// OBJ without them) and written back to OBJ (the other writers drop it). Vertex normals (vn)
+/// are not kept: they describe the surface before a smooth, and viewers compute them.
+struct ObjTexture {
+  std::vector<float> uv;               ///< u, v of each `vt` (a third value w is dropped)
+  std::vector<Index> corner_uv;        ///< #F*3 indices into uv / 2, or kNoUv; empty: none used
+  std::vector<std::string> mtllib;     ///< what follows each `mtllib`, in file order
+  std::vector<std::string> materials;  ///< the `usemtl` names, in order of first use
+  std::vector<Index> face_material;    ///< #F indices into materials, or kNoMaterial; empty: none
+  bool empty() const { return uv.empty() && mtllib.empty() && materials.empty(); }
+};
+
 /// What a reader returns and a writer takes.
 struct MeshData {
   std::vector<Real> x, y, z;                       ///< #V each
   std::vector<Index> triangles;                    ///< #F*3
   std::vector<VertexAttribute> vertex_attributes;  ///< PLY only; carried to PLY output
+  ObjTexture obj_texture;                          ///< OBJ only; carried to OBJ output
   /// Non-fatal findings (a duplicate face, dropped degenerate faces, ignored properties), one
   /// sentence each without the file name: callers prefix it, as errors already carry it.
   std::vector<std::string> warnings;
@@ -70,6 +88,9 @@ inline MeshData read_mesh_from_memory(std::string_view text, Format format,
 struct WriteOptions {
   bool ply_ascii = false;         ///< with a .ply path: write ASCII instead of binary little-endian
   std::optional<Format> format;   ///< when set, overrides the extension (and ply_ascii)
+  /// Written to OBJ output with the geometry (validated against it first); not copied: must
+  /// outlive the call. Other formats ignore it.
+  const ObjTexture* obj_texture = nullptr;
 };
 
 /// Writes atomically (temporary file in the same folder, synced, then renamed; a symbolic link
@@ -84,7 +105,8 @@ void write_mesh(const std::string& path, Span<const Real> x, Span<const Real> y,
                 Span<const Real> z, Span<const Index> triangles,
                 const std::vector<VertexAttribute>& attributes = {}, const WriteOptions& opt = {});
 
-inline void write_mesh(const std::string& path, const MeshData& m, const WriteOptions& opt = {}) {
+inline void write_mesh(const std::string& path, const MeshData& m, WriteOptions opt = {}) {
+  if (!opt.obj_texture) opt.obj_texture = &m.obj_texture;
   write_mesh(path, m.x, m.y, m.z, m.triangles, m.vertex_attributes, opt);
 }
 
@@ -115,9 +137,11 @@ NormalAttributes refresh_normal_attributes(std::vector<VertexAttribute>& attribu
 ///         finite.
 std::vector<std::byte> write_mesh_to_memory(Format format, Span<const Real> x, Span<const Real> y,
                                             Span<const Real> z, Span<const Index> triangles,
-                                            const std::vector<VertexAttribute>& attributes = {});
+                                            const std::vector<VertexAttribute>& attributes = {},
+                                            const ObjTexture* obj_texture = nullptr);
 inline std::vector<std::byte> write_mesh_to_memory(Format format, const MeshData& m) {
-  return write_mesh_to_memory(format, m.x, m.y, m.z, m.triangles, m.vertex_attributes);
+  return write_mesh_to_memory(format, m.x, m.y, m.z, m.triangles, m.vertex_attributes,
+                              &m.obj_texture);
 }
 
 /// Writes `bytes` to `path` as write_mesh writes a mesh: a temporary file beside it, renamed into

@@ -1,11 +1,13 @@
-// Wavefront OBJ reader and writer (geometry only). Reads `v` (extra values such as w or an RGB
-// colour ignored) and `f` in every corner form (v, v/vt, v//vn, v/vt/vn) with absolute or
-// negative (relative) indices, fan-triangulating polygons. Texture coordinates, normals,
-// groups, objects, materials and smoothing groups are not part of a smoothing mesh and are
+// Wavefront OBJ reader and writer. Reads `v` (extra values such as w or an RGB colour ignored)
+// and `f` in every corner form (v, v/vt, v//vn, v/vt/vn) with absolute or negative (relative)
+// indices, fan-triangulating polygons; keeps what the texture mapping needs through a smooth
+// (`vt`, each corner's vt, `mtllib`, `usemtl`: MeshData::obj_texture) and writes it back.
+// Normals (vn), groups, objects and smoothing groups are not part of a smoothing mesh and are
 // ignored; unknown statements are counted in one warning.
 #include "io/detail/common.hpp"
 #include "io/detail/text_scanner.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 namespace psm::io::detail {
@@ -28,6 +30,10 @@ public:
       if (c == 'v' && blank_after) {
         s_.set_pos(p + 1);
         vertex();
+      } else if (c == 'v' && p + 1 != s_.end() && p[1] == 't' &&
+                 (p + 2 == s_.end() || is_space(p[2]))) {
+        s_.set_pos(p + 2);
+        texture_coordinate();
       } else if (c == 'f' && blank_after) {
         s_.set_pos(p + 1);
         face();
@@ -41,6 +47,12 @@ public:
     if (m_.triangles.empty())
       throw IoError(name_ + ": " + std::to_string(m_.x.size()) +
                     " vertices but no faces (a point cloud, not a mesh)");
+    m_.obj_texture = std::move(t_);
+    if (bad_uv_)
+      m_.warnings.push_back(std::to_string(bad_uv_) +
+                            " corner(s) refer to texture coordinates that do not exist (first at "
+                            "line " + std::to_string(bad_uv_line_) + ": vt index " +
+                            std::to_string(bad_uv_index_) + "); read without them");
     if (unknown_)
       m_.warnings.push_back("ignored " + std::to_string(unknown_) +
                             " line(s) with unknown statements (first at line " +
@@ -66,8 +78,36 @@ private:
     // The rest of the line (w, or r g b of the vertex-colour extension) is not geometry.
   }
 
-  // One corner "v", "v/vt", "v//vn" or "v/vt/vn"; only v is kept.
-  Index corner() {
+  void texture_coordinate() {
+    float uv[2] = {0, 0};
+    if (!s_.read_real(uv[0]))
+      s_.fail("texture coordinate " + std::to_string(t_.uv.size() / 2 + 1) +
+              ": expected u [v [w]]");
+    s_.read_real(uv[1]);  // v is optional (0), and w is not kept
+    if (!std::isfinite(uv[0]) || !std::isfinite(uv[1]))
+      s_.fail("texture coordinate " + std::to_string(t_.uv.size() / 2 + 1) +
+              " is not finite");
+    if (t_.uv.size() / 2 >= kMaxCount)
+      s_.fail("more than " + std::to_string(kMaxCount) + " texture coordinates");
+    t_.uv.push_back(uv[0]);
+    t_.uv.push_back(uv[1]);
+  }
+
+  // What follows the statement word on this line, without surrounding blanks.
+  std::string rest_of_line() {
+    s_.skip_blanks();
+    const char* b = s_.pos();
+    const char* e = b;
+    while (e != s_.end() && *e != '\n') ++e;
+    const char* t = e;
+    while (t != b && is_space(t[-1])) --t;
+    s_.set_pos(e);
+    return std::string(b, t);
+  }
+
+  // One corner "v", "v/vt", "v//vn" or "v/vt/vn"; v and vt are kept (uv: kNoUv without vt).
+  Index corner(Index& uv) {
+    uv = kNoUv;
     std::int64_t i = 0;
     const char* e = s_.parse_int(s_.pos(), i);
     if (!e) s_.fail("face " + face_no() + ": expected a vertex index, found " + quote(s_.peek_word()));
@@ -81,9 +121,10 @@ private:
     for (int part = 0; part < 2 && e != s_.end() && *e == '/'; ++part) {
       ++e;  // vt or vn: an optional integer (empty in "v//vn")
       if (e != s_.end() && (is_digit(*e) || *e == '-' || *e == '+')) {
-        std::int64_t ignored = 0;
-        e = s_.parse_int(e, ignored);
+        std::int64_t t = 0;
+        e = s_.parse_int(e, t);
         if (!e) s_.fail("face " + face_no() + ": malformed corner " + quote(s_.peek_word()));
+        if (part == 0) uv = texture_index(t);
       }
     }
     if (e != s_.end() && !is_space(*e) && *e != '#')  // '#': a comment follows
@@ -93,20 +134,61 @@ private:
     return Index(v);
   }
 
+  // The vt of a corner, or kNoUv (counted in a warning) for one that does not exist: texture
+  // coordinates do not shape the mesh, so a file that geometry alone reads is not refused.
+  Index texture_index(std::int64_t t) {
+    const std::int64_t nuv = std::int64_t(t_.uv.size() / 2);
+    const std::int64_t k = t > 0 ? t - 1 : nuv + t;
+    if (t == 0 || k < 0 || k >= nuv) {
+      if (bad_uv_++ == 0) bad_uv_line_ = s_.line(), bad_uv_index_ = t;
+      return kNoUv;
+    }
+    return Index(k);
+  }
+
   void face() {
-    poly_.clear();
-    while (!s_.at_eol() && *s_.pos() != '#') poly_.push_back(corner());  // "# ..." ends it
+    poly_.clear(), poly_uv_.clear();
+    const bool track = !t_.uv.empty();  // without vt lines so far no corner can have one
+    bool has_uv = false;
+    while (!s_.at_eol() && *s_.pos() != '#') {  // "# ..." ends it
+      Index uv = kNoUv;
+      poly_.push_back(corner(uv));
+      if (track) poly_uv_.push_back(uv), has_uv = has_uv || uv != kNoUv;
+    }
     if (poly_.size() < 3)
       s_.fail("face " + face_no() + " has " + std::to_string(poly_.size()) +
               " vertices; expected at least 3");
+    const std::size_t before = m_.triangles.size();
     add_fan(m_.triangles, poly_.data(), poly_.size());
+    // Per-corner texture coordinates, from the first corner that has one on (kNoUv before);
+    // the same fan.
+    if (has_uv && !uv_on_) t_.corner_uv.assign(before, kNoUv), uv_on_ = true;
+    if (uv_on_) add_fan(t_.corner_uv, poly_uv_.data(), poly_uv_.size());
+    if (material_ != kNoMaterial && !material_on_)
+      t_.face_material.assign(before / 3, kNoMaterial), material_on_ = true;
+    if (material_on_) t_.face_material.resize(m_.triangles.size() / 3, material_);
     ++faces_;
   }
 
   void other() {
     const std::string_view w = s_.word();
-    static constexpr std::string_view known[] = {"vt", "vn", "vp", "o", "g", "s", "usemtl",
-                                                 "mtllib", "l", "p", "usemap", "maplib"};
+    if (w == "usemtl") {
+      const std::string name = rest_of_line();
+      if (name.empty()) {
+        material_ = kNoMaterial;
+        return;
+      }
+      const auto it = std::find(t_.materials.begin(), t_.materials.end(), name);
+      material_ = Index(it - t_.materials.begin());
+      if (it == t_.materials.end()) t_.materials.push_back(name);
+      return;
+    }
+    if (w == "mtllib") {
+      if (std::string files = rest_of_line(); !files.empty()) t_.mtllib.push_back(files);
+      return;
+    }
+    static constexpr std::string_view known[] = {"vn", "vp", "o", "g", "s", "l", "p", "usemap",
+                                                 "maplib"};
     for (const auto k : known)
       if (w == k) return;
     if (unknown_++ == 0) {
@@ -120,7 +202,12 @@ private:
   const std::string& name_;
   TextScanner s_;
   MeshData m_;
-  std::vector<Index> poly_;
+  ObjTexture t_;
+  Index material_ = kNoMaterial;  // of the faces that follow (usemtl)
+  bool uv_on_ = false, material_on_ = false;  // corner_uv, face_material kept from here on
+  std::size_t bad_uv_ = 0, bad_uv_line_ = 0;
+  std::int64_t bad_uv_index_ = 0;
+  std::vector<Index> poly_, poly_uv_;
   std::size_t faces_ = 0, unknown_ = 0, first_unknown_line_ = 0;
   std::string first_unknown_;
 };
@@ -135,6 +222,9 @@ MeshData read_obj(Span<const std::byte> bytes, const std::string& name) {
 void write_obj(ByteSink& out, const MeshRef& m) {
   out.write(std::string("# written by psm: ") + std::to_string(m.num_vertices()) +
             " vertices, " + std::to_string(m.num_faces()) + " faces\n");
+  static const ObjTexture kNone;
+  const ObjTexture& t = m.obj_texture ? *m.obj_texture : kNone;
+  for (const std::string& lib : t.mtllib) out.write("mtllib " + lib + "\n");
   for (std::size_t i = 0; i < m.num_vertices(); ++i) {
     char* q = out.reserve(100);
     *q++ = 'v';
@@ -147,12 +237,30 @@ void write_obj(ByteSink& out, const MeshRef& m) {
     *q++ = '\n';
     out.commit(q);
   }
+  for (std::size_t k = 0; k + 1 < t.uv.size(); k += 2) {
+    char* q = out.reserve(70);
+    *q++ = 'v', *q++ = 't', *q++ = ' ';
+    q = put_real(q, t.uv[k]);
+    *q++ = ' ';
+    q = put_real(q, t.uv[k + 1]);
+    *q++ = '\n';
+    out.commit(q);
+  }
+  Index material = kNoMaterial;
   for (std::size_t f = 0; f < m.num_faces(); ++f) {
-    char* q = out.reserve(40);
+    if (!t.face_material.empty() && t.face_material[f] != material &&
+        t.face_material[f] != kNoMaterial) {
+      material = t.face_material[f];
+      out.write("usemtl " + t.materials[material] + "\n");
+    }
+    const Index* uv = t.corner_uv.empty() ? nullptr : &t.corner_uv[3 * f];
+    const bool with_uv = uv && uv[0] != kNoUv && uv[1] != kNoUv && uv[2] != kNoUv;
+    char* q = out.reserve(70);
     *q++ = 'f';
     for (int k = 0; k < 3; ++k) {
       *q++ = ' ';
       q = put_uint(q, std::uint64_t(m.triangles[3 * f + std::size_t(k)]) + 1);
+      if (with_uv) *q++ = '/', q = put_uint(q, std::uint64_t(uv[k]) + 1);
     }
     *q++ = '\n';
     out.commit(q);

@@ -438,6 +438,49 @@ TEST(Cli, NormalsInTheFileFollowTheSurface) {
   for (int k = 0; k < 3; ++k) EXPECT_EQ(d.vertex_attributes[k].data, attrs[k].data) << k;
 }
 
+// A textured OBJ keeps its texture coordinates, materials and library through `smooth` and
+// `convert` (only the positions move), and drops its normals (vn), which described the input.
+TEST(Cli, ATexturedObjKeepsItsMapping) {
+  const fs::path dir = psm::test::scratch_dir("cli_texture");
+  const auto soup = psm::shapes::cube(6);
+  std::string obj = "mtllib scan.mtl\n";
+  for (std::size_t i = 0; i < soup.x.size(); ++i)
+    obj += "v " + std::to_string(soup.x[i]) + " " + std::to_string(soup.y[i]) + " " +
+           std::to_string(soup.z[i]) + "\nvt " + std::to_string(0.01 * double(i)) + " 0.5\n";
+  obj += "vn 0 0 1\nusemtl skin\n";
+  for (std::size_t f = 0; f < soup.tri.size() / 3; ++f) {
+    if (f == soup.tri.size() / 6) obj += "usemtl bone\n";
+    obj += "f";
+    for (int k = 0; k < 3; ++k) {
+      const std::string v = std::to_string(soup.tri[3 * f + k] + 1);
+      obj += " " + v + "/" + v + "/1";
+    }
+    obj += "\n";
+  }
+  const std::string in = (dir / "in.obj").string(), out = (dir / "out.obj").string(),
+                    conv = (dir / "conv.obj").string();
+  {
+    std::ofstream f(in, std::ios::binary);
+    f << obj;
+  }
+  ASSERT_EQ(psm_run("noise " + in + " -o " + (dir / "n.obj").string() + " --sigma 0.3").status, 0);
+  ASSERT_EQ(psm_run("smooth " + (dir / "n.obj").string() + " -o " + out + " -q").status, 0);
+  ASSERT_EQ(psm_run("convert " + in + " -o " + conv).status, 0);
+  const psm::io::MeshData a = psm::io::read_mesh(in), b = psm::io::read_mesh(out),
+                          c = psm::io::read_mesh(conv);
+  for (const psm::io::MeshData* m : {&b, &c}) {
+    EXPECT_EQ(m->triangles, a.triangles);
+    EXPECT_EQ(m->obj_texture.uv, a.obj_texture.uv);
+    EXPECT_EQ(m->obj_texture.corner_uv, a.obj_texture.corner_uv);
+    EXPECT_EQ(m->obj_texture.materials, a.obj_texture.materials);
+    EXPECT_EQ(m->obj_texture.face_material, a.obj_texture.face_material);
+    EXPECT_EQ(m->obj_texture.mtllib, (std::vector<std::string>{"scan.mtl"}));
+  }
+  EXPECT_FALSE(a.obj_texture.corner_uv.empty());
+  EXPECT_NE(b.x, a.x);  // the smooth moved the vertices
+  EXPECT_EQ(slurp(out).find("vn "), std::string::npos);
+}
+
 TEST(Cli, DemoRuns) {
   const CliRun r = psm_run("demo --json");
   ASSERT_EQ(r.status, 0) << r.err;

@@ -420,6 +420,43 @@ TEST(IoObj, ACommentEndsAFaceLine) {
               HasSubstr("has 2 vertices; expected at least 3"));
 }
 
+// A textured OBJ: vt (a w dropped, v optional), each corner's vt fanned with its polygon,
+// relative vt indices, materials in order of first use, faces before any usemtl without one,
+// mtllib lines; a dropped degenerate face takes its corners and material with it. Normals (vn)
+// are not kept.
+TEST(IoObj, TextureCoordinatesAndMaterialsAreKept) {
+  const std::string obj =
+      "mtllib a.mtl b.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 2 0 0\n"
+      "vt 0 0\nvt 0.5 0 0.25\nvt 0.5 1\nvt 0.25\nvn 0 0 1\n"
+      "f 1 2 5\n"                          // no vt, no material
+      "usemtl skin\nf 1/1/1 2/2/1 3/3/1 4/4/1\n"  // a quad: two triangles
+      "usemtl bone\nf 2/-3 5/-1 3/-2\n"   // relative vt
+      "f 1/1 1/2 2/3\n"                    // repeats vertex 1: dropped
+      "usemtl skin\nf 3//1 4//1 5//1\n";  // v//vn: no vt
+  const auto m = read(obj, Format::obj);
+  ASSERT_TRUE(valid_mesh(m));
+  const io::ObjTexture& t = m.obj_texture;
+  EXPECT_EQ(t.uv, (std::vector<float>{0, 0, 0.5f, 0, 0.5f, 1, 0.25f, 0}));
+  EXPECT_EQ(m.triangles, (std::vector<Index>{0, 1, 4, 0, 1, 2, 0, 2, 3, 1, 4, 2, 2, 3, 4}));
+  const Index n = io::kNoUv;
+  EXPECT_EQ(t.corner_uv, (std::vector<Index>{n, n, n, 0, 1, 2, 0, 2, 3, 1, 3, 2, n, n, n}));
+  EXPECT_EQ(t.materials, (std::vector<std::string>{"skin", "bone"}));
+  EXPECT_EQ(t.face_material, (std::vector<Index>{io::kNoMaterial, 0, 0, 1, 0}));
+  EXPECT_EQ(t.mtllib, (std::vector<std::string>{"a.mtl b.mtl"}));
+  // Without vt or usemtl nothing is kept; a vt index out of range is an error.
+  const auto plain = read("v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1 2 3\n", Format::obj);
+  EXPECT_TRUE(plain.obj_texture.corner_uv.empty());
+  EXPECT_TRUE(plain.obj_texture.face_material.empty());
+  // A corner's vt that does not exist: the mesh is read, that corner without one, a warning.
+  const auto odd = read("v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1/1 2/2 3/1\nf 1/0 3/1 2/-3\n",
+                        Format::obj);
+  EXPECT_EQ(odd.obj_texture.corner_uv, (std::vector<Index>{0, n, 0, n, 0, n}));
+  ASSERT_EQ(odd.warnings.size(), 2u);  // (and the two faces repeat one vertex set)
+  EXPECT_THAT(odd.warnings[0], HasSubstr("3 corner(s) refer to texture coordinates that do not "
+                                         "exist (first at line 5: vt index 2)"));
+  EXPECT_THAT(error("v 0 0 0\nvt\n", Format::obj), HasSubstr("line 2: texture coordinate 1"));
+}
+
 TEST(IoObj, PolygonsAndUnknownStatements) {
   std::string obj;
   for (int i = 0; i < 7; ++i) obj += "v " + std::to_string(i) + " 0 " + std::to_string(i % 2) + "\n";

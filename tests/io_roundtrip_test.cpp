@@ -245,6 +245,60 @@ TEST(IoRoundTrip, FormatFromPath) {
   EXPECT_THROW(io::format_from_path("dir.ply/mesh"), IoError);
 }
 
+// An OBJ's texture survives a write and a read exactly (the shortest text of each float), and
+// the other formats ignore it; a texture that does not fit the mesh is refused before writing.
+TEST(IoRoundTrip, ObjTextureRoundTrips) {
+  const shapes::Soup soup = shapes::cube(2);
+  const std::size_t nf = soup.tri.size() / 3;
+  io::ObjTexture t;
+  for (std::size_t k = 0; k < 10; ++k)
+    t.uv.push_back(float(k) / 7.0f), t.uv.push_back(0.1f * float(k));
+  for (std::size_t c = 0; c < 3 * nf; ++c)
+    t.corner_uv.push_back(c % 5 == 4 ? io::kNoUv : Index(c % 10));
+  t.materials = {"a", "b c"};
+  t.mtllib = {"scan.mtl"};
+  for (std::size_t f = 0; f < nf; ++f)
+    t.face_material.push_back(f < 3 ? io::kNoMaterial : Index(f % 2));
+  const auto bytes =
+      io::write_mesh_to_memory(Format::obj, soup.x, soup.y, soup.z, soup.tri, {}, &t);
+  const io::MeshData m = io::read_mesh_from_memory(bytes, Format::obj, "t.obj");
+  EXPECT_EQ(m.triangles, soup.tri);
+  EXPECT_EQ(m.obj_texture.uv, t.uv);
+  EXPECT_EQ(m.obj_texture.mtllib, t.mtllib);
+  // Each face's material by name (the reader numbers them in order of first use).
+  ASSERT_EQ(m.obj_texture.face_material.size(), nf);
+  for (std::size_t f = 0; f < nf; ++f) {
+    const Index a = t.face_material[f], b = m.obj_texture.face_material[f];
+    ASSERT_EQ(a == io::kNoMaterial, b == io::kNoMaterial) << f;
+    if (a != io::kNoMaterial) {
+      EXPECT_EQ(m.obj_texture.materials.at(b), t.materials[a]) << f;
+    }
+  }
+  // A face with a corner without vt is written without any (OBJ has no partial corner forms).
+  for (std::size_t f = 0; f < nf; ++f) {
+    const bool full = t.corner_uv[3 * f] != io::kNoUv && t.corner_uv[3 * f + 1] != io::kNoUv &&
+                      t.corner_uv[3 * f + 2] != io::kNoUv;
+    for (int k = 0; k < 3; ++k)
+      EXPECT_EQ(m.obj_texture.corner_uv[3 * f + k], full ? t.corner_uv[3 * f + k] : io::kNoUv)
+          << f;
+  }
+  const auto ply =
+      io::write_mesh_to_memory(Format::ply_ascii, soup.x, soup.y, soup.z, soup.tri, {}, &t);
+  EXPECT_TRUE(io::read_mesh_from_memory(ply, Format::ply_ascii, "t.ply").obj_texture.empty());
+  io::ObjTexture bad = t;
+  bad.corner_uv.pop_back();
+  EXPECT_THROW(io::write_mesh_to_memory(Format::obj, soup.x, soup.y, soup.z, soup.tri, {}, &bad),
+               IoError);
+  bad = t;
+  bad.face_material[4] = 2;
+  EXPECT_THROW(io::write_mesh_to_memory(Format::obj, soup.x, soup.y, soup.z, soup.tri, {}, &bad),
+               IoError);
+  bad = t;
+  bad.materials[1] = "two\nlines";
+  EXPECT_THROW(io::write_mesh_to_memory(Format::obj, soup.x, soup.y, soup.z, soup.tri, {}, &bad),
+               IoError);
+}
+
 // ---- attributes that follow the positions --------------------------------------------------
 
 template <class T>

@@ -103,6 +103,7 @@ struct MeshRef {
   Span<const Real> x, y, z;
   Span<const Index> triangles;
   const std::vector<VertexAttribute>& attributes;
+  const ObjTexture* obj_texture = nullptr;  // OBJ output only; null or empty: none
   std::size_t num_vertices() const { return x.size(); }
   std::size_t num_faces() const { return triangles.size() / 3; }
 };
