@@ -122,7 +122,9 @@ Index find_slot(const MeshView& m, Index i, Index j) {
   return (it != e && *it == j) ? Index(it - m.vv.data()) : kNone;
 }
 
-void vertex_normals(const MeshView& m, Span<float> nx, Span<float> ny, Span<float> nz) {
+namespace {
+template <class T>
+void vertex_normals_into(const MeshView& m, Span<T> nx, Span<T> ny, Span<T> nz) {
   const std::size_t n = m.num_vertices();
   if (nx.size() != n || ny.size() != n || nz.size() != n)
     throw InvalidInput("vertex_normals: the outputs have " + std::to_string(nx.size()) + ", " +
@@ -133,9 +135,17 @@ void vertex_normals(const MeshView& m, Span<float> nx, Span<float> ny, Span<floa
                       for (Index i = r.begin(); i < r.end(); ++i) {
                         double v[3];
                         detail::unit_vertex_normal(m, i, v);  // zero when it has no length
-                        nx[i] = float(v[0]), ny[i] = float(v[1]), nz[i] = float(v[2]);
+                        nx[i] = T(v[0]), ny[i] = T(v[1]), nz[i] = T(v[2]);
                       }
                     });
+}
+}  // namespace
+
+void vertex_normals(const MeshView& m, Span<float> nx, Span<float> ny, Span<float> nz) {
+  vertex_normals_into(m, nx, ny, nz);
+}
+void vertex_normals(const MeshView& m, Span<double> nx, Span<double> ny, Span<double> nz) {
+  vertex_normals_into(m, nx, ny, nz);
 }
 
 Mesh build_mesh(Span<const Real> x, Span<const Real> y, Span<const Real> z,

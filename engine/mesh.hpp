@@ -126,6 +126,8 @@ std::vector<Index> degenerate_faces(const MeshView& mesh);
 /// area). Parallel, O(V + F); the same bits for any thread count.
 /// \throws InvalidInput if a span's size differs from mesh.num_vertices().
 void vertex_normals(const MeshView& mesh, Span<float> nx, Span<float> ny, Span<float> nz);
+/// The same in double (the float version rounds these).
+void vertex_normals(const MeshView& mesh, Span<double> nx, Span<double> ny, Span<double> nz);
 
 /// The vv slot of neighbour j in the ring of i, or Index(-1). O(log deg).
 Index find_slot(const MeshView& mesh, Index i, Index j);

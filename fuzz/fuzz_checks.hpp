@@ -56,6 +56,42 @@ inline void check_mesh_data(const io::MeshData& d, const char* what) {
     PSM_FUZZ_CHECK(a.data.size() == nv * io::scalar_size(a.type),
                    "%s: attribute '%s' has %zu bytes for %zu vertices", what, a.name.c_str(),
                    a.data.size(), nv);
+  const io::ObjTexture& t = d.obj_texture;
+  const std::size_t nf = d.triangles.size() / 3;
+  PSM_FUZZ_CHECK(t.uv.size() % 2 == 0 && (t.corner_uv.empty() || t.corner_uv.size() == 3 * nf) &&
+                     (t.face_material.empty() || t.face_material.size() == nf),
+                 "%s: OBJ texture sizes %zu %zu %zu for %zu faces", what, t.uv.size(),
+                 t.corner_uv.size(), t.face_material.size(), nf);
+  for (const Index c : t.corner_uv)
+    PSM_FUZZ_CHECK(c == io::kNoUv || c < t.uv.size() / 2, "%s: corner uv %u out of range", what,
+                   unsigned(c));
+  for (const Index f : t.face_material)
+    PSM_FUZZ_CHECK(f == io::kNoMaterial || f < t.materials.size(),
+                   "%s: face material %u out of range", what, unsigned(f));
+}
+
+/// An OBJ texture as a round trip keeps it: each face's three texture coordinates (none unless
+/// all three corners have one) and its material's name.
+inline void check_same_texture(const io::MeshData& d, const io::MeshData& r, const char* what) {
+  const io::ObjTexture &a = d.obj_texture, &b = r.obj_texture;
+  PSM_FUZZ_CHECK(a.uv == b.uv && a.mtllib == b.mtllib, "%s: vt or mtllib change", what);
+  for (std::size_t f = 0; f < d.triangles.size() / 3; ++f) {
+    const auto uv = [](const io::ObjTexture& t, std::size_t c) {
+      return t.corner_uv.empty() ? io::kNoUv : t.corner_uv[c];
+    };
+    const bool full = uv(a, 3 * f) != io::kNoUv && uv(a, 3 * f + 1) != io::kNoUv &&
+                      uv(a, 3 * f + 2) != io::kNoUv;
+    for (std::size_t k = 0; k < 3; ++k)
+      PSM_FUZZ_CHECK(uv(b, 3 * f + k) == (full ? uv(a, 3 * f + k) : io::kNoUv),
+                     "%s: face %zu's texture coordinates change", what, f);
+    const auto name = [](const io::ObjTexture& t, std::size_t g) -> const std::string* {
+      if (t.face_material.empty() || t.face_material[g] == io::kNoMaterial) return nullptr;
+      return &t.materials[t.face_material[g]];
+    };
+    const std::string *ma = name(a, f), *mb = name(b, f);
+    PSM_FUZZ_CHECK((!ma && !mb) || (ma && mb && *ma == *mb), "%s: face %zu's material changes",
+                   what, f);
+  }
 }
 
 inline bool same_floats(const std::vector<Real>& a, const std::vector<Real>& b) {
@@ -82,6 +118,7 @@ inline void check_round_trip(const io::MeshData& d, io::Format out, const char* 
   PSM_FUZZ_CHECK(same_floats(d.x, r.x) && same_floats(d.y, r.y) && same_floats(d.z, r.z),
                  "%s: positions change in a round trip", what);
   PSM_FUZZ_CHECK(d.triangles == r.triangles, "%s: faces change in a round trip", what);
+  if (out == io::Format::obj) check_same_texture(d, r, what);
   if (out == io::Format::ply_binary || out == io::Format::ply_ascii) {
     PSM_FUZZ_CHECK(d.vertex_attributes.size() == r.vertex_attributes.size(),
                    "%s: attribute count changes in a round trip", what);

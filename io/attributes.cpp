@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <string>
@@ -31,11 +32,11 @@ double value(const VertexAttribute& a, std::size_t i) {
   return a.type == ScalarType::f32 ? double(get<float>(a, i)) : get<double>(a, i);
 }
 
-void store(VertexAttribute& a, std::size_t i, float v) {
+void store(VertexAttribute& a, std::size_t i, double v) {
   if (a.type == ScalarType::f32)
-    put<float>(a, i, v);
+    put<float>(a, i, float(v));
   else
-    put<double>(a, i, double(v));
+    put<double>(a, i, v);
 }
 
 }  // namespace
@@ -62,8 +63,8 @@ NormalAttributes refresh_normal_attributes(std::vector<VertexAttribute>& attribu
                     " values; the mesh has " + std::to_string(n) + " vertices");
   MeshView moved = before;
   moved.x = x, moved.y = y, moved.z = z;
-  std::vector<float> nx(n), ny(n), nz(n);
-  vertex_normals(moved, nx, ny, nz);
+  std::vector<double> nx(n), ny(n), nz(n);
+  vertex_normals(moved, Span<double>(nx), Span<double>(ny), Span<double>(nz));
   // Which vertices' stars moved (bits compared: a position written back unchanged is unchanged).
   const auto same = [](Real p, Real q) { return std::memcmp(&p, &q, sizeof(Real)) == 0; };
   std::vector<std::uint8_t> self(n), star(n);
@@ -84,8 +85,8 @@ NormalAttributes refresh_normal_attributes(std::vector<VertexAttribute>& attribu
                         star[i] = m && !(nx[i] == 0 && ny[i] == 0 && nz[i] == 0);
                       }
                     });
-  // The orientation of the file's normals: the sum of old . new over those vertices, in fixed
-  // chunks added in order (the same sum for any thread count).
+  // The orientation of the file's normals: the sum of old . new over those vertices (finite
+  // terms only), in fixed chunks added in order (the same sum for any thread count).
   constexpr std::size_t kChunk = 8192;
   const std::size_t chunks = (n + kChunk - 1) / kChunk;
   std::vector<double> part(chunks, 0.0);
@@ -93,16 +94,18 @@ NormalAttributes refresh_normal_attributes(std::vector<VertexAttribute>& attribu
                     [&](const tbb::blocked_range<std::size_t>& r) {
                       for (std::size_t c = r.begin(); c < r.end(); ++c) {
                         double s = 0;
-                        for (std::size_t i = c * kChunk; i < std::min(n, (c + 1) * kChunk); ++i)
-                          if (star[i])
-                            s += value(*a[0], i) * nx[i] + value(*a[1], i) * ny[i] +
-                                 value(*a[2], i) * nz[i];
+                        for (std::size_t i = c * kChunk; i < std::min(n, (c + 1) * kChunk); ++i) {
+                          if (!star[i]) continue;
+                          const double d = value(*a[0], i) * nx[i] + value(*a[1], i) * ny[i] +
+                                           value(*a[2], i) * nz[i];
+                          if (std::isfinite(d)) s += d;  // a NaN or infinite old normal: no vote
+                        }
                         part[c] = s;
                       }
                     });
   double dot = 0;
   for (const double s : part) dot += s;
-  const float sign = dot < 0 ? -1.0f : 1.0f;
+  const double sign = dot < 0 ? -1.0 : 1.0;
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 8192),
                     [&](const tbb::blocked_range<std::size_t>& r) {
                       for (std::size_t i = r.begin(); i < r.end(); ++i) {

@@ -8,10 +8,10 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
-#include <cstring>
 #include <cctype>
 #include <charconv>
 #include <cmath>
+#include <cstring>
 #include <set>
 
 namespace psm::io {
@@ -357,7 +357,7 @@ void validate(const std::string& name, const detail::MeshRef& m) {
                       " is out of range (" + std::to_string(t->materials.size()) + " materials)");
     for (const auto& text : {std::cref(t->mtllib), std::cref(t->materials)})
       for (const std::string& w : text.get())
-        if (w.empty() || w.find_first_of("\r\n") != std::string::npos)
+        if (w.empty() || w.find('\n') != std::string::npos)
           throw IoError(name + ": an OBJ material or library name " + detail::quote(w) +
                         " is empty or holds a line break");
   }
@@ -380,7 +380,9 @@ void write_mesh(const std::string& path, Span<const Real> x, Span<const Real> y,
                 const std::vector<VertexAttribute>& attributes, const WriteOptions& opt) {
   Format format = opt.format ? *opt.format : format_from_path(path);
   if (!opt.format && format == Format::ply_binary && opt.ply_ascii) format = Format::ply_ascii;
-  const detail::MeshRef m{x, y, z, triangles, attributes, opt.obj_texture};
+  // The texture goes only into OBJ (and is checked only then: other formats ignore it).
+  const ObjTexture* texture = format == Format::obj ? opt.obj_texture : nullptr;
+  const detail::MeshRef m{x, y, z, triangles, attributes, texture};
   validate(path, m);
   detail::AtomicFileSink sink(path);
   encode(sink, format, m);
@@ -391,7 +393,8 @@ std::vector<std::byte> write_mesh_to_memory(Format format, Span<const Real> x, S
                                             Span<const Real> z, Span<const Index> triangles,
                                             const std::vector<VertexAttribute>& attributes,
                                             const ObjTexture* obj_texture) {
-  const detail::MeshRef m{x, y, z, triangles, attributes, obj_texture};
+  const detail::MeshRef m{x, y, z, triangles, attributes,
+                          format == Format::obj ? obj_texture : nullptr};
   validate("<memory>", m);
   detail::MemorySink sink;
   encode(sink, format, m);

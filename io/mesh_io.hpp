@@ -29,8 +29,8 @@ struct VertexAttribute {
   std::vector<std::byte> data;
 };
 
-inline constexpr Index kNoUv = Index(-1);        ///< ObjTexture::corner_uv: a corner without
-inline constexpr Index kNoMaterial = Index(-1);  ///< ObjTexture::face_material: no usemtl yet
+inline constexpr Index kNoUv = Index(-1);        ///< ObjTexture::corner_uv: a corner without vt
+inline constexpr Index kNoMaterial = Index(-1);  ///< ObjTexture::face_material: no material
 
 /// What a textured OBJ needs to keep its texture mapping through psm, whose smoothers move the
 /// positions only: its texture coordinates, each triangle corner's coordinate, its material
@@ -125,9 +125,13 @@ enum class NormalAttributes : std::uint8_t {
 /// other attribute. The file's orientation is kept: when the old normals point against the new
 /// ones on the whole (a negative sum of the dot products; normals that disagree with the
 /// winding), all new ones are flipped. A vertex without a normal in the new positions (isolated,
-/// a fan of zero area) keeps its old one. `before`: the mesh at the positions the attributes
-/// were read with. Deterministic for any thread count.
-/// \throws IoError if an attribute or x, y, z does not hold before.num_vertices() values.
+/// a fan of zero area) keeps its old one, and a non-finite old normal takes no part in choosing
+/// the orientation. The orientation is one for the whole file: a file whose parts' normals
+/// disagree with their windings differently keeps the majority's. `before`: the mesh at the
+/// positions the attributes were read with. Normals are computed in double and stored in the
+/// attributes' type. Deterministic for any thread count.
+/// \throws IoError, when the normals are float or double, if they or x, y, z do not hold
+///         before.num_vertices() values.
 NormalAttributes refresh_normal_attributes(std::vector<VertexAttribute>& attributes,
                                            const MeshView& before, Span<const Real> x,
                                            Span<const Real> y, Span<const Real> z);

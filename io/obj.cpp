@@ -7,8 +7,9 @@
 #include "io/detail/common.hpp"
 #include "io/detail/text_scanner.hpp"
 
-#include <algorithm>
 #include <cmath>
+#include <string>
+#include <unordered_map>
 
 namespace psm::io::detail {
 namespace {
@@ -48,6 +49,10 @@ public:
       throw IoError(name_ + ": " + std::to_string(m_.x.size()) +
                     " vertices but no faces (a point cloud, not a mesh)");
     m_.obj_texture = std::move(t_);
+    if (bad_vt_)
+      m_.warnings.push_back("read " + std::to_string(bad_vt_) +
+                            " texture coordinate line(s) without a finite u (and v) as 0 0 "
+                            "(first at line " + std::to_string(bad_vt_line_) + ")");
     if (bad_uv_)
       m_.warnings.push_back(std::to_string(bad_uv_) +
                             " corner(s) refer to texture coordinates that do not exist (first at "
@@ -78,15 +83,22 @@ private:
     // The rest of the line (w, or r g b of the vertex-colour extension) is not geometry.
   }
 
+  // A vt that cannot be read (no value, not a number, not finite) still takes its number, as
+  // (0, 0), so the later ones keep theirs; counted in a warning: texture coordinates do not
+  // shape the mesh, and a file that geometry alone reads is not refused.
   void texture_coordinate() {
     float uv[2] = {0, 0};
-    if (!s_.read_real(uv[0]))
-      s_.fail("texture coordinate " + std::to_string(t_.uv.size() / 2 + 1) +
-              ": expected u [v [w]]");
-    s_.read_real(uv[1]);  // v is optional (0), and w is not kept
-    if (!std::isfinite(uv[0]) || !std::isfinite(uv[1]))
-      s_.fail("texture coordinate " + std::to_string(t_.uv.size() / 2 + 1) +
-              " is not finite");
+    bool ok = false;
+    try {
+      ok = s_.read_real(uv[0]);
+      if (ok) s_.read_real(uv[1]);  // v is optional (0), and w is not kept
+    } catch (const IoError&) {
+      ok = false;
+    }
+    if (!ok || !std::isfinite(uv[0]) || !std::isfinite(uv[1])) {
+      if (bad_vt_++ == 0) bad_vt_line_ = s_.line();
+      uv[0] = uv[1] = 0;
+    }
     if (t_.uv.size() / 2 >= kMaxCount)
       s_.fail("more than " + std::to_string(kMaxCount) + " texture coordinates");
     t_.uv.push_back(uv[0]);
@@ -178,9 +190,9 @@ private:
         material_ = kNoMaterial;
         return;
       }
-      const auto it = std::find(t_.materials.begin(), t_.materials.end(), name);
-      material_ = Index(it - t_.materials.begin());
-      if (it == t_.materials.end()) t_.materials.push_back(name);
+      const auto [it, added] = material_ids_.try_emplace(name, Index(t_.materials.size()));
+      if (added) t_.materials.push_back(name);
+      material_ = it->second;
       return;
     }
     if (w == "mtllib") {
@@ -205,7 +217,8 @@ private:
   ObjTexture t_;
   Index material_ = kNoMaterial;  // of the faces that follow (usemtl)
   bool uv_on_ = false, material_on_ = false;  // corner_uv, face_material kept from here on
-  std::size_t bad_uv_ = 0, bad_uv_line_ = 0;
+  std::unordered_map<std::string, Index> material_ids_;
+  std::size_t bad_uv_ = 0, bad_uv_line_ = 0, bad_vt_ = 0, bad_vt_line_ = 0;
   std::int64_t bad_uv_index_ = 0;
   std::vector<Index> poly_, poly_uv_;
   std::size_t faces_ = 0, unknown_ = 0, first_unknown_line_ = 0;
@@ -248,10 +261,10 @@ void write_obj(ByteSink& out, const MeshRef& m) {
   }
   Index material = kNoMaterial;
   for (std::size_t f = 0; f < m.num_faces(); ++f) {
-    if (!t.face_material.empty() && t.face_material[f] != material &&
-        t.face_material[f] != kNoMaterial) {
-      material = t.face_material[f];
-      out.write("usemtl " + t.materials[material] + "\n");
+    if (!t.face_material.empty() && t.face_material[f] != material) {
+      material = t.face_material[f];  // a bare usemtl: no material (as the reader reads it)
+      out.write(material == kNoMaterial ? std::string("usemtl\n")
+                                        : "usemtl " + t.materials[material] + "\n");
     }
     const Index* uv = t.corner_uv.empty() ? nullptr : &t.corner_uv[3 * f];
     const bool with_uv = uv && uv[0] != kNoUv && uv[1] != kNoUv && uv[2] != kNoUv;

@@ -1,5 +1,5 @@
 // Object File Format (Geomview OFF) reader and writer: the OFF, COFF, NOFF, CNOFF and STOFF
-// headers (counts on the keyword line or the next one, or joined to the keyword as in
+// headers (counts on the keyword line or the next one, or joined to a plain OFF keyword as in
 // "OFF490 518 0"), '#' comments, one vertex or face per
 // line. What follows x y z on a vertex line (colour, normal, texture coordinates) and the
 // colour after a face's indices are ignored. 4D, n-dimensional and binary OFF are rejected.

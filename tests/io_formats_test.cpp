@@ -443,7 +443,7 @@ TEST(IoObj, TextureCoordinatesAndMaterialsAreKept) {
   EXPECT_EQ(t.materials, (std::vector<std::string>{"skin", "bone"}));
   EXPECT_EQ(t.face_material, (std::vector<Index>{io::kNoMaterial, 0, 0, 1, 0}));
   EXPECT_EQ(t.mtllib, (std::vector<std::string>{"a.mtl b.mtl"}));
-  // Without vt or usemtl nothing is kept; a vt index out of range is an error.
+  // With vt lines but no corner using one, and no usemtl: no corners or materials kept.
   const auto plain = read("v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1 2 3\n", Format::obj);
   EXPECT_TRUE(plain.obj_texture.corner_uv.empty());
   EXPECT_TRUE(plain.obj_texture.face_material.empty());
@@ -454,7 +454,15 @@ TEST(IoObj, TextureCoordinatesAndMaterialsAreKept) {
   ASSERT_EQ(odd.warnings.size(), 2u);  // (and the two faces repeat one vertex set)
   EXPECT_THAT(odd.warnings[0], HasSubstr("3 corner(s) refer to texture coordinates that do not "
                                          "exist (first at line 5: vt index 2)"));
-  EXPECT_THAT(error("v 0 0 0\nvt\n", Format::obj), HasSubstr("line 2: texture coordinate 1"));
+  // vt lines that cannot be read keep their numbers as 0 0, with a warning.
+  const auto junk = read("v 0 0 0\nv 1 0 0\nv 0 1 0\nvt\nvt abc\nvt 1e50 0\nvt 0.5 0.5\n"
+                         "f 1/4 2/1 3/3\n",
+                         Format::obj);
+  EXPECT_EQ(junk.obj_texture.uv, (std::vector<float>{0, 0, 0, 0, 0, 0, 0.5f, 0.5f}));
+  EXPECT_EQ(junk.obj_texture.corner_uv, (std::vector<Index>{3, 0, 2}));
+  ASSERT_EQ(junk.warnings.size(), 1u);
+  EXPECT_THAT(junk.warnings[0], HasSubstr("read 3 texture coordinate line(s) without a finite u "
+                                          "(and v) as 0 0 (first at line 4)"));
 }
 
 TEST(IoObj, PolygonsAndUnknownStatements) {

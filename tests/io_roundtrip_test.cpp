@@ -4,6 +4,8 @@
 #include "io_test_helpers.hpp"
 #include "test_support.hpp"
 
+#include <tbb/global_control.h>
+
 #include <filesystem>
 #include <limits>
 
@@ -257,8 +259,8 @@ TEST(IoRoundTrip, ObjTextureRoundTrips) {
     t.corner_uv.push_back(c % 5 == 4 ? io::kNoUv : Index(c % 10));
   t.materials = {"a", "b c"};
   t.mtllib = {"scan.mtl"};
-  for (std::size_t f = 0; f < nf; ++f)
-    t.face_material.push_back(f < 3 ? io::kNoMaterial : Index(f % 2));
+  for (std::size_t f = 0; f < nf; ++f)  // none before the first, and again in between
+    t.face_material.push_back(f < 3 || f % 7 == 0 ? io::kNoMaterial : Index(f % 2));
   const auto bytes =
       io::write_mesh_to_memory(Format::obj, soup.x, soup.y, soup.z, soup.tri, {}, &t);
   const io::MeshData m = io::read_mesh_from_memory(bytes, Format::obj, "t.obj");
@@ -297,9 +299,34 @@ TEST(IoRoundTrip, ObjTextureRoundTrips) {
   bad.materials[1] = "two\nlines";
   EXPECT_THROW(io::write_mesh_to_memory(Format::obj, soup.x, soup.y, soup.z, soup.tri, {}, &bad),
                IoError);
+  // Only OBJ output reads (and checks) the texture: the other formats write the mesh.
+  for (const Format f : {Format::ply_binary, Format::off, Format::stl})
+    EXPECT_NO_THROW(io::write_mesh_to_memory(f, soup.x, soup.y, soup.z, soup.tri, {}, &bad));
 }
 
 // ---- attributes that follow the positions --------------------------------------------------
+
+// The refreshed normals are the same bits for any thread count (a mesh of several chunks).
+TEST(IoAttributes, RefreshedNormalsDoNotDependOnTheThreadCount) {
+  const shapes::Soup soup = shapes::icosphere(6);  // 40,962 vertices: 5 chunks of 8,192
+  const Mesh m = shapes::mesh(soup);
+  const std::size_t n = m.num_vertices();
+  std::vector<Real> x(m.x.begin(), m.x.end()), y(m.y.begin(), m.y.end()),
+      z(m.z.begin(), m.z.end());
+  for (std::size_t i = 0; i < n; i += 3) x[i] *= 1.01f;
+  const auto run = [&](int threads) {
+    tbb::global_control gc(tbb::global_control::max_allowed_parallelism, std::size_t(threads));
+    std::vector<io::VertexAttribute> a;
+    for (const char* name : {"nx", "ny", "nz"})
+      a.push_back(io::VertexAttribute{name, io::ScalarType::f32,
+                                      std::vector<std::byte>(4 * n, std::byte{0})});
+    EXPECT_EQ(io::refresh_normal_attributes(a, view(m), x, y, z),
+              io::NormalAttributes::recomputed);
+    return a;
+  };
+  const auto one = run(1), two = run(2);
+  for (int d = 0; d < 3; ++d) EXPECT_EQ(one[d].data, two[d].data) << d;
+}
 
 template <class T>
 io::VertexAttribute attribute_of(const std::string& name, io::ScalarType type,
@@ -338,6 +365,8 @@ TEST(IoAttributes, NormalsFollowTheMovedPositions) {
   moved.x = x, moved.y = y, moved.z = z;
   std::vector<float> ex(n), ey(n), ez(n);
   vertex_normals(moved, ex, ey, ez);
+  std::vector<double> dx(n), dy(n), dz(n);
+  vertex_normals(moved, Span<double>(dx), Span<double>(dy), Span<double>(dz));
   const std::vector<std::uint8_t> red(n, 7);
   for (const bool flipped : {false, true}) {
     const float sg = flipped ? -1.0f : 1.0f;
@@ -359,14 +388,15 @@ TEST(IoAttributes, NormalsFollowTheMovedPositions) {
   }
   // Double attributes stay double.
   {
-    std::vector<double> dx(rx.begin(), rx.end()), dy(ry.begin(), ry.end()),
-        dz(rz.begin(), rz.end());
-    std::vector<io::VertexAttribute> a{attribute_of("nx", io::ScalarType::f64, dx),
-                                       attribute_of("ny", io::ScalarType::f64, dy),
-                                       attribute_of("nz", io::ScalarType::f64, dz)};
+    std::vector<double> ox(rx.begin(), rx.end()), oy(ry.begin(), ry.end()),
+        oz(rz.begin(), rz.end());
+    std::vector<io::VertexAttribute> a{attribute_of("nx", io::ScalarType::f64, ox),
+                                       attribute_of("ny", io::ScalarType::f64, oy),
+                                       attribute_of("nz", io::ScalarType::f64, oz)};
     ASSERT_EQ(io::refresh_normal_attributes(a, before, x, y, z), io::NormalAttributes::recomputed);
     EXPECT_EQ(a[0].type, io::ScalarType::f64);
-    EXPECT_EQ(values_of<double>(a[2])[5], double(ez[5]));
+    EXPECT_EQ(values_of<double>(a[0]), dx);  // computed in double, not rounded to float
+    EXPECT_EQ(values_of<double>(a[2]), dz);
   }
   // Only vertex 0 moves: its star's normals change, every other vertex keeps the file's.
   {
@@ -390,6 +420,18 @@ TEST(IoAttributes, NormalsFollowTheMovedPositions) {
       changed += gx[i] != rx[i];
     }
     EXPECT_GT(changed, 3u);  // the moved vertex's neighbours tilt
+  }
+  // One NaN among inward normals does not decide the orientation: still all inward.
+  {
+    std::vector<float> ix(n), iy(n), iz(n);
+    for (std::size_t i = 0; i < n; ++i) ix[i] = -rx[i], iy[i] = -ry[i], iz[i] = -rz[i];
+    ix[7] = std::numeric_limits<float>::quiet_NaN();
+    std::vector<io::VertexAttribute> a{attribute_of("nx", io::ScalarType::f32, ix),
+                                       attribute_of("ny", io::ScalarType::f32, iy),
+                                       attribute_of("nz", io::ScalarType::f32, iz)};
+    ASSERT_EQ(io::refresh_normal_attributes(a, before, x, y, z), io::NormalAttributes::recomputed);
+    const auto gz = values_of<float>(a[2]);
+    for (std::size_t i = 0; i < n; ++i) EXPECT_EQ(gz[i], -ez[i]) << i;
   }
   // Quantised normals are kept; without nz nothing is done; a wrong size is an error.
   {

@@ -318,7 +318,7 @@ TEST(Mesh, BuildIsIndependentOfThreadCount) {
 // Vertex normals: radial on a sphere (outward, as its faces wind), the same bits for any thread
 // count, zero at an isolated vertex and on a fan of zero area, and sizes checked.
 TEST(Mesh, VertexNormalsAreTheUnitAreaWeightedNormals) {
-  auto soup = shapes::icosphere(3, 2.0);
+  auto soup = shapes::icosphere(5, 2.0);  // 10,242 vertices: several tasks of 4,096
   soup.add(5, 5, 5);  // isolated
   const Index iso = soup.num_vertices() - 1;
   const Mesh m = shapes::mesh(soup);
@@ -331,19 +331,22 @@ TEST(Mesh, VertexNormalsAreTheUnitAreaWeightedNormals) {
   };
   const auto a = normals(1), b = normals(2);
   EXPECT_TRUE(a == b);
+  std::vector<double> dx(n), dy(n), dz(n);  // the double version, which the float one rounds
+  psm::vertex_normals(psm::view(m), psm::Span<double>(dx), psm::Span<double>(dy),
+                      psm::Span<double>(dz));
   double worst = 0;
   for (Index i = 0; i < iso; ++i) {
+    EXPECT_TRUE(a[0][i] == float(dx[i]) && a[1][i] == float(dy[i]) && a[2][i] == float(dz[i]));
     const double r = std::sqrt(double(m.x[i]) * m.x[i] + double(m.y[i]) * m.y[i] +
                                double(m.z[i]) * m.z[i]);
-    const double len = std::sqrt(double(a[0][i]) * a[0][i] + double(a[1][i]) * a[1][i] +
-                                 double(a[2][i]) * a[2][i]);
-    EXPECT_NEAR(len, 1.0, 1e-6) << i;
-    const double c = (a[0][i] * m.x[i] + a[1][i] * m.y[i] + a[2][i] * m.z[i]) / r;
+    const double len = std::sqrt(dx[i] * dx[i] + dy[i] * dy[i] + dz[i] * dz[i]);
+    EXPECT_NEAR(len, 1.0, 1e-12) << i;
+    const double c = (dx[i] * m.x[i] + dy[i] * m.y[i] + dz[i] * m.z[i]) / r;
     worst = std::max(worst, std::acos(std::min(1.0, c)));
   }
   std::printf("[ sphere ] largest angle of a vertex normal to the radius: %.3g degrees\n",
               worst * 180 / std::numbers::pi);
-  EXPECT_LT(worst * 180 / std::numbers::pi, 2.0);  // measured 0.68
+  EXPECT_LT(worst * 180 / std::numbers::pi, 1.0);
   EXPECT_EQ(a[0][iso], 0.0f);
   EXPECT_EQ(a[1][iso], 0.0f);
   EXPECT_EQ(a[2][iso], 0.0f);

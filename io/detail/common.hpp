@@ -94,8 +94,9 @@ inline void add_fan(std::vector<Index>& tri, const Index* v, std::size_t n) {
 }
 
 /// What every reader does last: drops faces that repeat an index (build_mesh rejects them; STL
-/// welding makes them from slivers) and notes faces that repeat another face's vertex set, both
-/// as warnings. Also rejects (naming the file) a result too big for 32-bit corner indices.
+/// welding makes them from slivers; an OBJ's corner texture coordinates and face materials go
+/// with them) and notes faces that repeat another face's vertex set, both as warnings. Also
+/// rejects (naming the file) a result too big for 32-bit corner indices.
 void finish_mesh(MeshData& m, const std::string& name);
 
 /// A mesh to write, validated (sizes, index range, finite positions, attribute sizes and names).
