@@ -3,6 +3,7 @@ find_path(FAST_FLOAT_INCLUDE_DIR fast_float/fast_float.h REQUIRED)
 add_library(psm_io
   mesh_io.cpp
   attributes.cpp
+  polygons.cpp
   file_io.cpp
   memory.cpp
   ply.cpp

@@ -1,7 +1,8 @@
 // Wavefront OBJ reader and writer. Reads `v` (extra values such as w or an RGB colour ignored)
 // and `f` in every corner form (v, v/vt, v//vn, v/vt/vn) with absolute or negative (relative)
-// indices, fan-triangulating polygons; keeps what the texture mapping needs through a smooth
-// (`vt`, each corner's vt, `mtllib`, `usemtl`: MeshData::obj_texture) and writes it back.
+// indices, triangulating polygons (fans, ear clipping where a fan folds: untangle_polygons);
+// keeps what the texture mapping needs through a smooth (`vt`, each corner's vt, `mtllib`,
+// `usemtl`: MeshData::obj_texture) and writes it back.
 // Normals (vn), groups, objects and smoothing groups are not part of a smoothing mesh and are
 // ignored; unknown statements are counted in one warning.
 #include "io/detail/common.hpp"
@@ -62,6 +63,7 @@ public:
       m_.warnings.push_back("ignored " + std::to_string(unknown_) +
                             " line(s) with unknown statements (first at line " +
                             std::to_string(first_unknown_line_) + ": " + first_unknown_ + ")");
+    untangle_polygons(m_, polygons_);
     finish_mesh(m_, name_);
     return std::move(m_);
   }
@@ -171,7 +173,7 @@ private:
       s_.fail("face " + face_no() + " has " + std::to_string(poly_.size()) +
               " vertices; expected at least 3");
     const std::size_t before = m_.triangles.size();
-    add_fan(m_.triangles, poly_.data(), poly_.size());
+    add_fan(m_.triangles, poly_.data(), poly_.size(), &polygons_);
     // Per-corner texture coordinates, from the first corner that has one on (kNoUv before);
     // the same fan.
     if (has_uv && !uv_on_) t_.corner_uv.assign(before, kNoUv), uv_on_ = true;
@@ -221,6 +223,7 @@ private:
   std::size_t bad_uv_ = 0, bad_uv_line_ = 0, bad_vt_ = 0, bad_vt_line_ = 0;
   std::int64_t bad_uv_index_ = 0;
   std::vector<Index> poly_, poly_uv_;
+  std::vector<PolygonSpan> polygons_;  // for untangle_polygons
   std::size_t faces_ = 0, unknown_ = 0, first_unknown_line_ = 0;
   std::string first_unknown_;
 };

@@ -1,8 +1,9 @@
 // Object File Format (Geomview OFF) reader and writer: the OFF, COFF, NOFF, CNOFF and STOFF
 // headers (counts on the keyword line or the next one, or joined to a plain OFF keyword as in
-// "OFF490 518 0"), '#' comments, one vertex or face per
-// line. What follows x y z on a vertex line (colour, normal, texture coordinates) and the
-// colour after a face's indices are ignored. 4D, n-dimensional and binary OFF are rejected.
+// "OFF490 518 0"), '#' comments, one vertex or face per line, polygons triangulated (fans, ear
+// clipping where a fan folds: untangle_polygons). What follows x y z on a vertex line (colour,
+// normal, texture coordinates) and the colour after a face's indices are ignored. 4D,
+// n-dimensional and binary OFF are rejected.
 #include "io/detail/common.hpp"
 #include "io/detail/text_scanner.hpp"
 
@@ -96,6 +97,7 @@ MeshData read_off(Span<const std::byte> bytes, const std::string& name) {
   }
   reserve_fresh(m.triangles, 3 * nf);
   std::vector<Index> poly;
+  std::vector<PolygonSpan> polygons;  // for untangle_polygons
   for (std::size_t f = 0; f < nf; ++f) {
     if (!s.skip_empty_lines('#'))
       s.fail("the file ends after " + std::to_string(f) + " of " + std::to_string(nf) + " faces");
@@ -115,12 +117,13 @@ MeshData read_off(Span<const std::byte> bytes, const std::string& name) {
                "; expected 0 to " + std::to_string(nv) + " - 1");
       poly.push_back(Index(v));
     }
-    add_fan(m.triangles, poly.data(), poly.size());
+    add_fan(m.triangles, poly.data(), poly.size(), &polygons);
     s.next_line();  // a face colour may follow
   }
   if (nv > 0 && nf == 0)
     throw IoError(name + ": " + std::to_string(nv) +
                   " vertices but no faces (a point cloud, not a mesh)");
+  untangle_polygons(m, polygons);
   finish_mesh(m, name);
   return m;
 }

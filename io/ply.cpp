@@ -1,7 +1,8 @@
 // PLY (Turk 1994) reader and writer: ASCII, binary little- and big-endian, every scalar type
 // and list count type. The vertex element gives x, y, z plus any other scalar property as a
 // VertexAttribute (kept byte-exact for writing back); the face element's vertex_indices list is
-// fan-triangulated; every other property and element is skipped by walking its records.
+// triangulated (fans, ear clipping where a fan folds: untangle_polygons); every other property
+// and element is skipped by walking its records.
 //
 // Speed: binary records of fixed size are read column by column with a loop per (type, byte
 // order), and the common layouts (x y z float; uchar count + int indices) have their own loops.
@@ -134,6 +135,7 @@ public:
     if (nv_ > 0 && face && face->count == 0)
       throw IoError(name_ + ": " + std::to_string(nv_) +
                     " vertices but no faces (a point cloud, not a mesh)");
+    untangle_polygons(m_, polygons_);
     finish_mesh(m_, name_);
     return std::move(m_);
   }
@@ -485,7 +487,7 @@ private:
       poly_[c] = Index(v);
     }
     p_ += n * size;
-    add_fan(m_.triangles, poly_.data(), poly_.size());
+    add_fan(m_.triangles, poly_.data(), poly_.size(), &polygons_);
   }
 
   void binary_faces(const Element& e) {
@@ -727,7 +729,7 @@ private:
           if (v < 0 || std::uint64_t(v) >= nv_) bad_index(where().c_str(), f, v);
           poly_.push_back(Index(v));
         }
-        add_fan(m_.triangles, poly_.data(), poly_.size());
+        add_fan(m_.triangles, poly_.data(), poly_.size(), &polygons_);
       }
       end_record(e, f);
     }
@@ -754,6 +756,7 @@ private:
   int index_prop_ = -1;
   std::size_t nv_ = 0;
   std::vector<Index> poly_;
+  std::vector<PolygonSpan> polygons_;  // for untangle_polygons
   MeshData m_;
 
 };

@@ -471,9 +471,54 @@ TEST(IoObj, PolygonsAndUnknownStatements) {
   obj += "f 1 2 3 4\nf 2 5 6 7 3\ncurv 0 1 2\n";
   const auto m = read(obj, Format::obj);
   EXPECT_EQ(m.triangles, kQuadAndPentagon);
-  ASSERT_EQ(m.warnings.size(), 1u);
+  ASSERT_EQ(m.warnings.size(), 2u);
   EXPECT_THAT(m.warnings[0], HasSubstr("ignored 1 line(s) with unknown statements"));
   EXPECT_THAT(m.warnings[0], HasSubstr("line 10: 'curv'"));
+  // The zigzag positions make both polygons cross themselves, and one's fan folds: kept.
+  EXPECT_THAT(m.warnings[1], HasSubstr("1 polygon(s) fold over when fanned"));
+}
+
+// A concave polygon (an L of six corners) is ear-clipped in its plane, in every reader that
+// reads polygons: four triangles, each with the polygon's winding, covering its area exactly
+// (the fan from its first corner folded over: area 4 against 3). An OBJ's corner texture
+// coordinates follow their corners; convex polygons keep their fans.
+TEST(IoRead, ConcavePolygonsAreEarClipped) {
+  const std::string v = "2 0 0\n2 1 0\n1 1 0\n1 2 0\n0 2 0\n0 0 0\n";
+  std::string obj, vt;
+  for (std::size_t at = 0; at < v.size();) {
+    const std::size_t e = v.find('\n', at);
+    obj += "v " + v.substr(at, e - at) + "\n";
+    at = e + 1;
+  }
+  for (int i = 0; i < 6; ++i) vt += "vt 0." + std::to_string(i) + " 0\n";
+  const std::string ply = kPlyHead +
+                          "element vertex 6\nproperty float x\nproperty float y\n"
+                          "property float z\nelement face 1\nproperty list uchar int "
+                          "vertex_indices\nend_header\n" + v + "6 0 1 2 3 4 5\n";
+  const io::MeshData meshes[] = {read(obj + vt + "f 1/1 2/2 3/3 4/4 5/5 6/6\n", Format::obj),
+                                 read("OFF\n6 1 0\n" + v + "6 0 1 2 3 4 5\n", Format::off),
+                                 read(ply, Format::ply_ascii)};
+  for (const io::MeshData& m : meshes) {
+    ASSERT_EQ(m.triangles.size(), 12u);
+    EXPECT_TRUE(m.warnings.empty());
+    double area = 0;
+    for (std::size_t f = 0; f < 4; ++f) {
+      const Index a = m.triangles[3 * f], b = m.triangles[3 * f + 1], c = m.triangles[3 * f + 2];
+      const double z =
+          (m.x[b] - m.x[a]) * (m.y[c] - m.y[a]) - (m.y[b] - m.y[a]) * (m.x[c] - m.x[a]);
+      EXPECT_GT(z, 0) << f;  // the polygon's winding (counter-clockwise seen from +z)
+      area += 0.5 * z;
+    }
+    EXPECT_DOUBLE_EQ(area, 3.0);
+  }
+  const io::ObjTexture& t = meshes[0].obj_texture;
+  ASSERT_EQ(t.corner_uv.size(), 12u);
+  for (std::size_t c = 0; c < 12; ++c) EXPECT_EQ(t.corner_uv[c], meshes[0].triangles[c]) << c;
+  // A convex hexagon keeps the fan.
+  const auto convex = read("OFF\n6 1 0\n2 0 0\n3 1 0\n2 2 0\n0 2 0\n-1 1 0\n0 0 0\n"
+                           "6 0 1 2 3 4 5\n",
+                           Format::off);
+  EXPECT_EQ(convex.triangles, (std::vector<Index>{0, 1, 2, 0, 2, 3, 0, 3, 4, 0, 4, 5}));
 }
 
 TEST(IoObj, DegenerateFacesDroppedWithAWarning) {

@@ -88,10 +88,29 @@ inline void prefetch_ahead(const void* p) {
   __builtin_prefetch(reinterpret_cast<const void*>(reinterpret_cast<std::uintptr_t>(p) + 4096));
 }
 
-/// Appends the fan (v0, vi, vi+1) of an n-gon, n >= 3.
-inline void add_fan(std::vector<Index>& tri, const Index* v, std::size_t n) {
+/// A polygon of n >= 4 corners that a reader fanned, from triangle `first` on (n - 2 of them).
+struct PolygonSpan {
+  std::size_t first;
+  std::size_t n;
+};
+
+/// Appends the fan (v0, vi, vi+1) of an n-gon, n >= 3; logs it in `polygons` (when given) if
+/// n >= 4, for untangle_polygons().
+inline void add_fan(std::vector<Index>& tri, const Index* v, std::size_t n,
+                    std::vector<PolygonSpan>* polygons = nullptr) {
+  if (polygons && n >= 4) polygons->push_back({tri.size() / 3, n});
   for (std::size_t i = 1; i + 1 < n; ++i) tri.insert(tri.end(), {v[0], v[i], v[i + 1]});
 }
+
+/// Re-triangulates the logged polygons whose fan folds over (a fan triangle faces against the
+/// polygon's Newell normal: a concave polygon such as an L), by ear clipping in the polygon's
+/// plane: the same number of triangles, in place, the polygon's winding kept, an OBJ's corner
+/// texture coordinates with them. Fans that do not fold (every convex polygon) stay as they are.
+/// A polygon that is not simple in that plane (two edges meet), one of more than 256 corners, or
+/// one past a total budget of work (a file of many large concave polygons) keeps its fan; a
+/// warning counts them.
+/// Needs the positions: call it when the whole file is read, before finish_mesh().
+void untangle_polygons(MeshData& m, const std::vector<PolygonSpan>& polygons);
 
 /// What every reader does last: drops faces that repeat an index (build_mesh rejects them; STL
 /// welding makes them from slivers; an OBJ's corner texture coordinates and face materials go
