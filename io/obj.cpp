@@ -173,7 +173,7 @@ private:
       s_.fail("face " + face_no() + " has " + std::to_string(poly_.size()) +
               " vertices; expected at least 3");
     const std::size_t before = m_.triangles.size();
-    add_fan(m_.triangles, poly_.data(), poly_.size(), &polygons_);
+    add_fan(m_.triangles, poly_.data(), poly_.size(), &polygons_, &m_);
     // Per-corner texture coordinates, from the first corner that has one on (kNoUv before);
     // the same fan.
     if (has_uv && !uv_on_) t_.corner_uv.assign(before, kNoUv), uv_on_ = true;

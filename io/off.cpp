@@ -117,7 +117,7 @@ MeshData read_off(Span<const std::byte> bytes, const std::string& name) {
                "; expected 0 to " + std::to_string(nv) + " - 1");
       poly.push_back(Index(v));
     }
-    add_fan(m.triangles, poly.data(), poly.size(), &polygons);
+    add_fan(m.triangles, poly.data(), poly.size(), &polygons, &m);
     s.next_line();  // a face colour may follow
   }
   if (nv > 0 && nf == 0)

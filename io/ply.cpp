@@ -487,7 +487,8 @@ private:
       poly_[c] = Index(v);
     }
     p_ += n * size;
-    add_fan(m_.triangles, poly_.data(), poly_.size(), &polygons_);
+    add_fan(m_.triangles, poly_.data(), poly_.size(), &polygons_,
+            m_.x.size() == nv_ ? &m_ : nullptr);
   }
 
   void binary_faces(const Element& e) {
@@ -729,7 +730,8 @@ private:
           if (v < 0 || std::uint64_t(v) >= nv_) bad_index(where().c_str(), f, v);
           poly_.push_back(Index(v));
         }
-        add_fan(m_.triangles, poly_.data(), poly_.size(), &polygons_);
+        add_fan(m_.triangles, poly_.data(), poly_.size(), &polygons_,
+            m_.x.size() == nv_ ? &m_ : nullptr);
       }
       end_record(e, f);
     }

@@ -14,11 +14,6 @@ namespace {
 
 constexpr std::size_t kMaxCorners = 256;
 
-struct Plane2 {
-  int a = 0, b = 1;    // the two coordinates kept (the third, along the normal's largest part,
-  double sign = 1;     // dropped); sign makes the polygon's winding counter-clockwise
-};
-
 // Twice the signed area of (p, q, r) in the plane, counter-clockwise positive.
 double cross2(const std::array<double, 2>& p, const std::array<double, 2>& q,
               const std::array<double, 2>& r, double sign) {
@@ -54,11 +49,12 @@ bool simple(const std::vector<std::array<double, 2>>& pts, std::uint64_t& work) 
 }
 
 // Ear clipping of the polygon pts (counter-clockwise for `sign`) into n - 2 triangles of local
-// corner numbers; false if some step finds no ear (a self-intersecting polygon). `work` counts
-// the containment tests, against the caller's budget.
+// corner numbers; false if some step finds no ear (a self-intersecting polygon) or it takes
+// over 8 n^2 containment tests. `work` counts them, against the caller's budget.
 bool ear_clip(const std::vector<std::array<double, 2>>& pts, double sign,
               std::vector<std::array<std::uint32_t, 3>>& out, std::uint64_t& work) {
   const std::size_t n = pts.size();
+  const std::uint64_t cap = work + 8 * std::uint64_t(n) * n;  // this polygon's share
   std::vector<std::uint32_t> ring(n);
   for (std::size_t i = 0; i < n; ++i) ring[i] = std::uint32_t(i);
   out.clear();
@@ -84,7 +80,7 @@ bool ear_clip(const std::vector<std::array<double, 2>>& pts, double sign,
       ring.erase(ring.begin() + std::ptrdiff_t(i));
       clipped = true;
     }
-    if (!clipped) return false;
+    if (!clipped || work > cap) return false;
   }
   out.push_back({ring[0], ring[1], ring[2]});
   return true;
@@ -92,19 +88,62 @@ bool ear_clip(const std::vector<std::array<double, 2>>& pts, double sign,
 
 }  // namespace
 
+bool fan_folds(const MeshData& m, const Index* v, std::size_t n, std::array<double, 3>* normal) {
+  if (n < 4) return false;
+  std::array<double, 3> nn{0, 0, 0};  // Newell's normal: twice the area, along the normal
+  double lo[3] = {m.x[v[0]], m.y[v[0]], m.z[v[0]]}, hi[3] = {lo[0], lo[1], lo[2]};
+  for (std::size_t i = 0; i < n; ++i) {
+    const Index a = v[i], b = v[(i + 1) % n];
+    nn[0] += (double(m.y[a]) - m.y[b]) * (double(m.z[a]) + m.z[b]);
+    nn[1] += (double(m.z[a]) - m.z[b]) * (double(m.x[a]) + m.x[b]);
+    nn[2] += (double(m.x[a]) - m.x[b]) * (double(m.y[a]) + m.y[b]);
+    const double p[3] = {m.x[a], m.y[a], m.z[a]};
+    for (int d = 0; d < 3; ++d) lo[d] = std::min(lo[d], p[d]), hi[d] = std::max(hi[d], p[d]);
+  }
+  const double n2 = nn[0] * nn[0] + nn[1] * nn[1] + nn[2] * nn[2];
+  if (!(n2 > 0)) return false;  // no area: nothing to fold
+  // Nearly planar only: a bent polygon (a creased quad of a scan) is a surface, not a folded
+  // outline; its fan stays.
+  const double len = std::sqrt(n2);
+  double d2 = 0;
+  for (int d = 0; d < 3; ++d) d2 += (hi[d] - lo[d]) * (hi[d] - lo[d]);
+  const double diag = std::sqrt(d2);
+  const auto off_plane = [&](Index a) {
+    return std::abs(((double(m.x[a]) - m.x[v[0]]) * nn[0] + (double(m.y[a]) - m.y[v[0]]) * nn[1] +
+                     (double(m.z[a]) - m.z[v[0]]) * nn[2]) /
+                    len);
+  };
+  for (std::size_t i = 1; i < n; ++i)
+    if (off_plane(v[i]) > 1e-3 * diag) return false;
+  // A fan triangle facing against the normal by more than rounding (1e-6 of the polygon's
+  // area): a corner that lies on an edge in the file's decimals may round a hair either way.
+  bool folds = false;
+  for (std::size_t i = 1; i + 1 < n && !folds; ++i) {
+    const Index a = v[0], b = v[i], c = v[i + 1];
+    const double u[3] = {double(m.x[b]) - m.x[a], double(m.y[b]) - m.y[a],
+                         double(m.z[b]) - m.z[a]};
+    const double w[3] = {double(m.x[c]) - m.x[a], double(m.y[c]) - m.y[a],
+                         double(m.z[c]) - m.z[a]};
+    const double cx = u[1] * w[2] - u[2] * w[1], cy = u[2] * w[0] - u[0] * w[2],
+                 cz = u[0] * w[1] - u[1] * w[0];
+    folds = cx * nn[0] + cy * nn[1] + cz * nn[2] < -1e-6 * n2;
+  }
+  if (normal) *normal = nn;
+  return folds;
+}
+
 void untangle_polygons(MeshData& m, const std::vector<PolygonSpan>& polygons) {
   if (polygons.empty()) return;
   std::vector<Index>& tri = m.triangles;
   std::vector<Index>* uv = m.obj_texture.corner_uv.size() == tri.size()
                                ? &m.obj_texture.corner_uv
                                : nullptr;
-  // Budget: about 64 containment tests a triangle of the file, so no file can make this
-  // quadratic in its size; past it the remaining polygons keep their fans.
-  const std::uint64_t budget = 64 * std::uint64_t(tri.size() / 3) + 1000000;
+  // Budget: 1024 containment tests a triangle of the file, so no file can make this quadratic
+  // in its size (ear_clip also stops a polygon at 8 n^2); past it the polygons keep their fans.
+  const std::uint64_t budget = 1024 * std::uint64_t(tri.size() / 3) + 1000000;
   std::uint64_t work = 0;
-  std::size_t untangled = 0, kept = 0;
+  std::size_t kept = 0;
   std::vector<Index> corner, corner_uv;
-  std::vector<std::array<double, 3>> p3;
   std::vector<std::array<double, 2>> p2;
   std::vector<std::array<std::uint32_t, 3>> ears;
   for (const PolygonSpan& s : polygons) {
@@ -120,52 +159,32 @@ void untangle_polygons(MeshData& m, const std::vector<PolygonSpan>& polygons) {
       for (std::size_t i = 1; i + 1 < n; ++i) corner_uv[i] = (*uv)[3 * (t0 + i - 1) + 1];
       corner_uv[n - 1] = (*uv)[3 * (t0 + n - 3) + 2];
     }
-    p3.resize(n);
-    std::array<double, 3> nn{0, 0, 0};  // Newell's normal
-    for (std::size_t i = 0; i < n; ++i) p3[i] = {m.x[corner[i]], m.y[corner[i]], m.z[corner[i]]};
-    for (std::size_t i = 0; i < n; ++i) {
-      const auto &a = p3[i], &b = p3[(i + 1) % n];
-      nn[0] += (a[1] - b[1]) * (a[2] + b[2]);
-      nn[1] += (a[2] - b[2]) * (a[0] + b[0]);
-      nn[2] += (a[0] - b[0]) * (a[1] + b[1]);
-    }
-    // Does the fan fold: a triangle (v0, vi, vi+1) facing against the normal?
-    bool folds = false;
-    for (std::size_t i = 1; i + 1 < n && !folds; ++i) {
-      const auto &a = p3[0], &b = p3[i], &c = p3[i + 1];
-      const double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
-      const double w[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
-      const double cx = u[1] * w[2] - u[2] * w[1], cy = u[2] * w[0] - u[0] * w[2],
-                   cz = u[0] * w[1] - u[1] * w[0];
-      folds = cx * nn[0] + cy * nn[1] + cz * nn[2] < 0;
-    }
-    if (!folds) continue;
+    std::array<double, 3> nn{0, 0, 0};
+    if (!fan_folds(m, corner.data(), n, &nn)) continue;
+    // In the plane of the two coordinates across the normal's largest part, counter-clockwise.
     const int k = std::abs(nn[0]) >= std::abs(nn[1]) && std::abs(nn[0]) >= std::abs(nn[2]) ? 0
                   : std::abs(nn[1]) >= std::abs(nn[2])                                  ? 1
                                                                                          : 2;
-    Plane2 pl;
-    pl.a = (k + 1) % 3, pl.b = (k + 2) % 3, pl.sign = nn[std::size_t(k)] > 0 ? 1.0 : -1.0;
+    const double sign = nn[std::size_t(k)] > 0 ? 1.0 : -1.0;
+    const float* c[3] = {m.x.data(), m.y.data(), m.z.data()};
     p2.resize(n);
     for (std::size_t i = 0; i < n; ++i)
-      p2[i] = {p3[i][std::size_t(pl.a)], p3[i][std::size_t(pl.b)]};
-    if (n > kMaxCorners || work > budget || !simple(p2, work) ||
-        !ear_clip(p2, pl.sign, ears, work)) {
+      p2[i] = {c[(k + 1) % 3][corner[i]], c[(k + 2) % 3][corner[i]]};
+    if (n > kMaxCorners || work > budget || !simple(p2, work) || !ear_clip(p2, sign, ears, work)) {
       ++kept;
       continue;
     }
     for (std::size_t j = 0; j < ears.size(); ++j)
-      for (int c = 0; c < 3; ++c) {
-        tri[3 * (t0 + j) + std::size_t(c)] = corner[ears[j][std::size_t(c)]];
-        if (uv) (*uv)[3 * (t0 + j) + std::size_t(c)] = corner_uv[ears[j][std::size_t(c)]];
+      for (int q = 0; q < 3; ++q) {
+        tri[3 * (t0 + j) + std::size_t(q)] = corner[ears[j][std::size_t(q)]];
+        if (uv) (*uv)[3 * (t0 + j) + std::size_t(q)] = corner_uv[ears[j][std::size_t(q)]];
       }
-    ++untangled;
   }
   if (kept)
     m.warnings.push_back(std::to_string(kept) + " polygon(s) fold over when fanned and could "
                          "not be ear-clipped (edges that meet, over " +
                          std::to_string(kMaxCorners) + " corners, or past the work budget); "
                          "kept as fans");
-  (void)untangled;
 }
 
 }  // namespace psm::io::detail

@@ -137,6 +137,7 @@ MeshData read_ascii(const char* begin, const char* end, const std::string& name)
   // ASCII STL takes at least ~80 bytes per facet.
   Welder weld(m, std::size_t(end - begin) / 160 + 16);
   std::vector<Index> poly;
+  std::vector<PolygonSpan> polygons;  // for untangle_polygons
   std::size_t facets = 0;
   expect("solid");
   s.next_line();  // the solid's name
@@ -178,9 +179,10 @@ MeshData read_ascii(const char* begin, const char* end, const std::string& name)
       s.fail("facet " + std::to_string(facets) + " has " + std::to_string(poly.size()) +
              " vertices; expected at least 3");
     expect("endfacet");
-    add_fan(m.triangles, poly.data(), poly.size());
+    add_fan(m.triangles, poly.data(), poly.size(), &polygons, &m);
     ++facets;
   }
+  untangle_polygons(m, polygons);
   return m;
 }
 

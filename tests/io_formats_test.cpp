@@ -479,46 +479,89 @@ TEST(IoObj, PolygonsAndUnknownStatements) {
 }
 
 // A concave polygon (an L of six corners) is ear-clipped in its plane, in every reader that
-// reads polygons: four triangles, each with the polygon's winding, covering its area exactly
-// (the fan from its first corner folded over: area 4 against 3). An OBJ's corner texture
-// coordinates follow their corners; convex polygons keep their fans.
+// reads polygons (OBJ, OFF, ASCII and binary PLY, ASCII STL): four triangles, each with the
+// polygon's winding, covering its area exactly (the fan from its first corner folded over:
+// area 4 against 3). The L comes after a triangle (its triangles do not start at 0) and, in a
+// second file, lies in the plane x = 5 and winds the other way. An OBJ's corner texture
+// coordinates follow their corners, also after a face without any.
 TEST(IoRead, ConcavePolygonsAreEarClipped) {
-  const std::string v = "2 0 0\n2 1 0\n1 1 0\n1 2 0\n0 2 0\n0 0 0\n";
-  std::string obj, vt;
-  for (std::size_t at = 0; at < v.size();) {
-    const std::size_t e = v.find('\n', at);
-    obj += "v " + v.substr(at, e - at) + "\n";
-    at = e + 1;
-  }
-  for (int i = 0; i < 6; ++i) vt += "vt 0." + std::to_string(i) + " 0\n";
-  const std::string ply = kPlyHead +
-                          "element vertex 6\nproperty float x\nproperty float y\n"
-                          "property float z\nelement face 1\nproperty list uchar int "
-                          "vertex_indices\nend_header\n" + v + "6 0 1 2 3 4 5\n";
-  const io::MeshData meshes[] = {read(obj + vt + "f 1/1 2/2 3/3 4/4 5/5 6/6\n", Format::obj),
-                                 read("OFF\n6 1 0\n" + v + "6 0 1 2 3 4 5\n", Format::off),
-                                 read(ply, Format::ply_ascii)};
-  for (const io::MeshData& m : meshes) {
-    ASSERT_EQ(m.triangles.size(), 12u);
-    EXPECT_TRUE(m.warnings.empty());
-    double area = 0;
-    for (std::size_t f = 0; f < 4; ++f) {
-      const Index a = m.triangles[3 * f], b = m.triangles[3 * f + 1], c = m.triangles[3 * f + 2];
-      const double z =
-          (m.x[b] - m.x[a]) * (m.y[c] - m.y[a]) - (m.y[b] - m.y[a]) * (m.x[c] - m.x[a]);
-      EXPECT_GT(z, 0) << f;  // the polygon's winding (counter-clockwise seen from +z)
-      area += 0.5 * z;
+  const double l[6][2] = {{2, 0}, {2, 1}, {1, 1}, {1, 2}, {0, 2}, {0, 0}};  // counter-clockwise
+  for (const bool side : {false, true}) {
+    SCOPED_TRACE(side ? "plane x = 5, clockwise" : "plane z = 0");
+    // Vertices 0-5 the L, 6 one more corner for a triangle.
+    std::vector<std::array<float, 3>> p;
+    for (const auto& q : l)
+      p.push_back(side ? std::array<float, 3>{5, float(q[1]), float(q[0])}
+                       : std::array<float, 3>{float(q[0]), float(q[1]), 0});
+    p.push_back(side ? std::array<float, 3>{5, -1, 0} : std::array<float, 3>{3, 0, 0});
+    std::string v;
+    for (const auto& q : p)
+      v += std::to_string(q[0]) + " " + std::to_string(q[1]) + " " + std::to_string(q[2]) + "\n";
+    std::string obj, vt;
+    for (const auto& q : p)
+      obj += "v " + std::to_string(q[0]) + " " + std::to_string(q[1]) + " " +
+             std::to_string(q[2]) + "\n";
+    for (int i = 0; i < 7; ++i) vt += "vt 0." + std::to_string(i) + " 0\n";
+    const std::string faces = "3 0 5 6\n6 0 1 2 3 4 5\n";
+    const std::string ply_head = "element vertex 7\nproperty float x\nproperty float y\n"
+                                 "property float z\nelement face 2\nproperty list uchar int "
+                                 "vertex_indices\nend_header\n";
+    ByteWriter b;
+    b.text("ply\nformat binary_little_endian 1.0\n" + ply_head);
+    for (const auto& q : p) b.put(q[0]).put(q[1]).put(q[2]);
+    b.put(std::uint8_t(3)).put(0).put(5).put(6);
+    b.put(std::uint8_t(6)).put(0).put(1).put(2).put(3).put(4).put(5);
+    std::string stl = "solid l\nfacet normal 0 0 0\nouter loop\n";
+    for (int i = 0; i < 6; ++i)
+      stl += "vertex " + std::to_string(p[std::size_t(i)][0]) + " " +
+             std::to_string(p[std::size_t(i)][1]) + " " + std::to_string(p[std::size_t(i)][2]) +
+             "\n";
+    stl += "endloop\nendfacet\nendsolid l\n";
+    const io::MeshData meshes[] = {
+        read(obj + vt + "f 1 6 7\nf 1/1 2/2 3/3 4/4 5/5 6/6\n", Format::obj),
+        read("OFF\n7 2 0\n" + v + faces, Format::off),
+        read(kPlyHead + ply_head + v + faces, Format::ply_ascii),
+        read(b.str(), Format::ply_binary),
+        read(stl, Format::stl)};
+    for (const io::MeshData& m : meshes) {
+      const bool has_triangle = m.triangles.size() == 15;
+      ASSERT_TRUE(has_triangle || m.triangles.size() == 12);  // STL: the L alone
+      EXPECT_TRUE(m.warnings.empty());
+      const std::size_t f0 = has_triangle ? 1 : 0;
+      double area = 0;
+      for (std::size_t f = f0; f < f0 + 4; ++f) {
+        const Index a = m.triangles[3 * f], bb = m.triangles[3 * f + 1],
+                    c = m.triangles[3 * f + 2];
+        // Signed area in the L's own (x, y), or (z, y) for the second file: there the L winds
+        // clockwise seen from +x, the projection's other sign.
+        const auto ax = [&](Index i) { return side ? m.z[i] : m.x[i]; };
+        const double z =
+            (ax(bb) - ax(a)) * (m.y[c] - m.y[a]) - (m.y[bb] - m.y[a]) * (ax(c) - ax(a));
+        EXPECT_GT(z, 0) << f;
+        area += 0.5 * z;
+      }
+      EXPECT_DOUBLE_EQ(area, 3.0);
     }
-    EXPECT_DOUBLE_EQ(area, 3.0);
+    const io::ObjTexture& t = meshes[0].obj_texture;
+    ASSERT_EQ(t.corner_uv.size(), 15u);
+    for (std::size_t c = 0; c < 3; ++c) EXPECT_EQ(t.corner_uv[c], io::kNoUv);
+    for (std::size_t c = 3; c < 15; ++c) EXPECT_EQ(t.corner_uv[c], meshes[0].triangles[c]) << c;
   }
-  const io::ObjTexture& t = meshes[0].obj_texture;
-  ASSERT_EQ(t.corner_uv.size(), 12u);
-  for (std::size_t c = 0; c < 12; ++c) EXPECT_EQ(t.corner_uv[c], meshes[0].triangles[c]) << c;
-  // A convex hexagon keeps the fan.
+  // A convex hexagon keeps the fan; so does a convex pentagon whose corner lies on an edge in
+  // decimal but a hair inside or outside it in float; and a bent quad (a surface, not a folded
+  // outline).
   const auto convex = read("OFF\n6 1 0\n2 0 0\n3 1 0\n2 2 0\n0 2 0\n-1 1 0\n0 0 0\n"
                            "6 0 1 2 3 4 5\n",
                            Format::off);
   EXPECT_EQ(convex.triangles, (std::vector<Index>{0, 1, 2, 0, 2, 3, 0, 3, 4, 0, 4, 5}));
+  for (const char* corner : {"0.369 0.082 0", "0.333 0.074 0"}) {
+    const auto flat = read(std::string("OFF\n5 1 0\n0 0 0\n") + corner +
+                               "\n0.9 0.2 0\n0.9 1 0\n0 1 0\n5 0 1 2 3 4\n",
+                           Format::off);
+    EXPECT_EQ(flat.triangles, (std::vector<Index>{0, 1, 2, 0, 2, 3, 0, 3, 4})) << corner;
+  }
+  const auto bent = read("v 0 0 0\nv 1 1 0\nv 0 2 0\nv 1.2 1.1 1.7\nf 1 2 3 4\n", Format::obj);
+  EXPECT_EQ(bent.triangles, (std::vector<Index>{0, 1, 2, 0, 2, 3}));
 }
 
 TEST(IoObj, DegenerateFacesDroppedWithAWarning) {

@@ -6,6 +6,7 @@
 #include "io/detail/memory.hpp"
 #include "io/mesh_io.hpp"
 
+#include <array>
 #include <bit>
 #include <cstdint>
 #include <cstring>
@@ -94,22 +95,31 @@ struct PolygonSpan {
   std::size_t n;
 };
 
-/// Appends the fan (v0, vi, vi+1) of an n-gon, n >= 3; logs it in `polygons` (when given) if
-/// n >= 4, for untangle_polygons().
+/// Whether the fan (v0, vi, vi+1) of a nearly planar polygon of n >= 4 corners folds over: a
+/// fan triangle faces against the polygon's Newell normal (by more than 1e-6 of its area; a
+/// polygon off its plane by over 1e-3 of its size is a surface and does not count). The
+/// normal goes to `normal` when given. Reads m.x, m.y, m.z at the corners.
+bool fan_folds(const MeshData& m, const Index* v, std::size_t n,
+               std::array<double, 3>* normal = nullptr);
+
+/// Appends the fan (v0, vi, vi+1) of an n-gon, n >= 3. With a `polygons` log, n >= 4 corners
+/// are logged for untangle_polygons(): all of them, or with the positions already read
+/// (`known`, the mesh being read) only those whose fan folds (fan_folds).
 inline void add_fan(std::vector<Index>& tri, const Index* v, std::size_t n,
-                    std::vector<PolygonSpan>* polygons = nullptr) {
-  if (polygons && n >= 4) polygons->push_back({tri.size() / 3, n});
+                    std::vector<PolygonSpan>* polygons = nullptr,
+                    const MeshData* known = nullptr) {
+  if (polygons && n >= 4 && (!known || fan_folds(*known, v, n)))
+    polygons->push_back({tri.size() / 3, n});
   for (std::size_t i = 1; i + 1 < n; ++i) tri.insert(tri.end(), {v[0], v[i], v[i + 1]});
 }
 
-/// Re-triangulates the logged polygons whose fan folds over (a fan triangle faces against the
-/// polygon's Newell normal: a concave polygon such as an L), by ear clipping in the polygon's
-/// plane: the same number of triangles, in place, the polygon's winding kept, an OBJ's corner
-/// texture coordinates with them. Fans that do not fold (every convex polygon) stay as they are.
-/// A polygon that is not simple in that plane (two edges meet), one of more than 256 corners, or
-/// one past a total budget of work (a file of many large concave polygons) keeps its fan; a
-/// warning counts them.
-/// Needs the positions: call it when the whole file is read, before finish_mesh().
+/// Re-triangulates the logged polygons whose fan folds over (fan_folds: a concave polygon such
+/// as an L), by ear clipping in the polygon's plane: the same number of triangles, in place, the
+/// polygon's winding kept, an OBJ's corner texture coordinates with them. Fans that do not fold
+/// (every convex polygon, and every bent one) stay as they are. A polygon that is not simple in
+/// its plane (two edges meet), of more than 256 corners, or past the work budget (1024
+/// containment tests a triangle of the file; 8 n^2 a polygon) keeps its fan; a warning counts
+/// them. Needs the positions: call it when the whole file is read, before finish_mesh().
 void untangle_polygons(MeshData& m, const std::vector<PolygonSpan>& polygons);
 
 /// What every reader does last: drops faces that repeat an index (build_mesh rejects them; STL
