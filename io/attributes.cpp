@@ -65,7 +65,7 @@ NormalAttributes refresh_normal_attributes(std::vector<VertexAttribute>& attribu
   moved.x = x, moved.y = y, moved.z = z;
   std::vector<double> nx(n), ny(n), nz(n);
   vertex_normals(moved, Span<double>(nx), Span<double>(ny), Span<double>(nz));
-  // Which vertices' stars moved (bits compared: a position written back unchanged is unchanged).
+  // Which vertices moved (bits compared: a position written back unchanged is unchanged).
   const auto same = [](Real p, Real q) { return std::memcmp(&p, &q, sizeof(Real)) == 0; };
   std::vector<std::uint8_t> self(n), star(n);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 8192),
@@ -74,19 +74,9 @@ NormalAttributes refresh_normal_attributes(std::vector<VertexAttribute>& attribu
                         self[i] = !(same(x[i], before.x[i]) && same(y[i], before.y[i]) &&
                                     same(z[i], before.z[i]));
                     });
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 8192),
-                    [&](const tbb::blocked_range<std::size_t>& r) {
-                      for (std::size_t i = r.begin(); i < r.end(); ++i) {
-                        bool m = self[i];
-                        for (Index k = before.vv_offsets[i]; !m && k < before.vv_offsets[i + 1];
-                             ++k)
-                          m = self[before.vv[k]];
-                        // Only where there is a new normal to write.
-                        star[i] = m && !(nx[i] == 0 && ny[i] == 0 && nz[i] == 0);
-                      }
-                    });
-  // The orientation of the file's normals: the sum of old . new over those vertices (finite
-  // terms only), in fixed chunks added in order (the same sum for any thread count).
+  // In one pass: whose star moved (and has a new normal to write), and the orientation of the
+  // file's normals, the sum of old . new over those vertices (finite terms only), in fixed
+  // chunks added in order (the same sum for any thread count).
   constexpr std::size_t kChunk = 8192;
   const std::size_t chunks = (n + kChunk - 1) / kChunk;
   std::vector<double> part(chunks, 0.0);
@@ -95,6 +85,11 @@ NormalAttributes refresh_normal_attributes(std::vector<VertexAttribute>& attribu
                       for (std::size_t c = r.begin(); c < r.end(); ++c) {
                         double s = 0;
                         for (std::size_t i = c * kChunk; i < std::min(n, (c + 1) * kChunk); ++i) {
+                          bool m = self[i];
+                          for (Index k = before.vv_offsets[i]; !m && k < before.vv_offsets[i + 1];
+                               ++k)
+                            m = self[before.vv[k]];
+                          star[i] = m && !(nx[i] == 0 && ny[i] == 0 && nz[i] == 0);
                           if (!star[i]) continue;
                           const double d = value(*a[0], i) * nx[i] + value(*a[1], i) * ny[i] +
                                            value(*a[2], i) * nz[i];

@@ -150,15 +150,14 @@ void untangle_polygons(MeshData& m, const std::vector<PolygonSpan>& polygons) {
     const std::size_t n = s.n, t0 = s.first;
     // The polygon back from its fan: v0, then the second corner of each triangle, then the
     // last triangle's third.
-    corner.resize(n), corner_uv.resize(n);
-    corner[0] = tri[3 * t0];
-    for (std::size_t i = 1; i + 1 < n; ++i) corner[i] = tri[3 * (t0 + i - 1) + 1];
-    corner[n - 1] = tri[3 * (t0 + n - 3) + 2];
-    if (uv) {
-      corner_uv[0] = (*uv)[3 * t0];
-      for (std::size_t i = 1; i + 1 < n; ++i) corner_uv[i] = (*uv)[3 * (t0 + i - 1) + 1];
-      corner_uv[n - 1] = (*uv)[3 * (t0 + n - 3) + 2];
-    }
+    const auto unfan = [&](const std::vector<Index>& fan, std::vector<Index>& out) {
+      out.resize(n);
+      out[0] = fan[3 * t0];
+      for (std::size_t i = 1; i + 1 < n; ++i) out[i] = fan[3 * (t0 + i - 1) + 1];
+      out[n - 1] = fan[3 * (t0 + n - 3) + 2];
+    };
+    unfan(tri, corner);
+    if (uv) unfan(*uv, corner_uv);
     std::array<double, 3> nn{0, 0, 0};
     if (!fan_folds(m, corner.data(), n, &nn)) continue;
     // In the plane of the two coordinates across the normal's largest part, counter-clockwise.
