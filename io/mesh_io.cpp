@@ -56,7 +56,7 @@ const char* scalar_name(ScalarType t) {
 }
 
 void check_count(std::uint64_t count, std::uint64_t min_bytes, std::uint64_t remaining,
-                 const std::string& what, const std::string& where, bool faces) {
+                 const std::string& what, const std::string& where) {
   if (count > kMaxCount)
     throw IoError(where + ": the header declares " + std::to_string(count) + " " + what +
                   ", more than the limit of " + std::to_string(kMaxCount));
@@ -64,10 +64,19 @@ void check_count(std::uint64_t count, std::uint64_t min_bytes, std::uint64_t rem
   if (min_bytes > 0 && count > remaining / min_bytes)
     throw IoError(where + ": the header declares " + std::to_string(count) + " " + what +
                   ", which need at least " + std::to_string(min_bytes) +
-                  " bytes each" + (faces ? " (with 3 vertex indices, the fewest a face has)" : "") +
-                  ", but only " + std::to_string(remaining) +
-                  " bytes follow (truncated file, corrupt header" +
-                  (faces ? ", or faces of fewer than 3 vertices)" : ")"));
+                  (min_bytes == 1 ? " byte" : " bytes") + " each, but only " +
+                  std::to_string(remaining) + " bytes follow (truncated file or corrupt header)");
+}
+
+void ShortFaces::finish(MeshData& m, const std::string& name) const {
+  if (count_ == 0) return;
+  if (m.triangles.empty())
+    throw IoError(name + ": all " + std::to_string(count_) +
+                  " face(s) have fewer than 3 vertices (points or lines; the first: " + first_ +
+                  "): no triangle, not a mesh");
+  m.warnings.push_back("skipped " + std::to_string(count_) +
+                       " face(s) of fewer than 3 vertices (points or lines; the first: " + first_ +
+                       ")");
 }
 
 char* put_real(char* p, float v) { return std::to_chars(p, p + 32, v).ptr; }

@@ -44,6 +44,7 @@ public:
       }
       s_.next_line();
     }
+    short_.finish(m_, name_);
     if (m_.x.empty() && m_.triangles.empty())
       throw IoError(name_ + ": no vertices or faces found (expected 'v' and 'f' lines)");
     if (m_.triangles.empty())
@@ -169,9 +170,11 @@ private:
       poly_.push_back(corner(uv));
       if (track) poly_uv_.push_back(uv), has_uv = has_uv || uv != kNoUv;
     }
-    if (poly_.size() < 3)
-      s_.fail("face " + face_no() + " has " + std::to_string(poly_.size()) +
-              " vertices; expected at least 3");
+    if (poly_.size() < 3) {  // a point or a line: no triangle (its indices were checked)
+      short_.skip(faces_ + 1, poly_.size(), [&] { return "line " + std::to_string(s_.line()); });
+      ++faces_;
+      return;
+    }
     const std::size_t before = m_.triangles.size();
     add_fan(m_.triangles, poly_.data(), poly_.size(), &polygons_, &m_);
     // Per-corner texture coordinates, from the first corner that has one on (kNoUv before);
@@ -224,6 +227,7 @@ private:
   std::int64_t bad_uv_index_ = 0;
   std::vector<Index> poly_, poly_uv_;
   std::vector<PolygonSpan> polygons_;  // for untangle_polygons
+  ShortFaces short_;
   std::size_t faces_ = 0, unknown_ = 0, first_unknown_line_ = 0;
   std::string first_unknown_;
 };

@@ -69,9 +69,10 @@ MeshData read_off(Span<const std::byte> bytes, const std::string& name) {
   const std::string where = name + ": line " + std::to_string(s.line());
   s.next_line();
   const std::uint64_t nv = std::uint64_t(counts[0]), nf = std::uint64_t(counts[1]);
-  // Before allocating: a vertex line takes at least "0 0 0\n" (6 bytes), a face "3 0 1 2\n" (8).
+  // Before allocating: a vertex line takes at least "0 0 0\n" (6 bytes), a face "0\n" (2; a
+  // triangle "3 0 1 2\n", 8, which bounds the reservation below).
   check_count(nv, 6, s.remaining() + 1, "vertices", where);
-  check_count(nf, 8, s.remaining() + 1 - 6 * nv, "faces", where, true);
+  check_count(nf, 2, s.remaining() + 1 - 6 * nv, "faces", where);
 
   MeshData m;
   if (!joined.empty())  // as written by some exporters (ModelNet's OFF files, for one)
@@ -95,17 +96,16 @@ MeshData read_off(Span<const std::byte> bytes, const std::string& name) {
     m.z[i] = v[2];
     s.next_line();
   }
-  reserve_fresh(m.triangles, 3 * nf);
+  reserve_fresh(m.triangles, 3 * triangles_to_reserve(nf, 8, s.remaining() + 1));
   std::vector<Index> poly;
+  ShortFaces short_faces;
   std::vector<PolygonSpan> polygons;  // for untangle_polygons
   for (std::size_t f = 0; f < nf; ++f) {
     if (!s.skip_empty_lines('#'))
       s.fail("the file ends after " + std::to_string(f) + " of " + std::to_string(nf) + " faces");
     std::int64_t n = 0;
-    if (!s.read_int(n)) s.fail("face " + std::to_string(f) + ": expected a vertex count");
-    if (n < 3)
-      s.fail("face " + std::to_string(f) + " has " + std::to_string(n) +
-             " vertices; expected at least 3");
+    if (!s.read_int(n) || n < 0)
+      s.fail("face " + std::to_string(f) + ": expected a vertex count (an integer >= 0)");
     poly.clear();
     for (std::int64_t c = 0; c < n; ++c) {
       std::int64_t v = 0;
@@ -117,9 +117,13 @@ MeshData read_off(Span<const std::byte> bytes, const std::string& name) {
                "; expected 0 to " + std::to_string(nv) + " - 1");
       poly.push_back(Index(v));
     }
-    add_fan(m.triangles, poly.data(), poly.size(), &polygons, &m);
+    if (n < 3)  // a point or a line: no triangle
+      short_faces.skip(f, std::uint64_t(n), [&] { return "line " + std::to_string(s.line()); });
+    else
+      add_fan(m.triangles, poly.data(), poly.size(), &polygons, &m);
     s.next_line();  // a face colour may follow
   }
+  short_faces.finish(m, name);
   if (nv > 0 && nf == 0)
     throw IoError(name + ": " + std::to_string(nv) +
                   " vertices but no faces (a point cloud, not a mesh)");

@@ -48,14 +48,14 @@ struct Element {
     for (const auto& p : props) s += scalar_size(p.list ? p.count_type : p.type);
     return s;
   }
-  /// The fewest bytes any valid record takes, for checking counts against the file size. A
-  /// face's index list holds at least 3 indices (fewer is an error anyway); an ASCII value
-  /// takes at least a digit and a separator.
-  std::size_t min_valid_size(bool ascii, int index_list) const {
+  /// The fewest bytes a record takes, for checking counts against the file size, with
+  /// `corners` items in list `index_list` (0: the fewest of any record; 3: of a triangle) and
+  /// every other list empty; an ASCII value takes at least a digit and a separator.
+  std::size_t min_valid_size(bool ascii, int index_list = -1, std::size_t corners = 0) const {
     std::size_t s = 0;
     for (std::size_t k = 0; k < props.size(); ++k) {
       const Property& p = props[k];
-      const std::size_t items = int(k) == index_list ? 3 : 0;
+      const std::size_t items = int(k) == index_list ? corners : 0;
       s += ascii ? 2 * (1 + items)
                  : scalar_size(p.list ? p.count_type : p.type) + items * scalar_size(p.type);
     }
@@ -113,7 +113,7 @@ public:
                     " points but no faces (a point cloud, not a mesh)");
     find_vertex_roles(*vertex);
     if (face) find_index_list(*face);
-    check_counts(face);
+    check_counts();
     setup_vertex(*vertex);
     if (face) setup_face(*face);
     const bool ascii = enc_ == Encoding::ascii;
@@ -132,6 +132,7 @@ public:
     const char* rest = ascii ? (s_.skip_space(), s_.pos()) : p_;
     if (rest != end_)
       m_.warnings.push_back(std::to_string(end_ - rest) + " bytes after the last element ignored");
+    short_.finish(m_, name_);
     if (nv_ > 0 && face && face->count == 0)
       throw IoError(name_ + ": " + std::to_string(nv_) +
                     " vertices but no faces (a point cloud, not a mesh)");
@@ -195,13 +196,13 @@ private:
 
   // Counts against the size of the body, before any allocation (the last ASCII record may
   // lack its newline, hence the spare byte).
-  void check_counts(const Element* face) {
+  void check_counts() {
     const bool ascii = enc_ == Encoding::ascii;
     std::uint64_t budget = std::uint64_t(end_ - p_) + (ascii ? 1 : 0);
     for (const auto& e : elements_) {
-      const std::uint64_t min = e.min_valid_size(ascii, &e == face ? index_prop_ : -1);
+      const std::uint64_t min = e.min_valid_size(ascii);
       check_count(e.count, min, budget, "'" + e.name + "' elements",
-                  name_ + ": line " + std::to_string(e.line), &e == face);
+                  name_ + ": line " + std::to_string(e.line));
       budget -= e.count * min;
     }
   }
@@ -288,8 +289,12 @@ private:
     for (std::size_t k = 0; k < e.props.size(); ++k)
       if (int(k) != index_prop_) ignored += (ignored.empty() ? "" : ", ") + e.props[k].name;
     if (!ignored.empty()) m_.warnings.push_back("face properties ignored: " + ignored);
-    // 3 corners per face is the usual case; polygons grow the array as they come.
-    reserve_fresh(m_.triangles, 3 * e.count);
+    // 3 corners per face is the usual case; polygons grow the array as they come. No more
+    // triangles than the body has room for (the count was checked against empty faces).
+    const bool ascii = enc_ == Encoding::ascii;
+    const std::uint64_t body = std::uint64_t(end_ - p_) + (ascii ? 1 : 0);
+    reserve_fresh(m_.triangles,
+                  3 * triangles_to_reserve(e.count, e.min_valid_size(ascii, index_prop_, 3), body));
   }
 
   // ---- binary ---------------------------------------------------------------------------
@@ -469,16 +474,11 @@ private:
     throw IoError(where + (": face " + std::to_string(f)) + " has vertex index " +
                   std::to_string(v) + "; expected 0 to " + std::to_string(nv_) + " - 1");
   }
-  [[noreturn]] void few_corners(const char* where, std::uint64_t f, std::uint64_t n) const {
-    throw IoError(where + (": face " + std::to_string(f)) + " has " + std::to_string(n) +
-                  " vertices; expected at least 3");
-  }
 
   // A face's index list (the count already read): n indices of type t, fan-triangulated.
   void binary_polygon(const Property& p, const Element& e, std::uint64_t f, std::uint64_t n,
                       const char* rec) {
     const std::size_t size = scalar_size(p.type);
-    if (n < 3) few_corners(at(rec).c_str(), f, n);
     need(p_, std::size_t(n * size), e, f);  // n < 2^32: no overflow
     poly_.resize(std::size_t(n));
     for (std::size_t c = 0; c < n; ++c) {
@@ -487,8 +487,11 @@ private:
       poly_[c] = Index(v);
     }
     p_ += n * size;
-    add_fan(m_.triangles, poly_.data(), poly_.size(), &polygons_,
-            m_.x.size() == nv_ ? &m_ : nullptr);
+    if (n < 3)  // a point or a line: no triangle
+      short_.skip(f, n, [&] { return "byte " + std::to_string(std::size_t(rec - begin_)); });
+    else
+      add_fan(m_.triangles, poly_.data(), poly_.size(), &polygons_,
+              m_.x.size() == nv_ ? &m_ : nullptr);
   }
 
   void binary_faces(const Element& e) {
@@ -720,7 +723,6 @@ private:
         }
         const std::uint64_t n = ascii_count(e, f, k);
         auto where = [&] { return name_ + ": line " + std::to_string(s_.line()); };
-        if (n < 3) few_corners(where().c_str(), f, n);
         poly_.clear();
         for (std::uint64_t c = 0; c < n; ++c) {
           std::int64_t v = 0;
@@ -730,8 +732,11 @@ private:
           if (v < 0 || std::uint64_t(v) >= nv_) bad_index(where().c_str(), f, v);
           poly_.push_back(Index(v));
         }
-        add_fan(m_.triangles, poly_.data(), poly_.size(), &polygons_,
-            m_.x.size() == nv_ ? &m_ : nullptr);
+        if (n < 3)  // a point or a line: no triangle
+          short_.skip(f, n, [&] { return "line " + std::to_string(s_.line()); });
+        else
+          add_fan(m_.triangles, poly_.data(), poly_.size(), &polygons_,
+                  m_.x.size() == nv_ ? &m_ : nullptr);
       }
       end_record(e, f);
     }
@@ -759,6 +764,7 @@ private:
   std::size_t nv_ = 0;
   std::vector<Index> poly_;
   std::vector<PolygonSpan> polygons_;  // for untangle_polygons
+  ShortFaces short_;
   MeshData m_;
 
 };

@@ -139,6 +139,7 @@ MeshData read_ascii(const char* begin, const char* end, const std::string& name)
   std::vector<Index> poly;
   std::vector<PolygonSpan> polygons;  // for untangle_polygons
   std::size_t facets = 0;
+  ShortFaces short_facets;
   expect("solid");
   s.next_line();  // the solid's name
   for (;;) {
@@ -154,6 +155,7 @@ MeshData read_ascii(const char* begin, const char* end, const std::string& name)
       continue;
     }
     if (!iequals(w, "facet")) s.fail("expected 'facet' or 'endsolid', found " + quote(w));
+    const std::size_t facet_line = s.line();
     expect("normal");
     for (int k = 0; k < 3; ++k)
       if (token().empty()) s.fail("facet " + std::to_string(facets) + ": expected a normal");
@@ -175,13 +177,14 @@ MeshData read_ascii(const char* begin, const char* end, const std::string& name)
         s.fail("facet " + std::to_string(facets) + ": vertex has a non-finite coordinate");
       poly.push_back(weld.add(p));
     }
-    if (poly.size() < 3)
-      s.fail("facet " + std::to_string(facets) + " has " + std::to_string(poly.size()) +
-             " vertices; expected at least 3");
     expect("endfacet");
-    add_fan(m.triangles, poly.data(), poly.size(), &polygons, &m);
+    if (poly.size() < 3)  // a point or a line: no triangle
+      short_facets.skip(facets, poly.size(), [&] { return "line " + std::to_string(facet_line); });
+    else
+      add_fan(m.triangles, poly.data(), poly.size(), &polygons, &m);
     ++facets;
   }
+  short_facets.finish(m, name);
   untangle_polygons(m, polygons);
   return m;
 }

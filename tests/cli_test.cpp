@@ -232,7 +232,7 @@ TEST(Cli, InvalidFilesGiveClearErrors) {
   for (const auto& e : fs::directory_iterator(psm::test::data_dir() / "invalid")) {
     const std::string name = e.path().filename().string();
     const CliRun r = psm_run("info " + e.path().string() + " --json");
-    if (name == "venus_duplicate_face.obj") {
+    if (name == "venus_duplicate_face.obj" || name == "malformed2.obj") {
       EXPECT_EQ(r.status, 0) << r.err;
       EXPECT_NE(r.err.find("psm: warning: "), std::string::npos) << r.err;
       continue;

@@ -57,12 +57,10 @@ TEST(IoData, EveryInvalidFileGivesAClearError) {
       {"empty.off", {"empty file (0 bytes)"}},
       {"empty.ply", {"empty file (0 bytes)"}},
       {"OutOfMemory.off", {"line 2", "declares 353535235358 vertices", "more than the limit"}},
-      {"cube_binary_truncated.ply", {"12 'face' elements", "need at least 13 bytes", "truncated"}},
-      // 4 faces declared, 28 bytes left: too few for 4 triangles, so the count check fires
-      // before the 0-vertex face on line 6 is reached.
-      {"invalid.off", {"line 2", "declares 4 faces", "only 28 bytes follow"}},
+      {"cube_binary_truncated.ply", {"12 'face' elements", "only 9 bytes follow", "truncated"}},
+      // After the 0-vertex face (skipped), "2<CR>20": a line of 2 vertices, the first 20.
+      {"invalid.off", {"line 7", "face 1 has vertex index 20; expected 0 to 3 - 1"}},
       {"malformed.obj", {"line 23", "vertex index 12 is out of range (8 vertices"}},
-      {"malformed2.obj", {"line 23", "face 1 has 0 vertices; expected at least 3"}},
       {"points_only.ply", {"no 'face' element", "4 points", "point cloud"}},
   };
   std::size_t seen = 0;
@@ -71,7 +69,8 @@ TEST(IoData, EveryInvalidFileGivesAClearError) {
     if (file == "README.md") continue;
     SCOPED_TRACE(file);
     ++seen;
-    if (file == "venus_duplicate_face.obj") continue;  // loads; see the next test
+    // These load; see the next tests.
+    if (file == "venus_duplicate_face.obj" || file == "malformed2.obj") continue;
     const auto it = expected.find(file);
     ASSERT_NE(it, expected.end()) << "no expectation for invalid/" << file;
     const std::string path = entry.path().string();
@@ -79,7 +78,20 @@ TEST(IoData, EveryInvalidFileGivesAClearError) {
     EXPECT_THAT(msg, ::testing::StartsWith(path + ": "));
     for (const auto& phrase : it->second) EXPECT_THAT(msg, HasSubstr(phrase));
   }
-  EXPECT_EQ(seen, expected.size() + 1);
+  EXPECT_EQ(seen, expected.size() + 2);
+}
+
+// An empty "f" line, a usemtl of a material no file defines and an "o -1": the cube's five
+// quads read (the empty face skipped, named by its line).
+TEST(IoData, EmptyFaceLineLoadsWithAWarning) {
+  PSM_REQUIRE_DATA();
+  const io::MeshData m = io::read_mesh((data_dir() / "invalid" / "malformed2.obj").string());
+  EXPECT_TRUE(valid_mesh(m));
+  EXPECT_EQ(m.x.size(), 8u);
+  EXPECT_EQ(m.triangles.size() / 3, 10u);
+  ASSERT_EQ(m.warnings.size(), 1u);
+  EXPECT_EQ(m.warnings[0], "skipped 1 face(s) of fewer than 3 vertices (points or lines; the "
+                           "first: face 1 (0 vertices) at line 23)");
 }
 
 TEST(IoData, DuplicateFaceLoadsWithAWarning) {

@@ -204,7 +204,8 @@ TEST(IoPly, Errors) {
               HasSubstr("line 13: face 0 has vertex index 3; expected 0 to 3 - 1"));
   EXPECT_THAT(error(kPlyHead + vertex3 + face1 + "end_header\n0 0 0\n1 0 0\n0 1 0\n2 0 1    \n",
                     Format::ply_ascii),
-              HasSubstr("face 0 has 2 vertices; expected at least 3"));
+              HasSubstr("all 1 face(s) have fewer than 3 vertices (points or lines; the first: "
+                        "face 0 (2 vertices) at line 13)"));
   EXPECT_THAT(error(kPlyHead + vertex3 + face1 + "end_header\n0 0 0\n1 0 0\n0 1 0\n4 0 1 2\n",
                     Format::ply_ascii),
               HasSubstr("face 0: expected 4 vertex indices, got 3"));
@@ -226,22 +227,102 @@ TEST(IoPly, Errors) {
               HasSubstr("no 'vertex' element"));
 }
 
-// A face of fewer than 3 vertices: named by its line when the body is long enough for the
-// declared faces at 3 indices each; in a body too short for that, the size check says that such
-// faces are one reason.
-TEST(IoPly, FacesOfFewerThanThreeVertices) {
-  const std::string header = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"
-                             "property float y\nproperty float z\nelement face 1\n"
-                             "property list uchar int vertex_indices\nend_header\n"
-                             "0 0 0\n1 0 0\n0 1 0\n";
-  EXPECT_THAT(error(header + "2 0 1         \n", Format::ply_ascii),
-              HasSubstr("line 13: face 0 has 2 vertices; expected at least 3"));
-  EXPECT_THAT(error(header + "2 0 1\n", Format::ply_ascii),
-              AllOf(HasSubstr("line 7: the header declares 1 'face' elements"),
-                    HasSubstr("fewer than 3 vertices")));
-  EXPECT_THAT(error(header + "0\n", Format::ply_ascii), HasSubstr("fewer than 3 vertices"));
-  EXPECT_THAT(error("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n2 0 1\n", Format::off),
-              HasSubstr("fewer than 3 vertices"));
+// Faces of fewer than 3 vertices (an empty list, a point, a line, as some exporters write
+// them) have no triangle: each reader checks their indices, skips them and names the first in
+// one warning; a file of nothing else has no triangle and fails. Their count is checked
+// against the body at the size of an empty face, so a body of short faces is not "truncated".
+TEST(IoRead, FacesOfFewerThanThreeVerticesAreSkipped) {
+  const std::vector<Index> two = {0, 1, 2, 1, 3, 2};  // the two triangles of every file below
+  const char* warning = "skipped 3 face(s) of fewer than 3 vertices (points or lines; the first: ";
+  auto check = [&](const std::string& text, Format f, const std::string& first) {
+    SCOPED_TRACE(first);
+    const auto m = read(text, f);
+    ASSERT_TRUE(valid_mesh(m));
+    EXPECT_EQ(m.x.size(), 4u);
+    EXPECT_EQ(m.triangles, two);
+    ASSERT_EQ(m.warnings.size(), 1u);
+    EXPECT_EQ(m.warnings[0], warning + first + ")");
+  };
+  const std::string v4 = "0 0 0\n1 0 0\n0 1 0\n1 1 0\n";
+  check("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 3\nf 2 4\nf 4\nf\nf 2 4 3\n", Format::obj,
+        "face 2 (2 vertices) at line 6");
+  check("OFF\n4 5 0\n" + v4 + "3 0 1 2\n2 1 3\n1 3\n0\n3 1 3 2\n", Format::off,
+        "face 1 (2 vertices) at line 8");
+  const std::string head = "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\n"
+                           "property float y\nproperty float z\nelement face 5\n"
+                           "property list uchar int vertex_indices\nend_header\n";
+  check(head + v4 + "3 0 1 2\n0\n2 1 3\n1 3\n3 1 3 2\n", Format::ply_ascii,
+        "face 1 (0 vertices) at line 15");
+  // Binary, the usual layout (uchar count, int indices: its parallel triangle path gives way
+  // to the serial loop) and another (ushort count, a face property after the list).
+  for (const bool usual : {true, false}) {
+    ByteWriter b;
+    b.text(std::string("ply\nformat binary_little_endian 1.0\nelement vertex 4\n"
+                       "property float x\nproperty float y\nproperty float z\nelement face 5\n") +
+           (usual ? "property list uchar int vertex_indices\n"
+                  : "property list ushort uint vertex_indices\nproperty uchar flag\n") +
+           "end_header\n");
+    const std::size_t body = b.str().size();
+    for (const float p : {0.f, 0.f, 0.f, 1.f, 0.f, 0.f, 0.f, 1.f, 0.f, 1.f, 1.f, 0.f}) b.put(p);
+    const std::vector<std::vector<std::int32_t>> faces = {{0, 1, 2}, {1, 3}, {}, {3}, {1, 3, 2}};
+    std::size_t second = 0;  // the byte where face 1 starts
+    for (const auto& f : faces) {
+      if (&f == &faces[1]) second = b.str().size();
+      usual ? (void)b.put(std::uint8_t(f.size())) : (void)b.put(std::uint16_t(f.size()));
+      for (const std::int32_t v : f) b.put(v);
+      if (!usual) b.put(std::uint8_t(7));
+    }
+    ASSERT_EQ(second, body + 48 + (usual ? 13 : 15));
+    const auto m = read(b.str(), Format::ply_binary);
+    std::vector<std::string> w = m.warnings;
+    if (!usual) {  // the flag is ignored, with its own warning
+      ASSERT_EQ(w.size(), 2u);
+      EXPECT_EQ(w[0], "face properties ignored: flag");
+      w.erase(w.begin());
+    }
+    EXPECT_EQ(m.triangles, two);
+    ASSERT_EQ(w.size(), 1u);
+    EXPECT_EQ(w[0], warning + ("face 1 (2 vertices) at byte " + std::to_string(second)) + ")");
+  }
+  // ASCII STL: a facet of two vertices between two triangles (its corners stay as vertices).
+  const std::string stl = "solid s\n"
+                          "facet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\n"
+                          "vertex 0 1 0\nendloop\nendfacet\n"
+                          "facet normal 0 0 1\nouter loop\nvertex 1 0 0\nvertex 1 1 0\n"
+                          "endloop\nendfacet\n"
+                          "facet normal 0 0 1\nouter loop\nvertex 1 0 0\nvertex 1 1 0\n"
+                          "vertex 0 1 0\nendloop\nendfacet\nendsolid s\n";
+  const auto m = read(stl, Format::stl);
+  EXPECT_EQ(m.triangles, (std::vector<Index>{0, 1, 2, 1, 3, 2}));
+  ASSERT_EQ(m.warnings.size(), 1u);
+  EXPECT_EQ(m.warnings[0], "skipped 1 face(s) of fewer than 3 vertices (points or lines; the "
+                           "first: face 1 (2 vertices) at line 9)");
+  // Nothing but short faces: no triangle. A short face's indices are still checked, and an
+  // OFF count must be a count.
+  EXPECT_THAT(error(head + v4 + "0\n2 0 1\n1 3\n0\n0\n", Format::ply_ascii),
+              HasSubstr("all 5 face(s) have fewer than 3 vertices (points or lines; the first: "
+                        "face 0 (0 vertices) at line 14)"));
+  EXPECT_THAT(error("OFF\n4 2 0\n" + v4 + "2 0 1\n1 3\n", Format::off),
+              HasSubstr("all 2 face(s) have fewer than 3 vertices (points or lines; the first: "
+                        "face 0 (2 vertices) at line 7): no triangle, not a mesh"));
+  EXPECT_THAT(error("OFF\n4 2 0\n" + v4 + "3 0 1 2\n2 1 4\n", Format::off),
+              HasSubstr("line 8: face 1 has vertex index 4; expected 0 to 4 - 1"));
+  EXPECT_THAT(error("OFF\n4 2 0\n" + v4 + "3 0 1 2\n-2 1 3\n", Format::off),
+              HasSubstr("line 8: face 1: expected a vertex count (an integer >= 0)"));
+  EXPECT_THAT(error(head + v4 + "3 0 1 2\n2 1 7\n0\n0\n0\n", Format::ply_ascii),
+              HasSubstr("line 15: face 1 has vertex index 7"));
+  // Many empty faces in a body that holds no triangle of them (1 byte a face): read.
+  ByteWriter b;
+  b.text("ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\n"
+         "property float y\nproperty float z\nelement face 100001\n"
+         "property list uchar int vertex_indices\nend_header\n");
+  for (const float p : {0.f, 0.f, 0.f, 1.f, 0.f, 0.f, 0.f, 1.f, 0.f}) b.put(p);
+  b.put(std::uint8_t(3)).put(0).put(1).put(2);
+  for (int f = 0; f < 100000; ++f) b.put(std::uint8_t(0));
+  const auto e = read(b.str(), Format::ply_binary);
+  EXPECT_EQ(e.triangles, (std::vector<Index>{0, 1, 2}));
+  ASSERT_EQ(e.warnings.size(), 1u);
+  EXPECT_THAT(e.warnings[0], ::testing::StartsWith("skipped 100000 face(s) of fewer than 3"));
 }
 
 TEST(IoPly, BinaryErrorsNameTheByteOffset) {
@@ -259,7 +340,8 @@ TEST(IoPly, BinaryErrorsNameTheByteOffset) {
   // Cut inside the second face.
   const std::string cut = b.str().substr(0, face1 + 6);
   EXPECT_THAT(error(cut, Format::ply_binary),
-              HasSubstr("declares 2 'face' elements, which need at least 13 bytes each"));
+              HasSubstr("byte " + std::to_string(face1 + 1) +
+                        ": the file ends inside face 1 of 2 (expected 12 more bytes, found 5)"));
   ByteWriter nan;
   nan.text(header);
   for (int i = 0; i < 9; ++i) nan.put(i == 4 ? std::numeric_limits<float>::infinity() : float(i));
@@ -417,7 +499,7 @@ TEST(IoObj, ACommentEndsAFaceLine) {
                       Format::obj);
   EXPECT_EQ(m.triangles, (std::vector<Index>{0, 1, 2, 0, 2, 1}));
   EXPECT_THAT(error("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 # 3\n", Format::obj),
-              HasSubstr("has 2 vertices; expected at least 3"));
+              HasSubstr("face 1 (2 vertices) at line 4"));
 }
 
 // A textured OBJ: vt (a w dropped, v optional), each corner's vt fanned with its polygon,
@@ -588,8 +670,10 @@ TEST(IoObj, DuplicatesInABigFanAreFoundAndTheFirstIsNamed) {
 TEST(IoObj, Errors) {
   const std::string v3 = "v 0 0 0\nv 1 0 0\nv 0 1 0\n";
   EXPECT_THAT(error(v3 + "f 1 2\n", Format::obj, "m.obj"),
-              HasSubstr("m.obj: line 4: face 1 has 2 vertices; expected at least 3"));
-  EXPECT_THAT(error(v3 + "f\n", Format::obj), HasSubstr("line 4: face 1 has 0 vertices"));
+              HasSubstr("m.obj: all 1 face(s) have fewer than 3 vertices (points or lines; the "
+                        "first: face 1 (2 vertices) at line 4): no triangle"));
+  EXPECT_THAT(error(v3 + "f 1 2 3\nf 1 4\n", Format::obj),
+              HasSubstr("line 5: face 2: vertex index 4 is out of range"));
   EXPECT_THAT(error(v3 + "f 1 2 4\n", Format::obj),
               HasSubstr("line 4: face 1: vertex index 4 is out of range (3 vertices"));
   EXPECT_THAT(error(v3 + "f 1 2 -4\n", Format::obj), HasSubstr("vertex index -4 is out of range"));
@@ -729,7 +813,8 @@ TEST(IoStl, Errors) {
   EXPECT_THAT(error("solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\n"
                     "endloop\nendfacet\nendsolid\n",
                     Format::stl),
-              HasSubstr("line 6: facet 0 has 2 vertices"));
+              HasSubstr("all 1 face(s) have fewer than 3 vertices (points or lines; the first: "
+                        "face 0 (2 vertices) at line 2)"));
   EXPECT_THAT(error("solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 nan 0\n", Format::stl),
               HasSubstr("line 4: facet 0: vertex has a non-finite coordinate"));
   EXPECT_THAT(error("solid x\nfacet normal 0 0 1\n", Format::stl), HasSubstr("expected 'outer'"));

@@ -6,6 +6,7 @@
 #include "io/detail/memory.hpp"
 #include "io/mesh_io.hpp"
 
+#include <algorithm>
 #include <array>
 #include <bit>
 #include <cstdint>
@@ -19,11 +20,38 @@ namespace psm::io::detail {
 constexpr std::uint64_t kMaxCount = 0xFFFFFFFEull;
 
 /// Throws when `count` items of at least `min_bytes` each cannot fit in `remaining` bytes, or
-/// when count exceeds kMaxCount; `where` is the "name: line N" or "name: byte N" prefix. `faces`:
-/// the items are faces, whose minimum assumes 3 vertex indices (the message says so: a file of
-/// faces with fewer indices also fails here).
+/// when count exceeds kMaxCount; `where` is the "name: line N" or "name: byte N" prefix.
 void check_count(std::uint64_t count, std::uint64_t min_bytes, std::uint64_t remaining,
-                 const std::string& what, const std::string& where, bool faces = false);
+                 const std::string& what, const std::string& where);
+
+/// Triangles to reserve for `count` faces when a triangle's record takes at least
+/// `triangle_bytes` of the `remaining` bytes: the count itself is checked only against the
+/// smallest record (a face of no vertices), so it can promise far more than the file holds.
+inline std::uint64_t triangles_to_reserve(std::uint64_t count, std::uint64_t triangle_bytes,
+                                          std::uint64_t remaining) {
+  return triangle_bytes ? std::min(count, remaining / triangle_bytes) : count;
+}
+
+/// Faces of fewer than 3 vertices (an empty list, a point, a line: some exporters write them)
+/// have no triangle: the readers check their indices, then skip them; finish() says how many
+/// and where the first one was.
+class ShortFaces {
+ public:
+  /// Face number `face` (as the reader's messages number faces) has n < 3 vertices; where()
+  /// gives its place ("line 9", "byte 120") and is called for the first one only.
+  template <class Where>
+  void skip(std::uint64_t face, std::uint64_t n, Where&& where) {
+    if (count_++ == 0)
+      first_ = "face " + std::to_string(face) + " (" + std::to_string(n) + " vertices) at " +
+               where();
+  }
+  /// Adds the warning to m; throws IoError when faces were skipped and no triangle is left.
+  void finish(MeshData& m, const std::string& name) const;
+
+ private:
+  std::uint64_t count_ = 0;
+  std::string first_;
+};
 
 inline bool is_integer(ScalarType t) { return t != ScalarType::f32 && t != ScalarType::f64; }
 /// "uchar", "float"...: the PLY name.
