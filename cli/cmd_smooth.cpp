@@ -82,11 +82,9 @@ void run(const Opts& o) {
   nlohmann::json j = {{"input", o.input}, {"output", o.output}, {"method", o.method},
                       {"vertices", n},    {"faces", l.mesh.num_faces()}, {"threads", threads}};
   if (o.method == "psm") {
-    SmoothParams p;
-    p.variant = o.variant == "robust" ? Variant::robust : Variant::paper;
     // The paper's n, or robust's maximum (its automatic stop usually ends earlier).
-    p.iterations = o.iterations.value_or(p.variant == Variant::robust ? kDefaultRobustMaxIterations
-                                                                      : kDefaultIterations);
+    SmoothParams p = o.variant == "robust" ? robust_params() : SmoothParams{};
+    if (o.iterations) p.iterations = *o.iterations;
     if (o.lambda_factor) p.lambda_factor = *o.lambda_factor;
     if (o.back_step) p.back_step = *o.back_step;
     if (o.mollify) p.mollify = *o.mollify;

@@ -193,6 +193,16 @@ struct SmoothParams {
   std::function<bool()> cancel;
 };
 
+/// The parameters `psm smooth` runs by default: Variant::robust, at most
+/// kDefaultRobustMaxIterations iterations, stopped by the risk estimate, then the
+/// normal-filtering stage (SmoothParams{} is the paper's method with its 8 iterations).
+inline SmoothParams robust_params() {
+  SmoothParams p;
+  p.variant = Variant::robust;
+  p.iterations = kDefaultRobustMaxIterations;
+  return p;
+}
+
 /// What smooth() did.
 struct SmoothStats {
   int iterations_run = 0;

@@ -113,12 +113,13 @@ psm_robustness_tests(psm_robustness_cli_tests robustness_cli
 add_dependencies(psm_robustness_cli_tests psm)
 
 # The exported CMake package: install into a scratch prefix, then configure and build a small
-# consumer project against it, so the export cannot silently break.
+# consumer project against it, and the README's library example, so neither can silently break.
 add_test(NAME install_consumer
          COMMAND ${CMAKE_COMMAND}
                  -DBUILD_DIR=${PROJECT_BINARY_DIR}
                  -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/install
                  -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install_consumer
+                 -DREADME=${PROJECT_SOURCE_DIR}/README.md
                  -DGENERATOR=${CMAKE_GENERATOR}
                  -P ${CMAKE_CURRENT_SOURCE_DIR}/install/run_consumer.cmake)
 set_tests_properties(install_consumer PROPERTIES LABELS "install" TIMEOUT 600)

@@ -1,6 +1,26 @@
-# A program outside psm that finds the installed package, as a user's project would.
+# A program outside psm that finds the installed package, as a user's project would; and the
+# library example of psm's README (PSM_README: that file), cut from it as it stands.
 cmake_minimum_required(VERSION 3.21)
 project(psm_consumer LANGUAGES CXX)
 find_package(psm 0.1 CONFIG REQUIRED)
 add_executable(consumer consumer.cpp)
 target_link_libraries(consumer PRIVATE psm::engine psm::io psm::render)
+
+# The first ```cpp block after the heading "## Using the library".
+file(READ "${PSM_README}" readme)
+string(FIND "${readme}" "## Using the library" at)
+if(at EQUAL -1)
+  message(FATAL_ERROR "${PSM_README}: no '## Using the library' section")
+endif()
+string(SUBSTRING "${readme}" ${at} -1 readme)
+string(FIND "${readme}" "```cpp\n" begin)
+if(begin EQUAL -1)
+  message(FATAL_ERROR "${PSM_README}: no ```cpp block in '## Using the library'")
+endif()
+math(EXPR begin "${begin} + 7")
+string(SUBSTRING "${readme}" ${begin} -1 readme)
+string(FIND "${readme}" "```" end)
+string(SUBSTRING "${readme}" 0 ${end} example)
+file(WRITE "${CMAKE_BINARY_DIR}/readme_example.cpp" "${example}")
+add_executable(readme_example "${CMAKE_BINARY_DIR}/readme_example.cpp")
+target_link_libraries(readme_example PRIVATE psm::engine psm::io)

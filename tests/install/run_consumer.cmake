@@ -1,13 +1,22 @@
-# ctest driver: install the build tree into WORK_DIR/prefix, then build and run the consumer.
+# ctest driver: install the build tree into WORK_DIR/prefix, then build and run the consumer,
+# which writes scan.ply, and the README's example, which smooths it into smooth.ply.
 file(REMOVE_RECURSE ${WORK_DIR})
+file(MAKE_DIRECTORY ${WORK_DIR})
 function(run)
-  execute_process(COMMAND ${ARGN} RESULT_VARIABLE rc)
+  execute_process(COMMAND ${ARGN} RESULT_VARIABLE rc WORKING_DIRECTORY ${WORK_DIR})
   if(NOT rc EQUAL 0)
     message(FATAL_ERROR "failed (${rc}): ${ARGN}")
   endif()
 endfunction()
 run(${CMAKE_COMMAND} --install ${BUILD_DIR} --prefix ${WORK_DIR}/prefix)
 run(${CMAKE_COMMAND} -S ${SOURCE_DIR} -B ${WORK_DIR}/build -G ${GENERATOR}
-    -DCMAKE_PREFIX_PATH=${WORK_DIR}/prefix -DCMAKE_BUILD_TYPE=Release)
+    -DCMAKE_PREFIX_PATH=${WORK_DIR}/prefix -DCMAKE_BUILD_TYPE=Release -DPSM_README=${README})
 run(${CMAKE_COMMAND} --build ${WORK_DIR}/build)
 run(${WORK_DIR}/build/consumer)
+if(NOT EXISTS ${WORK_DIR}/scan.ply)
+  message(FATAL_ERROR "the consumer did not write ${WORK_DIR}/scan.ply")
+endif()
+run(${WORK_DIR}/build/readme_example)
+if(NOT EXISTS ${WORK_DIR}/smooth.ply)
+  message(FATAL_ERROR "the README's example did not write ${WORK_DIR}/smooth.ply")
+endif()
