@@ -28,6 +28,7 @@ void add_demo(CLI::App& app) {
       ->capture_default_str();
   sub->add_flag("--json", o->json, "Print one JSON object on stdout");
   sub->callback([o] {
+    if (!o->output.empty()) io::check_writable(o->output);  // before the work
     const Mesh clean = shapes::mesh(shapes::cube(o->resolution));
     const Index n = clean.num_vertices();
     std::vector<Real> nx(n), ny(n), nz(n);
@@ -67,7 +68,7 @@ void add_demo(CLI::App& app) {
 
     if (!o->output.empty()) io::write_mesh(o->output, px, py, pz, clean.triangles);
     if (o->json) {
-      std::cout << j.dump() << "\n";
+      std::cout << json_text(j) << "\n";
       return;
     }
     std::printf("demo: box of %u vertices, %u faces; Gaussian noise of %.1f mean edges along "

@@ -39,12 +39,12 @@ void add_eval(CLI::App& app) {
                 << o->reference << ": normal_error_deg compares faces by index and is null\n";
     nlohmann::json j = report_json(r);
     if (o->json) {
-      std::cout << j.dump() << "\n";
+      std::cout << json_text(j) << "\n";
       return;
     }
     std::cout << o->candidate << " against " << o->reference << "\n";
     for (auto it = j.begin(); it != j.end(); ++it)
-      std::cout << "  " << it.key() << ": " << it.value().dump() << "\n";
+      std::cout << "  " << it.key() << ": " << json_text(it.value()) << "\n";
   });
 }
 

@@ -29,12 +29,13 @@ void add_info(CLI::App& app) {
     for (const auto& a : l.data.vertex_attributes) attrs.push_back(a.name);
     j["vertex_attributes"] = attrs;
     if (o->json) {
-      std::cout << j.dump() << "\n";
+      std::cout << json_text(j) << "\n";
       return;
     }
     std::cout << o->input << "\n";
     for (auto it = j.begin(); it != j.end(); ++it)
-      if (it.key() != "file") std::cout << "  " << it.key() << ": " << it.value().dump() << "\n";
+      if (it.key() != "file")
+        std::cout << "  " << it.key() << ": " << json_text(it.value()) << "\n";
   });
 }
 

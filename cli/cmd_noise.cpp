@@ -54,10 +54,9 @@ void add_noise(CLI::App& app) {
     refresh_normals(l, o->input, ox, oy, oz);
     io::write_mesh(o->output, ox, oy, oz, l.mesh.triangles, l.data.vertex_attributes, w);
     if (o->json)
-      std::cout << nlohmann::json{{"vertices", n}, {"sigma", s.sigma}, {"mean_edge", s.mean_edge},
-                                  {"direction", o->direction}, {"seed", o->seed},
-                                  {"unchanged", s.unchanged}}
-                       .dump()
+      std::cout << json_text({{"vertices", n}, {"sigma", s.sigma}, {"mean_edge", s.mean_edge},
+                              {"direction", o->direction}, {"seed", o->seed},
+                              {"unchanged", s.unchanged}})
                 << "\n";
     else
       std::cerr << "psm: noise sigma " << s.sigma << " ("

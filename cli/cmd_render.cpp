@@ -80,6 +80,7 @@ void run(const Opts& o) {
   const auto t0 = std::chrono::steady_clock::now();
   if (!has_png_extension(o.output))
     throw InvalidInput(o.output + ": expected an output file name ending in .png");
+  io::check_writable(o.output, false);  // before reading and rendering
 
   render::FigureParams fp;
   const auto [w, h] = parse_size(o.size);
@@ -159,7 +160,7 @@ void run(const Opts& o) {
                         {"height", fig.image.height}, {"color", color},
                         {"panels", panels},           {"seconds", seconds}};
     if (fp.color != render::ColorBy::none) j["range"] = {fig.range.first, fig.range.second};
-    std::cout << j.dump() << "\n";
+    std::cout << json_text(j) << "\n";
   } else {
     std::cerr << "psm: render: " << o.inputs.size() << " panel(s), " << fig.image.width << "x"
               << fig.image.height << " pixels in " << seconds << " s; wrote " << o.output << "\n";

@@ -165,11 +165,20 @@ void run(const Opts& o) {
   w.ply_ascii = o.ascii;
   refresh_normals(l, o.input, ox, oy, oz);
   io::write_mesh(o.output, ox, oy, oz, l.mesh.triangles, l.data.vertex_attributes, w);
+  // Vertices the method could not move (degenerate rings, or parameters past what the mesh
+  // allows, as a huge MCF time step): the result is written, but not silently.
+  const std::uint64_t unusable = j["unusable"].get<std::uint64_t>();
+  if (unusable > 0 && !o.quiet)
+    std::cerr << "psm: warning: " << unusable << " vertex-iteration(s) kept a vertex in place "
+              << "because its update was unusable (not finite, or no ring area); see \"unusable\" "
+              << "in --json\n";
   if (o.json) {
-    std::cout << j.dump() << "\n";
+    std::cout << json_text(j) << "\n";
   } else {
-    std::cerr << "psm: method " << o.method << ", " << j["iterations"] << " iterations on " << n
-              << " vertices in " << j["seconds"].get<double>() << " s (" << threads
+    std::cerr << "psm: method " << o.method << ", " << j["iterations"] << " iterations";
+    if (j.contains("normal_iterations") && j["normal_iterations"].get<int>() > 0)
+      std::cerr << " and " << j["normal_iterations"] << " normal-filter iterations";
+    std::cerr << " on " << n << " vertices in " << j["seconds"].get<double>() << " s (" << threads
               << " threads); wrote " << o.output << "\n";
   }
 }

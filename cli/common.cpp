@@ -46,6 +46,7 @@ void check_output_path(const std::string& input, const std::string& output, bool
   std::error_code ec;
   if (!allow && std::filesystem::equivalent(input, output, ec))
     throw InvalidInput(output + ": output is the input file; pass --overwrite-input to replace it");
+  io::check_writable(output);  // now, not after minutes of smoothing
 }
 
 namespace {

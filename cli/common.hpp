@@ -32,8 +32,15 @@ Loaded load(const std::string& path);
 void refresh_normals(Loaded& l, const std::string& path, Span<const Real> ox,
                      Span<const Real> oy, Span<const Real> oz);
 
+/// j as one line of JSON; bytes of a string that are not UTF-8 (a file name of another
+/// encoding) become U+FFFD instead of failing the dump.
+inline std::string json_text(const nlohmann::json& j) {
+  return j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+}
+
 /// Throws InvalidInput when `output` names the same file as `input` and `allow` is false:
-/// the input is never replaced unless the user asks for it.
+/// the input is never replaced unless the user asks for it; then IoError when `output` could
+/// not be written (io::check_writable), before any work.
 void check_output_path(const std::string& input, const std::string& output, bool allow);
 
 /// Option checks with readable messages (CLI11's PositiveNumber prints DBL_MAX in full): a

@@ -173,13 +173,25 @@ AtomicFileSink::AtomicFileSink(std::string path) : path_(std::move(path)) {
   const bool regular = exists && S_ISREG(existing.st_mode);
   if (regular && (::access(target_.c_str(), W_OK) != 0 || (existing.st_mode & 0222) == 0))
     throw IoError(path_ + ": exists and is read-only; not replaced");
+  // The rename would put a regular file in place of a FIFO, a device or a socket (as root, of
+  // /dev/null itself through a link).
+  if (exists && !regular)
+    throw IoError(path_ + ": exists and is not a regular file (a FIFO, device or socket); not "
+                  "replaced");
+  std::error_code ec;
+  if (!dir.empty() && !fs::exists(dir, ec) && !ec)
+    throw IoError(path_ + ": the folder " + dir.string() + " does not exist");
   static std::atomic<unsigned> counter{0};
   // O_EXCL: never reuse or clobber another writer's temporary file; a clash just tries the
   // next counter value.
   for (int attempt = 0;; ++attempt) {
     std::string name(1, '.');  // appended piecewise: GCC 12 warns (-Wrestrict) on "." + s
-    name += target.filename().string();
-    name += ".tmp." + std::to_string(::getpid()) + "." + std::to_string(counter++);
+    const std::string tail =
+        ".tmp." + std::to_string(::getpid()) + "." + std::to_string(counter++);
+    // A name near the folder's limit (NAME_MAX, 255 bytes here) leaves no room for the suffix.
+    name += target.filename().string().size() + tail.size() < 255 ? target.filename().string()
+                                                                    : std::string("psm");
+    name += tail;
     temp_ = (dir / name).string();
     // Registered before open(), not after: a signal that arrives during open() is handled as the
     // call returns, before any next statement (registered after, 4 of 100 kills of `psm convert`

@@ -398,6 +398,11 @@ void write_mesh(const std::string& path, Span<const Real> x, Span<const Real> y,
   sink.commit_file();
 }
 
+void check_writable(const std::string& path, bool mesh) {
+  if (mesh) (void)format_from_path(path);
+  detail::AtomicFileSink probe(path);  // its destructor removes the empty temporary file
+}
+
 std::vector<std::byte> write_mesh_to_memory(Format format, Span<const Real> x, Span<const Real> y,
                                             Span<const Real> z, Span<const Index> triangles,
                                             const std::vector<VertexAttribute>& attributes,

@@ -154,6 +154,14 @@ inline std::vector<std::byte> write_mesh_to_memory(Format format, const MeshData
 /// \throws IoError naming the path and the system's reason.
 void write_file(const std::string& path, Span<const std::byte> bytes);
 
+/// Checks, before any work, that write_file (and write_mesh, which also needs a known extension
+/// when `mesh` is true) could write `path`: the folder exists and takes a new file, the name
+/// fits, and an existing file there is a regular file that may be replaced. Creates and removes
+/// the temporary file that writing would use; `path` itself is not touched. A program that
+/// computes its output for minutes calls this first.
+/// \throws IoError as write_file would (or for an unknown extension).
+void check_writable(const std::string& path, bool mesh = true);
+
 /// Removes the temporary files of the writes in progress (write_mesh's `.<name>.tmp.*`), so
 /// that a program stopped by a signal leaves no partial file behind. Async-signal-safe: meant
 /// for a signal handler; the writes it interrupts then fail.

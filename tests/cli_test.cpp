@@ -81,6 +81,38 @@ TEST(Cli, SummaryLines) {
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_NE(r.err.find("psm: method laplacian, 2 iterations on 56 vertices"), std::string::npos)
       << r.err;
+  // A result some of whose vertices could not move says so (an MCF time step far too large:
+  // its solves are not finite); --json gives the count.
+  r = psm_run("smooth " + noisy.string() + " -o " + out.string() + " --method mcf --dt-rel 1e30");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(r.err.rfind("psm: warning: ", 0), 0u) << r.err;
+  EXPECT_NE(r.err.find("vertex-iteration(s) kept a vertex in place"), std::string::npos) << r.err;
+  r = psm_run("smooth " + noisy.string() + " -o " + out.string() +
+              " --method mcf --dt-rel 1e30 -q");
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  // The normal-filtering stage's iterations are in the summary when it ran.
+  const auto c6 = psm::shapes::cube(6);
+  psm::io::write_mesh((dir / "clean6.ply").string(), c6.x, c6.y, c6.z, c6.tri);
+  r = psm_run("noise " + (dir / "clean6.ply").string() + " -o " + (dir / "cube6.ply").string() +
+              " --sigma 0.25");
+  ASSERT_EQ(r.status, 0) << r.err;
+  r = psm_run("smooth " + (dir / "cube6.ply").string() + " -o " + out.string() + " -q --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const int normal = nlohmann::json::parse(r.out)["normal_iterations"].get<int>();
+  EXPECT_GT(normal, 0);  // a noisy cube: the stage runs
+  r = psm_run("smooth " + (dir / "cube6.ply").string() + " -o " + out.string() + " -q");
+  EXPECT_EQ(r.err.find(" normal-filter iterations") != std::string::npos, normal > 0) << r.err;
+}
+
+// A file name that is not UTF-8 is named in --json (its bad bytes replaced), not a failure.
+TEST(Cli, JsonOfANonUtf8FileName) {
+  const fs::path dir = psm::test::scratch_dir("cli_utf8");
+  const fs::path in = dir / "cube\xff.ply";
+  write_cube(in);
+  const CliRun r = psm_run("info '" + in.string() + "' --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(nlohmann::json::parse(r.out)["file"].get<std::string>().find("cube\xEF\xBF\xBD.ply"),
+            std::string::npos) << r.out;
 }
 
 // An option the chosen method does not read is named in a warning (the run still succeeds);
@@ -166,8 +198,12 @@ TEST(Cli, ErrorsAreOneLineWithStatus) {
   EXPECT_EQ(r.err.rfind("psm: error: ", 0), 0u) << r.err;
 
   r = psm_run("frobnicate");
-  EXPECT_NE(r.status, 0);
-  EXPECT_EQ(r.err.rfind("psm: error: ", 0), 0u) << r.err;
+  EXPECT_EQ(r.status, 1);
+  EXPECT_EQ(r.err, "psm: error: unknown subcommand 'frobnicate' (expected one of smooth, noise, "
+                   "eval, render, info, convert, demo; run psm --help)\n");
+  r = psm_run("--version");
+  EXPECT_EQ(r.status, 0);
+  EXPECT_EQ(r.out.rfind("psm ", 0), 0u) << r.out;
 
   std::ofstream(dir / "bad.off") << "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n";
   r = psm_run("info " + (dir / "bad.off").string());
@@ -210,6 +246,24 @@ TEST(Cli, OptionRangesReadOnlyOutputsAndFaceMatching) {
   EXPECT_NE(r.err.find("read-only"), std::string::npos) << r.err;
   EXPECT_EQ(slurp(out), kept);
   fs::permissions(out, fs::perms::owner_write, fs::perm_options::add);
+
+  // An output that cannot be written fails before the work: before the input is even read
+  // (here a file that is not a mesh, which would fail too).
+  std::ofstream(dir / "junk.ply") << "junk";
+  const std::string junk = (dir / "junk.ply").string(), nowhere = (dir / "no" / "x").string();
+  for (const std::string& cmd : {"smooth " + junk + " -o " + nowhere + ".ply",
+                                "noise " + junk + " -o " + nowhere + ".obj",
+                                "convert " + junk + " -o " + nowhere + ".off",
+                                "render " + junk + " -o " + nowhere + ".png",
+                                "smooth " + junk + " -o " + (dir / "out.xyz").string(),
+                                "demo -o " + nowhere + ".stl"}) {
+    r = psm_run(cmd);
+    EXPECT_EQ(r.status, 2) << cmd;
+    EXPECT_EQ(r.err.rfind("psm: error: ", 0), 0u) << r.err;
+    EXPECT_EQ(r.err.find("junk"), std::string::npos) << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  }
+  EXPECT_FALSE(fs::exists(dir / "no"));
 
   // eval matches faces by index: a reordered face list gives a null normal error and a warning.
   const auto s = psm::shapes::cube(3);

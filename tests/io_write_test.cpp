@@ -39,9 +39,55 @@ TEST(IoWrite, MissingFolderFailsCleanly) {
   const auto dir = scratch_dir("io_write_missing");
   const std::string path = (dir / "no" / "such" / "out.ply").string();
   const std::string msg = io_error_of([&] { write(path, shapes::icosphere(1)); });
-  EXPECT_THAT(msg, HasSubstr(path + ": cannot create temporary file"));
-  EXPECT_THAT(msg, HasSubstr("No such file or directory"));
+  EXPECT_THAT(msg, HasSubstr(path + ": the folder " + (dir / "no" / "such").string() +
+                             " does not exist"));
   EXPECT_TRUE(files_in(dir).empty());
+}
+
+// A FIFO, a device or a socket at the output path (or at the end of a link) is refused: the
+// rename would put a regular file in its place (as root, through a link, even /dev/null's).
+TEST(IoWrite, AFifoIsNotReplaced) {
+  const auto dir = scratch_dir("io_write_fifo");
+  const std::string fifo = (dir / "pipe.ply").string();
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0644), 0);
+  fs::create_symlink("pipe.ply", dir / "link.ply");
+  for (const std::string& path : {fifo, (dir / "link.ply").string()}) {
+    EXPECT_THAT(io_error_of([&] { write(path, shapes::cube(2)); }),
+                HasSubstr(path + ": exists and is not a regular file (a FIFO, device or socket)"));
+    EXPECT_THAT(io_error_of([&] { io::check_writable(path); }), HasSubstr("not a regular file"));
+  }
+  EXPECT_TRUE(fs::is_fifo(fifo));
+  EXPECT_EQ(files_in(dir), (std::vector<std::string>{"link.ply", "pipe.ply"}));
+}
+
+// A name near the folder's limit of 255 bytes still takes a temporary file beside it.
+TEST(IoWrite, ALongFileNameIsWritable) {
+  const auto dir = scratch_dir("io_write_long");
+  const std::string name = std::string(251, 'a') + ".ply";
+  write((dir / name).string(), shapes::cube(2));
+  EXPECT_EQ(files_in(dir), std::vector<std::string>{name});
+  EXPECT_GT(fs::file_size(dir / name), 100u);
+}
+
+// check_writable finds what would make the write fail, before the work, and touches nothing.
+TEST(IoWrite, CheckWritableTouchesNothing) {
+  const auto dir = scratch_dir("io_write_check");
+  const std::string fresh = (dir / "new.ply").string(), kept = (dir / "kept.obj").string();
+  spit(kept, "precious");
+  io::check_writable(fresh);
+  io::check_writable(kept);
+  io::check_writable((dir / "image.png").string(), false);
+  EXPECT_EQ(files_in(dir), std::vector<std::string>{"kept.obj"});
+  EXPECT_EQ(slurp(kept), "precious");
+  EXPECT_THAT(io_error_of([&] { io::check_writable((dir / "image.png").string()); }),
+              HasSubstr("unknown mesh format '.png'"));
+  EXPECT_THAT(io_error_of([&] { io::check_writable((dir / "no" / "x.ply").string()); }),
+              HasSubstr("does not exist"));
+  EXPECT_THAT(io_error_of([&] { io::check_writable(dir.string() + "/", false); }),
+              HasSubstr("not a file path"));
+  fs::permissions(kept, fs::perms::owner_read);
+  EXPECT_THAT(io_error_of([&] { io::check_writable(kept); }), HasSubstr("read-only"));
+  EXPECT_EQ(files_in(dir), std::vector<std::string>{"kept.obj"});
 }
 
 TEST(IoWrite, ParentIsAFileFailsCleanly) {
