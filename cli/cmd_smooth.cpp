@@ -311,9 +311,11 @@ void add_smooth(CLI::App& app) {
   sub->add_option("--mu", o->mu, "taubin: mu (-0.53)");
   sub->add_option("--hc-alpha", o->hc_alpha, "hc: alpha (0.1)");
   sub->add_option("--hc-beta", o->hc_beta, "hc: beta (0.5)");
-  sub->add_option("--sigma-c-rel", o->sigma_c_rel, "bilateral: spatial sigma in mean edges");
+  sub->add_option("--sigma-c-rel", o->sigma_c_rel,
+                  "bilateral: spatial sigma in mean edges, in (0, 8]");
   sub->add_option("--sigma-s-rel", o->sigma_s_rel, "bilateral: range sigma in mean edges");
-  sub->add_option("--sigma-f-rel", o->sigma_f_rel, "nim: spatial sigma in mean edges (1.0)");
+  sub->add_option("--sigma-f-rel", o->sigma_f_rel,
+                  "nim: spatial sigma in mean edges, in (0, 8] (1.0)");
   sub->add_option("--sigma-g-rel", o->sigma_g_rel, "nim: influence sigma in mean edges (1.0)");
   sub->add_option("--dt-rel", o->dt_rel, "mcf: time step in mean edge lengths^2 (0.01)");
   sub->add_option("--threads", o->threads, "Worker threads, 1 or more; more than the cores run "

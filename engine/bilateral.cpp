@@ -174,7 +174,8 @@ BaselineStats bilateral_smooth(const MeshView& mesh, const BilateralParams& para
   using clock = std::chrono::steady_clock;
   const auto t0 = clock::now();
   const char* who = "bilateral_smooth";
-  if (params.sigma_c_rel) detail::check_positive(who, "sigma_c_rel", *params.sigma_c_rel);
+  if (params.sigma_c_rel)
+    detail::check_range(who, "sigma_c_rel", *params.sigma_c_rel, 0, 8, true, false);
   if (params.sigma_s_rel) detail::check_positive(who, "sigma_s_rel", *params.sigma_s_rel);
   detail::check_range(who, "radius_factor", params.radius_factor, 0, 16, true, false);
   detail::check_common(who, mesh, params.iterations, params);

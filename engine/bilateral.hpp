@@ -33,7 +33,9 @@ struct BilateralParams : SmootherControl {
   int iterations = kDefaultBilateralIterations;
   /// Spatial sigma, relative: sigma_c = sigma_c_rel * e for every vertex (e: mean edge length of
   /// the input). Unset (default): per vertex, the shortest nonzero edge of its current ring
-  /// (SPEC 4), which adapts to the local sampling. > 0, finite.
+  /// (SPEC 4), which adapts to the local sampling. In (0, 8]: the ball of radius_factor *
+  /// sigma_c holds O((radius / e)^2) vertices each, so a larger one makes the filter quadratic
+  /// in practice (1e6 took 1.2 s on a 6,475-vertex mesh) for a result no smoother.
   std::optional<double> sigma_c_rel;
   /// Range sigma, relative: sigma_s = sigma_s_rel * e. Unset (default): per vertex, the standard
   /// deviation of the offsets h over its neighbourhood (SPEC 4). > 0, finite.

@@ -56,6 +56,7 @@ namespace {
 
 void run(const MeshView& topo, Span<const Real> x, Span<const Real> y, Span<const Real> z,
          CurvatureFields& out, CurvatureWorkspace& ws, bool parallel) {
+  check_view("compute_curvature", topo);
   const Index nv = topo.num_vertices(), nf = topo.num_faces();
   if (x.size() != nv || y.size() != nv || z.size() != nv)
     throw InvalidInput("compute_curvature: x, y, z have " + std::to_string(x.size()) + ", " +

@@ -115,6 +115,26 @@ MeshView view(const Mesh& m) {
                   m.vf_offsets, m.vf, m.vf_slots, m.vertex_flags};
 }
 
+void check_view(const char* who, const MeshView& m) {
+  const std::size_t nv = m.x.size(), nc = m.triangles.size();
+  auto bad = [&](const char* what, std::size_t got, std::size_t want) {
+    throw InvalidInput(std::string(who) + ": mesh view is inconsistent: " + what + " has " +
+                       std::to_string(got) + " elements, expected " + std::to_string(want) +
+                       " (build it with build_mesh())");
+  };
+  if (m.y.size() != nv) bad("y", m.y.size(), nv);
+  if (m.z.size() != nv) bad("z", m.z.size(), nv);
+  if (nc % 3) bad("triangles", nc, nc - nc % 3);
+  if (m.vv_offsets.size() != nv + 1) bad("vv_offsets", m.vv_offsets.size(), nv + 1);
+  if (m.vf_offsets.size() != nv + 1) bad("vf_offsets", m.vf_offsets.size(), nv + 1);
+  if (m.vertex_flags.size() != nv) bad("vertex_flags", m.vertex_flags.size(), nv);
+  if (m.vv_offsets.back() != m.vv.size()) bad("vv", m.vv.size(), m.vv_offsets.back());
+  if (m.edge_faces.size() != m.vv.size()) bad("edge_faces", m.edge_faces.size(), m.vv.size());
+  if (m.vf.size() != nc) bad("vf", m.vf.size(), nc);
+  if (m.vf_offsets.back() != nc) bad("vf_offsets.back()", m.vf_offsets.back(), nc);
+  if (m.vf_slots.size() != 2 * nc) bad("vf_slots", m.vf_slots.size(), 2 * nc);
+}
+
 Index find_slot(const MeshView& m, Index i, Index j) {
   const Index* b = m.vv.data() + m.vv_offsets[i];
   const Index* e = m.vv.data() + m.vv_offsets[i + 1];
@@ -125,6 +145,7 @@ Index find_slot(const MeshView& m, Index i, Index j) {
 namespace {
 template <class T>
 void vertex_normals_into(const MeshView& m, Span<T> nx, Span<T> ny, Span<T> nz) {
+  check_view("vertex_normals", m);
   const std::size_t n = m.num_vertices();
   if (nx.size() != n || ny.size() != n || nz.size() != n)
     throw InvalidInput("vertex_normals: the outputs have " + std::to_string(nx.size()) + ", " +
@@ -282,6 +303,7 @@ double BoundingBox::diagonal() const {
 }
 
 BoundingBox bounding_box(const MeshView& m) {
+  check_view("bounding_box", m);
   const Index n = m.num_vertices();
   const bool all = m.num_faces() == 0;
   struct Acc {
@@ -316,6 +338,7 @@ BoundingBox bounding_box(const MeshView& m) {
 }
 
 double mean_edge_length(const MeshView& m) {
+  check_view("mean_edge_length", m);
   const Index n = m.num_vertices();
   if (m.vv.empty()) return 0.0;
   // Deterministic sum: fixed chunks of vertices summed serially, chunk sums added in order.
@@ -339,6 +362,7 @@ double mean_edge_length(const MeshView& m) {
 }
 
 std::vector<Index> degenerate_faces(const MeshView& m) {
+  check_view("degenerate_faces", m);
   std::vector<Index> out;
   const Index nf = m.num_faces();
   for (Index f = 0; f < nf; ++f) {
@@ -354,6 +378,7 @@ std::vector<Index> degenerate_faces(const MeshView& m) {
 }
 
 std::vector<std::vector<Index>> boundary_loops(const MeshView& m) {
+  check_view("boundary_loops", m);
   // Directed walk over undirected boundary edges: at each vertex take the smallest unused
   // boundary neighbour. Edges are marked used on both CSR slots.
   const Index n = m.num_vertices();
@@ -395,6 +420,7 @@ std::vector<std::vector<Index>> boundary_loops(const MeshView& m) {
 }
 
 MeshStats mesh_stats(const MeshView& m) {
+  check_view("mesh_stats", m);
   MeshStats s;
   s.vertices = m.num_vertices();
   s.faces = m.num_faces();

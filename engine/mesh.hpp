@@ -105,6 +105,11 @@ struct MeshStats {
   Index components = 0;              ///< connected components of faces (isolated vertices excluded)
 };
 
+/// InvalidInput naming `who` unless the view's arrays agree in size with each other, as
+/// build_mesh() makes them (O(1)). Every function of the library taking a MeshView calls it
+/// first (but find_slot), so a hand-assembled view fails there rather than reading past an array.
+void check_view(const char* who, const MeshView& mesh);
+
 MeshStats mesh_stats(const MeshView& mesh);
 
 /// Mean length of the unique edges (each edge counted once), in double. 0 with no edges.
@@ -129,7 +134,8 @@ void vertex_normals(const MeshView& mesh, Span<float> nx, Span<float> ny, Span<f
 /// The same in double (the float version rounds these).
 void vertex_normals(const MeshView& mesh, Span<double> nx, Span<double> ny, Span<double> nz);
 
-/// The vv slot of neighbour j in the ring of i, or Index(-1). O(log deg).
+/// The vv slot of neighbour j in the ring of i, or Index(-1). O(log deg); unchecked (i < #V,
+/// a view that passes check_view()).
 Index find_slot(const MeshView& mesh, Index i, Index j);
 
 }  // namespace psm

@@ -159,7 +159,7 @@ BaselineStats nim_smooth(const MeshView& mesh, const NimParams& params, Span<Rea
   if (params.sigma_f)
     detail::check_positive(who, "sigma_f", *params.sigma_f);
   else
-    detail::check_positive(who, "sigma_f_rel", params.sigma_f_rel);
+    detail::check_range(who, "sigma_f_rel", params.sigma_f_rel, 0, 8, true, false);
   if (params.sigma_g)
     detail::check_positive(who, "sigma_g", *params.sigma_g);
   else
@@ -173,6 +173,10 @@ BaselineStats nim_smooth(const MeshView& mesh, const NimParams& params, Span<Rea
   const std::uint8_t* keep = keep_v.data();
   st.mean_edge = mean_edge_length(mesh);
   const double sigma_f = params.sigma_f ? *params.sigma_f : params.sigma_f_rel * st.mean_edge;
+  if (params.sigma_f && st.mean_edge > 0 && *params.sigma_f > 8 * st.mean_edge)
+    throw InvalidInput(std::string(who) + ": sigma_f is " + detail::num(*params.sigma_f) + ", " +
+                       detail::num(*params.sigma_f / st.mean_edge) +
+                       " mean edge lengths; at most 8 (sigma_f_rel's limit)");
   const double sigma_g = params.sigma_g ? *params.sigma_g : params.sigma_g_rel * st.mean_edge;
   // Relative sigmas of a mesh without length (e == 0) are 0: nothing can move.
   const bool frozen =

@@ -29,11 +29,13 @@ struct NimParams : SmootherControl {
   /// its own output (centroids, areas, kd-tree and mollified normals recomputed each pass).
   int iterations = 1;
   /// Spatial sigma, relative: sigma_f = sigma_f_rel * e (e: mean edge length of the input).
-  /// > 0, finite. The filter's main parameter (its "range" in the comparison).
+  /// In (0, 8]: every vertex gathers the faces within support * sigma_f, O((sigma_f / e)^2)
+  /// of them, so a larger sigma makes the filter quadratic in practice. The filter's main
+  /// parameter (its "range" in the comparison).
   double sigma_f_rel = kDefaultNimSigmaFRel;
   /// Influence sigma, relative: sigma_g = sigma_g_rel * e. > 0, finite.
   double sigma_g_rel = kDefaultNimSigmaGRel;
-  /// Absolute sigma_f (mesh units); overrides sigma_f_rel. > 0, finite.
+  /// Absolute sigma_f (mesh units); overrides sigma_f_rel. > 0, finite, at most 8 e.
   std::optional<double> sigma_f;
   /// Absolute sigma_g (mesh units); overrides sigma_g_rel. > 0, finite.
   std::optional<double> sigma_g;

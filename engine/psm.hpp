@@ -13,8 +13,10 @@
 // positions of iteration k and writes a second buffer, so the output is bitwise identical for any
 // thread count (and equal to the serial reference).
 //
-// Every new position is a convex combination of the old ring (positive weights summing to 1): no
-// vertex leaves its ring's convex hull, for any tau (the paper's unconditional stability).
+// Variant::paper: every new position is a convex combination of the old ring (positive weights
+// summing to 1): no vertex leaves its ring's convex hull, for any tau (the paper's unconditional
+// stability). Variant::robust's back step (v - mu (W v - v), an extrapolation) and its
+// normal-filtering stage are not convex combinations: a vertex may leave its ring's hull there.
 
 #include "engine/mesh.hpp"
 #include "engine/types.hpp"
@@ -99,7 +101,9 @@ enum class StopRule : std::uint8_t {
 enum class Reorder : std::uint8_t {
   automatic,  ///< when the input's order is poor (over 20% of ring neighbours more than 16384
               ///< indices apart, 65536 vertices or more): a shuffled scan runs about 4x faster.
-              ///< Default.
+              ///< Default. The renumbered copy of the mesh is held while smoothing: `psm
+              ///< smooth -n 4 --stop none` of a shuffled 1.2M-vertex scan peaked at 880 MB,
+              ///< 579 MB in its scanner order (about 250 bytes per vertex more).
   never,
   always,
 };
@@ -307,11 +311,20 @@ bool auto_stop(const SmoothParams& params, const StepStats& step, double mean_ed
 
 /// One PSM iteration (Algorithm 1, one pass of the outer loop): reads x, y, z (#V each, the
 /// positions of iteration k; topo.x/y/z are not read), writes ox, oy, oz (#V each, iteration k+1;
-/// must not overlap x, y, z). `pinned`: empty or #V entries (nonzero: vertex kept). A partition
-/// of a distributed mesh runs this on its local mesh with its halo vertices pinned.
+/// must not overlap x, y, z). `pinned`: empty or #V entries (nonzero: vertex kept).
+/// A partition of a distributed mesh runs this on its local mesh (its own vertices and a halo),
+/// with the halo's vertices pinned, then takes its own vertices' results. What an own vertex's
+/// result reads: Variant::paper, positions up to 2 rings away (its ring's positions and areas,
+/// the vertex normals of its faces' corners for its curvature), so a halo of 2 rings gives the
+/// single-domain result (to the last bits: the local numbering orders each ring's sums).
+/// Variant::robust's back step also reads the forward results of
+/// its ring, which a pinned vertex does not move: a halo of 3 rings, of which the first ring is
+/// not pinned (its forward results computed too), gives it; and its lambda is a median over
+/// the whole mesh, which a partition estimates from its own vertices only (pass the global value
+/// through lambda_factor 0 and lambda to reproduce it). StepStats means count every local vertex,
+/// halo included.
 /// Variant::robust: one robust iteration (lambda from this step's own curvature field, forward
-/// and back step); the automatic stop is the caller's (auto_stop() on the returned stats). Its
-/// median is global: a partition estimates lambda from its own vertices only.
+/// and back step); the automatic stop is the caller's (auto_stop() on the returned stats).
 /// \throws InvalidInput on wrong sizes or non-positive tau / lambda / mean_edge (O(1) checks).
 StepStats psm_step(const MeshView& topo, const StepParams& params,
                    Span<const std::uint8_t> pinned, Span<const Real> x, Span<const Real> y,

@@ -32,8 +32,10 @@ namespace psm {
 /// Tracks R_k along one run of Variant::robust (psm_step after psm_step on the same mesh).
 /// Holds about 40 bytes per vertex (28 after release_scratch()), and 32 more where the step's
 /// workspace cannot lend them (a mesh of fewer than half as many faces as vertices). A
-/// partition of a distributed mesh can run it on its local mesh; the sums are then local (add
-/// them across partitions for the global risk).
+/// partition of a distributed mesh can run it on its local mesh: risk() is then a mean over its
+/// n local vertices, and the global risk is the mean of the partitions' risks weighted by their
+/// n (the risk is a sum over vertices divided by n, less sigma^2), when each vertex is counted
+/// by one partition only (a halo counted twice biases it).
 class RiskTracker {
 public:
   /// `input`: the mesh at its noisy positions (iterate 0; the view must outlive the tracker).

@@ -57,26 +57,6 @@ std::string num(double v) {
   return std::string(b, std::to_chars(b, b + sizeof b, v).ptr);
 }
 
-void check_view(const char* who, const MeshView& m) {
-  const std::size_t nv = m.x.size(), nc = m.triangles.size();
-  auto bad = [&](const char* what, std::size_t got, std::size_t want) {
-    throw InvalidInput(std::string(who) + ": mesh view is inconsistent: " + what + " has " +
-                       std::to_string(got) + " elements, expected " + std::to_string(want) +
-                       " (build it with build_mesh())");
-  };
-  if (m.y.size() != nv) bad("y", m.y.size(), nv);
-  if (m.z.size() != nv) bad("z", m.z.size(), nv);
-  if (nc % 3) bad("triangles", nc, nc - nc % 3);
-  if (m.vv_offsets.size() != nv + 1) bad("vv_offsets", m.vv_offsets.size(), nv + 1);
-  if (m.vf_offsets.size() != nv + 1) bad("vf_offsets", m.vf_offsets.size(), nv + 1);
-  if (m.vertex_flags.size() != nv) bad("vertex_flags", m.vertex_flags.size(), nv);
-  if (m.vv_offsets.back() != m.vv.size()) bad("vv", m.vv.size(), m.vv_offsets.back());
-  if (m.edge_faces.size() != m.vv.size()) bad("edge_faces", m.edge_faces.size(), m.vv.size());
-  if (m.vf.size() != nc) bad("vf", m.vf.size(), nc);
-  if (m.vf_offsets.back() != nc) bad("vf_offsets.back()", m.vf_offsets.back(), nc);
-  if (m.vf_slots.size() != 2 * nc) bad("vf_slots", m.vf_slots.size(), 2 * nc);
-}
-
 void check_outputs(const char* who, const MeshView& m, Span<Real> ox, Span<Real> oy,
                    Span<Real> oz) {
   check_outputs(who, m.num_vertices(), m.x, m.y, m.z, ox, oy, oz);

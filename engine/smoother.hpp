@@ -67,8 +67,7 @@ namespace detail {
 /// v in its shortest form that reads back as v ("0.5", "1e+30", "inf"), for messages (not
 /// to_string's six fixed decimals).
 std::string num(double v);
-/// InvalidInput unless the view is self-consistent (sizes of all arrays; O(1)).
-void check_view(const char* who, const MeshView& mesh);
+using psm::check_view;  // mesh.hpp
 /// InvalidInput unless out_x/y/z have #V elements and overlap neither each other nor the input.
 void check_outputs(const char* who, const MeshView& mesh, Span<Real> out_x, Span<Real> out_y,
                    Span<Real> out_z);

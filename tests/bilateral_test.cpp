@@ -253,6 +253,8 @@ TEST(Bilateral, RejectsBadParameters) {
   BilateralParams p;
   p.sigma_c_rel = 0.0;
   expect(p, "sigma_c_rel");
+  p.sigma_c_rel = 8.5;  // a ball of 17 mean edges a vertex: refused (quadratic cost)
+  expect(p, "sigma_c_rel must be in (0, 8], got 8.5");
   p = {};
   p.sigma_s_rel = -1.0;
   expect(p, "sigma_s_rel");

@@ -468,3 +468,19 @@ TEST(Curvature, Transpose16IsATranspose) {
 }
 
 }  // namespace
+
+namespace {
+// A view without its adjacency (positions and faces only) is refused, not read past its end.
+TEST(Curvature, HandAssembledViewIsRefused) {
+  const auto s = psm::shapes::icosphere(1);
+  psm::MeshView v;
+  v.x = s.x, v.y = s.y, v.z = s.z, v.triangles = s.tri;
+  try {
+    psm::compute_curvature(v);
+    ADD_FAILURE() << "no InvalidInput";
+  } catch (const psm::InvalidInput& e) {
+    EXPECT_EQ(std::string(e.what()).rfind("compute_curvature: mesh view is inconsistent", 0), 0u)
+        << e.what();
+  }
+}
+}  // namespace

@@ -360,3 +360,34 @@ TEST(Mesh, VertexNormalsAreTheUnitAreaWeightedNormals) {
 }
 
 }  // namespace
+
+namespace {
+// A view assembled by hand from positions and faces only (no adjacency): every function taking
+// a MeshView refuses it, naming itself, instead of reading the empty CSR arrays.
+TEST(Mesh, HandAssembledViewsAreRefused) {
+  const auto s = shapes::icosphere(1);
+  psm::MeshView v;
+  v.x = s.x, v.y = s.y, v.z = s.z, v.triangles = s.tri;
+  auto refused = [&](const char* who, auto&& call) {
+    SCOPED_TRACE(who);
+    try {
+      call();
+      ADD_FAILURE() << "no InvalidInput";
+    } catch (const psm::InvalidInput& e) {
+      EXPECT_EQ(std::string(e.what()).rfind(std::string(who) + ": mesh view is inconsistent", 0),
+                0u) << e.what();
+    }
+  };
+  std::vector<float> n(s.x.size());
+  refused("mesh_stats", [&] { psm::mesh_stats(v); });
+  refused("mean_edge_length", [&] { psm::mean_edge_length(v); });
+  refused("bounding_box", [&] { psm::bounding_box(v); });
+  refused("boundary_loops", [&] { psm::boundary_loops(v); });
+  refused("degenerate_faces", [&] { psm::degenerate_faces(v); });
+  refused("vertex_normals", [&] { psm::vertex_normals(v, n, n, n); });
+  // The same arrays through build_mesh pass.
+  const Mesh m = shapes::mesh(s);
+  psm::check_view("test", psm::view(m));
+  EXPECT_GT(psm::mean_edge_length(psm::view(m)), 0.0);
+}
+}  // namespace

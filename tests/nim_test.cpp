@@ -241,6 +241,14 @@ TEST(Nim, RejectsBadParameters) {
   NimParams p;
   p.sigma_f_rel = 0;
   expect(p, "sigma_f_rel");
+  p.sigma_f_rel = 9;
+  expect(p, "sigma_f_rel must be in (0, 8], got 9");
+  p = {};
+  p.sigma_f = 9 * mean_edge_length(view(m));
+  expect(p, "mean edge lengths; at most 8");
+  p.sigma_f = 7.9 * mean_edge_length(view(m));  // accepted
+  std::vector<Real> ox(x.size()), oy(x.size()), oz(x.size());
+  EXPECT_NO_THROW(nim_smooth(view(m), p, ox, oy, oz));
   p = {};
   p.sigma_g_rel = std::nan("");
   expect(p, "sigma_g_rel");

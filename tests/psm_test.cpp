@@ -961,6 +961,91 @@ TEST(PsmDeterminism, StepComposesToSmooth) {
   EXPECT_TRUE(a == want);
 }
 
+// A partition of a distributed mesh (psm_step's contract): its local mesh holds its own vertices
+// and those within `depth` rings, numbered in the order of their global indices, and the faces
+// among them in theirs; `dist` is each local vertex's ring distance from the own ones (0: own).
+struct Partition {
+  psm::Mesh mesh;
+  std::vector<Index> global;
+  std::vector<int> dist;
+};
+Partition partition(const psm::Mesh& m, const std::vector<char>& own, int depth) {
+  const psm::MeshView v = psm::view(m);
+  const Index n = m.num_vertices();
+  std::vector<int> dist(n, -1);
+  std::vector<Index> frontier;
+  for (Index i = 0; i < n; ++i)
+    if (own[i]) dist[i] = 0, frontier.push_back(i);
+  for (int d = 1; d <= depth; ++d) {
+    std::vector<Index> next;
+    for (const Index i : frontier)
+      for (Index k = v.vv_offsets[i]; k < v.vv_offsets[i + 1]; ++k)
+        if (dist[v.vv[k]] < 0) dist[v.vv[k]] = d, next.push_back(v.vv[k]);
+    frontier = std::move(next);
+  }
+  Partition p;
+  std::vector<Index> id(n, Index(-1));
+  std::vector<Real> x, y, z;
+  for (Index i = 0; i < n; ++i)
+    if (dist[i] >= 0) {
+      id[i] = Index(p.global.size());
+      p.global.push_back(i), p.dist.push_back(dist[i]);
+      x.push_back(m.x[i]), y.push_back(m.y[i]), z.push_back(m.z[i]);
+    }
+  std::vector<Index> tri;
+  for (std::size_t c = 0; c < m.triangles.size(); c += 3) {
+    const Index a = m.triangles[c], b = m.triangles[c + 1], d = m.triangles[c + 2];
+    if (dist[a] >= 0 && dist[b] >= 0 && dist[d] >= 0) tri.insert(tri.end(), {id[a], id[b], id[d]});
+  }
+  p.mesh = psm::build_mesh(x, y, z, tri);
+  return p;
+}
+
+// psm_step on a partition, halo pinned from ring `pin_from` on, gives its own vertices what the
+// whole mesh gives them, bit for bit (the local numbering keeps each ring's order): the paper's
+// step with a halo of 2 rings, robust's (fixed lambda) with 3 rings and the first not pinned, as
+// psm.hpp says; one ring less, or robust with its first halo ring pinned, does not.
+TEST(PsmPartition, AHaloOfTheDocumentedDepthGivesTheWholeMeshResult) {
+  const psm::Mesh m = shapes::mesh(noisy_torus(40, 20, 0.03));
+  std::vector<char> own(m.num_vertices());
+  for (Index i = 0; i < m.num_vertices(); ++i) own[i] = m.x[i] < 0.3f;
+  auto own_results_match = [&](const SmoothParams& p, int depth, int pin_from) {
+    const psm::StepParams sp = psm::resolve_step_params(p, mean_edge(m));
+    psm::StepWorkspace ws;
+    Pos whole(m.num_vertices());
+    psm::psm_step(psm::view(m), sp, {}, m.x, m.y, m.z, whole.x, whole.y, whole.z, ws);
+    const Partition part = partition(m, own, depth);
+    const Index nl = part.mesh.num_vertices();
+    std::vector<std::uint8_t> pinned(nl);
+    for (Index l = 0; l < nl; ++l) pinned[l] = part.dist[l] >= pin_from;
+    Pos local(nl);
+    psm::StepWorkspace lws;
+    psm::psm_step(psm::view(part.mesh), sp, pinned, part.mesh.x, part.mesh.y, part.mesh.z,
+                  local.x, local.y, local.z, lws);
+    Index owned = 0, same = 0;
+    for (Index l = 0; l < nl; ++l) {
+      if (part.dist[l] != 0) continue;
+      const Index g = part.global[l];
+      ++owned;
+      auto bits = [](Real r) { return std::bit_cast<std::uint32_t>(r); };
+      same += bits(local.x[l]) == bits(whole.x[g]) && bits(local.y[l]) == bits(whole.y[g]) &&
+              bits(local.z[l]) == bits(whole.z[g]);
+    }
+    EXPECT_GT(owned, 100u);
+    EXPECT_LT(owned, m.num_vertices());
+    return same == owned;
+  };
+  SmoothParams paper;
+  EXPECT_TRUE(own_results_match(paper, 2, 1));
+  EXPECT_FALSE(own_results_match(paper, 1, 1));
+  SmoothParams robust;
+  robust.variant = psm::Variant::robust;
+  robust.lambda_factor = 0;  // the data-driven lambda is a median over the whole mesh
+  EXPECT_TRUE(own_results_match(robust, 3, 2));
+  EXPECT_FALSE(own_results_match(robust, 3, 1));
+  EXPECT_FALSE(own_results_match(robust, 2, 2));
+}
+
 // ---- parameters, callbacks -------------------------------------------------------------------
 
 void expect_invalid(const psm::Mesh& m, const SmoothParams& p, const std::string& word,
