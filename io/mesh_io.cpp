@@ -11,6 +11,7 @@
 #include <cctype>
 #include <charconv>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <set>
 
@@ -275,6 +276,42 @@ void finish_mesh(MeshData& m, const std::string& name) {
                          std::to_string(d.later) + " has the vertices of triangle " +
                          std::to_string(d.earlier) + ": " + face_text(t, d.earlier) +
                          "); their edges are non-manifold");
+  if (const std::string w = coarse_grid_warning(m); !w.empty()) m.warnings.push_back(w);
+}
+
+std::string coarse_grid_warning(const MeshData& m) {
+  const std::size_t nv = m.x.size(), nf = m.triangles.size() / 3;
+  if (nf == 0) return {};
+  // The largest |coordinate| by its bits (finite floats order as their magnitudes' bits do):
+  // an integer max, which the compiler vectorises.
+  std::uint32_t far_bits = 0;
+  for (const std::vector<Real>* c : {&m.x, &m.y, &m.z})
+    for (std::size_t i = 0; i < nv; ++i)
+      far_bits = std::max(far_bits, std::bit_cast<std::uint32_t>((*c)[i]) & 0x7fffffffu);
+  const float far = std::bit_cast<float>(far_bits);
+  // The mean edge length of a fixed sample of at most 65536 faces (the same for any thread
+  // count; an estimate is enough to say the grid is coarse).
+  const std::size_t stride = std::max<std::size_t>(1, nf / 65536);
+  double sum = 0;
+  std::size_t edges = 0;
+  for (std::size_t f = 0; f < nf; f += stride)
+    for (int k = 0; k < 3; ++k) {
+      const Index a = m.triangles[3 * f + std::size_t(k)];
+      const Index b = m.triangles[3 * f + std::size_t(k + 1) % 3];
+      const double dx = double(m.x[a]) - m.x[b], dy = double(m.y[a]) - m.y[b],
+                   dz = double(m.z[a]) - m.z[b];
+      sum += std::sqrt(dx * dx + dy * dy + dz * dz), ++edges;
+    }
+  const double e = sum / double(edges);
+  const double spacing = double(far) - std::nextafter(far, 0.0f);  // below far: finite
+  if (!(e > 0) || !(spacing > 1e-2 * e)) return {};
+  char b[320];
+  std::snprintf(b, sizeof b,
+                "coordinates reach %.6g, where float32 (psm's coordinate type) is spaced %.3g "
+                "apart, %.3g mean edge lengths (%.3g): positions are rounded to that grid when "
+                "read and after every smoothing step; translate the mesh near the origin first",
+                double(far), spacing, spacing / e, e);
+  return b;
 }
 
 }  // namespace detail

@@ -872,5 +872,40 @@ TEST(IoRead, FileErrorsNameThePath) {
               HasSubstr("e.obj: empty file"));
 }
 
+// A mesh far from the origin for its size (UTM-style coordinates of a scan: 0.1 m edges at
+// 4,000,000 m) is read on float32's grid there, 0.25 m: a warning says so and what to do; the
+// same mesh near the origin, or as large as its offset, reads without one.
+TEST(IoRead, CoarseFloatGridIsWarnedAbout) {
+  auto grid = [](double x0, double y0, double h) {
+    ByteWriter b;
+    b.text("ply\nformat binary_little_endian 1.0\nelement vertex 16\nproperty double x\n"
+           "property double y\nproperty double z\nelement face 18\n"
+           "property list uchar int vertex_indices\nend_header\n");
+    for (int j = 0; j < 4; ++j)
+      for (int i = 0; i < 4; ++i) b.put(x0 + h * i).put(y0 + h * j).put(0.01 * ((i + j) % 2));
+    for (int j = 0; j < 3; ++j)
+      for (int i = 0; i < 3; ++i) {
+        const int a = 4 * j + i;
+        b.put(std::uint8_t(3)).put(a).put(a + 1).put(a + 4);
+        b.put(std::uint8_t(3)).put(a + 1).put(a + 5).put(a + 4);
+      }
+    return read(b.str(), Format::ply_binary);
+  };
+  const auto utm = grid(500000.123, 4000000.456, 0.1);
+  ASSERT_EQ(utm.warnings.size(), 1u);
+  EXPECT_THAT(utm.warnings[0], HasSubstr("coordinates reach 4e+06, where float32 (psm's "
+                                         "coordinate type) is spaced 0.25 apart"));
+  EXPECT_THAT(utm.warnings[0], HasSubstr("translate the mesh near the origin first"));
+  EXPECT_TRUE(grid(0.123, 0.456, 0.1).warnings.empty());
+  EXPECT_TRUE(grid(500000.123, 4000000.456, 1000.0).warnings.empty());
+  // The rule: float's spacing at the largest |coordinate| over 1% of the mean edge length
+  // (0.114 here).
+  EXPECT_TRUE(grid(10000, 0, 0.1).warnings.empty());   // spacing 9.8e-4: 0.9% of an edge
+  EXPECT_EQ(grid(40000, 0, 0.1).warnings.size(), 1u);  // 3.9e-3: 3.4%
+  EXPECT_EQ(read("v 4000000.1 0 0\nv 4000000.2 0 0\nv 4000000.1 0.1 0\nf 1 2 3\n", Format::obj)
+                .warnings.size(),
+            1u);
+}
+
 }  // namespace
 }  // namespace psm::test

@@ -153,8 +153,16 @@ void untangle_polygons(MeshData& m, const std::vector<PolygonSpan>& polygons);
 /// What every reader does last: drops faces that repeat an index (build_mesh rejects them; STL
 /// welding makes them from slivers; an OBJ's corner texture coordinates and face materials go
 /// with them) and notes faces that repeat another face's vertex set, both as warnings. Also
-/// rejects (naming the file) a result too big for 32-bit corner indices.
+/// rejects (naming the file) a result too big for 32-bit corner indices. Warns as
+/// coarse_grid_warning() says.
 void finish_mesh(MeshData& m, const std::string& name);
+
+/// A warning when the mesh lies so far from the origin for its size that float32, psm's
+/// coordinate type, is spaced more than 1% of its mean edge length apart there (UTM-style
+/// coordinates of a scan: 500000 m with 0.1 m edges is a grid of 0.03 m, 0.3 edges), so that
+/// the file's values (double, or many digits) were rounded and smoothing moves below the grid
+/// are lost; empty otherwise. O(V) plus a sample of at most 65536 faces.
+std::string coarse_grid_warning(const MeshData& m);
 
 /// A mesh to write, validated (sizes, index range, finite positions, attribute sizes and names).
 struct MeshRef {
