@@ -276,7 +276,8 @@ void finish_mesh(MeshData& m, const std::string& name) {
                          std::to_string(d.later) + " has the vertices of triangle " +
                          std::to_string(d.earlier) + ": " + face_text(t, d.earlier) +
                          "); their edges are non-manifold");
-  if (const std::string w = coarse_grid_warning(m); !w.empty()) m.warnings.push_back(w);
+  if (std::string coarse = coarse_grid_warning(m); !coarse.empty())
+    m.warnings.push_back(std::move(coarse));
 }
 
 std::string coarse_grid_warning(const MeshData& m) {
