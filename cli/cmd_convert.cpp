@@ -21,6 +21,7 @@ void add_convert(CLI::App& app) {
   sub->callback([o] {
     check_output_path(o->input, o->output, o->overwrite);
     const Loaded l = load(o->input);  // validated: a bad mesh is never written out
+    warn_output_format(l, o->output, o->ascii);
     io::WriteOptions w;
     w.obj_texture = &l.data.obj_texture;  // a textured OBJ keeps its mapping
     w.ply_ascii = o->ascii;

@@ -15,6 +15,12 @@ nlohmann::json report_json(const QualityReport& r) {
           {"hausdorff_cand_to_ref", r.hausdorff_cand_to_ref},
           {"hausdorff_ref_to_cand", r.hausdorff_ref_to_cand},
           {"volume_change", r.volume_change},
+          {"volume_ref", r.volume_ref},
+          {"volume_cand", r.volume_cand},
+          {"closed", r.closed},
+          {"normal_faces", r.normal_faces},
+          {"normal_skipped_faces", r.normal_skipped_faces},
+          {"normal_faces_unmatched", r.normal_faces_unmatched},
           {"max_displacement", r.max_displacement},
           {"mean_edge_ref", r.mean_edge_ref}};
 }
@@ -37,6 +43,14 @@ void add_eval(CLI::App& app) {
       std::cerr << "psm: warning: " << r.normal_faces_unmatched << " of " << cand.mesh.num_faces()
                 << " faces of " << o->candidate << " have other vertices than the same face of "
                 << o->reference << ": normal_error_deg compares faces by index and is null\n";
+    else if (ref.mesh.num_faces() != cand.mesh.num_faces())
+      std::cerr << "psm: warning: " << o->candidate << " has " << cand.mesh.num_faces()
+                << " faces, " << o->reference << " " << ref.mesh.num_faces()
+                << ": normal_error_deg compares faces by index and is null\n";
+    if (!r.closed)
+      std::cerr << "psm: warning: the meshes are not both closed: volume_change compares the "
+                   "volumes of the cones from the reference's bounding-box centre over the "
+                   "surfaces, not enclosed volumes\n";
     nlohmann::json j = report_json(r);
     if (o->json) {
       std::cout << json_text(j) << "\n";

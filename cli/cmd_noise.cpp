@@ -38,6 +38,7 @@ void add_noise(CLI::App& app) {
   sub->callback([o] {
     check_output_path(o->input, o->output, o->overwrite);
     Loaded l = load(o->input);
+    warn_output_format(l, o->output, o->ascii);
     NoiseParams p;
     p.level = o->level;
     if (o->sigma_abs) p.sigma = *o->sigma_abs;

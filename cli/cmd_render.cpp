@@ -218,7 +218,16 @@ void add_render(CLI::App& app) {
                                            "as many as the cores (default: all cores)")
       ->check(CLI::Range(1, 1 << 20));
   sub->add_flag("--json", o->json, "Print one JSON object on stdout");
-  sub->callback([o] { run(*o); });
+  sub->callback([o, sub] {
+    // Options this render does not read: a warning each (its picture would otherwise silently
+    // differ from what the command line seems to ask for).
+    if (sub->count("--fov") && !o->perspective)
+      std::cerr << "psm: warning: --fov is read only with --perspective; ignored\n";
+    if (sub->count("--range") && o->color == "none" && o->error_against.empty())
+      std::cerr << "psm: warning: --range is read only with --color or --error-against; "
+                   "ignored\n";
+    run(*o);
+  });
 }
 
 }  // namespace psm::cli

@@ -76,6 +76,7 @@ void run(const Opts& o) {
   const int threads = limit_threads(o.threads, limit);
 
   Loaded l = load(o.input);
+  warn_output_format(l, o.output, o.ascii);
   const MeshView v = view(l.mesh);
   const Index n = l.mesh.num_vertices();
   std::vector<Real> ox(n), oy(n), oz(n);

@@ -49,6 +49,22 @@ void check_output_path(const std::string& input, const std::string& output, bool
   io::check_writable(output);  // now, not after minutes of smoothing
 }
 
+void warn_output_format(const Loaded& l, const std::string& output, bool ascii) {
+  const io::Format f = io::format_from_path(output);
+  if (ascii && f != io::Format::ply_binary)
+    std::cerr << "psm: warning: --ascii changes only PLY output; " << output
+              << " is written as its format is (OBJ and OFF are text, STL is binary)\n";
+  if (f != io::Format::ply_binary && !l.data.vertex_attributes.empty()) {
+    std::string names;
+    for (const auto& a : l.data.vertex_attributes) names += (names.empty() ? "" : " ") + a.name;
+    std::cerr << "psm: warning: " << output << ": only PLY holds the input's other vertex "
+              << "properties (" << names << "); not written\n";
+  }
+  if (f != io::Format::obj && !l.data.obj_texture.empty())
+    std::cerr << "psm: warning: " << output << ": only OBJ holds the input's texture mapping "
+              << "(vt, usemtl, mtllib); not written\n";
+}
+
 namespace {
 
 CLI::Validator number_check(bool zero_allowed) {

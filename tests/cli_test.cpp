@@ -104,6 +104,44 @@ TEST(Cli, SummaryLines) {
   EXPECT_EQ(r.err.find(" normal-filter iterations") != std::string::npos, normal > 0) << r.err;
 }
 
+// What an output cannot hold, and options the run does not read, are warned about: --ascii
+// outside PLY, a PLY's other vertex properties outside PLY, render's --fov without
+// --perspective and --range without a colour field; eval gives its counts and says when the
+// volume change is not of enclosed volumes.
+TEST(Cli, WarningsForWhatTheOutputCannotHold) {
+  const fs::path dir = psm::test::scratch_dir("cli_cannot_hold");
+  const std::string in = (dir / "col.ply").string();
+  std::ofstream(in) << "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\n"
+                       "property float y\nproperty float z\nproperty uchar red\n"
+                       "element face 2\nproperty list uchar int vertex_indices\nend_header\n"
+                       "0 0 0 1\n1 0 0 2\n0 1 0 3\n1 1 0 4\n3 0 1 2\n3 1 3 2\n";
+  CliRun r = psm_run("convert " + in + " -o " + (dir / "c.obj").string() + " --ascii");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.err.find("psm: warning: --ascii changes only PLY output"), std::string::npos)
+      << r.err;
+  EXPECT_NE(r.err.find("only PLY holds the input's other vertex properties (red); not written"),
+            std::string::npos) << r.err;
+  r = psm_run("convert " + in + " -o " + (dir / "c.ply").string() + " --ascii");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(r.err.find("warning"), std::string::npos) << r.err;
+  r = psm_run("render " + in + " -o " + (dir / "c.png").string() + " --fov 90 --range 0,1");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.err.find("--fov is read only with --perspective"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("--range is read only with --color"), std::string::npos) << r.err;
+  r = psm_run("render " + in + " -o " + (dir / "c.png").string() +
+              " --fov 90 --perspective --range 0,1 --color curvature");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(r.err.find("warning"), std::string::npos) << r.err;
+  r = psm_run("eval " + in + " " + (dir / "c.ply").string() + " --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_FALSE(j["closed"].get<bool>());
+  EXPECT_EQ(j["normal_faces"].get<int>(), 2);
+  EXPECT_EQ(j["normal_faces_unmatched"].get<int>(), 0);
+  EXPECT_NE(r.err.find("volume_change compares the volumes of the cones"), std::string::npos)
+      << r.err;
+}
+
 // A file name that is not UTF-8 is named in --json (its bad bytes replaced), not a failure.
 TEST(Cli, JsonOfANonUtf8FileName) {
   const fs::path dir = psm::test::scratch_dir("cli_utf8");
