@@ -54,12 +54,19 @@ void warn_output_format(const Loaded& l, const std::string& output, bool ascii) 
   if (ascii && f != io::Format::ply_binary)
     std::cerr << "psm: warning: --ascii changes only PLY output; " << output
               << " is written as its format is (OBJ and OFF are text, STL is binary)\n";
-  if (f != io::Format::ply_binary && !l.data.vertex_attributes.empty()) {
-    std::string names;
-    for (const auto& a : l.data.vertex_attributes) names += (names.empty() ? "" : " ") + a.name;
+  // OBJ holds a colour (red, green, blue), PLY every property.
+  std::string names;
+  std::size_t rgb = 0;
+  for (const auto& a : l.data.vertex_attributes)
+    rgb += a.name == "red" || a.name == "green" || a.name == "blue";
+  for (const auto& a : l.data.vertex_attributes)
+    if (f != io::Format::ply_binary &&
+        !(f == io::Format::obj && rgb == 3 && (a.name == "red" || a.name == "green" ||
+                                               a.name == "blue")))
+      names += (names.empty() ? "" : " ") + a.name;
+  if (!names.empty())
     std::cerr << "psm: warning: " << output << ": only PLY holds the input's other vertex "
               << "properties (" << names << "); not written\n";
-  }
   if (f != io::Format::obj && !l.data.obj_texture.empty())
     std::cerr << "psm: warning: " << output << ": only OBJ holds the input's texture mapping "
               << "(vt, usemtl, mtllib); not written\n";

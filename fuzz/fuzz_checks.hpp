@@ -119,6 +119,22 @@ inline void check_round_trip(const io::MeshData& d, io::Format out, const char* 
                  "%s: positions change in a round trip", what);
   PSM_FUZZ_CHECK(d.triangles == r.triangles, "%s: faces change in a round trip", what);
   if (out == io::Format::obj) check_same_texture(d, r, what);
+  // An OBJ's vertex colours (float red, green, blue, as its reader makes them) go through OBJ.
+  auto obj_colours = [](const io::MeshData& m) {
+    const char* names[3] = {"red", "green", "blue"};
+    if (m.vertex_attributes.size() != 3) return false;
+    for (int k = 0; k < 3; ++k)
+      if (m.vertex_attributes[std::size_t(k)].name != names[k] ||
+          m.vertex_attributes[std::size_t(k)].type != io::ScalarType::f32)
+        return false;
+    return true;
+  };
+  if (out == io::Format::obj && obj_colours(d)) {
+    PSM_FUZZ_CHECK(obj_colours(r), "%s: vertex colours lost in a round trip", what);
+    for (std::size_t k = 0; k < 3; ++k)
+      PSM_FUZZ_CHECK(d.vertex_attributes[k].data == r.vertex_attributes[k].data,
+                     "%s: vertex colours change in a round trip", what);
+  }
   if (out == io::Format::ply_binary || out == io::Format::ply_ascii) {
     PSM_FUZZ_CHECK(d.vertex_attributes.size() == r.vertex_attributes.size(),
                    "%s: attribute count changes in a round trip", what);

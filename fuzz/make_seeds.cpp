@@ -131,6 +131,9 @@ int main(int argc, char** argv) {
       "v 0 0 0\nv 1 0 0 1\nv 1 1 0 0.5 0.5 0.5\nv 0 1 0\nvt 0 0\nvn 0 0 1\ns off\n"
       "usemtl m\nf 1/1 2/1 3/1\nf 1//1 3//1 4//1\nf -4/1/1 -3/1/1 -1/1/1\nf 1 2 3 4\n"
       "l 1 2\nfoo bar\n");
+  put(out / "obj", "vertex_colours.obj",
+      "# the vertex-colour extension\nv 0 0 0 1 0 0\nv 1 0 0 0 1 0\nv 1 1 0 0 0 1\n"
+      "v 0 1 0 0.5 0.25 -0\nf 1 2 3 4\n");
   put(out / "off", "coff_quads.off",
       "# comment\nCOFF\n5 2 0\n0 0 0 255 0 0 255\n1 0 0 0 255 0 255\n1 1 0 0 0 255 255\n"
       "0 1 0 1 1 1 1\n0.5 0.5 1 0 0 0 0\n4 0 1 2 3 0.5 0.5 0.5\n3 0 1 4\n");

@@ -1,5 +1,6 @@
-// Wavefront OBJ reader and writer. Reads `v` (extra values such as w or an RGB colour ignored)
-// and `f` in every corner form (v, v/vt, v//vn, v/vt/vn) with absolute or negative (relative)
+// Wavefront OBJ reader and writer. Reads `v` (with the vertex-colour extension `v x y z r g b`
+// that MeshLab and photogrammetry tools write: kept as float vertex attributes red, green, blue
+// when every vertex has one, and written back; a w is ignored) and `f` in every corner form (v, v/vt, v//vn, v/vt/vn) with absolute or negative (relative)
 // indices, triangulating polygons (fans, ear clipping where a fan folds: untangle_polygons);
 // keeps what the texture mapping needs through a smooth (`vt`, each corner's vt, `mtllib`,
 // `usemtl`: MeshData::obj_texture) and writes it back.
@@ -9,6 +10,7 @@
 #include "io/detail/text_scanner.hpp"
 
 #include <cmath>
+#include <cstring>
 #include <string>
 #include <unordered_map>
 
@@ -45,6 +47,7 @@ public:
       s_.next_line();
     }
     short_.finish(m_, name_);
+    finish_colours();
     if (m_.x.empty() && m_.triangles.empty())
       throw IoError(name_ + ": no vertices or faces found (expected 'v' and 'f' lines)");
     if (m_.triangles.empty())
@@ -83,7 +86,48 @@ private:
     m_.x.push_back(v[0]);
     m_.y.push_back(v[1]);
     m_.z.push_back(v[2]);
-    // The rest of the line (w, or r g b of the vertex-colour extension) is not geometry.
+    // The rest of the line: r g b (the vertex-colour extension), a w, or anything else (ignored,
+    // as before: it is not geometry).
+    float c[3];
+    int got = 0;
+    try {
+      while (got < 3 && !s_.at_eol() && *s_.pos() != '#' && s_.read_real(c[got])) ++got;
+      if (got == 3 && !s_.at_eol() && *s_.pos() != '#') got = 0;  // 4 or more values
+    } catch (const IoError&) {
+      got = 0;  // not numbers
+    }
+    const bool colour = got == 3 && std::isfinite(c[0]) && std::isfinite(c[1]) &&
+                        std::isfinite(c[2]);
+    if (colour && rgb_.empty()) rgb_.assign(3 * (m_.x.size() - 1), 0.0f);
+    if (colour) {
+      rgb_.insert(rgb_.end(), c, c + 3);
+      ++coloured_;
+    } else if (!rgb_.empty()) {
+      rgb_.insert(rgb_.end(), 3, 0.0f);
+    }
+  }
+
+  // Vertex colours become the attributes red, green, blue (float, as written: 0..1 by the
+  // extension's convention) when every vertex has one; otherwise a warning.
+  void finish_colours() {
+    const std::size_t nv = m_.x.size();
+    if (coloured_ == 0) return;
+    if (coloured_ < nv) {
+      m_.warnings.push_back("vertex colours (v x y z r g b) on " + std::to_string(coloured_) +
+                            " of " + std::to_string(nv) + " vertices: not kept");
+      return;
+    }
+    const char* names[3] = {"red", "green", "blue"};
+    for (int k = 0; k < 3; ++k) {
+      VertexAttribute a;
+      a.name = names[k];
+      a.type = ScalarType::f32;
+      a.data.resize(nv * sizeof(float));
+      for (std::size_t i = 0; i < nv; ++i)
+        std::memcpy(a.data.data() + i * sizeof(float), &rgb_[3 * i + std::size_t(k)],
+                    sizeof(float));
+      m_.vertex_attributes.push_back(std::move(a));
+    }
   }
 
   // A vt that cannot be read (no value, not a number, not finite) still takes its number, as
@@ -228,6 +272,8 @@ private:
   std::vector<Index> poly_, poly_uv_;
   std::vector<PolygonSpan> polygons_;  // for untangle_polygons
   ShortFaces short_;
+  std::vector<float> rgb_;  // 3 per vertex from the first coloured one on (0 before)
+  std::size_t coloured_ = 0;
   std::size_t faces_ = 0, unknown_ = 0, first_unknown_line_ = 0;
   std::string first_unknown_;
 };
@@ -245,8 +291,21 @@ void write_obj(ByteSink& out, const MeshRef& m) {
   static const ObjTexture kNone;
   const ObjTexture& t = m.obj_texture ? *m.obj_texture : kNone;
   for (const std::string& lib : t.mtllib) out.write("mtllib " + lib + "\n");
+  // Vertex attributes red, green, blue (all three) as the colour extension: float values as
+  // they are, 8- and 16-bit ones scaled to 0..1 (a PLY's uchar colour).
+  static const char* const kRgb[3] = {"red", "green", "blue"};
+  const VertexAttribute* rgb[3] = {nullptr, nullptr, nullptr};
+  for (const VertexAttribute& a : m.attributes)
+    for (int k = 0; k < 3; ++k)
+      if (a.name == kRgb[k]) rgb[k] = &a;
+  const bool colours = rgb[0] && rgb[1] && rgb[2];
+  auto colour = [&](int k, std::size_t i) {
+    const VertexAttribute& a = *rgb[k];
+    const double v = load_as_double(a.data.data() + i * scalar_size(a.type), a.type, false);
+    return float(a.type == ScalarType::u8 ? v / 255 : a.type == ScalarType::u16 ? v / 65535 : v);
+  };
   for (std::size_t i = 0; i < m.num_vertices(); ++i) {
-    char* q = out.reserve(100);
+    char* q = out.reserve(200);
     *q++ = 'v';
     *q++ = ' ';
     q = put_real(q, m.x[i]);
@@ -254,6 +313,8 @@ void write_obj(ByteSink& out, const MeshRef& m) {
     q = put_real(q, m.y[i]);
     *q++ = ' ';
     q = put_real(q, m.z[i]);
+    if (colours)
+      for (int k = 0; k < 3; ++k) *q++ = ' ', q = put_real(q, colour(k, i));
     *q++ = '\n';
     out.commit(q);
   }

@@ -488,10 +488,45 @@ TEST(IoObj, CornerFormsNegativeIndicesAndIgnoredStatements) {
   EXPECT_EQ(m.x[1], 1.0f);
   EXPECT_EQ(m.z[2], 0.0f);
   EXPECT_EQ(m.triangles, (std::vector<Index>{0, 1, 2, 0, 2, 3, 0, 2, 3, 4, 5, 0}));
-  // Triangles 1 and 2 have the same vertex set: kept, with a warning.
-  ASSERT_EQ(m.warnings.size(), 1u);
-  EXPECT_THAT(m.warnings[0], HasSubstr("1 face(s) repeat the vertices of an earlier face"));
-  EXPECT_THAT(m.warnings[0], HasSubstr("triangle 2 has the vertices of triangle 1"));
+  // One vertex of six has a colour: not kept. Triangles 1 and 2 have the same vertex set:
+  // kept, with a warning.
+  EXPECT_TRUE(m.vertex_attributes.empty());
+  ASSERT_EQ(m.warnings.size(), 2u);
+  EXPECT_EQ(m.warnings[0], "vertex colours (v x y z r g b) on 1 of 6 vertices: not kept");
+  EXPECT_THAT(m.warnings[1], HasSubstr("1 face(s) repeat the vertices of an earlier face"));
+  EXPECT_THAT(m.warnings[1], HasSubstr("triangle 2 has the vertices of triangle 1"));
+}
+
+// The vertex-colour extension (MeshLab's and photogrammetry tools' OBJ): r g b after x y z on
+// every vertex become float attributes red, green, blue, written back as read; a w, four extra
+// values, words or a non-finite value are no colour (and no error), as before.
+TEST(IoObj, VertexColoursAreKept) {
+  const std::string faces = "f 1 2 3\nf 2 4 3\n";
+  const auto m = read("v 0 0 0 1 0 0\nv 1 0 0 0 1 0.25\nv 0 1 0 0 0 1 # c\nv 1 1 0 .5 .5 .5\n" +
+                      faces, Format::obj);
+  ASSERT_EQ(m.vertex_attributes.size(), 3u);
+  EXPECT_TRUE(m.warnings.empty());
+  auto value = [&](std::size_t k, std::size_t i) {
+    float v;
+    std::memcpy(&v, m.vertex_attributes[k].data.data() + 4 * i, 4);
+    return v;
+  };
+  EXPECT_EQ(m.vertex_attributes[1].name, "green");
+  EXPECT_EQ(value(0, 0), 1.0f);
+  EXPECT_EQ(value(2, 1), 0.25f);
+  EXPECT_EQ(value(1, 3), 0.5f);
+  const auto bytes = io::write_mesh_to_memory(Format::obj, m);
+  const std::string text(reinterpret_cast<const char*>(bytes.data()), bytes.size());
+  EXPECT_THAT(text, HasSubstr("\nv 1 0 0 0 1 0.25\nv 0 1 0 0 0 1\n"));
+  EXPECT_TRUE(io::write_mesh_to_memory(Format::obj, read(text, Format::obj)) == bytes);
+  for (const std::string& tail : {" 1", " 1 2 3 4", " a b c", " 1 nan 0", " 1 2"}) {
+    SCOPED_TRACE(tail);
+    const auto n = read("v 0 0 0" + tail + "\nv 1 0 0" + tail + "\nv 0 1 0" + tail +
+                        "\nv 1 1 0" + tail + "\n" + faces, Format::obj);
+    EXPECT_TRUE(n.vertex_attributes.empty());
+    EXPECT_TRUE(n.warnings.empty()) << n.warnings[0];
+    EXPECT_EQ(n.x[1], 1.0f);
+  }
 }
 
 TEST(IoObj, ACommentEndsAFaceLine) {

@@ -180,9 +180,26 @@ TEST(IoRoundTrip, PlyAttributesCarriedExactly) {
     const auto again = io::write_mesh_to_memory(f, m);
     EXPECT_TRUE(again == bytes);
   }
-  // Other formats drop attributes rather than fail.
+  // Other formats drop attributes rather than fail; OBJ keeps the colour (v x y z r g b), the
+  // uchar values scaled to 0..1, and a second round trip through OBJ keeps its bytes.
   const auto obj = io::write_mesh_to_memory(Format::obj, soup.x, soup.y, soup.z, soup.tri, attrs);
-  EXPECT_TRUE(io::read_mesh_from_memory(obj, Format::obj, "a.obj").vertex_attributes.empty());
+  const io::MeshData c = io::read_mesh_from_memory(obj, Format::obj, "a.obj");
+  ASSERT_EQ(c.vertex_attributes.size(), 3u);
+  for (int k = 0; k < 3; ++k) {
+    const io::VertexAttribute& a = c.vertex_attributes[std::size_t(k)];
+    EXPECT_EQ(a.name, attrs[std::size_t(k)].name);
+    ASSERT_EQ(a.type, io::ScalarType::f32);
+    for (std::size_t i = 0; i < soup.x.size(); i += 97) {
+      float v;
+      std::memcpy(&v, a.data.data() + 4 * i, 4);
+      EXPECT_EQ(v, float(double(std::uint8_t(attrs[std::size_t(k)].data[i])) / 255)) << i;
+    }
+  }
+  EXPECT_TRUE(io::write_mesh_to_memory(Format::obj, c) == obj);
+  for (const Format f : {Format::off, Format::stl})
+    EXPECT_TRUE(io::read_mesh_from_memory(
+                    io::write_mesh_to_memory(f, soup.x, soup.y, soup.z, soup.tri, attrs), f, "a")
+                    .vertex_attributes.empty());
 }
 
 TEST(IoRoundTrip, AttributeNamesAndSizesValidated) {
