@@ -24,6 +24,7 @@ void add_convert(CLI::App& app) {
     warn_output_format(l, o->output, o->ascii);
     io::WriteOptions w;
     w.obj_texture = &l.data.obj_texture;  // a textured OBJ keeps its mapping
+    w.ply_comments = &l.data.ply_comments;  // and a PLY its header comments
     w.ply_ascii = o->ascii;
     io::write_mesh(o->output, l.mesh.x, l.mesh.y, l.mesh.z, l.mesh.triangles,
                    l.data.vertex_attributes, w);

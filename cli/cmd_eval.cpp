@@ -48,9 +48,10 @@ void add_eval(CLI::App& app) {
                 << " faces, " << o->reference << " " << ref.mesh.num_faces()
                 << ": normal_error_deg compares faces by index and is null\n";
     if (!r.closed)
-      std::cerr << "psm: warning: the meshes are not both closed: volume_change compares the "
-                   "volumes of the cones from the reference's bounding-box centre over the "
-                   "surfaces, not enclosed volumes\n";
+      std::cerr << "psm: warning: " << o->reference << " and " << o->candidate
+                << " are not both closed: volume_change compares the volumes of the cones from "
+                   "the reference's bounding-box centre over the surfaces, not enclosed "
+                   "volumes\n";
     nlohmann::json j = report_json(r);
     if (o->json) {
       std::cout << json_text(j) << "\n";

@@ -58,7 +58,8 @@ void warn_output_format(const Loaded& l, const std::string& output, bool ascii) 
   std::string names;
   std::size_t rgb = 0;
   for (const auto& a : l.data.vertex_attributes)
-    rgb += a.name == "red" || a.name == "green" || a.name == "blue";
+    rgb += (a.name == "red" || a.name == "green" || a.name == "blue") &&
+           io::obj_colour_type(a.type);
   for (const auto& a : l.data.vertex_attributes)
     if (f != io::Format::ply_binary &&
         !(f == io::Format::obj && rgb == 3 && (a.name == "red" || a.name == "green" ||
@@ -67,6 +68,9 @@ void warn_output_format(const Loaded& l, const std::string& output, bool ascii) 
   if (!names.empty())
     std::cerr << "psm: warning: " << output << ": only PLY holds the input's other vertex "
               << "properties (" << names << "); not written\n";
+  if (f != io::Format::ply_binary && !l.data.ply_comments.empty())
+    std::cerr << "psm: warning: " << output << ": only PLY holds the input's header comments ("
+              << l.data.ply_comments.size() << " line(s)); not written\n";
   if (f != io::Format::obj && !l.data.obj_texture.empty())
     std::cerr << "psm: warning: " << output << ": only OBJ holds the input's texture mapping "
               << "(vt, usemtl, mtllib); not written\n";

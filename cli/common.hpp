@@ -34,8 +34,8 @@ void refresh_normals(Loaded& l, const std::string& path, Span<const Real> ox,
 
 /// Warnings on stderr before writing `l` to `output` (call after check_output_path): --ascii
 /// (`ascii`) for an output that is not PLY (it changes only PLY output), and what the output's
-/// format cannot hold: a PLY's other vertex properties outside PLY, an OBJ's texture mapping
-/// outside OBJ.
+/// format cannot hold: a PLY's other vertex properties outside PLY (but a colour in OBJ) and its
+/// header comments, an OBJ's texture mapping outside OBJ.
 void warn_output_format(const Loaded& l, const std::string& output, bool ascii);
 
 /// j as one line of JSON; bytes of a string that are not UTF-8 (a file name of another

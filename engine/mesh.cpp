@@ -122,6 +122,11 @@ void check_view(const char* who, const MeshView& m) {
                        std::to_string(got) + " elements, expected " + std::to_string(want) +
                        " (build it with build_mesh())");
   };
+  // A view of nothing (of a default Mesh{}) is an empty mesh, not an inconsistent one.
+  if (nv == 0 && nc == 0 && m.y.empty() && m.z.empty() && m.vv_offsets.empty() &&
+      m.vf_offsets.empty() && m.vv.empty() && m.vf.empty() && m.edge_faces.empty() &&
+      m.vf_slots.empty() && m.vertex_flags.empty())
+    return;
   if (m.y.size() != nv) bad("y", m.y.size(), nv);
   if (m.z.size() != nv) bad("z", m.z.size(), nv);
   if (nc % 3) bad("triangles", nc, nc - nc % 3);

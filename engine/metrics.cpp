@@ -144,6 +144,7 @@ double max_distance(const MeshView& m, const Buffer<double>& d) {
 }  // namespace
 
 double signed_volume(const MeshView& m, const std::array<double, 3>& origin) {
+  check_view("signed_volume", m);
   const Vec o{origin[0], origin[1], origin[2]};
   return chunked_sum<double>(m.num_faces(),
                              [&](Index b, Index e) {

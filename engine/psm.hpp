@@ -318,8 +318,9 @@ bool auto_stop(const SmoothParams& params, const StepStats& step, double mean_ed
 /// the vertex normals of its faces' corners for its curvature), so a halo of 2 rings gives the
 /// single-domain result (to the last bits: the local numbering orders each ring's sums).
 /// Variant::robust's back step also reads the forward results of
-/// its ring, which a pinned vertex does not move: a halo of 3 rings, of which the first ring is
-/// not pinned (its forward results computed too), gives it; and its lambda is a median over
+/// its ring, which a pinned vertex does not move: a halo of 3 + mollify rings (each mollifying
+/// umbrella step reads one ring more), of which the first ring is not pinned (its forward
+/// results computed too), gives it; and its lambda is a median over
 /// the whole mesh, which a partition estimates from its own vertices only (pass the global value
 /// through lambda_factor 0 and lambda to reproduce it). StepStats means count every local vertex,
 /// halo included.

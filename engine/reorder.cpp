@@ -75,6 +75,7 @@ std::vector<Index> spatial_order(Span<const Real> x, Span<const Real> y, Span<co
 }
 
 double far_neighbour_fraction(const MeshView& mesh, Index window) {
+  check_view("far_neighbour_fraction", mesh);
   const Index V = mesh.num_vertices();
   if (mesh.vv.empty()) return 0;
   // Integer counts: the sum is exact, whatever the split.
@@ -93,6 +94,7 @@ double far_neighbour_fraction(const MeshView& mesh, Index window) {
 }
 
 Reordered reorder(const MeshView& mesh, std::vector<Index> order) {
+  check_view("reorder", mesh);
   const Index V = mesh.num_vertices(), F = mesh.num_faces();
   if (order.size() != V)
     throw InvalidInput("reorder: the order has " + std::to_string(order.size()) +

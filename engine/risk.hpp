@@ -33,9 +33,11 @@ namespace psm {
 /// Holds about 40 bytes per vertex (28 after release_scratch()), and 32 more where the step's
 /// workspace cannot lend them (a mesh of fewer than half as many faces as vertices). A
 /// partition of a distributed mesh can run it on its local mesh: risk() is then a mean over its
-/// n local vertices, and the global risk is the mean of the partitions' risks weighted by their
-/// n (the risk is a sum over vertices divided by n, less sigma^2), when each vertex is counted
-/// by one partition only (a halo counted twice biases it).
+/// n local vertices (the risk is a sum over vertices divided by n, less sigma^2), so partitions
+/// that each counted their own vertices only would combine exactly, as the mean of their risks
+/// weighted by their n. A partition's local mesh has its halo too, which this class counts: a
+/// pinned halo vertex adds no residual but a unit divergence term, as an unmoved vertex does, so
+/// its risk is biased by its halo's share (a mask to leave the halo out is not there yet).
 class RiskTracker {
 public:
   /// `input`: the mesh at its noisy positions (iterate 0; the view must outlive the tracker).

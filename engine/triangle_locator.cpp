@@ -182,6 +182,7 @@ TriangleClosest closest_point_on_triangle(const Point3& p, const Point3& a, cons
 class TriangleLocator::Impl {
 public:
   explicit Impl(const MeshView& m) {
+    check_view("TriangleLocator", m);
     const Index nf = m.num_faces();
     if (nf == 0) return;
     const Index* t = m.triangles.data();

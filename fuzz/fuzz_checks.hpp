@@ -136,6 +136,8 @@ inline void check_round_trip(const io::MeshData& d, io::Format out, const char* 
                      "%s: vertex colours change in a round trip", what);
   }
   if (out == io::Format::ply_binary || out == io::Format::ply_ascii) {
+    PSM_FUZZ_CHECK(d.ply_comments == r.ply_comments, "%s: header comments change in a round trip",
+                   what);
     PSM_FUZZ_CHECK(d.vertex_attributes.size() == r.vertex_attributes.size(),
                    "%s: attribute count changes in a round trip", what);
     for (std::size_t k = 0; k < d.vertex_attributes.size(); ++k) {

@@ -181,6 +181,13 @@ AtomicFileSink::AtomicFileSink(std::string path) : path_(std::move(path)) {
   std::error_code ec;
   if (!dir.empty() && !fs::exists(dir, ec) && !ec)
     throw IoError(path_ + ": the folder " + dir.string() + " does not exist");
+  // The rename would fail on a name past the folder's limit (after the work, for a caller that
+  // checked first): refused now.
+  const long name_max = ::pathconf(dir.empty() ? "." : dir.c_str(), _PC_NAME_MAX);
+  const std::size_t name_size = target.filename().string().size();
+  if (name_max > 0 && name_size > std::size_t(name_max))
+    throw IoError(path_ + ": the file name has " + std::to_string(name_size) +
+                  " bytes, more than the folder allows (" + std::to_string(name_max) + ")");
   static std::atomic<unsigned> counter{0};
   // O_EXCL: never reuse or clobber another writer's temporary file; a clash just tries the
   // next counter value.

@@ -257,6 +257,11 @@ void finish_mesh(MeshData& m, const std::string& name) {
     }
     ++w;
   }
+  if (w == 0 && nf > 0)  // a mesh of vertices only would be written, and then refused
+    throw IoError(name + ": all " + std::to_string(nf) + " face(s) repeat a vertex index (first: "
+                  "triangle " + std::to_string(first) + " with vertices " + std::to_string(fa) +
+                  " " + std::to_string(fb) + " " + std::to_string(fc) +
+                  "): no triangle, not a mesh");
   t.resize(3 * w);
   if (cuv) m.obj_texture.corner_uv.resize(3 * w);
   if (fmat) m.obj_texture.face_material.resize(w);
@@ -281,32 +286,39 @@ void finish_mesh(MeshData& m, const std::string& name) {
 }
 
 std::string coarse_grid_warning(const MeshData& m) {
-  const std::size_t nv = m.x.size(), nf = m.triangles.size() / 3;
+  const std::size_t nf = m.triangles.size() / 3;
   if (nf == 0) return {};
-  // The largest |coordinate| by its bits (finite floats order as their magnitudes' bits do):
-  // an integer max, which the compiler vectorises.
-  std::uint32_t far_bits = 0;
-  for (const std::vector<Real>* c : {&m.x, &m.y, &m.z})
-    for (std::size_t i = 0; i < nv; ++i)
-      far_bits = std::max(far_bits, std::bit_cast<std::uint32_t>((*c)[i]) & 0x7fffffffu);
-  const float far = std::bit_cast<float>(far_bits);
-  // The mean edge length of a fixed sample of at most 65536 faces (the same for any thread
-  // count; an estimate is enough to say the grid is coarse).
+  // Over a fixed sample of at most 65536 faces (the same for any thread count; an estimate is
+  // enough to say the grid is coarse): the largest |coordinate| of their corners, by its bits
+  // (finite floats order as their magnitudes' bits do; a vertex no face uses does not count),
+  // and their mean edge length.
   const std::size_t stride = std::max<std::size_t>(1, nf / 65536);
+  std::uint32_t far_bits = 0;
   double sum = 0;
   std::size_t edges = 0;
   for (std::size_t f = 0; f < nf; f += stride)
     for (int k = 0; k < 3; ++k) {
       const Index a = m.triangles[3 * f + std::size_t(k)];
       const Index b = m.triangles[3 * f + std::size_t(k + 1) % 3];
+      for (const Real c : {m.x[a], m.y[a], m.z[a]})
+        far_bits = std::max(far_bits, std::bit_cast<std::uint32_t>(c) & 0x7fffffffu);
       const double dx = double(m.x[a]) - m.x[b], dy = double(m.y[a]) - m.y[b],
                    dz = double(m.z[a]) - m.z[b];
       sum += std::sqrt(dx * dx + dy * dy + dz * dz), ++edges;
     }
+  const float far = std::bit_cast<float>(far_bits);
   const double e = sum / double(edges);
   const double spacing = double(far) - std::nextafter(far, 0.0f);  // below far: finite
+  char b[360];
+  if (e == 0 && spacing > 0) {  // every sampled edge rounded away (or truly of no length)
+    std::snprintf(b, sizeof b,
+                  "coordinates reach %.6g, where float32 (psm's coordinate type) is spaced %.3g "
+                  "apart, and the sampled edges have no length: if the file's coordinates "
+                  "differ by less than that, translate the mesh near the origin first",
+                  double(far), spacing);
+    return b;
+  }
   if (!(e > 0) || !(spacing > 1e-2 * e)) return {};
-  char b[320];
   std::snprintf(b, sizeof b,
                 "coordinates reach %.6g, where float32 (psm's coordinate type) is spaced %.3g "
                 "apart, %.3g mean edge lengths (%.3g): positions are rounded to that grid when "
@@ -385,6 +397,15 @@ void validate(const std::string& name, const detail::MeshRef& m) {
                     " bytes; expected " + std::to_string(nv) + " values of " +
                     std::to_string(size) + " bytes");
   }
+  if (m.ply_comments)
+    for (const std::string& c : *m.ply_comments) {
+      // A header line of its own: one of the two keywords, then anything but a line break (what
+      // the reader read, any other byte included, writes back).
+      const std::string_view w = std::string_view(c).substr(0, c.find_first_of(" \t"));
+      if ((w != "comment" && w != "obj_info") || c.find('\n') != std::string::npos)
+        throw IoError(name + ": PLY header line " + detail::quote(c) +
+                      " is not usable (expected 'comment ...' or 'obj_info ...' on one line)");
+    }
   if (const ObjTexture* t = m.obj_texture) {
     const std::size_t nf = m.triangles.size() / 3, nuv = t->uv.size() / 2;
     if (t->uv.size() % 2 != 0 || !(t->corner_uv.empty() || t->corner_uv.size() == 3 * nf) ||
@@ -429,7 +450,9 @@ void write_mesh(const std::string& path, Span<const Real> x, Span<const Real> y,
   if (!opt.format && format == Format::ply_binary && opt.ply_ascii) format = Format::ply_ascii;
   // The texture goes only into OBJ (and is checked only then: other formats ignore it).
   const ObjTexture* texture = format == Format::obj ? opt.obj_texture : nullptr;
-  const detail::MeshRef m{x, y, z, triangles, attributes, texture};
+  const bool ply = format == Format::ply_binary || format == Format::ply_ascii;
+  const detail::MeshRef m{x, y, z, triangles, attributes, texture,
+                          ply ? opt.ply_comments : nullptr};
   validate(path, m);
   detail::AtomicFileSink sink(path);
   encode(sink, format, m);
@@ -444,9 +467,12 @@ void check_writable(const std::string& path, bool mesh) {
 std::vector<std::byte> write_mesh_to_memory(Format format, Span<const Real> x, Span<const Real> y,
                                             Span<const Real> z, Span<const Index> triangles,
                                             const std::vector<VertexAttribute>& attributes,
-                                            const ObjTexture* obj_texture) {
+                                            const ObjTexture* obj_texture,
+                                            const std::vector<std::string>* ply_comments) {
+  const bool ply = format == Format::ply_binary || format == Format::ply_ascii;
   const detail::MeshRef m{x, y, z, triangles, attributes,
-                          format == Format::obj ? obj_texture : nullptr};
+                          format == Format::obj ? obj_texture : nullptr,
+                          ply ? ply_comments : nullptr};
   validate("<memory>", m);
   detail::MemorySink sink;
   encode(sink, format, m);

@@ -46,12 +46,25 @@ struct ObjTexture {
   bool empty() const { return uv.empty() && mtllib.empty() && materials.empty(); }
 };
 
+/// Whether OBJ output writes a red, green or blue attribute of type t as a vertex colour (0..1):
+/// float and double as they are, uchar and ushort scaled by 255 and 65535; other integer types
+/// have no agreed range.
+inline bool obj_colour_type(ScalarType t) {
+  return t == ScalarType::f32 || t == ScalarType::f64 || t == ScalarType::u8 ||
+         t == ScalarType::u16;
+}
+
 /// What a reader returns and a writer takes.
 struct MeshData {
   std::vector<Real> x, y, z;                       ///< #V each
   std::vector<Index> triangles;                    ///< #F*3
-  std::vector<VertexAttribute> vertex_attributes;  ///< PLY only; carried to PLY output
+  /// A PLY's other vertex properties (carried to PLY output), or an OBJ's vertex colours as
+  /// float red, green, blue (carried to OBJ and PLY output).
+  std::vector<VertexAttribute> vertex_attributes;
   ObjTexture obj_texture;                          ///< OBJ only; carried to OBJ output
+  /// A PLY header's `comment` and `obj_info` lines, whole ("comment TextureFile t.png"), in
+  /// file order; carried to PLY output, before the writer's own comment.
+  std::vector<std::string> ply_comments;
   /// Non-fatal findings (a duplicate face, dropped degenerate faces, ignored properties), one
   /// sentence each without the file name: callers prefix it, as errors already carry it.
   std::vector<std::string> warnings;
@@ -91,11 +104,15 @@ struct WriteOptions {
   /// Written to OBJ output with the geometry (validated against it first); not copied: must
   /// outlive the call. Other formats ignore it.
   const ObjTexture* obj_texture = nullptr;
+  /// Header lines for PLY output (MeshData::ply_comments; each "comment ..." or "obj_info ...",
+  /// without line breaks, else IoError); not copied: must outlive the call.
+  const std::vector<std::string>* ply_comments = nullptr;
 };
 
 /// Writes atomically (temporary file in the same folder, synced, then renamed; a symbolic link
 /// is written through, its target replaced). x, y, z: #V each;
-/// triangles: #F*3; attributes: #V values each, written to PLY only (other formats drop them);
+/// triangles: #F*3; attributes: #V values each, written to PLY (OBJ writes red, green, blue
+/// as its vertex colour when obj_colour_type() takes their types; OFF and STL drop them);
 /// names must be single tokens other than x, y, z, and unique. Positions must be finite (the
 /// readers reject anything else). On failure the temporary file is removed and an existing file
 /// at `path` is left as it was.
@@ -107,6 +124,7 @@ void write_mesh(const std::string& path, Span<const Real> x, Span<const Real> y,
 
 inline void write_mesh(const std::string& path, const MeshData& m, WriteOptions opt = {}) {
   if (!opt.obj_texture) opt.obj_texture = &m.obj_texture;
+  if (!opt.ply_comments) opt.ply_comments = &m.ply_comments;
   write_mesh(path, m.x, m.y, m.z, m.triangles, m.vertex_attributes, opt);
 }
 
@@ -142,10 +160,11 @@ NormalAttributes refresh_normal_attributes(std::vector<VertexAttribute>& attribu
 std::vector<std::byte> write_mesh_to_memory(Format format, Span<const Real> x, Span<const Real> y,
                                             Span<const Real> z, Span<const Index> triangles,
                                             const std::vector<VertexAttribute>& attributes = {},
-                                            const ObjTexture* obj_texture = nullptr);
+                                            const ObjTexture* obj_texture = nullptr,
+                                            const std::vector<std::string>* ply_comments = nullptr);
 inline std::vector<std::byte> write_mesh_to_memory(Format format, const MeshData& m) {
   return write_mesh_to_memory(format, m.x, m.y, m.z, m.triangles, m.vertex_attributes,
-                              &m.obj_texture);
+                              &m.obj_texture, &m.ply_comments);
 }
 
 /// Writes `bytes` to `path` as write_mesh writes a mesh: a temporary file beside it, renamed into

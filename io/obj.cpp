@@ -88,15 +88,28 @@ private:
     m_.z.push_back(v[2]);
     // The rest of the line: r g b (the vertex-colour extension), a w, or anything else (ignored,
     // as before: it is not geometry).
+    // Parsed here, without the scanner's errors (a word is no colour, not a failure), each value
+    // ending at a blank, the line's end or a '#' ("0 0 1#c").
     float c[3];
     int got = 0;
-    try {
-      while (got < 3 && !s_.at_eol() && *s_.pos() != '#' && s_.read_real(c[got])) ++got;
-      if (got == 3 && !s_.at_eol() && *s_.pos() != '#') got = 0;  // 4 or more values
-    } catch (const IoError&) {
-      got = 0;  // not numbers
+    bool clean = true;
+    for (const char *p = s_.pos(), *end = s_.end();;) {
+      while (p != end && is_blank(*p)) ++p;
+      if (p == end || *p == '\n' || *p == '#') break;
+      if (got == 3) {  // 4 or more values: RGBA, or something else
+        clean = false;
+        break;
+      }
+      const char* b = *p == '+' && p + 1 != end && p[1] != '-' ? p + 1 : p;
+      const auto r = fast_float::from_chars(b, end, c[got]);
+      const bool ends = r.ptr == end || is_space(*r.ptr) || *r.ptr == '#';
+      if (r.ec != std::errc() || r.ptr == b || !ends) {
+        clean = false;
+        break;
+      }
+      p = r.ptr, ++got;
     }
-    const bool colour = got == 3 && std::isfinite(c[0]) && std::isfinite(c[1]) &&
+    const bool colour = clean && got == 3 && std::isfinite(c[0]) && std::isfinite(c[1]) &&
                         std::isfinite(c[2]);
     if (colour && rgb_.empty()) rgb_.assign(3 * (m_.x.size() - 1), 0.0f);
     if (colour) {
@@ -153,16 +166,7 @@ private:
   }
 
   // What follows the statement word on this line, without surrounding blanks.
-  std::string rest_of_line() {
-    s_.skip_blanks();
-    const char* b = s_.pos();
-    const char* e = b;
-    while (e != s_.end() && *e != '\n') ++e;
-    const char* t = e;
-    while (t != b && is_space(t[-1])) --t;
-    s_.set_pos(e);
-    return std::string(b, t);
-  }
+  std::string rest_of_line() { return std::string(s_.rest_of_line()); }
 
   // One corner "v", "v/vt", "v//vn" or "v/vt/vn"; v and vt are kept (uv: kNoUv without vt).
   Index corner(Index& uv) {
@@ -291,13 +295,13 @@ void write_obj(ByteSink& out, const MeshRef& m) {
   static const ObjTexture kNone;
   const ObjTexture& t = m.obj_texture ? *m.obj_texture : kNone;
   for (const std::string& lib : t.mtllib) out.write("mtllib " + lib + "\n");
-  // Vertex attributes red, green, blue (all three) as the colour extension: float values as
-  // they are, 8- and 16-bit ones scaled to 0..1 (a PLY's uchar colour).
+  // Vertex attributes red, green, blue (all three, each of a type obj_colour_type() takes) as
+  // the colour extension: float values as they are, uchar and ushort ones scaled to 0..1.
   static const char* const kRgb[3] = {"red", "green", "blue"};
   const VertexAttribute* rgb[3] = {nullptr, nullptr, nullptr};
   for (const VertexAttribute& a : m.attributes)
     for (int k = 0; k < 3; ++k)
-      if (a.name == kRgb[k]) rgb[k] = &a;
+      if (a.name == kRgb[k] && obj_colour_type(a.type)) rgb[k] = &a;
   const bool colours = rgb[0] && rgb[1] && rgb[2];
   auto colour = [&](int k, std::size_t i) {
     const VertexAttribute& a = *rgb[k];

@@ -22,6 +22,10 @@
 #include <string_view>
 
 namespace psm::io::detail {
+
+// The writer's own header comment, which the reader does not keep (a PLY read and written
+// again would otherwise gain one each time).
+constexpr std::string_view kWriterComment = "comment written by psm";
 namespace {
 
 enum class Encoding { ascii, binary_le, binary_be };
@@ -152,7 +156,14 @@ private:
     for (;;) {
       if (s_.at_end()) s_.fail("the header ends without 'end_header'");
       const std::string_view kw = s_.word();
-      if (kw.empty() || kw == "comment" || kw == "obj_info") {
+      if (kw == "comment" || kw == "obj_info") {  // kept for a PLY output
+        const std::string_view text = s_.rest_of_line();
+        std::string line = std::string(kw) + (text.empty() ? "" : " ") + std::string(text);
+        if (line != kWriterComment) m_.ply_comments.push_back(std::move(line));  // not psm's own
+        s_.next_line();
+        continue;
+      }
+      if (kw.empty()) {
         s_.next_line();
         continue;
       }
@@ -809,7 +820,10 @@ void write_ply(ByteSink& out, const MeshRef& m, bool ascii) {
   const bool uint_index = nv > std::size_t(std::numeric_limits<std::int32_t>::max());
   std::string h = "ply\nformat ";
   h += ascii ? "ascii" : "binary_little_endian";
-  h += " 1.0\ncomment written by psm\nelement vertex " + std::to_string(nv) +
+  h += " 1.0\n";
+  if (m.ply_comments)
+    for (const std::string& c : *m.ply_comments) h += c + "\n";
+  h += std::string(kWriterComment) + "\nelement vertex " + std::to_string(nv) +
        "\nproperty float x\nproperty float y\nproperty float z\n";
   for (const auto& a : m.attributes)
     h += std::string("property ") + scalar_name(a.type) + " " + a.name + "\n";

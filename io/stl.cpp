@@ -179,7 +179,8 @@ MeshData read_ascii(const char* begin, const char* end, const std::string& name)
     }
     expect("endfacet");
     if (poly.size() < 3)  // a point or a line: no triangle
-      short_facets.skip(facets, poly.size(), [&] { return "line " + std::to_string(facet_line); });
+      short_facets.skip(facets, poly.size(),
+                        [&] { return "line " + std::to_string(facet_line); }, "facet");
     else
       add_fan(m.triangles, poly.data(), poly.size(), &polygons, &m);
     ++facets;

@@ -136,6 +136,7 @@ Camera::Projected Camera::project(const Vec3& p) const {
 
 Camera fit_camera(Span<const MeshView> meshes, const CameraParams& p) {
   validate(p);
+  for (const MeshView& m : meshes) check_view("fit_camera", m);
   Camera c;
   c.width = p.width;
   c.height = p.height;

@@ -79,6 +79,42 @@ TEST(IoPly, BigEndianFloatVertices) {
 
 // The same mesh with extra face properties around the index list and extra elements, in ASCII
 // and little-endian binary: both must skip them record by record.
+// A PLY header's comment and obj_info lines (provenance, MeshLab's "comment TextureFile ...")
+// are read, whole and in order, and written back to PLY before the writer's own comment, which
+// the reader does not keep: a file read and written again keeps its bytes. Lines that would not
+// be header lines of their own are refused.
+TEST(IoPly, HeaderCommentsAreCarried) {
+  const std::string text = "ply\nformat ascii 1.0\ncomment source: a scanner\n"
+                           "obj_info\tmade 2026\ncomment written by psm\ncomment\n"
+                           "comment TextureFile t.png  \r\nelement vertex 3\nproperty float x\n"
+                           "property float y\nproperty float z\nelement face 1\n"
+                           "property list uchar int vertex_indices\nend_header\n"
+                           "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n";
+  const auto m = read(text, Format::ply_ascii);
+  EXPECT_EQ(m.ply_comments, (std::vector<std::string>{"comment source: a scanner",
+                                                      "obj_info made 2026", "comment",
+                                                      "comment TextureFile t.png"}));
+  for (const Format f : {Format::ply_ascii, Format::ply_binary}) {
+    const auto bytes = io::write_mesh_to_memory(f, m);
+    const std::string out(reinterpret_cast<const char*>(bytes.data()), bytes.size());
+    EXPECT_THAT(out, HasSubstr(" 1.0\ncomment source: a scanner\nobj_info made 2026\ncomment\n"
+                               "comment TextureFile t.png\ncomment written by psm\nelement"));
+    const auto again = read(out, f);
+    EXPECT_EQ(again.ply_comments, m.ply_comments);
+    EXPECT_TRUE(io::write_mesh_to_memory(f, again) == bytes);
+  }
+  const auto obj = io::write_mesh_to_memory(Format::obj, m);  // OBJ has no place for them
+  EXPECT_EQ(std::string(reinterpret_cast<const char*>(obj.data()), obj.size()).find("scanner"),
+            std::string::npos);
+  for (const char* bad : {"comment a\nend_header", "foo", "commentary"}) {
+    io::MeshData b = m;
+    b.ply_comments = {bad};
+    EXPECT_THAT(io_error_of([&] { io::write_mesh_to_memory(Format::ply_binary, b); }),
+                HasSubstr("is not usable (expected 'comment ...' or 'obj_info ...' on one line)"));
+    EXPECT_NO_THROW(io::write_mesh_to_memory(Format::obj, b));
+  }
+}
+
 TEST(IoPly, ExtraFacePropertiesAndElementsSkipped) {
   const std::string header_tail =
       "element vertex 7\nproperty float x\nproperty float y\nproperty float z\n"
@@ -296,7 +332,7 @@ TEST(IoRead, FacesOfFewerThanThreeVerticesAreSkipped) {
   EXPECT_EQ(m.triangles, (std::vector<Index>{0, 1, 2, 1, 3, 2}));
   ASSERT_EQ(m.warnings.size(), 1u);
   EXPECT_EQ(m.warnings[0], "skipped 1 face(s) of fewer than 3 vertices (points or lines; the "
-                           "first: face 1 (2 vertices) at line 9)");
+                           "first: facet 1 (2 vertices) at line 9)");
   // Nothing but short faces: no triangle. A short face's indices are still checked, and an
   // OFF count must be a count.
   EXPECT_THAT(error(head + v4 + "0\n2 0 1\n1 3\n0\n0\n", Format::ply_ascii),
@@ -311,6 +347,11 @@ TEST(IoRead, FacesOfFewerThanThreeVerticesAreSkipped) {
               HasSubstr("line 8: face 1: expected a vertex count (an integer >= 0)"));
   EXPECT_THAT(error(head + v4 + "3 0 1 2\n2 1 7\n0\n0\n0\n", Format::ply_ascii),
               HasSubstr("line 15: face 1 has vertex index 7"));
+  // Short faces and faces that repeat an index, nothing else: no triangle either (it had read
+  // as a mesh of vertices only, which psm wrote and then refused to read).
+  EXPECT_THAT(error("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 1 2\nf 1 2\n", Format::obj, "d.obj"),
+              HasSubstr("d.obj: all 1 face(s) repeat a vertex index (first: triangle 0 with "
+                        "vertices 0 0 1): no triangle, not a mesh"));
   // Many empty faces in a body that holds no triangle of them (1 byte a face): read.
   ByteWriter b;
   b.text("ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\n"
@@ -518,6 +559,11 @@ TEST(IoObj, VertexColoursAreKept) {
   const auto bytes = io::write_mesh_to_memory(Format::obj, m);
   const std::string text(reinterpret_cast<const char*>(bytes.data()), bytes.size());
   EXPECT_THAT(text, HasSubstr("\nv 1 0 0 0 1 0.25\nv 0 1 0 0 0 1\n"));
+  // A comment glued to the last value ends it, as on a face line.
+  EXPECT_EQ(read("v 0 0 0 1 0 0#a\nv 1 0 0 0 1 0\nv 0 1 0 0 0 1 #b\nv 1 1 0 1 1 1\n" + faces,
+                 Format::obj)
+                .vertex_attributes.size(),
+            3u);
   EXPECT_TRUE(io::write_mesh_to_memory(Format::obj, read(text, Format::obj)) == bytes);
   for (const std::string& tail : {" 1", " 1 2 3 4", " a b c", " 1 nan 0", " 1 2"}) {
     SCOPED_TRACE(tail);
@@ -849,7 +895,7 @@ TEST(IoStl, Errors) {
                     "endloop\nendfacet\nendsolid\n",
                     Format::stl),
               HasSubstr("all 1 face(s) have fewer than 3 vertices (points or lines; the first: "
-                        "face 0 (2 vertices) at line 2)"));
+                        "facet 0 (2 vertices) at line 2)"));
   EXPECT_THAT(error("solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 nan 0\n", Format::stl),
               HasSubstr("line 4: facet 0: vertex has a non-finite coordinate"));
   EXPECT_THAT(error("solid x\nfacet normal 0 0 1\n", Format::stl), HasSubstr("expected 'outer'"));
@@ -940,6 +986,13 @@ TEST(IoRead, CoarseFloatGridIsWarnedAbout) {
   EXPECT_EQ(read("v 4000000.1 0 0\nv 4000000.2 0 0\nv 4000000.1 0.1 0\nf 1 2 3\n", Format::obj)
                 .warnings.size(),
             1u);
+  // Edges of 1 cm at 4,000 km: rounded away altogether; a far vertex no face uses: no warning.
+  const auto gone = read("v 4e6 4e6 0\nv 4000000.01 4e6 0\nv 4e6 4000000.01 0\nf 1 2 3\n",
+                         Format::obj);
+  ASSERT_EQ(gone.warnings.size(), 1u);
+  EXPECT_THAT(gone.warnings[0], HasSubstr("the sampled edges have no length"));
+  EXPECT_TRUE(read("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1e6 0 0\nf 1 2 3\n", Format::obj)
+                  .warnings.empty());
 }
 
 }  // namespace

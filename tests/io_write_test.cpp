@@ -67,6 +67,11 @@ TEST(IoWrite, ALongFileNameIsWritable) {
   write((dir / name).string(), shapes::cube(2));
   EXPECT_EQ(files_in(dir), std::vector<std::string>{name});
   EXPECT_GT(fs::file_size(dir / name), 100u);
+  // One past the limit: refused up front (by check_writable too), not at the rename.
+  const std::string too_long = (dir / (std::string(252, 'b') + ".ply")).string();
+  EXPECT_THAT(io_error_of([&] { io::check_writable(too_long); }),
+              HasSubstr("the file name has 256 bytes, more than the folder allows (255)"));
+  EXPECT_EQ(files_in(dir), std::vector<std::string>{name});
 }
 
 // check_writable finds what would make the write fail, before the work, and touches nothing.

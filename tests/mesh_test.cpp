@@ -385,6 +385,10 @@ TEST(Mesh, HandAssembledViewsAreRefused) {
   refused("boundary_loops", [&] { psm::boundary_loops(v); });
   refused("degenerate_faces", [&] { psm::degenerate_faces(v); });
   refused("vertex_normals", [&] { psm::vertex_normals(v, n, n, n); });
+  // A view of nothing (a default Mesh) is an empty mesh, not an inconsistent one.
+  const Mesh none;
+  EXPECT_EQ(psm::mesh_stats(psm::view(none)).vertices, 0u);
+  EXPECT_EQ(psm::mean_edge_length(psm::view(none)), 0.0);
   // The same arrays through build_mesh pass.
   const Mesh m = shapes::mesh(s);
   psm::check_view("test", psm::view(m));

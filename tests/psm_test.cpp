@@ -1044,6 +1044,9 @@ TEST(PsmPartition, AHaloOfTheDocumentedDepthGivesTheWholeMeshResult) {
   EXPECT_TRUE(own_results_match(robust, 3, 2));
   EXPECT_FALSE(own_results_match(robust, 3, 1));
   EXPECT_FALSE(own_results_match(robust, 2, 2));
+  robust.mollify = 1;  // 3 + mollify rings
+  EXPECT_TRUE(own_results_match(robust, 4, 2));
+  EXPECT_FALSE(own_results_match(robust, 3, 2));
 }
 
 // ---- parameters, callbacks -------------------------------------------------------------------

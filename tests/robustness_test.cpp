@@ -29,6 +29,21 @@ using namespace psm::robust;
 using shapes::Soup;
 
 TEST(BadGeometry, EmptyMesh) { run_matrix("empty", Soup{}); }
+
+// The view of a default Mesh (every array empty, not even the offsets' one entry) is an empty
+// mesh to every method: it runs (writing nothing) or is refused clearly, never read past.
+TEST(BadGeometry, ViewOfADefaultMesh) {
+  const Mesh none;
+  for (const Method& meth : methods())
+    for (const Boundary b : {Boundary::fixed, Boundary::free}) {
+      Positions out(0);
+      try {
+        meth.run(view(none), b, out.x, out.y, out.z);
+      } catch (const InvalidInput& e) {
+        EXPECT_NE(std::string(e.what()).find(": "), std::string::npos) << meth.name;
+      }
+    }
+}
 TEST(BadGeometry, VerticesOnly) {
   Soup s;
   s.add(0, 0, 0), s.add(1, 2, 3);

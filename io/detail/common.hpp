@@ -40,10 +40,10 @@ class ShortFaces {
   /// Face number `face` (as the reader's messages number faces) has n < 3 vertices; where()
   /// gives its place ("line 9", "byte 120") and is called for the first one only.
   template <class Where>
-  void skip(std::uint64_t face, std::uint64_t n, Where&& where) {
+  void skip(std::uint64_t face, std::uint64_t n, Where&& where, const char* noun = "face") {
     if (count_++ == 0)
-      first_ = "face " + std::to_string(face) + " (" + std::to_string(n) + " vertices) at " +
-               where();
+      first_ = std::string(noun) + " " + std::to_string(face) + " (" + std::to_string(n) +
+               " vertices) at " + where();
   }
   /// Adds the warning to m; throws IoError when faces were skipped and no triangle is left.
   void finish(MeshData& m, const std::string& name) const;
@@ -161,7 +161,8 @@ void finish_mesh(MeshData& m, const std::string& name);
 /// coordinate type, is spaced more than 1% of its mean edge length apart there (UTM-style
 /// coordinates of a scan: 500000 m with 0.1 m edges is a grid of 0.03 m, 0.3 edges), so that
 /// the file's values (double, or many digits) were rounded and smoothing moves below the grid
-/// are lost; empty otherwise. O(V) plus a sample of at most 65536 faces.
+/// are lost, or when the edges have no length at all there; empty otherwise. Reads a sample of
+/// at most 65536 faces.
 std::string coarse_grid_warning(const MeshData& m);
 
 /// A mesh to write, validated (sizes, index range, finite positions, attribute sizes and names).
@@ -170,6 +171,7 @@ struct MeshRef {
   Span<const Index> triangles;
   const std::vector<VertexAttribute>& attributes;
   const ObjTexture* obj_texture = nullptr;  // OBJ output only; null or empty: none
+  const std::vector<std::string>* ply_comments = nullptr;  // PLY output only; null: none
   std::size_t num_vertices() const { return x.size(); }
   std::size_t num_faces() const { return triangles.size() / 3; }
 };

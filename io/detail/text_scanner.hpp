@@ -100,6 +100,18 @@ public:
       ++line_;
     }
   }
+  /// The rest of this line without its leading and trailing blanks (a CR included); the cursor
+  /// moves to its end.
+  std::string_view rest_of_line() {
+    skip_blanks();
+    const char* b = p_;
+    const char* e = b;
+    while (e != end_ && *e != '\n') ++e;
+    const char* t = e;
+    while (t != b && is_space(t[-1])) --t;
+    p_ = e;
+    return {b, std::size_t(t - b)};
+  }
   /// The next token on this line (empty at the end of the line).
   std::string_view word() {
     skip_blanks();
