@@ -131,6 +131,10 @@ int main(int argc, char** argv) {
       "v 0 0 0\nv 1 0 0 1\nv 1 1 0 0.5 0.5 0.5\nv 0 1 0\nvt 0 0\nvn 0 0 1\ns off\n"
       "usemtl m\nf 1/1 2/1 3/1\nf 1//1 3//1 4//1\nf -4/1/1 -3/1/1 -1/1/1\nf 1 2 3 4\n"
       "l 1 2\nfoo bar\n");
+  put(out / "ply", "tristrips.ply",
+      "ply\nformat ascii 1.0\nelement vertex 6\nproperty float x\nproperty float y\n"
+      "property float z\nelement tristrips 1\nproperty list int int vertex_indices\n"
+      "end_header\n0 0 0\n0 1 0\n1 0 0\n1 1 0\n2 0 0\n2 1 0\n9 0 1 2 3 3 4 -1 4 5\n");
   put(out / "obj", "vertex_colours.obj",
       "# the vertex-colour extension\nv 0 0 0 1 0 0\nv 1 0 0 0 1 0\nv 1 1 0 0 0 1\n"
       "v 0 1 0 0.5 0.25 -0\nf 1 2 3 4\n");

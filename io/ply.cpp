@@ -1,8 +1,9 @@
 // PLY (Turk 1994) reader and writer: ASCII, binary little- and big-endian, every scalar type
 // and list count type. The vertex element gives x, y, z plus any other scalar property as a
 // VertexAttribute (kept byte-exact for writing back); the face element's vertex_indices list is
-// triangulated (fans, ear clipping where a fan folds: untangle_polygons); every other property
-// and element is skipped by walking its records.
+// triangulated (fans, ear clipping where a fan folds: untangle_polygons), or without a face
+// element a tristrips element's strips; every other property and element is skipped by walking
+// its records.
 //
 // Speed: binary records of fixed size are read column by column with a loop per (type, byte
 // order), and the common layouts (x y z float; uchar count + int indices) have their own loops.
@@ -110,6 +111,10 @@ public:
       if (e.name == "vertex") vertex = &e;
       if (e.name == "face") face = &e;
     }
+    // Triangle strips (older Stanford and Cyberware scans): a "tristrips" element whose index
+    // list holds strips separated by -1, read when there is no face element.
+    for (const auto& e : elements_)
+      if (!face && e.name == "tristrips") face = &e, strips_ = true;
     if (!vertex) throw IoError(name_ + ": the header has no 'vertex' element");
     nv_ = vertex->count;
     if (!face && nv_ > 0)
@@ -287,8 +292,8 @@ private:
     }
     if (index_prop_ < 0 && lists == 1) index_prop_ = last_list;  // a lone list, named otherwise
     if (index_prop_ < 0)
-      throw IoError(name_ + ": line " + std::to_string(e.line) +
-                    ": the face element has no 'vertex_indices' list property");
+      throw IoError(name_ + ": line " + std::to_string(e.line) + ": the " + e.name +
+                    " element has no 'vertex_indices' list property");
     const Property& ip = e.props[std::size_t(index_prop_)];
     if (!is_integer(ip.type))
       throw IoError(name_ + ": line " + std::to_string(e.line) + ": face list '" + ip.name +
@@ -481,6 +486,25 @@ private:
     p_ += n * size;
   }
 
+  // The triangles of the strips in poly_ (runs of indices between kRestart): triangle t of a
+  // run is (v_t, v_t+1, v_t+2), every second one reversed so that all keep the strip's
+  // orientation; the degenerate ones that join strips (a repeated index) are skipped silently,
+  // as strips are made with them.
+  void add_strips() {
+    std::size_t run = 0;  // position in the current strip
+    for (std::size_t c = 0; c < poly_.size(); ++c) {
+      if (poly_[c] == kRestart) {
+        run = 0;
+        continue;
+      }
+      if (++run < 3) continue;
+      const Index a = poly_[c - 2], b = poly_[c - 1], d = poly_[c];
+      if (a == b || b == d || a == d) continue;
+      const bool odd = (run - 3) % 2 == 1;
+      m_.triangles.insert(m_.triangles.end(), {odd ? b : a, odd ? a : b, d});
+    }
+  }
+
   [[noreturn]] void bad_index(const char* where, std::uint64_t f, std::int64_t v) const {
     throw IoError(where + (": face " + std::to_string(f)) + " has vertex index " +
                   std::to_string(v) + "; expected 0 to " + std::to_string(nv_) + " - 1");
@@ -494,11 +518,17 @@ private:
     poly_.resize(std::size_t(n));
     for (std::size_t c = 0; c < n; ++c) {
       const std::int64_t v = load_as_int(bp(p_ + c * size), p.type, swap());
+      if (strips_ && (v == -1 || (p.type == ScalarType::u32 && v == 0xFFFFFFFF))) {  // ends one
+        poly_[c] = kRestart;
+        continue;
+      }
       if (v < 0 || std::uint64_t(v) >= nv_) bad_index(at(rec).c_str(), f, v);
       poly_[c] = Index(v);
     }
     p_ += n * size;
-    if (n < 3)  // a point or a line: no triangle
+    if (strips_)
+      add_strips();
+    else if (n < 3)  // a point or a line: no triangle
       short_.skip(f, n, [&] { return "byte " + std::to_string(std::size_t(rec - begin_)); });
     else
       add_fan(m_.triangles, poly_.data(), poly_.size(), &polygons_,
@@ -509,7 +539,7 @@ private:
     const Property& ip = e.props[std::size_t(index_prop_)];
     const bool sw = swap();
     auto& tri = m_.triangles;
-    if (e.props.size() == 1 && ip.count_type == ScalarType::u8 &&
+    if (!strips_ && e.props.size() == 1 && ip.count_type == ScalarType::u8 &&
         (ip.type == ScalarType::i32 || ip.type == ScalarType::u32)) {
       // The usual layout: uchar count, then 32-bit indices; triangles take the short path,
       // with the cursor in a local so the loop stays in registers. A negative int index
@@ -740,10 +770,16 @@ private:
           if (!s_.read_int(v))
             s_.fail("face " + std::to_string(f) + ": expected " + std::to_string(n) +
                     " vertex indices, got " + std::to_string(c));
+          if (strips_ && v == -1) {  // a strip ends
+            poly_.push_back(kRestart);
+            continue;
+          }
           if (v < 0 || std::uint64_t(v) >= nv_) bad_index(where().c_str(), f, v);
           poly_.push_back(Index(v));
         }
-        if (n < 3)  // a point or a line: no triangle
+        if (strips_)
+          add_strips();
+        else if (n < 3)  // a point or a line: no triangle
           short_.skip(f, n, [&] { return "line " + std::to_string(s_.line()); });
         else
           add_fan(m_.triangles, poly_.data(), poly_.size(), &polygons_,
@@ -776,6 +812,8 @@ private:
   std::vector<Index> poly_;
   std::vector<PolygonSpan> polygons_;  // for untangle_polygons
   ShortFaces short_;
+  bool strips_ = false;                        // the face element is "tristrips"
+  static constexpr Index kRestart = Index(-1);  // a strip's -1 in poly_ (never a vertex index)
   MeshData m_;
 
 };

@@ -115,6 +115,42 @@ TEST(IoPly, HeaderCommentsAreCarried) {
   }
 }
 
+// Triangle strips (a "tristrips" element, as older Stanford and Cyberware scans have them):
+// each run between -1s gives its triangles with the strip's orientation kept (every second one
+// reversed); the degenerate triangles that join strips are skipped without a warning; an index
+// out of range is still an error; a face element, when there is one, is read instead.
+TEST(IoPly, TriangleStrips) {
+  const std::string v6 = "0 0 0\n0 1 0\n1 0 0\n1 1 0\n2 0 0\n2 1 0\n";
+  const std::string head = "ply\nformat ascii 1.0\nelement vertex 6\nproperty float x\n"
+                           "property float y\nproperty float z\n";
+  const std::string strips = "element tristrips 1\nproperty list int int vertex_indices\n";
+  // One strip of 6, a join (5 5 4: degenerate), then a strip of 3.
+  const auto m = read(head + strips + "end_header\n" + v6 + "13 0 1 2 3 4 5 5 4 -1 4 2 5 -1\n",
+                      Format::ply_ascii);
+  const std::vector<Index> want = {0, 1, 2, 2, 1, 3, 2, 3, 4, 4, 3, 5, 4, 2, 5};
+  EXPECT_EQ(m.triangles, want);
+  EXPECT_TRUE(m.warnings.empty()) << m.warnings[0];
+  ByteWriter b;
+  b.text("ply\nformat binary_little_endian 1.0\nelement vertex 6\nproperty float x\n"
+         "property float y\nproperty float z\nelement tristrips 2\n"
+         "property list uchar uint vertex_indices\nend_header\n");
+  for (const float c : {0.f, 0.f, 0.f, 0.f, 1.f, 0.f, 1.f, 0.f, 0.f, 1.f, 1.f, 0.f, 2.f, 0.f, 0.f,
+                        2.f, 1.f, 0.f})
+    b.put(c);
+  b.put(std::uint8_t(7));
+  for (const std::uint32_t v : {0u, 1u, 2u, 3u, 4u, 5u, 0xFFFFFFFFu}) b.put(v);
+  b.put(std::uint8_t(3)).put(4u).put(2u).put(5u);
+  EXPECT_EQ(read(b.str(), Format::ply_binary).triangles, want);
+  EXPECT_THAT(error(head + strips + "end_header\n" + v6 + "4 0 1 2 6\n", Format::ply_ascii),
+              HasSubstr("line 16: face 0 has vertex index 6; expected 0 to 6 - 1"));
+  EXPECT_THAT(error(head + strips + "end_header\n" + v6 + "4 0 1 2 -2\n", Format::ply_ascii),
+              HasSubstr("has vertex index -2"));
+  const auto faces = read(head + "element face 1\nproperty list uchar int vertex_indices\n" +
+                          strips + "end_header\n" + v6 + "3 0 2 1\n4 0 1 2 3\n",
+                          Format::ply_ascii);
+  EXPECT_EQ(faces.triangles, (std::vector<Index>{0, 2, 1}));
+}
+
 TEST(IoPly, ExtraFacePropertiesAndElementsSkipped) {
   const std::string header_tail =
       "element vertex 7\nproperty float x\nproperty float y\nproperty float z\n"
