@@ -24,7 +24,9 @@ public:
   ObjReader(Span<const std::byte> bytes, const std::string& name)
       : name_(name),
         s_(reinterpret_cast<const char*>(bytes.data()),
-           reinterpret_cast<const char*>(bytes.data()) + bytes.size(), name_) {}
+           reinterpret_cast<const char*>(bytes.data()) + bytes.size(), name_) {
+    s_.set_comment('#');
+  }
 
   MeshData read() {
     while (s_.skip_empty_lines('#')) {

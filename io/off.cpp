@@ -38,6 +38,7 @@ bool supported_keyword(std::string_view w, std::string& why) {
 MeshData read_off(Span<const std::byte> bytes, const std::string& name) {
   const char* begin = reinterpret_cast<const char*>(bytes.data());
   TextScanner s(begin, begin + bytes.size(), name);
+  s.set_comment('#');
   if (!s.skip_empty_lines('#')) s.fail("no OFF header, only comments");
   std::string why;
   std::string_view keyword = s.word();

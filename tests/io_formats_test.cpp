@@ -617,6 +617,19 @@ TEST(IoObj, ACommentEndsAFaceLine) {
   EXPECT_EQ(m.triangles, (std::vector<Index>{0, 1, 2, 0, 2, 1}));
   EXPECT_THAT(error("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 # 3\n", Format::obj),
               HasSubstr("face 1 (2 vertices) at line 4"));
+  // Glued to a number too, in OBJ and OFF (whose comments also start with '#'); PLY has no
+  // comments in its body, so there it is still an error.
+  const auto glued = read("v 0 0 0#a\nv 1 0 0.5#\nv 0 1 0\nvt 0.25 1#t\nf 1/1 2/1 3/1\n",
+                          Format::obj);
+  EXPECT_EQ(glued.z[1], 0.5f);
+  EXPECT_EQ(glued.obj_texture.uv, (std::vector<float>{0.25f, 1.0f}));
+  EXPECT_EQ(read("OFF\n3 1 0#c\n0 0 0#x\n1 0 0\n0 1 0\n3 0 1 2#y\n", Format::off).triangles,
+            (std::vector<Index>{0, 1, 2}));
+  EXPECT_THAT(error(kPlyHead + "element vertex 3\nproperty float x\nproperty float y\n"
+                        "property float z\nelement face 1\nproperty list uchar int "
+                        "vertex_indices\nend_header\n0 0 0#\n1 0 0\n0 1 0\n3 0 1 2\n",
+                    Format::ply_ascii),
+              HasSubstr("expected a number, found '0#'"));
 }
 
 // A textured OBJ: vt (a w dropped, v optional), each corner's vt fanned with its polygon,

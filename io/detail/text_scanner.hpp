@@ -136,7 +136,7 @@ public:
     const auto r = fast_float::from_chars(b, end_, v);
     // Out of range still parses (to +-inf or 0): the caller's finiteness check reports it.
     const bool parsed = r.ec == std::errc() || r.ec == std::errc::result_out_of_range;
-    if (!parsed || r.ptr == b || (r.ptr != end_ && !is_space(*r.ptr)))
+    if (!parsed || r.ptr == b || !token_ends(r.ptr))
       fail("expected a number, found " + quote(peek_word()));
     p_ = r.ptr;
     return true;
@@ -145,7 +145,7 @@ public:
   bool read_int(std::int64_t& v) {
     if (at_eol()) return false;
     const char* e = parse_int(p_, v);
-    if (!e || (e != end_ && !is_space(*e))) fail("expected an integer, found " + quote(peek_word()));
+    if (!e || !token_ends(e)) fail("expected an integer, found " + quote(peek_word()));
     p_ = e;
     return true;
   }
@@ -156,6 +156,13 @@ public:
     return r.ec == std::errc() ? r.ptr : nullptr;
   }
   void set_pos(const char* p) { p_ = p; }
+  /// A format whose comments start with c ('#': OBJ, OFF): a number may end at one glued to it
+  /// ("0 0 1#c", as a comment ends a face line).
+  void set_comment(char c) { comment_ = c; }
+  /// Whether a number ends at p: the input's end, a blank or newline, or the comment character.
+  bool token_ends(const char* p) const {
+    return p == end_ || is_space(*p) || (comment_ != 0 && *p == comment_);
+  }
 
   /// "name: line N: what".
   [[noreturn]] void fail(const std::string& what) const {
@@ -167,6 +174,7 @@ private:
   const char* end_;
   const std::string& name_;
   std::size_t line_;
+  char comment_ = 0;
 };
 
 }  // namespace psm::io::detail
