@@ -34,10 +34,11 @@ out=$build/bench-results
 mkdir -p "$out"
 rm -f "$out"/*.json "$out"/*.txt
 
+# The peers' setting is passed either way: a run without --peers turns an earlier run's off again
+# (the README's build folder would otherwise keep building them).
 flags=(-DCMAKE_BUILD_TYPE=Release -DPSM_BUILD_BENCH=ON)
-((peers)) && flags+=(-DPSM_BENCH_PEERS=ON)
-[ -f "$build/CMakeCache.txt" ] && ((peers == 0)) ||
-  cmake -S "$root" -B "$build" -G Ninja "${flags[@]}" > /dev/null
+if ((peers)); then flags+=(-DPSM_BENCH_PEERS=ON); else flags+=(-DPSM_BENCH_PEERS=OFF); fi
+cmake -S "$root" -B "$build" -G Ninja "${flags[@]}" > /dev/null
 targets=(psm psm_scan_meshes bench_stream bench_mesh bench_psm bench_io bench_baselines)
 grep -q "^PSM_BENCH_PEERS:BOOL=ON" "$build/CMakeCache.txt" && targets+=(psm_bench_peers)
 cmake --build "$build" --target "${targets[@]}"

@@ -2,13 +2,16 @@
 # Installs exactly what psm needs to build, test and benchmark on Debian 12 (idempotent).
 # Usage: sudo scripts/setup.sh           (or as root)
 #        sudo scripts/setup.sh --peers   also the optional benchmark peers (OpenMesh, VTK)
+#        sudo scripts/setup.sh --fuzz    also clang and LLVM (fuzzers, sanitizer phases of .ci/run)
 set -euo pipefail
 
 with_peers=0
+with_fuzz=0
 for arg in "$@"; do
   case "$arg" in
     --peers) with_peers=1 ;;
-    -h|--help) sed -n '2,4p' "$0"; exit 0 ;;
+    --fuzz) with_fuzz=1 ;;
+    -h|--help) sed -n '2,5p' "$0"; exit 0 ;;
     *) echo "setup: unknown argument: $arg (try --help)" >&2; exit 2 ;;
   esac
 done
@@ -20,6 +23,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev     # tests, benchmarks
   valgrind                                       # test vector_clones_same_bits (the AVX2 clones)
   gnuplot-nox                                    # plots of the quality experiment (bench/quality/plot.py)
+  python3                                        # bench/run.sh, ab.sh, quality/ (stdlib only)
 )
 
 # Optional, only with --peers: the peer smoothers of bench/bench_peers.cpp (configure with
@@ -30,6 +34,12 @@ peer_packages=(
 )
 if ((with_peers)); then
   packages+=("${peer_packages[@]}")
+fi
+# Optional, only with --fuzz: libFuzzer and ThreadSanitizer need clang; llvm-14 has the
+# llvm-symbolizer the sanitizers' reports name their frames with.
+fuzz_packages=(clang libclang-rt-14-dev llvm-14)
+if ((with_fuzz)); then
+  packages+=("${fuzz_packages[@]}")
 fi
 
 missing=()

@@ -108,7 +108,7 @@ TEST(IoWrite, UnwritableFolderFailsCleanly) {
   if (::geteuid() == 0)
     GTEST_SKIP() << "running as root, which may write into a read-only folder; the missing-folder "
                     "and not-a-directory cases cover the open failure";
-  const auto dir = scratch_dir("io_write_readonly");
+  const auto dir = scratch_dir("io_write_unwritable");
   spit((dir / "old.ply").string(), "old");
   fs::permissions(dir, fs::perms::owner_read | fs::perms::owner_exec);
   const std::string path = (dir / "old.ply").string();

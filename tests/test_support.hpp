@@ -11,9 +11,15 @@
 
 namespace psm::test {
 
-/// A fresh, empty scratch folder for one test (removed and re-created).
+/// A fresh, empty scratch folder for one test (removed and re-created), under the build tree
+/// (PSM_TEST_SCRATCH_DIR): two checkouts or build trees testing at once do not share it. Each
+/// test has a name of its own (ctest -j runs tests at once).
 inline std::filesystem::path scratch_dir(const std::string& name) {
+#ifdef PSM_TEST_SCRATCH_DIR
+  auto p = std::filesystem::path(PSM_TEST_SCRATCH_DIR) / name;
+#else
   auto p = std::filesystem::temp_directory_path() / ("psm_test_" + name);
+#endif
   std::filesystem::remove_all(p);
   std::filesystem::create_directories(p);
   return p;

@@ -70,6 +70,10 @@ tail -n 1 "$out/main.log"
 t3=$(now)
 
 python3 "$root/bench/quality/plot.py" "$out"
+# The README's error-curve figure is this run's fandisk plot at 0.3 e.
+if [ -f "$out/plots/fandisk_0.3.png" ]; then
+  cp "$out/plots/fandisk_0.3.png" "$root/docs/img/fandisk_error_curves_0.3.png"
+fi
 if ((renders)); then
   python3 "$root/bench/quality/render.py" "$out" --psm "$build/cli/psm" --threads "$threads"
 fi
