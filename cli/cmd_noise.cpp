@@ -48,7 +48,8 @@ void add_noise(CLI::App& app) {
     p.seed = o->seed;
     const Index n = l.mesh.num_vertices();
     std::vector<Real> ox(n), oy(n), oz(n);
-    const NoiseStats s = add_noise(view(l.mesh), p, ox, oy, oz);
+    NoiseStats s;
+    naming_the_file(o->input, [&] { s = add_noise(view(l.mesh), p, ox, oy, oz); });
     io::WriteOptions w;
     w.obj_texture = &l.data.obj_texture;  // a textured OBJ keeps its mapping
     w.ply_comments = &l.data.ply_comments;  // and a PLY its header comments

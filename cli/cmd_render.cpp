@@ -115,7 +115,9 @@ void run(const Opts& o) {
                                     : render::ColorBy::none;
   if (!o.range.empty()) {
     const auto r = numbers("--range", o.range, 2, "LO,HI with LO < HI");
-    if (!(r[0] < r[1])) throw InvalidInput("--range: expected LO < HI, got \"" + o.range + "\"");
+    if (!(r[0] < r[1]) || !std::isfinite(r[1] - r[0]))
+      throw InvalidInput("--range: expected LO < HI with a finite width HI - LO, got \"" +
+                         o.range + "\"");
     fp.range = std::pair{r[0], r[1]};
   }
 

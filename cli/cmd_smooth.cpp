@@ -82,85 +82,89 @@ void run(const Opts& o) {
   std::vector<Real> ox(n), oy(n), oz(n);
   nlohmann::json j = {{"input", o.input}, {"output", o.output}, {"method", o.method},
                       {"vertices", n},    {"faces", l.mesh.num_faces()}, {"threads", threads}};
-  if (o.method == "psm") {
-    // The paper's n, or robust's maximum (its automatic stop usually ends earlier).
-    SmoothParams p = o.variant == "robust" ? robust_params() : SmoothParams{};
-    if (o.iterations) p.iterations = *o.iterations;
-    if (o.lambda_factor) p.lambda_factor = *o.lambda_factor;
-    if (o.back_step) p.back_step = *o.back_step;
-    if (o.mollify) p.mollify = *o.mollify;
-    p.stop = o.stop == "none"    ? StopRule::none
-             : o.stop == "ratio" ? StopRule::back_ratio
-                                 : StopRule::risk;
-    if (o.stop_ratio) p.stop_ratio = *o.stop_ratio;
-    p.noise_sigma = o.noise_sigma;
-    if (o.normal_filter_max) p.normal_filter_max = *o.normal_filter_max;
-    if (o.normal_sigma_s) p.normal_sigma_s = *o.normal_sigma_s;
-    if (o.tau_rel) p.tau_rel = *o.tau_rel;
-    if (o.lambda_rel) p.lambda_rel = *o.lambda_rel;
-    p.tau = o.tau;
-    p.lambda = o.lambda;
-    p.kernel = o.kernel == "paper" ? Kernel::paper : Kernel::heat;
-    p.conductance = o.conductance == "continuous" ? Conductance::continuous : Conductance::printed;
-    p.boundary = o.boundary == "free" ? Boundary::free : Boundary::fixed;
-    p.progress = progress_printer(p.iterations, o.quiet);
-    const SmoothStats s = smooth(v, p, ox, oy, oz);
-    if (!o.quiet && s.stopped && ::isatty(STDERR_FILENO)) std::fprintf(stderr, "\n");
-    j.update({{"iterations", s.iterations_run}, {"seconds", s.seconds}, {"variant", o.variant},
-              {"kernel", o.kernel}, {"tau", s.tau}, {"lambda", s.lambda},
-              {"mean_edge", s.mean_edge}, {"max_displacement", s.max_displacement},
-              {"fixed_vertices", s.fixed_vertices}, {"unusable", s.unusable}});
-    if (p.variant == Variant::robust)
-      j.update({{"stopped", s.stopped}, {"last_lambda", s.last_lambda}, {"stop", o.stop},
-                {"noise_sigma", s.noise_sigma}, {"normal_iterations", s.normal_iterations}});
-  } else {
-    BaselineStats s;
-    if (o.method == "laplacian") {
-      LaplacianParams p;
-      set_control(p, o, o.iterations.value_or(LaplacianParams{}.iterations));
-      if (o.step) p.lambda = *o.step;
-      s = laplacian_smooth(v, p, ox, oy, oz);
-    } else if (o.method == "taubin") {
-      TaubinParams p;
-      set_control(p, o, o.iterations.value_or(TaubinParams{}.iterations));
-      if (o.step) p.lambda = *o.step;
-      if (o.mu) p.mu = *o.mu;
-      s = taubin_smooth(v, p, ox, oy, oz);
-    } else if (o.method == "hc") {
-      HcParams p;
-      set_control(p, o, o.iterations.value_or(HcParams{}.iterations));
-      if (o.hc_alpha) p.alpha = *o.hc_alpha;
-      if (o.hc_beta) p.beta = *o.hc_beta;
-      s = hc_smooth(v, p, ox, oy, oz);
-    } else if (o.method == "bilateral") {
-      BilateralParams p;
-      set_control(p, o, o.iterations.value_or(BilateralParams{}.iterations));
-      p.sigma_c_rel = o.sigma_c_rel;
-      p.sigma_s_rel = o.sigma_s_rel;
-      s = bilateral_smooth(v, p, ox, oy, oz);
-    } else if (o.method == "nim") {
-      NimParams p;
-      set_control(p, o, o.iterations.value_or(NimParams{}.iterations));
-      if (o.sigma_f_rel) p.sigma_f_rel = *o.sigma_f_rel;
-      if (o.sigma_g_rel) p.sigma_g_rel = *o.sigma_g_rel;
-      s = nim_smooth(v, p, ox, oy, oz);
-    } else if (o.method == "normal-filter") {
-      NormalFilterParams p;
+  // The engine's refusals of a parameter name the file they were for (SPEC 5).
+  naming_the_file(o.input, [&] {
+    if (o.method == "psm") {
+      // The paper's n, or robust's maximum (its automatic stop usually ends earlier).
+      SmoothParams p = o.variant == "robust" ? robust_params() : SmoothParams{};
+      if (o.iterations) p.iterations = *o.iterations;
+      if (o.lambda_factor) p.lambda_factor = *o.lambda_factor;
+      if (o.back_step) p.back_step = *o.back_step;
+      if (o.mollify) p.mollify = *o.mollify;
+      p.stop = o.stop == "none"    ? StopRule::none
+               : o.stop == "ratio" ? StopRule::back_ratio
+                                   : StopRule::risk;
+      if (o.stop_ratio) p.stop_ratio = *o.stop_ratio;
+      p.noise_sigma = o.noise_sigma;
+      if (o.normal_filter_max) p.normal_filter_max = *o.normal_filter_max;
+      if (o.normal_sigma_s) p.normal_sigma_s = *o.normal_sigma_s;
+      if (o.tau_rel) p.tau_rel = *o.tau_rel;
+      if (o.lambda_rel) p.lambda_rel = *o.lambda_rel;
+      p.tau = o.tau;
+      p.lambda = o.lambda;
+      p.kernel = o.kernel == "paper" ? Kernel::paper : Kernel::heat;
+      p.conductance =
+          o.conductance == "continuous" ? Conductance::continuous : Conductance::printed;
       p.boundary = o.boundary == "free" ? Boundary::free : Boundary::fixed;
-      p.normal_iterations = o.iterations.value_or(kDefaultNormalIterations);
-      p.progress = progress_printer(p.normal_iterations, o.quiet);
-      if (o.normal_sigma_s) p.sigma_s = *o.normal_sigma_s;
-      s = normal_filter_smooth(v, p, ox, oy, oz);
-    } else if (o.method == "mcf") {
-      McfParams p;
-      set_control(p, o, o.iterations.value_or(McfParams{}.iterations));
-      if (o.dt_rel) p.time_step_rel = *o.dt_rel;
-      s = mcf_smooth(v, p, ox, oy, oz);
+      p.progress = progress_printer(p.iterations, o.quiet);
+      const SmoothStats s = smooth(v, p, ox, oy, oz);
+      if (!o.quiet && s.stopped && ::isatty(STDERR_FILENO)) std::fprintf(stderr, "\n");
+      j.update({{"iterations", s.iterations_run}, {"seconds", s.seconds}, {"variant", o.variant},
+                {"kernel", o.kernel}, {"tau", s.tau}, {"lambda", s.lambda},
+                {"mean_edge", s.mean_edge}, {"max_displacement", s.max_displacement},
+                {"fixed_vertices", s.fixed_vertices}, {"unusable", s.unusable}});
+      if (p.variant == Variant::robust)
+        j.update({{"stopped", s.stopped}, {"last_lambda", s.last_lambda}, {"stop", o.stop},
+                  {"noise_sigma", s.noise_sigma}, {"normal_iterations", s.normal_iterations}});
+    } else {
+      BaselineStats s;
+      if (o.method == "laplacian") {
+        LaplacianParams p;
+        set_control(p, o, o.iterations.value_or(LaplacianParams{}.iterations));
+        if (o.step) p.lambda = *o.step;
+        s = laplacian_smooth(v, p, ox, oy, oz);
+      } else if (o.method == "taubin") {
+        TaubinParams p;
+        set_control(p, o, o.iterations.value_or(TaubinParams{}.iterations));
+        if (o.step) p.lambda = *o.step;
+        if (o.mu) p.mu = *o.mu;
+        s = taubin_smooth(v, p, ox, oy, oz);
+      } else if (o.method == "hc") {
+        HcParams p;
+        set_control(p, o, o.iterations.value_or(HcParams{}.iterations));
+        if (o.hc_alpha) p.alpha = *o.hc_alpha;
+        if (o.hc_beta) p.beta = *o.hc_beta;
+        s = hc_smooth(v, p, ox, oy, oz);
+      } else if (o.method == "bilateral") {
+        BilateralParams p;
+        set_control(p, o, o.iterations.value_or(BilateralParams{}.iterations));
+        p.sigma_c_rel = o.sigma_c_rel;
+        p.sigma_s_rel = o.sigma_s_rel;
+        s = bilateral_smooth(v, p, ox, oy, oz);
+      } else if (o.method == "nim") {
+        NimParams p;
+        set_control(p, o, o.iterations.value_or(NimParams{}.iterations));
+        if (o.sigma_f_rel) p.sigma_f_rel = *o.sigma_f_rel;
+        if (o.sigma_g_rel) p.sigma_g_rel = *o.sigma_g_rel;
+        s = nim_smooth(v, p, ox, oy, oz);
+      } else if (o.method == "normal-filter") {
+        NormalFilterParams p;
+        p.boundary = o.boundary == "free" ? Boundary::free : Boundary::fixed;
+        p.normal_iterations = o.iterations.value_or(kDefaultNormalIterations);
+        p.progress = progress_printer(p.normal_iterations, o.quiet);
+        if (o.normal_sigma_s) p.sigma_s = *o.normal_sigma_s;
+        s = normal_filter_smooth(v, p, ox, oy, oz);
+      } else if (o.method == "mcf") {
+        McfParams p;
+        set_control(p, o, o.iterations.value_or(McfParams{}.iterations));
+        if (o.dt_rel) p.time_step_rel = *o.dt_rel;
+        s = mcf_smooth(v, p, ox, oy, oz);
+      }
+      j.update({{"iterations", s.iterations_run}, {"seconds", s.seconds},
+                {"max_displacement", s.max_displacement}, {"fixed_vertices", s.fixed_vertices},
+                {"unusable", s.unusable}});
     }
-    j.update({{"iterations", s.iterations_run}, {"seconds", s.seconds},
-              {"max_displacement", s.max_displacement}, {"fixed_vertices", s.fixed_vertices},
-              {"unusable", s.unusable}});
-  }
+  });
   io::WriteOptions w;
   w.obj_texture = &l.data.obj_texture;  // a textured OBJ keeps its mapping
   w.ply_comments = &l.data.ply_comments;  // and a PLY its header comments

@@ -38,6 +38,17 @@ void refresh_normals(Loaded& l, const std::string& path, Span<const Real> ox,
 /// header comments, an OBJ's texture mapping outside OBJ.
 void warn_output_format(const Loaded& l, const std::string& output, bool ascii);
 
+/// Runs f; an InvalidInput it throws (an engine's refusal of a parameter, which names the
+/// function and the parameter) comes out prefixed with `file`, as every CLI error names the file.
+template <class F>
+void naming_the_file(const std::string& file, F&& f) {
+  try {
+    f();
+  } catch (const InvalidInput& e) {
+    throw InvalidInput(file + ": " + e.what());
+  }
+}
+
 /// j as one line of JSON; bytes of a string that are not UTF-8 (a file name of another
 /// encoding) become U+FFFD instead of failing the dump.
 inline std::string json_text(const nlohmann::json& j) {

@@ -266,7 +266,9 @@ public:
       q.volume_change = (q.volume_cand - volume_) / std::abs(volume_);
     q.closed = closed_ && closed_manifold(cand);
 
-    if (nv == ref_.num_vertices()) {
+    // Vertices pair by index only where the faces do too (a reordered vertex list, as an STL
+    // round trip makes, would pair unrelated vertices).
+    if (nv == ref_.num_vertices() && nf == ref_.num_faces() && q.normal_faces_unmatched == 0) {
       q.max_displacement = chunked_sum<Max>(nv, [&](Index b, Index e) {
                              Max r;
                              for (Index i = b; i < e; ++i)

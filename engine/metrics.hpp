@@ -59,8 +59,9 @@ struct QualityReport {
   double volume_change = kNaN;
   bool closed = false;  ///< both meshes have no boundary and no non-manifold vertex
 
-  /// max_i |candidate_i - reference_i| over vertices matched by index; NaN if the vertex counts
-  /// differ.
+  /// max_i |candidate_i - reference_i| over vertices matched by index; NaN if the vertex or
+  /// face counts differ or a face has other vertices (normal_faces_unmatched > 0: the vertices
+  /// do not correspond by index then either).
   double max_displacement = kNaN;
 };
 

@@ -42,7 +42,8 @@ Image draw_legend(ColorMap map, double lo, double hi, const std::string& title,
   const int ty = y0 + bar_h + pad;
   auto centred = [&](const std::string& s, int cx) {
     const int w = text_width(s, scale);
-    draw_text(img, std::clamp(cx - w / 2, 0, width - w), ty, s, p.text_color, scale);
+    // Within the legend where it fits (std::clamp with lo > hi is undefined for a wider label).
+    draw_text(img, std::max(0, std::min(cx - w / 2, width - w)), ty, s, p.text_color, scale);
   };
   centred(left, x0);
   centred(mid, (x0 + x1) / 2);

@@ -11,6 +11,7 @@
 
 #include <cstddef>
 #include <cstring>
+#include <memory>
 
 namespace psm::render {
 
@@ -29,8 +30,21 @@ std::vector<std::uint8_t> encode_png(const Image& image) {
   png.height = png_uint_32(image.height);
   png.format = PNG_FORMAT_RGB;
   const png_int_32 stride = png_int_32(image.width) * 3;
-  png_alloc_size_t size = 0;
-  // First call: the exact size; second: the bytes.
+  // Compressed once into a buffer of libpng's bound (left uninitialised: for a large image it
+  // is as large as the pixels); asking for the exact size first would compress twice.
+  png_alloc_size_t size = PNG_IMAGE_PNG_SIZE_MAX(png);
+  std::unique_ptr<std::uint8_t[]> buffer(new std::uint8_t[size]);
+  if (png_image_write_to_memory(&png, buffer.get(), &size, 0, image.pixels.data(), stride,
+                                nullptr))
+    return std::vector<std::uint8_t>(buffer.get(), buffer.get() + size);
+  buffer.reset();
+  std::memset(&png, 0, sizeof png);
+  png.version = PNG_IMAGE_VERSION;
+  png.width = png_uint_32(image.width);
+  png.height = png_uint_32(image.height);
+  png.format = PNG_FORMAT_RGB;
+  size = 0;
+  // The bound did not hold (it should): the exact size, then the bytes.
   if (!png_image_write_to_memory(&png, nullptr, &size, 0, image.pixels.data(), stride, nullptr)) {
     const std::string msg = png.message;
     png_image_free(&png);

@@ -364,9 +364,11 @@ void validate(const RenderParams& p) {
     if (!(std::abs(o) <= 4)) bad("light_offset " + std::to_string(o) + ", expected [-4, 4]");
   if (!(p.shininess >= 1 && p.shininess <= 1000))
     bad("shininess " + std::to_string(p.shininess) + ", expected [1, 1000]");
-  if (!(std::isfinite(p.range_min) && std::isfinite(p.range_max) && p.range_min < p.range_max))
+  // The width too: max - min overflows for a range such as [-1e308, 1e308].
+  if (!(std::isfinite(p.range_min) && std::isfinite(p.range_max) && p.range_min < p.range_max &&
+        std::isfinite(p.range_max - p.range_min)))
     bad("colour range [" + std::to_string(p.range_min) + ", " + std::to_string(p.range_max) +
-        "], expected finite values with min < max");
+        "], expected finite values with min < max and a finite width");
 }
 
 Image render_mesh(const MeshView& mesh, const Camera& camera, const RenderParams& params,

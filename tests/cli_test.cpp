@@ -275,6 +275,14 @@ TEST(Cli, OptionRangesReadOnlyOutputsAndFaceMatching) {
   }
   r = psm_run("noise " + cube + " -o " + out + " --seed 18446744073709551615 --json");
   EXPECT_EQ(r.status, 0) << r.err;
+  // A parameter the engine refuses: its message names the file (and the function).
+  r = psm_run("noise " + cube + " -o " + out + " --sigma 1e300");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_EQ(r.err.rfind("psm: error: " + cube + ": add_noise: sigma ", 0), 0u) << r.err;
+  r = psm_run("smooth " + cube + " -o " + out + " --method bilateral --sigma-c-rel 9");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_EQ(r.err, "psm: error: " + cube + ": bilateral_smooth: sigma_c_rel must be in (0, 8], "
+                   "got 9\n");
 
   // An existing output without write permission is not replaced.
   fs::permissions(out, fs::perms::owner_read);

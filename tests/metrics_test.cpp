@@ -440,6 +440,18 @@ TEST(NormalError, NeedsTheSameFacesByIndex) {
   EXPECT_GT(q.normal_faces_unmatched, 0u);
   EXPECT_EQ(q.ev, 0.0);
   EXPECT_EQ(q.hausdorff, 0.0);
+  // Vertices renumbered as well (an STL round trip does it): the index-matched displacement
+  // would pair unrelated vertices, so it is NaN too.
+  shapes::Soup renumbered = shuffled;
+  const std::size_t nv = soup.x.size();
+  for (std::size_t i = 0; i < nv; ++i) {
+    renumbered.x[i] = soup.x[nv - 1 - i], renumbered.y[i] = soup.y[nv - 1 - i];
+    renumbered.z[i] = soup.z[nv - 1 - i];
+  }
+  for (auto& v : renumbered.tri) v = Index(nv - 1 - v);
+  q = psm::evaluate(psm::view(ref), psm::view(shapes::mesh(renumbered)));
+  EXPECT_TRUE(std::isnan(q.max_displacement));
+  EXPECT_EQ(q.ev, 0.0);
   // A face whose corners are only rotated (same vertices, same orientation) still matches.
   shapes::Soup rotated_corners = soup;
   std::rotate(rotated_corners.tri.begin(), rotated_corners.tri.begin() + 1,

@@ -319,6 +319,8 @@ TEST(Raster, RejectsBadInput) {
   p = {};
   p.range_min = p.range_max = 1;
   expect_msg([&] { render::render_mesh(psm::view(cube), cam, p); }, "colour range");
+  p.range_min = -1e308, p.range_max = 1e308;  // the width overflows: every t would be 0
+  expect_msg([&] { render::render_mesh(psm::view(cube), cam, p); }, "a finite width");
   p = {};
   render::Camera bad = cam;
   bad.width = 0;
