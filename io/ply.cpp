@@ -551,7 +551,7 @@ private:
       // index out of range, a short file) sends the whole element to the serial loop below,
       // which handles polygons and names the first error.
       const std::size_t t0 = tri.size();
-      if (std::uint64_t(end_ - p) / 13 >= e.count) {
+      if (p <= end_ && std::uint64_t(end_ - p) / 13 >= e.count) {
         tri.resize(t0 + std::size_t(3 * e.count));  // capacity reserved by setup_face
         Index* T = tri.data() + t0;
         std::atomic<bool> irregular{false};
@@ -620,7 +620,12 @@ private:
 
   void binary_skip(const Element& e) {
     if (e.fixed()) {
-      p_ += e.count * e.min_record_size();  // fits: checked with the header
+      // The header's check counts every element at its smallest: an element of lists before
+      // this one may have taken more, so the records are checked here (found by the fuzzer: a
+      // skip past the end of the file, then a face element read beyond it).
+      const std::size_t size = e.min_record_size(), have = std::size_t(end_ - p_);
+      if (size > 0 && have / size < e.count) need(p_ + have / size * size, size, e, have / size);
+      p_ += e.count * size;
       return;
     }
     for (std::uint64_t i = 0; i < e.count; ++i)

@@ -402,6 +402,28 @@ TEST(IoRead, FacesOfFewerThanThreeVerticesAreSkipped) {
   EXPECT_THAT(e.warnings[0], ::testing::StartsWith("skipped 100000 face(s) of fewer than 3"));
 }
 
+// An element of fixed records after an element of lists: the header's check counts the lists at
+// their smallest, so the fixed records are checked when they are skipped (the fuzzer found a
+// skip past the end of the file, then a face element read beyond it).
+TEST(IoPly, AFixedElementAfterListsIsCheckedWhenSkipped) {
+  ByteWriter b;
+  b.text("ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\n"
+         "property float y\nproperty float z\nelement extra 2\nproperty list uchar int stuff\n"
+         "element fixed 4\nproperty float a\nproperty float b\nelement face 1\n"
+         "property list uchar int vertex_indices\nend_header\n");
+  for (const float c : {0.f, 0.f, 0.f, 1.f, 0.f, 0.f, 0.f, 1.f, 0.f}) b.put(c);
+  for (int r = 0; r < 2; ++r) {  // two lists of 6 ints: 50 bytes, counted as 2 by the header
+    b.put(std::uint8_t(6));
+    for (int k = 0; k < 6; ++k) b.put(k);
+  }
+  for (int k = 0; k < 3; ++k) b.put(0.5f).put(0.25f);  // 3 of the 4 fixed records
+  b.put(std::uint8_t(3)).put(0);  // and 5 bytes, which the header's check let pass
+  const std::size_t fixed4 = b.str().size() - 5;  // where the 4th fixed record would start
+  EXPECT_THAT(error(b.str(), Format::ply_binary),
+              HasSubstr("byte " + std::to_string(fixed4) +
+                        ": the file ends inside fixed 3 of 4 (expected 8 more bytes, found 5)"));
+}
+
 TEST(IoPly, BinaryErrorsNameTheByteOffset) {
   ByteWriter b;
   const std::string header = "ply\nformat binary_little_endian 1.0\nelement vertex 3\n"
