@@ -235,6 +235,10 @@ std::string face_text(const std::vector<Index>& t, std::size_t f) {
 void finish_mesh(MeshData& m, const std::string& name) {
   auto& t = m.triangles;
   const std::size_t nf = t.size() / 3, nv = m.x.size();
+  // Whatever the reader's own checks (a PLY of triangle strips that are all degenerate).
+  if (nf == 0 && nv > 0)
+    throw IoError(name + ": " + std::to_string(nv) +
+                  " vertices but no faces (a point cloud, not a mesh)");
   // One pass: drop faces repeating an index.
   Index* tri = t.data();
   // An OBJ's per-corner texture coordinates and per-face materials go with their faces.

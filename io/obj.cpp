@@ -1,6 +1,7 @@
 // Wavefront OBJ reader and writer. Reads `v` (with the vertex-colour extension `v x y z r g b`
 // that MeshLab and photogrammetry tools write: kept as float vertex attributes red, green, blue
-// when every vertex has one, and written back; a w is ignored) and `f` in every corner form (v, v/vt, v//vn, v/vt/vn) with absolute or negative (relative)
+// when every vertex has one, and written back; a w is ignored) and `f` in every corner form
+// (v, v/vt, v//vn, v/vt/vn) with absolute or negative (relative)
 // indices, triangulating polygons (fans, ear clipping where a fan folds: untangle_polygons);
 // keeps what the texture mapping needs through a smooth (`vt`, each corner's vt, `mtllib`,
 // `usemtl`: MeshData::obj_texture) and writes it back.

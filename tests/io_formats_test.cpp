@@ -145,6 +145,8 @@ TEST(IoPly, TriangleStrips) {
               HasSubstr("line 16: face 0 has vertex index 6; expected 0 to 6 - 1"));
   EXPECT_THAT(error(head + strips + "end_header\n" + v6 + "4 0 1 2 -2\n", Format::ply_ascii),
               HasSubstr("has vertex index -2"));
+  EXPECT_THAT(error(head + strips + "end_header\n" + v6 + "5 0 0 1 -1 2\n", Format::ply_ascii),
+              HasSubstr("6 vertices but no faces"));  // every strip degenerate or short
   const auto faces = read(head + "element face 1\nproperty list uchar int vertex_indices\n" +
                           strips + "end_header\n" + v6 + "3 0 2 1\n4 0 1 2 3\n",
                           Format::ply_ascii);
