@@ -54,16 +54,12 @@ void warn_output_format(const Loaded& l, const std::string& output, bool ascii) 
   if (ascii && f != io::Format::ply_binary)
     std::cerr << "psm: warning: --ascii changes only PLY output; " << output
               << " is written as its format is (OBJ and OFF are text, STL is binary)\n";
-  // OBJ holds a colour (red, green, blue), PLY every property.
+  // PLY holds every property, OBJ the colour it writes (io::obj_colour).
+  const auto rgb = io::obj_colour(l.data.vertex_attributes);
   std::string names;
-  std::size_t rgb = 0;
-  for (const auto& a : l.data.vertex_attributes)
-    rgb += (a.name == "red" || a.name == "green" || a.name == "blue") &&
-           io::obj_colour_type(a.type);
   for (const auto& a : l.data.vertex_attributes)
     if (f != io::Format::ply_binary &&
-        !(f == io::Format::obj && rgb == 3 && (a.name == "red" || a.name == "green" ||
-                                               a.name == "blue")))
+        !(f == io::Format::obj && std::find(rgb.begin(), rgb.end(), &a) != rgb.end()))
       names += (names.empty() ? "" : " ") + a.name;
   if (!names.empty())
     std::cerr << "psm: warning: " << output << ": only PLY holds the input's other vertex "

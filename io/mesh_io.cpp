@@ -235,7 +235,7 @@ std::string face_text(const std::vector<Index>& t, std::size_t f) {
 void finish_mesh(MeshData& m, const std::string& name) {
   auto& t = m.triangles;
   const std::size_t nf = t.size() / 3, nv = m.x.size();
-  // Whatever the reader's own checks (a PLY of triangle strips that are all degenerate).
+  // Vertices without any face, for every reader (none faces declared, or all skipped).
   if (nf == 0 && nv > 0)
     throw IoError(name + ": " + std::to_string(nv) +
                   " vertices but no faces (a point cloud, not a mesh)");

@@ -7,6 +7,7 @@
 #include "engine/mesh.hpp"
 #include "engine/types.hpp"
 
+#include <array>
 #include <cstddef>
 #include <cstdint>
 #include <optional>
@@ -53,6 +54,10 @@ inline bool obj_colour_type(ScalarType t) {
   return t == ScalarType::f32 || t == ScalarType::f64 || t == ScalarType::u8 ||
          t == ScalarType::u16;
 }
+
+/// The attributes red, green, blue that OBJ output writes as its vertex colour: all three, each
+/// of a type obj_colour_type() takes; otherwise three nulls (no colour is written).
+std::array<const VertexAttribute*, 3> obj_colour(const std::vector<VertexAttribute>& attributes);
 
 /// What a reader returns and a writer takes.
 struct MeshData {

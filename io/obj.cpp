@@ -53,9 +53,6 @@ public:
     finish_colours();
     if (m_.x.empty() && m_.triangles.empty())
       throw IoError(name_ + ": no vertices or faces found (expected 'v' and 'f' lines)");
-    if (m_.triangles.empty())
-      throw IoError(name_ + ": " + std::to_string(m_.x.size()) +
-                    " vertices but no faces (a point cloud, not a mesh)");
     m_.obj_texture = std::move(t_);
     if (bad_vt_)
       m_.warnings.push_back("read " + std::to_string(bad_vt_) +
@@ -91,7 +88,7 @@ private:
     m_.z.push_back(v[2]);
     // The rest of the line: r g b (the vertex-colour extension), a w, or anything else (ignored,
     // as before: it is not geometry).
-    // Parsed here, without the scanner's errors (a word is no colour, not a failure), each value
+    // Parsed without the scanner's errors (a word is no colour, not a failure), each value
     // ending at a blank, the line's end or a '#' ("0 0 1#c").
     float c[3];
     int got = 0;
@@ -99,18 +96,12 @@ private:
     for (const char *p = s_.pos(), *end = s_.end();;) {
       while (p != end && is_blank(*p)) ++p;
       if (p == end || *p == '\n' || *p == '#') break;
-      if (got == 3) {  // 4 or more values: RGBA, or something else
+      const char* e = got < 3 ? s_.parse_real(p, c[got]) : nullptr;  // a 4th value: no colour
+      if (!e) {
         clean = false;
         break;
       }
-      const char* b = *p == '+' && p + 1 != end && p[1] != '-' ? p + 1 : p;
-      const auto r = fast_float::from_chars(b, end, c[got]);
-      const bool ends = r.ptr == end || is_space(*r.ptr) || *r.ptr == '#';
-      if (r.ec != std::errc() || r.ptr == b || !ends) {
-        clean = false;
-        break;
-      }
-      p = r.ptr, ++got;
+      p = e, ++got;
     }
     const bool colour = clean && got == 3 && std::isfinite(c[0]) && std::isfinite(c[1]) &&
                         std::isfinite(c[2]);
@@ -298,14 +289,10 @@ void write_obj(ByteSink& out, const MeshRef& m) {
   static const ObjTexture kNone;
   const ObjTexture& t = m.obj_texture ? *m.obj_texture : kNone;
   for (const std::string& lib : t.mtllib) out.write("mtllib " + lib + "\n");
-  // Vertex attributes red, green, blue (all three, each of a type obj_colour_type() takes) as
-  // the colour extension: float values as they are, uchar and ushort ones scaled to 0..1.
-  static const char* const kRgb[3] = {"red", "green", "blue"};
-  const VertexAttribute* rgb[3] = {nullptr, nullptr, nullptr};
-  for (const VertexAttribute& a : m.attributes)
-    for (int k = 0; k < 3; ++k)
-      if (a.name == kRgb[k] && obj_colour_type(a.type)) rgb[k] = &a;
-  const bool colours = rgb[0] && rgb[1] && rgb[2];
+  // The colour extension (obj_colour): float values as they are, uchar and ushort ones scaled
+  // to 0..1.
+  const std::array<const VertexAttribute*, 3> rgb = obj_colour(m.attributes);
+  const bool colours = rgb[0] != nullptr;
   auto colour = [&](int k, std::size_t i) {
     const VertexAttribute& a = *rgb[k];
     const double v = load_as_double(a.data.data() + i * scalar_size(a.type), a.type, false);
@@ -356,3 +343,17 @@ void write_obj(ByteSink& out, const MeshRef& m) {
 }
 
 }  // namespace psm::io::detail
+
+namespace psm::io {
+
+std::array<const VertexAttribute*, 3> obj_colour(const std::vector<VertexAttribute>& attributes) {
+  static const char* const names[3] = {"red", "green", "blue"};
+  std::array<const VertexAttribute*, 3> rgb{};
+  for (const VertexAttribute& a : attributes)
+    for (int k = 0; k < 3; ++k)
+      if (a.name == names[k] && obj_colour_type(a.type)) rgb[std::size_t(k)] = &a;
+  if (!rgb[0] || !rgb[1] || !rgb[2]) rgb = {};
+  return rgb;
+}
+
+}  // namespace psm::io

@@ -125,9 +125,6 @@ MeshData read_off(Span<const std::byte> bytes, const std::string& name) {
     s.next_line();  // a face colour may follow
   }
   short_faces.finish(m, name);
-  if (nv > 0 && nf == 0)
-    throw IoError(name + ": " + std::to_string(nv) +
-                  " vertices but no faces (a point cloud, not a mesh)");
   untangle_polygons(m, polygons);
   finish_mesh(m, name);
   return m;

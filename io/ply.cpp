@@ -142,9 +142,6 @@ public:
     if (rest != end_)
       m_.warnings.push_back(std::to_string(end_ - rest) + " bytes after the last element ignored");
     short_.finish(m_, name_);
-    if (nv_ > 0 && face && face->count == 0)
-      throw IoError(name_ + ": " + std::to_string(nv_) +
-                    " vertices but no faces (a point cloud, not a mesh)");
     untangle_polygons(m_, polygons_);
     finish_mesh(m_, name_);
     return std::move(m_);

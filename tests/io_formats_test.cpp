@@ -619,6 +619,13 @@ TEST(IoObj, VertexColoursAreKept) {
   const auto bytes = io::write_mesh_to_memory(Format::obj, m);
   const std::string text(reinterpret_cast<const char*>(bytes.data()), bytes.size());
   EXPECT_THAT(text, HasSubstr("\nv 1 0 0 0 1 0.25\nv 0 1 0 0 0 1\n"));
+  // Integer colours other than uchar and ushort have no agreed range: OBJ writes no colour.
+  io::MeshData ints = m;
+  for (auto& a : ints.vertex_attributes) a.type = io::ScalarType::i32;  // the same 4 bytes
+  EXPECT_EQ(io::obj_colour(ints.vertex_attributes)[0], nullptr);
+  const auto ib = io::write_mesh_to_memory(Format::obj, ints);
+  EXPECT_THAT(std::string(reinterpret_cast<const char*>(ib.data()), ib.size()),
+              HasSubstr("\nv 1 0 0\nv 0 1 0\n"));
   // A comment glued to the last value ends it, as on a face line.
   EXPECT_EQ(read("v 0 0 0 1 0 0#a\nv 1 0 0 0 1 0\nv 0 1 0 0 0 1 #b\nv 1 1 0 1 1 1\n" + faces,
                  Format::obj)

@@ -131,15 +131,20 @@ public:
   template <class T>
   bool read_real(T& v) {
     if (at_eol()) return false;
-    const char* b = p_;
-    if (*b == '+' && b + 1 != end_ && *(b + 1) != '-') ++b;  // fast_float rejects a leading '+'
-    const auto r = fast_float::from_chars(b, end_, v);
-    // Out of range still parses (to +-inf or 0): the caller's finiteness check reports it.
-    const bool parsed = r.ec == std::errc() || r.ec == std::errc::result_out_of_range;
-    if (!parsed || r.ptr == b || !token_ends(r.ptr))
-      fail("expected a number, found " + quote(peek_word()));
-    p_ = r.ptr;
+    const char* e = parse_real(p_, v);
+    if (!e) fail("expected a number, found " + quote(peek_word()));
+    p_ = e;
     return true;
+  }
+  /// Parses a real at b (a leading '+' allowed) that ends where token_ends(): the end of it, or
+  /// null when there is none. Out of range still parses (to +-inf or 0): the callers' finiteness
+  /// checks report it.
+  template <class T>
+  const char* parse_real(const char* b, T& v) const {
+    if (b != end_ && *b == '+' && b + 1 != end_ && *(b + 1) != '-') ++b;  // fast_float: no '+'
+    const auto r = fast_float::from_chars(b, end_, v);
+    const bool parsed = r.ec == std::errc() || r.ec == std::errc::result_out_of_range;
+    return parsed && r.ptr != b && token_ends(r.ptr) ? r.ptr : nullptr;
   }
   /// Reads an integer from the current line: false at the end of the line; throws otherwise.
   bool read_int(std::int64_t& v) {
