@@ -1,12 +1,6 @@
 // Noise level of a mesh from the median of a second normal difference (noise_level.hpp).
 #include "engine/noise_level.hpp"
 
-#include "engine/buffer.hpp"
-#include "engine/detail/random.hpp"
-#include "engine/detail/vertex_normal.hpp"
-#include "engine/smoother.hpp"  // detail::check_view
-#include "engine/types.hpp"
-
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_invoke.h>
@@ -14,20 +8,27 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <string>
+#include <vector>
+
+#include "engine/buffer.hpp"
+#include "engine/detail/vertex_normal.hpp"
+#include "engine/smoother.hpp"  // detail::check_view
+#include "engine/types.hpp"
 
 namespace psm {
 namespace {
 
 constexpr std::size_t kGrain = 4096;
-constexpr std::uint64_t kCalibrationSeed = 0x5eed0f5167a;  // any fixed value
 constexpr std::size_t kPlanarSample = 1024;  // the sample's size: 1024 to 2047 vertices
 
 template <class F>
 void for_vertices(Index n, F&& f) {
-  tbb::parallel_for(tbb::blocked_range<Index>(0, n, kGrain), [&](const tbb::blocked_range<Index>& r) {
-    for (Index i = r.begin(); i < r.end(); ++i) f(i);
-  });
+  tbb::parallel_for(tbb::blocked_range<Index>(0, n, kGrain),
+                    [&](const tbb::blocked_range<Index>& r) {
+                      for (Index i = r.begin(); i < r.end(); ++i) f(i);
+                    });
 }
 
 // Lower median of |v| (a sample value); reorders v. The order statistic does not depend on the
@@ -63,8 +64,8 @@ bool exactly_piecewise_planar(const MeshView& m, Index i) {
     const Index f = m.vf[q] / 3;
     for (int k = 0; k < 3; ++k) {
       const Index v = m.triangles[3 * std::size_t(f) + k];
-      big = std::max({big, std::abs(double(m.x[v])), std::abs(double(m.y[v])),
-                      std::abs(double(m.z[v]))});
+      big = std::max(
+          {big, std::abs(double(m.x[v])), std::abs(double(m.y[v])), std::abs(double(m.z[v]))});
     }
   }
   const double u = big * 0x1p-23;  // float spacing at the largest coordinate (or above)
@@ -82,7 +83,7 @@ bool exactly_piecewise_planar(const MeshView& m, Index i) {
     const double lb = std::sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2]);
     for (int t = 0; t < np; ++t) {
       const Plane& pl = planes[t];
-      const auto off = [&](const double (&d)[3], double ld) {
+      const auto off = [&](const double(&d)[3], double ld) {
         const double dist = std::abs(pl.n[0] * d[0] + pl.n[1] * d[1] + pl.n[2] * d[2]) / pl.len;
         return dist <= 4 * u * (1 + ld * pl.reach);
       };
@@ -95,22 +96,110 @@ bool exactly_piecewise_planar(const MeshView& m, Index i) {
   return false;
 }
 
+// The coefficients of one vertex's calibration operator (estimate_noise_sigma) on the unit noise
+// of each vertex of its two-ring: a small open-addressing table keyed by vertex index, reused
+// from vertex to vertex and cleared through its list of used slots. The sum of squares adds the
+// coefficients in the order they were first met (the ring order), so it does not depend on the
+// table's size or the thread count.
+class RingCoefficients {
+ public:
+  // Room for this many additions (an upper bound on the distinct vertices): load at most 1/2.
+  void start(std::size_t terms) {
+    std::size_t cap = std::size_t(1) << shift_bits_;
+    if (cap >= 2 * terms && !key_.empty()) return;
+    while (cap < 2 * terms) cap *= 2, ++shift_bits_;
+    key_.assign(cap, kEmpty);
+    val_.resize(cap);
+    used_.resize(cap);
+    used_count_ = 0;
+  }
+  void add(Index k, double w) {
+    const std::size_t mask = key_.size() - 1;
+    // Fibonacci hashing: the high bits of k times 2^64 / golden ratio.
+    std::size_t h = std::size_t((std::uint64_t(k) * 0x9E3779B97F4A7C15ull) >> (64 - shift_bits_));
+    Index* key = key_.data();
+    while (key[h] != k) {
+      if (key[h] == kEmpty) {
+        key[h] = k, val_[h] = w, used_[used_count_++] = std::uint32_t(h);
+        return;
+      }
+      h = (h + 1) & mask;
+    }
+    val_[h] += w;
+  }
+  double sum_of_squares_and_clear() {
+    double s = 0;
+    for (std::size_t u = 0; u < used_count_; ++u) {
+      const std::uint32_t h = used_[u];
+      s += val_[h] * val_[h], key_[h] = kEmpty;
+    }
+    used_count_ = 0;
+    return s;
+  }
+
+ private:
+  static constexpr Index kEmpty = ~Index(0);  // no vertex index: indices are below num_vertices
+  unsigned shift_bits_ = 6;                   // the table holds 2^shift_bits_ slots
+  std::vector<Index> key_;
+  std::vector<double> val_;
+  std::vector<std::uint32_t> used_;  // the slots in use, in the order first met
+  std::size_t used_count_ = 0;
+};
+
+// The median of |t| for t drawn from the equal mixture of N(0, sd_i^2): the M at which the mean
+// of erf(M / (sd_i sqrt 2)) is 1/2, what the median of |t| over many draws of t_i ~ N(0, sd_i^2)
+// tends to. The sd are binned by their leading bits (256 bins an octave, each bin at the mean of
+// its sd: the error in M is far below 1e-4 of it), then M is found by bisection.
+double mixture_median_abs(Span<const double> sd) {
+  std::uint64_t kmin = ~std::uint64_t(0), kmax = 0;
+  std::size_t zeros = 0;
+  const auto key = [](double d) {
+    std::uint64_t b;
+    std::memcpy(&b, &d, sizeof b);
+    return b >> 44;  // sign (0), exponent, 8 bits of the mantissa: monotone in d > 0
+  };
+  for (const double d : sd) {
+    if (!(d > 0)) {
+      ++zeros;
+      continue;
+    }
+    kmin = std::min(kmin, key(d)), kmax = std::max(kmax, key(d));
+  }
+  if (2 * zeros >= sd.size()) return 0;  // half of the mass at 0
+  std::vector<double> weight(kmax - kmin + 1, 0.0), sum(weight.size(), 0.0);
+  for (const double d : sd)
+    if (d > 0) weight[key(d) - kmin] += 1, sum[key(d) - kmin] += d;
+  std::size_t bins = 0;
+  for (std::size_t b = 0; b < weight.size(); ++b)
+    if (weight[b] > 0) weight[bins] = weight[b], sum[bins] = sum[b] / weight[b], ++bins;
+  const double half = 0.5 * double(sd.size()), inv_sqrt2 = 1.0 / std::sqrt(2.0);
+  // F(M) = zeros + sum of weight erf(M / (sd sqrt 2)) rises from zeros (< half) at 0 to at
+  // least half where M / sd_max is the median of |N(0, 1)|, 0.6745.
+  double lo = 0, hi = 0.6744897501960818 * sum[bins - 1] * (1 + 1e-9);
+  for (int it = 0; it < 200 && hi - lo > 1e-15 * hi; ++it) {
+    const double mid = 0.5 * (lo + hi);
+    double f = double(zeros);
+    for (std::size_t b = 0; b < bins; ++b) f += weight[b] * std::erf(mid * inv_sqrt2 / sum[b]);
+    (f < half ? lo : hi) = mid;
+  }
+  return 0.5 * (lo + hi);
+}
+
 }  // namespace
 
 double estimate_noise_sigma(const MeshView& m) {
   detail::check_view("estimate_noise_sigma", m);
   const Index n = m.num_vertices();
   if (n == 0 || m.num_faces() == 0) return 0;
-  // Buffers, not zero-filled vectors: every entry read below is written first (r and c only
-  // where ok, s and t where has2), and a cold zero fill of ~100 MB at 1M vertices cost as much
-  // as the arithmetic.
-  Buffer<double> nrm(3 * std::size_t(n)), xi(n), r(n), c(n), s(n), t(n);
+  // Buffers, not zero-filled vectors: every entry read below is written first (r only where ok,
+  // s and sd where has2), and a cold zero fill of ~100 MB at 1M vertices cost as much as the
+  // arithmetic.
+  Buffer<double> nrm(3 * std::size_t(n)), r(n), s(n), sd(n);
   Buffer<std::uint8_t> ok(n), has2(n);
   const auto finite = [&](Index i) {
     return std::isfinite(m.x[i]) && std::isfinite(m.y[i]) && std::isfinite(m.z[i]);
   };
-  // Unit normals (zero where there is none), which vertices qualify, and unit Gaussian noise.
-  const detail::VertexRandom rng(kCalibrationSeed);
+  // Unit normals (zero where there is none) and which vertices qualify.
   for_vertices(n, [&](Index i) {
     double* v = &nrm[3 * std::size_t(i)];
     const bool has = finite(i) && detail::unit_vertex_normal(m, i, v);
@@ -120,43 +209,64 @@ double estimate_noise_sigma(const MeshView& m) {
     for (Index k = m.vv_offsets[i]; ring_ok && k < m.vv_offsets[i + 1]; ++k)
       ring_ok = finite(m.vv[k]);
     ok[i] = has && interior && ring_ok;
-    double g0, g1;
-    detail::gaussian_pair(rng.word(i, 0), rng.word(i, 1), g0, g1);
-    xi[i] = g0;
   });
-  // First differences: of the mesh (r) and of the noise along the normals (c).
+  // First differences of the mesh along the normals.
   for_vertices(n, [&](Index i) {
     if (!ok[i]) return;
     const double* ni = &nrm[3 * std::size_t(i)];
-    double sx = 0, sy = 0, sz = 0, sc = 0;  // offsets, not positions: no digits lost to the origin
+    double sx = 0, sy = 0, sz = 0;  // offsets, not positions: no digits lost to the origin
     for (Index k = m.vv_offsets[i]; k < m.vv_offsets[i + 1]; ++k) {
       const Index j = m.vv[k];
       sx += double(m.x[j]) - m.x[i], sy += double(m.y[j]) - m.y[i], sz += double(m.z[j]) - m.z[i];
-      const double* nj = &nrm[3 * std::size_t(j)];
-      sc += xi[j] * (ni[0] * nj[0] + ni[1] * nj[1] + ni[2] * nj[2]);
     }
     const double inv = 1.0 / double(m.vv_offsets[i + 1] - m.vv_offsets[i]);
     r[i] = -(ni[0] * sx + ni[1] * sy + ni[2] * sz) * inv;
-    c[i] = xi[i] - sc * inv;
   });
-  // Second differences over the qualifying ring neighbours.
-  for_vertices(n, [&](Index i) {
-    has2[i] = 0;
-    if (!ok[i]) return;
-    double a = 0, b = 0;
-    Index cnt = 0;
-    for (Index k = m.vv_offsets[i]; k < m.vv_offsets[i + 1]; ++k) {
-      const Index j = m.vv[k];
-      if (!ok[j]) continue;
-      a += r[j], b += c[j], ++cnt;
-    }
-    if (cnt == 0) return;
-    s[i] = r[i] - a / double(cnt), t[i] = c[i] - b / double(cnt), has2[i] = 1;
-  });
+  // Second differences over the qualifying ring neighbours, and the standard deviation the same
+  // operator gives unit Gaussian noise along the normals (xi_k independent N(0, 1)):
+  // t_i = c_i - mean over the qualifying ring of c_j, c_a = xi_a - mean over the ring of a of
+  // (n_a . n_k) xi_k; its variance is the sum of the squares of its coefficients on the xi_k of
+  // the two-ring. Computed, not sampled: the estimate has no random part.
+  const auto degree = [&](Index a) { return m.vv_offsets[a + 1] - m.vv_offsets[a]; };
+  tbb::parallel_for(tbb::blocked_range<Index>(0, n, kGrain),
+                    [&](const tbb::blocked_range<Index>& rg) {
+                      RingCoefficients co;
+                      // Adds w c_a: w on xi_a, -w (n_a . n_k) / deg(a) on each ring neighbour xi_k.
+                      const auto add_c = [&](Index a, double w) {
+                        co.add(a, w);
+                        const double* na = &nrm[3 * std::size_t(a)];
+                        const double wd = w / double(degree(a));
+                        for (Index k = m.vv_offsets[a]; k < m.vv_offsets[a + 1]; ++k) {
+                          const Index j = m.vv[k];
+                          const double* nj = &nrm[3 * std::size_t(j)];
+                          co.add(j, -wd * (na[0] * nj[0] + na[1] * nj[1] + na[2] * nj[2]));
+                        }
+                      };
+                      for (Index i = rg.begin(); i < rg.end(); ++i) {
+                        has2[i] = 0;
+                        if (!ok[i]) continue;
+                        double a = 0;
+                        Index cnt = 0;
+                        std::size_t terms = 1 + std::size_t(degree(i));
+                        for (Index k = m.vv_offsets[i]; k < m.vv_offsets[i + 1]; ++k) {
+                          const Index j = m.vv[k];
+                          if (!ok[j]) continue;
+                          a += r[j], ++cnt, terms += 1 + std::size_t(degree(j));
+                        }
+                        if (cnt == 0) continue;
+                        s[i] = r[i] - a / double(cnt);
+                        co.start(terms);
+                        add_c(i, 1.0);
+                        for (Index k = m.vv_offsets[i]; k < m.vv_offsets[i + 1]; ++k)
+                          if (ok[m.vv[k]]) add_c(m.vv[k], -1.0 / double(cnt));
+                        sd[i] = std::sqrt(co.sum_of_squares_and_clear());
+                        has2[i] = 1;
+                      }
+                    });
   // Compacted in place (write index <= read index; has2 is kept for the sample below).
   std::size_t cnt = 0;
   for (Index i = 0; i < n; ++i)
-    if (has2[i]) s[cnt] = s[i], t[cnt] = t[i], ++cnt;
+    if (has2[i]) s[cnt] = s[i], sd[cnt] = sd[i], ++cnt;
   if (cnt == 0) return 0;
   // Nearly every vertex exactly piecewise planar (exactly_piecewise_planar; over 90% of them): a
   // clean tessellation of planes, such as a CAD export where nearly every vertex is on a crease
@@ -179,7 +289,7 @@ double estimate_noise_sigma(const MeshView& m) {
   // The two medians are independent.
   double num = 0, den = 0;
   tbb::parallel_invoke([&] { num = median_abs(Span<double>(s.data(), cnt)); },
-                       [&] { den = median_abs(Span<double>(t.data(), cnt)); });
+                       [&] { den = mixture_median_abs(Span<const double>(sd.data(), cnt)); });
   if (!(den > 0)) return 0;
   const double sigma = num / den;
   return std::isfinite(sigma) ? sigma : 0;

@@ -12,15 +12,20 @@ namespace psm {
 /// Method: r_i = n_i . (v_i - mean of the ring of i) (the normal part of the umbrella vector,
 /// n_i the unit area-weighted normal of the mesh as given), then the second difference
 /// s_i = r_i - mean over the ring of r_j. A smoothly curved surface gives a slowly varying r,
-/// which s cancels; noise does not cancel. sigma = median |s| / median |s'|, where s' is the same
-/// operator applied on the same mesh to unit Gaussian noise along the normals (counter-based, fixed
-/// seed): the calibration absorbs valence and sampling, so the estimate is scale-free and needs no
-/// constant. The medians ignore the minority of vertices on sharp features and fine detail.
-/// Only interior manifold vertices with a normal enter (boundary rings are one-sided).
+/// which s cancels; noise does not cancel. sigma = median |s| / M, where M is what median |s|
+/// would be for unit Gaussian noise along the normals of this mesh: the same operator maps
+/// independent N(0, 1) noise at each vertex to a Gaussian of a variance that is the sum of the
+/// squares of its coefficients over the vertex's two-ring (computed from the normals and the
+/// valences), and M is the median of |t| under the mixture of those Gaussians, solved for
+/// exactly. The calibration absorbs valence and sampling, so the estimate is scale-free, needs no
+/// constant and has no random part: it does not depend on how the vertices are numbered (to the
+/// rounding of sums in another order; the planarity sample below is taken in index order). The
+/// medians ignore the minority of vertices on sharp features and fine detail. Only interior
+/// manifold vertices with a normal enter (boundary rings are one-sided).
 ///
 /// Accuracy, measured on the nine meshes of docs/QUALITY.md with Gaussian noise of sigma = level
-/// * e along the normals: 1.02-1.33 sigma at 0.1 e (coarse sampling of curved detail and sharp
-/// edges read as noise), 0.99-1.05 at 0.3 e, 0.90-1.00 at 0.5 e (the normals are read on the
+/// * e along the normals: 1.02-1.31 sigma at 0.1 e (coarse sampling of curved detail and sharp
+/// edges read as noise), 0.97-1.03 at 0.3 e, 0.87-0.97 at 0.5 e (the normals are read on the
 /// noisy mesh).
 /// A mesh without noise gives what its sampling cannot resolve (0 for a plane). When over 90% of
 /// the vertices that enter (judged on a sample of about a thousand) are exactly piecewise planar

@@ -19,6 +19,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <random>
 #include <utility>
 #include <vector>
 
@@ -161,6 +162,120 @@ TEST(NoiseLevel, ScalesWithTheMeshAndIgnoresThreadCount) {
   for (const std::size_t threads : {1u, 2u, 8u}) {
     tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
     EXPECT_EQ(psm::estimate_noise_sigma(n.view()), a) << threads;
+  }
+}
+
+// The calibration is the variance the operator gives unit noise, computed, not sampled: on a
+// plane whose only deviation is Gaussian noise along its normal, the estimate is the true sigma
+// up to the sampling of the median of the mesh's own second differences (which averages out over
+// seeds). Measured: the mean over 8 seeds 0.996 of the true sigma, single seeds 0.978-1.015.
+// (Sampled with one fixed draw of unit noise, every estimate carried that draw's error: 1.019.)
+TEST(NoiseLevel, TheCalibrationIsExactOnANoisyPlane) {
+  double sum = 0;
+  const int seeds = 8;
+  for (int seed = 1; seed <= seeds; ++seed) {
+    const Noisy n = noisy(shapes::plane(100), 0.02, std::uint64_t(seed));
+    const double ratio = psm::estimate_noise_sigma(n.view()) / n.sigma;
+    std::printf("seed %d: estimate / true %.4f\n", seed, ratio);
+    EXPECT_NEAR(ratio, 1.0, 0.05) << seed;
+    sum += ratio;
+  }
+  EXPECT_NEAR(sum / seeds, 1.0, 0.01);
+}
+
+// The same on a shape whose normals turn (a cube's edges and corners, a coarse sphere): the
+// calibration equals the mean over many draws of unit Gaussian noise along the normals of the
+// median it replaces, the operator written out here (the mesh's median |s| and each draw's
+// median |t|, as noise_level.hpp defines them). Measured: 0.6% and 0.9% below it (the median of
+// a few hundred values sits a little above its limit); taking the normals' dot products out of
+// the computed variance puts the cube's 2.3% above it.
+TEST(NoiseLevel, TheCalibrationIsTheLimitOfSampledNoise) {
+  for (auto soup : {shapes::cube(10), shapes::icosphere(2)}) {
+    const Noisy n = noisy(soup, 0.3);
+    const psm::MeshView m = n.view();
+    const Index nv = m.num_vertices();
+    std::vector<double> nrm(3 * std::size_t(nv), 0.0);
+    std::vector<char> ok(nv);
+    for (Index i = 0; i < nv; ++i)
+      ok[i] = psm::detail::unit_vertex_normal(m, i, &nrm[3 * std::size_t(i)]) &&
+              !(m.vertex_flags[i] & (psm::kBoundary | psm::kNonManifold | psm::kIsolated));
+    const auto dot = [&](Index a, Index b) {
+      const double *p = &nrm[3 * std::size_t(a)], *q = &nrm[3 * std::size_t(b)];
+      return p[0] * q[0] + p[1] * q[1] + p[2] * q[2];
+    };
+    // The second difference over the qualifying ring of a per-vertex first difference f.
+    const auto median_second_difference = [&](const std::vector<double>& f) {
+      std::vector<double> v;
+      for (Index i = 0; i < nv; ++i) {
+        if (!ok[i]) continue;
+        double a = 0;
+        int cnt = 0;
+        for (Index k = m.vv_offsets[i]; k < m.vv_offsets[i + 1]; ++k)
+          if (ok[m.vv[k]]) a += f[m.vv[k]], ++cnt;
+        if (cnt > 0) v.push_back(std::abs(f[i] - a / cnt));
+      }
+      std::nth_element(v.begin(), v.begin() + std::ptrdiff_t((v.size() - 1) / 2), v.end());
+      return v[(v.size() - 1) / 2];
+    };
+    std::vector<double> f(nv, 0.0);
+    for (Index i = 0; i < nv; ++i) {
+      if (!ok[i]) continue;
+      const Index d = m.vv_offsets[i + 1] - m.vv_offsets[i];
+      double u[3] = {0, 0, 0};
+      for (Index k = m.vv_offsets[i]; k < m.vv_offsets[i + 1]; ++k) {
+        const Index j = m.vv[k];
+        u[0] += double(m.x[j]) - m.x[i], u[1] += double(m.y[j]) - m.y[i];
+        u[2] += double(m.z[j]) - m.z[i];
+      }
+      const double* ni = &nrm[3 * std::size_t(i)];
+      f[i] = -(ni[0] * u[0] + ni[1] * u[1] + ni[2] * u[2]) / d;
+    }
+    const double num = median_second_difference(f);
+    std::mt19937_64 rng(11);
+    std::normal_distribution<double> gauss;
+    const int draws = 64;
+    double den = 0;
+    std::vector<double> xi(nv);
+    for (int t = 0; t < draws; ++t) {
+      for (double& v : xi) v = gauss(rng);
+      for (Index i = 0; i < nv; ++i) {
+        if (!ok[i]) continue;
+        double sc = 0;
+        for (Index k = m.vv_offsets[i]; k < m.vv_offsets[i + 1]; ++k)
+          sc += xi[m.vv[k]] * dot(i, m.vv[k]);
+        f[i] = xi[i] - sc / (m.vv_offsets[i + 1] - m.vv_offsets[i]);
+      }
+      den += median_second_difference(f) / draws;
+    }
+    const double calibration = num / psm::estimate_noise_sigma(m);
+    std::printf("%u vertices: calibration %.5f, mean of %d draws %.5f\n", unsigned(nv),
+                calibration, draws, den);
+    EXPECT_NEAR(calibration / den, 1.0, 0.01);
+  }
+}
+
+// The estimate is a property of the surface, not of how its vertices are numbered: the same
+// noisy mesh renumbered at random gives the same estimate (to the rounding of sums taken in
+// another ring order). (Sampled calibration noise drawn per vertex index: 0.0334 against 0.0348
+// on fandisk with noise 0.3 e, shuffled.)
+TEST(NoiseLevel, DoesNotDependOnTheVertexOrder) {
+  for (auto soup : {shapes::icosphere(4), shapes::cube(16)}) {
+    const Noisy n = noisy(soup, 0.2);
+    const psm::MeshView v = n.view();
+    const Index nv = v.num_vertices();
+    std::vector<Index> perm(nv);  // new index of vertex i
+    for (Index i = 0; i < nv; ++i) perm[i] = i;
+    std::mt19937 rng(5);
+    std::shuffle(perm.begin(), perm.end(), rng);
+    std::vector<Real> x(nv), y(nv), z(nv);
+    for (Index i = 0; i < nv; ++i) x[perm[i]] = n.x[i], y[perm[i]] = n.y[i], z[perm[i]] = n.z[i];
+    std::vector<Index> tri(v.triangles.begin(), v.triangles.end());
+    for (Index& t : tri) t = perm[t];
+    const psm::Mesh shuffled = psm::build_mesh(x, y, z, tri);
+    const double a = psm::estimate_noise_sigma(v);
+    const double b = psm::estimate_noise_sigma(psm::view(shuffled));
+    EXPECT_GT(a, 0.5 * n.sigma);
+    EXPECT_NEAR(b, a, 1e-9 * a);
   }
 }
 

@@ -1,8 +1,7 @@
 #pragma once
 // Counter-based random numbers (splitmix64 as a hash of a counter): the k-th 64-bit word of
 // vertex i depends only on (seed, i, k), so parallel code draws the same numbers for any thread
-// count. Used by the noise model (noise.cpp), the noise-level estimate (noise_level.cpp) and the
-// risk estimate's probe (risk.cpp).
+// count. Used by the noise model (noise.cpp) and the risk estimate's probe (risk.cpp).
 //
 // Based on: splitmix64 (Steele, Lea and Flood, "Fast splittable pseudorandom number generators",
 // OOPSLA 2014); Gaussians from Box and Muller (1958).
