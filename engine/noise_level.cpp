@@ -1,6 +1,11 @@
 // Noise level of a mesh from the median of a second normal difference (noise_level.hpp).
 #include "engine/noise_level.hpp"
 
+#include "engine/buffer.hpp"
+#include "engine/detail/vertex_normal.hpp"
+#include "engine/smoother.hpp"  // detail::check_view
+#include "engine/types.hpp"
+
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_invoke.h>
@@ -12,23 +17,20 @@
 #include <string>
 #include <vector>
 
-#include "engine/buffer.hpp"
-#include "engine/detail/vertex_normal.hpp"
-#include "engine/smoother.hpp"  // detail::check_view
-#include "engine/types.hpp"
-
 namespace psm {
 namespace {
 
 constexpr std::size_t kGrain = 4096;
 constexpr std::size_t kPlanarSample = 1024;  // the sample's size: 1024 to 2047 vertices
+constexpr Index kExactDegree = 256;          // the calibration's hubs are above (see below)
+
+double sq(double v) { return v * v; }
 
 template <class F>
 void for_vertices(Index n, F&& f) {
-  tbb::parallel_for(tbb::blocked_range<Index>(0, n, kGrain),
-                    [&](const tbb::blocked_range<Index>& r) {
-                      for (Index i = r.begin(); i < r.end(); ++i) f(i);
-                    });
+  tbb::parallel_for(tbb::blocked_range<Index>(0, n, kGrain), [&](const tbb::blocked_range<Index>& r) {
+    for (Index i = r.begin(); i < r.end(); ++i) f(i);
+  });
 }
 
 // Lower median of |v| (a sample value); reorders v. The order statistic does not depend on the
@@ -64,8 +66,8 @@ bool exactly_piecewise_planar(const MeshView& m, Index i) {
     const Index f = m.vf[q] / 3;
     for (int k = 0; k < 3; ++k) {
       const Index v = m.triangles[3 * std::size_t(f) + k];
-      big = std::max(
-          {big, std::abs(double(m.x[v])), std::abs(double(m.y[v])), std::abs(double(m.z[v]))});
+      big = std::max({big, std::abs(double(m.x[v])), std::abs(double(m.y[v])),
+                      std::abs(double(m.z[v]))});
     }
   }
   const double u = big * 0x1p-23;  // float spacing at the largest coordinate (or above)
@@ -83,7 +85,7 @@ bool exactly_piecewise_planar(const MeshView& m, Index i) {
     const double lb = std::sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2]);
     for (int t = 0; t < np; ++t) {
       const Plane& pl = planes[t];
-      const auto off = [&](const double(&d)[3], double ld) {
+      const auto off = [&](const double (&d)[3], double ld) {
         const double dist = std::abs(pl.n[0] * d[0] + pl.n[1] * d[1] + pl.n[2] * d[2]) / pl.len;
         return dist <= 4 * u * (1 + ld * pl.reach);
       };
@@ -120,7 +122,7 @@ class RingCoefficients {
     Index* key = key_.data();
     while (key[h] != k) {
       if (key[h] == kEmpty) {
-        key[h] = k, val_[h] = w, used_[used_count_++] = std::uint32_t(h);
+        key[h] = k, val_[h] = w, used_[used_count_++] = h;
         return;
       }
       h = (h + 1) & mask;
@@ -130,7 +132,7 @@ class RingCoefficients {
   double sum_of_squares_and_clear() {
     double s = 0;
     for (std::size_t u = 0; u < used_count_; ++u) {
-      const std::uint32_t h = used_[u];
+      const std::size_t h = used_[u];
       s += val_[h] * val_[h], key_[h] = kEmpty;
     }
     used_count_ = 0;
@@ -142,14 +144,15 @@ class RingCoefficients {
   unsigned shift_bits_ = 6;                   // the table holds 2^shift_bits_ slots
   std::vector<Index> key_;
   std::vector<double> val_;
-  std::vector<std::uint32_t> used_;  // the slots in use, in the order first met
+  std::vector<std::size_t> used_;  // the slots in use, in the order first met
   std::size_t used_count_ = 0;
 };
 
 // The median of |t| for t drawn from the equal mixture of N(0, sd_i^2): the M at which the mean
 // of erf(M / (sd_i sqrt 2)) is 1/2, what the median of |t| over many draws of t_i ~ N(0, sd_i^2)
 // tends to. The sd are binned by their leading bits (256 bins an octave, each bin at the mean of
-// its sd: the error in M is far below 1e-4 of it), then M is found by bisection.
+// its sd: the error in M is far below 1e-4 of it), then M is found by bisection: erf of every
+// vertex's sd at each of ~50 bisection steps would cost more than the rest of the estimate.
 double mixture_median_abs(Span<const double> sd) {
   std::uint64_t kmin = ~std::uint64_t(0), kmax = 0;
   std::size_t zeros = 0;
@@ -194,7 +197,8 @@ double estimate_noise_sigma(const MeshView& m) {
   // Buffers, not zero-filled vectors: every entry read below is written first (r only where ok,
   // s and sd where has2), and a cold zero fill of ~100 MB at 1M vertices cost as much as the
   // arithmetic.
-  Buffer<double> nrm(3 * std::size_t(n)), r(n), s(n), sd(n);
+  // hub_q: written and read only at vertices of more than kExactDegree neighbours.
+  Buffer<double> nrm(3 * std::size_t(n)), r(n), s(n), sd(n), hub_q(n);
   Buffer<std::uint8_t> ok(n), has2(n);
   const auto finite = [&](Index i) {
     return std::isfinite(m.x[i]) && std::isfinite(m.y[i]) && std::isfinite(m.z[i]);
@@ -227,42 +231,62 @@ double estimate_noise_sigma(const MeshView& m) {
   // t_i = c_i - mean over the qualifying ring of c_j, c_a = xi_a - mean over the ring of a of
   // (n_a . n_k) xi_k; its variance is the sum of the squares of its coefficients on the xi_k of
   // the two-ring. Computed, not sampled: the estimate has no random part.
+  // A neighbour j of more than kExactDegree ring vertices (a hub) adds the squares of its ring's
+  // coefficients, q_j / cnt^2, without their overlap with the other terms (at most a few of its
+  // ring; under 1% of the variance at that degree): each of a hub's D neighbours would otherwise
+  // walk its D ring vertices, D^2 in all (a fan of 20,000 triangles took 2.5 s).
   const auto degree = [&](Index a) { return m.vv_offsets[a + 1] - m.vv_offsets[a]; };
-  tbb::parallel_for(tbb::blocked_range<Index>(0, n, kGrain),
-                    [&](const tbb::blocked_range<Index>& rg) {
-                      RingCoefficients co;
-                      // Adds w c_a: w on xi_a, -w (n_a . n_k) / deg(a) on each ring neighbour xi_k.
-                      const auto add_c = [&](Index a, double w) {
-                        co.add(a, w);
-                        const double* na = &nrm[3 * std::size_t(a)];
-                        const double wd = w / double(degree(a));
-                        for (Index k = m.vv_offsets[a]; k < m.vv_offsets[a + 1]; ++k) {
-                          const Index j = m.vv[k];
-                          const double* nj = &nrm[3 * std::size_t(j)];
-                          co.add(j, -wd * (na[0] * nj[0] + na[1] * nj[1] + na[2] * nj[2]));
-                        }
-                      };
-                      for (Index i = rg.begin(); i < rg.end(); ++i) {
-                        has2[i] = 0;
-                        if (!ok[i]) continue;
-                        double a = 0;
-                        Index cnt = 0;
-                        std::size_t terms = 1 + std::size_t(degree(i));
-                        for (Index k = m.vv_offsets[i]; k < m.vv_offsets[i + 1]; ++k) {
-                          const Index j = m.vv[k];
-                          if (!ok[j]) continue;
-                          a += r[j], ++cnt, terms += 1 + std::size_t(degree(j));
-                        }
-                        if (cnt == 0) continue;
-                        s[i] = r[i] - a / double(cnt);
-                        co.start(terms);
-                        add_c(i, 1.0);
-                        for (Index k = m.vv_offsets[i]; k < m.vv_offsets[i + 1]; ++k)
-                          if (ok[m.vv[k]]) add_c(m.vv[k], -1.0 / double(cnt));
-                        sd[i] = std::sqrt(co.sum_of_squares_and_clear());
-                        has2[i] = 1;
-                      }
-                    });
+  const auto dot = [&](Index a, Index b) {
+    const double *p = &nrm[3 * std::size_t(a)], *q = &nrm[3 * std::size_t(b)];
+    return p[0] * q[0] + p[1] * q[1] + p[2] * q[2];
+  };
+  for_vertices(n, [&](Index i) {
+    if (!ok[i] || degree(i) <= kExactDegree) return;
+    double sum = 0;
+    for (Index k = m.vv_offsets[i]; k < m.vv_offsets[i + 1]; ++k) sum += sq(dot(i, m.vv[k]));
+    hub_q[i] = sum / sq(double(degree(i)));
+  });
+  const auto second_differences = [&](const tbb::blocked_range<Index>& rg) {
+    RingCoefficients co;
+    // Adds w c_a: w on xi_a, -w (n_a . n_k) / deg(a) on each ring neighbour xi_k.
+    const auto add_c = [&](Index a, double w) {
+      co.add(a, w);
+      const double wd = w / double(degree(a));
+      for (Index k = m.vv_offsets[a]; k < m.vv_offsets[a + 1]; ++k)
+        co.add(m.vv[k], -wd * dot(a, m.vv[k]));
+    };
+    for (Index i = rg.begin(); i < rg.end(); ++i) {
+      has2[i] = 0;
+      if (!ok[i]) continue;
+      double a = 0;
+      Index cnt = 0;
+      std::size_t terms = 1 + std::size_t(degree(i));
+      for (Index k = m.vv_offsets[i]; k < m.vv_offsets[i + 1]; ++k) {
+        const Index j = m.vv[k];
+        if (!ok[j]) continue;
+        a += r[j], ++cnt, terms += 1 + (degree(j) > kExactDegree ? 0 : std::size_t(degree(j)));
+      }
+      if (cnt == 0) continue;
+      s[i] = r[i] - a / double(cnt);
+      co.start(terms);
+      add_c(i, 1.0);
+      const double w = -1.0 / double(cnt);
+      double hubs = 0;  // the hubs' ring terms, added apart
+      for (Index k = m.vv_offsets[i]; k < m.vv_offsets[i + 1]; ++k) {
+        const Index j = m.vv[k];
+        if (!ok[j]) continue;
+        if (degree(j) <= kExactDegree) {
+          add_c(j, w);
+        } else {
+          co.add(j, w);
+          hubs += w * w * hub_q[j];
+        }
+      }
+      sd[i] = std::sqrt(co.sum_of_squares_and_clear() + hubs);
+      has2[i] = 1;
+    }
+  };
+  tbb::parallel_for(tbb::blocked_range<Index>(0, n, kGrain), second_differences);
   // Compacted in place (write index <= read index; has2 is kept for the sample below).
   std::size_t cnt = 0;
   for (Index i = 0; i < n; ++i)

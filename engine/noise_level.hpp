@@ -16,12 +16,14 @@ namespace psm {
 /// would be for unit Gaussian noise along the normals of this mesh: the same operator maps
 /// independent N(0, 1) noise at each vertex to a Gaussian of a variance that is the sum of the
 /// squares of its coefficients over the vertex's two-ring (computed from the normals and the
-/// valences), and M is the median of |t| under the mixture of those Gaussians, solved for
-/// exactly. The calibration absorbs valence and sampling, so the estimate is scale-free, needs no
-/// constant and has no random part: it does not depend on how the vertices are numbered (to the
-/// rounding of sums in another order; the planarity sample below is taken in index order). The
-/// medians ignore the minority of vertices on sharp features and fine detail. Only interior
-/// manifold vertices with a normal enter (boundary rings are one-sided).
+/// valences; a neighbour of over 256 ring vertices enters without the overlap of its ring with
+/// the rest, under 1% of the variance), and M is the median of |t| under the mixture of those
+/// Gaussians (solved for by bisection, the standard deviations binned 256 to an octave). The
+/// calibration absorbs valence and sampling, so the estimate is scale-free, needs no constant
+/// and has no random part: it does not depend on how the vertices are numbered (to the rounding
+/// of sums in another order; the planarity sample below is taken in index order). The medians
+/// ignore the minority of vertices on sharp features and fine detail. Only interior manifold
+/// vertices with a normal enter (boundary rings are one-sided).
 ///
 /// Accuracy, measured on the nine meshes of docs/QUALITY.md with Gaussian noise of sigma = level
 /// * e along the normals: 1.02-1.31 sigma at 0.1 e (coarse sampling of curved detail and sharp

@@ -18,7 +18,11 @@
 // the step has already computed. (Against a finite-difference divergence of the nonlinear step
 // on the 27 noisy meshes of the experiment: median difference 2% at iteration 5, 6% at 40, at
 // most 22%; at most 0.05 sigma^2 on R_k. Weights that follow the positions are what it leaves
-// out.)
+// out.) The probe's signs are drawn per vertex index (counter-based, fixed seed), so the
+// estimate's Monte-Carlo error, and with it where the stop falls and how many iterations the
+// normal-filtering stage keeps, depend on the vertex numbering beyond the last bits (with noise
+// 0.3 e, six random renumberings: fandisk kept 4 or 8 normal iterations, 16 in file order;
+// block stopped after 37 to 40 iterations).
 
 #include "engine/buffer.hpp"
 #include "engine/mesh.hpp"

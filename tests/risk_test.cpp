@@ -19,6 +19,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <numbers>
 #include <random>
 #include <utility>
 #include <vector>
@@ -183,13 +184,13 @@ TEST(NoiseLevel, TheCalibrationIsExactOnANoisyPlane) {
   EXPECT_NEAR(sum / seeds, 1.0, 0.01);
 }
 
-// The same on a shape whose normals turn (a cube's edges and corners, a coarse sphere): the
-// calibration equals the mean over many draws of unit Gaussian noise along the normals of the
-// median it replaces, the operator written out here (the mesh's median |s| and each draw's
-// median |t|, as noise_level.hpp defines them). Measured: 0.6% and 0.9% below it (the median of
-// a few hundred values sits a little above its limit); taking the normals' dot products out of
-// the computed variance puts the cube's 2.3% above it.
-TEST(NoiseLevel, TheCalibrationIsTheLimitOfSampledNoise) {
+// The same on shapes whose normals turn (a cube's edges and corners, a coarse sphere), against
+// the definition written out: the operator of noise_level.hpp applied to unit noise at each
+// vertex in turn gives each vertex's coefficients, the sum of their squares its variance, and
+// the calibration is the median of |t| under the mixture of those Gaussians (found here by
+// bisection over every vertex's erf). Taking the normals' dot products out of the engine's
+// variance moves the cube's calibration by 2.3%, the sphere's by 1.1%.
+TEST(NoiseLevel, TheCalibrationIsItsDefinition) {
   for (auto soup : {shapes::cube(10), shapes::icosphere(2)}) {
     const Noisy n = noisy(soup, 0.3);
     const psm::MeshView m = n.view();
@@ -203,20 +204,21 @@ TEST(NoiseLevel, TheCalibrationIsTheLimitOfSampledNoise) {
       const double *p = &nrm[3 * std::size_t(a)], *q = &nrm[3 * std::size_t(b)];
       return p[0] * q[0] + p[1] * q[1] + p[2] * q[2];
     };
-    // The second difference over the qualifying ring of a per-vertex first difference f.
-    const auto median_second_difference = [&](const std::vector<double>& f) {
-      std::vector<double> v;
+    // The second difference over the qualifying ring of a per-vertex first difference f (NaN
+    // where it is not defined).
+    const auto second_difference = [&](const std::vector<double>& f) {
+      std::vector<double> v(nv, NAN);
       for (Index i = 0; i < nv; ++i) {
         if (!ok[i]) continue;
         double a = 0;
         int cnt = 0;
         for (Index k = m.vv_offsets[i]; k < m.vv_offsets[i + 1]; ++k)
           if (ok[m.vv[k]]) a += f[m.vv[k]], ++cnt;
-        if (cnt > 0) v.push_back(std::abs(f[i] - a / cnt));
+        if (cnt > 0) v[i] = f[i] - a / cnt;
       }
-      std::nth_element(v.begin(), v.begin() + std::ptrdiff_t((v.size() - 1) / 2), v.end());
-      return v[(v.size() - 1) / 2];
+      return v;
     };
+    // The mesh's median |s|.
     std::vector<double> f(nv, 0.0);
     for (Index i = 0; i < nv; ++i) {
       if (!ok[i]) continue;
@@ -230,14 +232,15 @@ TEST(NoiseLevel, TheCalibrationIsTheLimitOfSampledNoise) {
       const double* ni = &nrm[3 * std::size_t(i)];
       f[i] = -(ni[0] * u[0] + ni[1] * u[1] + ni[2] * u[2]) / d;
     }
-    const double num = median_second_difference(f);
-    std::mt19937_64 rng(11);
-    std::normal_distribution<double> gauss;
-    const int draws = 64;
-    double den = 0;
-    std::vector<double> xi(nv);
-    for (int t = 0; t < draws; ++t) {
-      for (double& v : xi) v = gauss(rng);
+    std::vector<double> s;
+    for (const double v : second_difference(f))
+      if (!std::isnan(v)) s.push_back(std::abs(v));
+    std::nth_element(s.begin(), s.begin() + std::ptrdiff_t((s.size() - 1) / 2), s.end());
+    const double num = s[(s.size() - 1) / 2];
+    // Each vertex's variance: unit noise at vertex k alone, for every k.
+    std::vector<double> var(nv, 0.0), xi(nv, 0.0);
+    for (Index k0 = 0; k0 < nv; ++k0) {
+      xi.assign(nv, 0.0), xi[k0] = 1;
       for (Index i = 0; i < nv; ++i) {
         if (!ok[i]) continue;
         double sc = 0;
@@ -245,12 +248,23 @@ TEST(NoiseLevel, TheCalibrationIsTheLimitOfSampledNoise) {
           sc += xi[m.vv[k]] * dot(i, m.vv[k]);
         f[i] = xi[i] - sc / (m.vv_offsets[i + 1] - m.vv_offsets[i]);
       }
-      den += median_second_difference(f) / draws;
+      const std::vector<double> t = second_difference(f);
+      for (Index i = 0; i < nv; ++i) var[i] += std::isnan(t[i]) ? 0.0 : t[i] * t[i];
+    }
+    std::vector<double> sd;
+    const std::vector<double> probe = second_difference(f);  // which vertices have a t
+    for (Index i = 0; i < nv; ++i)
+      if (!std::isnan(probe[i])) sd.push_back(std::sqrt(var[i]));
+    double lo = 0, hi = 10;
+    for (int it = 0; it < 100; ++it) {
+      const double mid = 0.5 * (lo + hi);
+      double cdf = 0;
+      for (const double d : sd) cdf += std::erf(mid / (d * std::sqrt(2.0)));
+      (cdf < 0.5 * double(sd.size()) ? lo : hi) = mid;
     }
     const double calibration = num / psm::estimate_noise_sigma(m);
-    std::printf("%u vertices: calibration %.5f, mean of %d draws %.5f\n", unsigned(nv),
-                calibration, draws, den);
-    EXPECT_NEAR(calibration / den, 1.0, 0.01);
+    std::printf("%u vertices: calibration %.6f, definition %.6f\n", unsigned(nv), calibration, lo);
+    EXPECT_NEAR(calibration / lo, 1.0, 1e-4);
   }
 }
 
@@ -277,6 +291,24 @@ TEST(NoiseLevel, DoesNotDependOnTheVertexOrder) {
     EXPECT_GT(a, 0.5 * n.sigma);
     EXPECT_NEAR(b, a, 1e-9 * a);
   }
+}
+
+// Two hubs of 400,000 faces each over one rim (every vertex interior, each rim vertex next to
+// both hubs): the calibration does not walk a hub's ring for each of its neighbours (that was
+// quadratic: 2.5 s for hubs of 20,000 faces; here it would pass the test's time limit).
+TEST(NoiseLevel, HubsOfManyFacesCostLinearTime) {
+  const Index rim = 400000;
+  shapes::Soup bicone;
+  for (Index k = 0; k < rim; ++k) {
+    const double a = 2 * std::numbers::pi * double(k) / rim;
+    bicone.add(std::cos(a), std::sin(a), 0.002 * shapes::hash_unit(3, k));
+  }
+  const Index top = bicone.add(0, 0, 1), bottom = bicone.add(0, 0, -1);
+  for (Index k = 0; k < rim; ++k)
+    bicone.face(k, (k + 1) % rim, top), bicone.face((k + 1) % rim, k, bottom);
+  const psm::Mesh m = shapes::mesh(bicone);
+  const double est = psm::estimate_noise_sigma(psm::view(m));
+  EXPECT_TRUE(std::isfinite(est) && est > 0) << est;
 }
 
 TEST(NoiseLevel, DegenerateInputs) {
