@@ -27,6 +27,7 @@ public:
         s_(reinterpret_cast<const char*>(bytes.data()),
            reinterpret_cast<const char*>(bytes.data()) + bytes.size(), name_) {
     s_.set_comment('#');
+    s_.set_continuation(true);  // "f 1 2 3 \" goes on on the next line
   }
 
   MeshData read() {
@@ -89,19 +90,20 @@ private:
     // The rest of the line: r g b (the vertex-colour extension), a w, or anything else (ignored,
     // as before: it is not geometry).
     // Parsed without the scanner's errors (a word is no colour, not a failure), each value
-    // ending at a blank, the line's end or a '#' ("0 0 1#c").
+    // ending at a blank, the line's end, a '#' ("0 0 1#c") or a line continuation.
     float c[3];
     int got = 0;
     bool clean = true;
-    for (const char *p = s_.pos(), *end = s_.end();;) {
-      while (p != end && is_blank(*p)) ++p;
-      if (p == end || *p == '\n' || *p == '#') break;
+    for (;;) {
+      s_.skip_blanks();
+      const char* p = s_.pos();
+      if (p == s_.end() || *p == '\n' || *p == '#') break;
       const char* e = got < 3 ? s_.parse_real(p, c[got]) : nullptr;  // a 4th value: no colour
       if (!e) {
         clean = false;
         break;
       }
-      p = e, ++got;
+      s_.set_pos(e), ++got;
     }
     const bool colour = clean && got == 3 && std::isfinite(c[0]) && std::isfinite(c[1]) &&
                         std::isfinite(c[2]);
@@ -184,7 +186,7 @@ private:
         if (part == 0) uv = texture_index(t);
       }
     }
-    if (e != s_.end() && !is_space(*e) && *e != '#')  // '#': a comment follows
+    if (!s_.token_ends(e))  // a blank, the line's end, a comment or a line continuation
       s_.fail("face " + face_no() + ": malformed corner " + quote(s_.peek_word()) +
               " (expected v, v/vt, v//vn or v/vt/vn)");
     s_.set_pos(e);

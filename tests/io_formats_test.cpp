@@ -663,6 +663,37 @@ TEST(IoObj, ACommentEndsAFaceLine) {
               HasSubstr("expected a number, found '0#'"));
 }
 
+// A backslash ending a line continues the statement on the next (the OBJ format's line
+// continuation, which exporters use for long face lines): blank or glued, with CRLF, in vertex
+// lines (colours included) and in statements psm ignores. Comment lines and a backslash inside a
+// trailing comment do not continue (a Windows path in a comment must not swallow the next line),
+// a backslash inside a line is an error as before, and messages name the physical line.
+TEST(IoObj, ABackslashEndingALineContinuesIt) {
+  const std::string quad = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\n";
+  const std::vector<Index> fan = {0, 1, 2, 0, 2, 3};
+  EXPECT_EQ(read(quad + "f 1 2 \\\n  3 4\n", Format::obj).triangles, fan);
+  EXPECT_EQ(read(quad + "f 1 2\\\n3 4\n", Format::obj).triangles, fan);
+  EXPECT_EQ(read(quad + "f 1 2 \\ \r\n 3 \\\r\n 4\r\n", Format::obj).triangles, fan);
+  EXPECT_EQ(read(quad + "f 1/1 2/1 \\\n 3/1 4/1\nvt 0 0\n", Format::obj).triangles, fan);
+  const auto v = read("v 0 0 \\\n 0.5\nv 1 0 0 \\\n 0.25 0.5 1\nv 0 1 0 1 1 1\nf 1 2 3\n",
+                      Format::obj);
+  EXPECT_EQ(v.z[0], 0.5f);
+  EXPECT_EQ(v.triangles, (std::vector<Index>{0, 1, 2}));
+  const auto g = read(quad + "g one \\\n two\nf 1 2 3 4 \\\n", Format::obj);
+  EXPECT_EQ(g.triangles, fan);
+  EXPECT_TRUE(g.warnings.empty()) << g.warnings.front();
+  // Comments: "# C:\models\" and "f ... # a\" end where they end.
+  const auto c = read("# C:\\models\\\n" + quad + "f 1 2 3 4 # a\\\nf 1 3 4\n", Format::obj);
+  EXPECT_EQ(c.x.size(), 4u);
+  EXPECT_EQ(c.triangles, (std::vector<Index>{0, 1, 2, 0, 2, 3, 0, 2, 3}));
+  EXPECT_THAT(error(quad + "f 1 2 \\ 3 4\n", Format::obj), HasSubstr("line 5"));
+  EXPECT_THAT(error(quad + "f 1 2 \\\n 3 9\n", Format::obj),
+              AllOf(HasSubstr("line 6"), HasSubstr("vertex index 9")));
+  // Other formats have no continuation.
+  EXPECT_THAT(error("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 \\\n0\n3 0 1 2\n", Format::off),
+              HasSubstr("line 5"));
+}
+
 // A textured OBJ: vt (a w dropped, v optional), each corner's vt fanned with its polygon,
 // relative vt indices, materials in order of first use, faces before any usemtl without one,
 // mtllib lines; a dropped degenerate face takes its corners and material with it. Normals (vn)

@@ -42,7 +42,7 @@ inline bool is_space(char c) { return is_blank(c) || c == '\n'; }
 class TextScanner {
 public:
   TextScanner(const char* begin, const char* end, const std::string& name, std::size_t line = 1)
-      : p_(begin), end_(end), name_(name), line_(line) {}
+      : begin_(begin), p_(begin), end_(end), name_(name), line_(line) {}
 
   const char* pos() const { return p_; }
   const char* end() const { return end_; }
@@ -52,7 +52,14 @@ public:
   std::size_t remaining() const { return std::size_t(end_ - p_); }
 
   void skip_blanks() {
-    while (p_ != end_ && is_blank(*p_)) ++p_;
+    for (;;) {
+      while (p_ != end_ && is_blank(*p_)) ++p_;
+      if (!continuation_ || p_ == end_ || *p_ != '\\') return;
+      const char* e = continuation_end(p_);
+      if (!e) return;
+      if (e[-1] == '\n') ++line_;
+      p_ = e;
+    }
   }
   /// Skips blanks; true at '\n' or the end of the input.
   bool at_eol() {
@@ -61,18 +68,22 @@ public:
   }
   /// Moves to the start of the next line (or the end of the input).
   void next_line() {
-    if (p_ != end_ && *p_ == '\n') {  // the usual case after at_eol(): no memchr call
+    if (p_ != end_ && *p_ == '\n' && !(continuation_ && continued(p_))) {  // the usual case
       ++p_;
       ++line_;
       return;
     }
-    const void* nl = std::memchr(p_, '\n', std::size_t(end_ - p_));
-    if (!nl) {
-      p_ = end_;
-      return;
+    for (;;) {
+      const void* found = std::memchr(p_, '\n', std::size_t(end_ - p_));
+      if (!found) {
+        p_ = end_;
+        return;
+      }
+      const char* nl = static_cast<const char*>(found);
+      p_ = nl + 1;
+      ++line_;
+      if (!continuation_ || !continued(nl)) return;
     }
-    p_ = static_cast<const char*>(nl) + 1;
-    ++line_;
   }
   /// Skips blank lines and, when comment != 0, lines whose first token starts with it.
   /// Leaves the scanner on the first token of the next content line; false at end of input.
@@ -84,7 +95,7 @@ public:
         ++p_;
         ++line_;
       } else if (comment && *p_ == comment) {
-        next_line();
+        next_line();  // a comment does not continue (continued()): "# C:\models\" ends there
       } else {
         return true;
       }
@@ -164,9 +175,15 @@ public:
   /// A format whose comments start with c ('#': OBJ, OFF): a number may end at one glued to it
   /// ("0 0 1#c", as a comment ends a face line).
   void set_comment(char c) { comment_ = c; }
-  /// Whether a number ends at p: the input's end, a blank or newline, or the comment character.
+  /// A format whose statements continue on the next line after a '\' that ends a line (OBJ:
+  /// long face lines): the backslash and the line break read as a blank. Comment lines do not
+  /// continue. Error messages name the physical line.
+  void set_continuation(bool on) { continuation_ = on; }
+  /// Whether a number ends at p: the input's end, a blank or newline, the comment character, or
+  /// a line continuation ("3\" at the end of a line).
   bool token_ends(const char* p) const {
-    return p == end_ || is_space(*p) || (comment_ != 0 && *p == comment_);
+    return p == end_ || is_space(*p) || (comment_ != 0 && *p == comment_) ||
+           (continuation_ && *p == '\\' && continuation_end(p));
   }
 
   /// "name: line N: what".
@@ -175,11 +192,34 @@ public:
   }
 
 private:
+  // Past the "\ blanks \n" at p (the end of the input when the backslash ends it), or null
+  // when the backslash at p is not the last non-blank of its line.
+  const char* continuation_end(const char* p) const {
+    ++p;
+    while (p != end_ && is_blank(*p)) ++p;
+    if (p == end_) return p;
+    return *p == '\n' ? p + 1 : nullptr;
+  }
+  // Whether the line that ends at the '\n' at nl ends in a continuation: its last non-blank is a
+  // backslash that no comment on the line holds ("f 1 2 3 # a\" ends the face, and a comment
+  // line such as "# C:\models\" ends where it ends).
+  bool continued(const char* nl) const {
+    const char* b = nl;
+    while (b != begin_ && is_blank(b[-1])) --b;
+    if (b == begin_ || b[-1] != '\\') return false;
+    if (comment_ == 0) return true;
+    for (const char* q = b - 1; q != begin_ && q[-1] != '\n'; --q)
+      if (q[-1] == comment_) return false;
+    return true;
+  }
+
+  const char* begin_;
   const char* p_;
   const char* end_;
   const std::string& name_;
   std::size_t line_;
   char comment_ = 0;
+  bool continuation_ = false;
 };
 
 }  // namespace psm::io::detail
