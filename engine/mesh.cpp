@@ -443,21 +443,34 @@ MeshStats mesh_stats(const MeshView& m) {
   }
   s.boundary_loops = Index(boundary_loops(m).size());
   s.degenerate_faces = Index(degenerate_faces(m).size());
-  // Components of the vertex graph (faces connect their vertices); isolated vertices excluded.
-  std::vector<Index> parent(s.vertices);
+  // Components of faces: those of the vertex graph less the isolated vertices.
+  component_labels(m, &s.components);
+  s.components -= s.isolated_vertices;
+  return s;
+}
+
+std::vector<Index> component_labels(const MeshView& m, Index* count) {
+  check_view("component_labels", m);
+  const Index n = m.num_vertices();
+  // Union-find with the smaller root kept: every root is its component's smallest vertex.
+  std::vector<Index> parent(n);
   std::iota(parent.begin(), parent.end(), Index(0));
   auto root = [&](Index a) {
     while (parent[a] != a) a = parent[a] = parent[parent[a]];
     return a;
   };
-  for (Index i = 0; i < s.vertices; ++i)
+  for (Index i = 0; i < n; ++i)
     for (Index k = m.vv_offsets[i]; k < m.vv_offsets[i + 1]; ++k) {
       const Index ra = root(i), rb = root(m.vv[k]);
       if (ra != rb) parent[std::max(ra, rb)] = std::min(ra, rb);
     }
-  for (Index i = 0; i < s.vertices; ++i)
-    if (!(m.vertex_flags[i] & kIsolated) && root(i) == i) ++s.components;
-  return s;
+  for (Index i = 0; i < n; ++i) parent[i] = root(i);
+  // Then labels in place: a root is its component's smallest index, so it is labelled before
+  // its members read the label through it.
+  Index c = 0;
+  for (Index i = 0; i < n; ++i) parent[i] = parent[i] == i ? c++ : parent[parent[i]];
+  if (count) *count = c;
+  return parent;
 }
 
 }  // namespace psm

@@ -122,6 +122,12 @@ BoundingBox bounding_box(const MeshView& mesh);
 /// several walks; every boundary edge appears in exactly one loop.
 std::vector<std::vector<Index>> boundary_loops(const MeshView& mesh);
 
+/// Connected components of the vertex graph (faces connect their vertices): for each vertex the
+/// number of its component, 0, 1, ... in the order of each component's smallest vertex index; an
+/// isolated vertex is a component of its own. `count`, when given, receives the number of
+/// components. O(V + E), serial.
+std::vector<Index> component_labels(const MeshView& mesh, Index* count = nullptr);
+
 /// Face indices whose area is zero (|e0 x e1| == 0 in double).
 std::vector<Index> degenerate_faces(const MeshView& mesh);
 

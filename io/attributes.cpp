@@ -74,40 +74,40 @@ NormalAttributes refresh_normal_attributes(std::vector<VertexAttribute>& attribu
                         self[i] = !(same(x[i], before.x[i]) && same(y[i], before.y[i]) &&
                                     same(z[i], before.z[i]));
                     });
-  // In one pass: whose star moved (and has a new normal to write), and the orientation of the
-  // file's normals, the sum of old . new over those vertices (finite terms only), in fixed
-  // chunks added in order (the same sum for any thread count).
-  constexpr std::size_t kChunk = 8192;
-  const std::size_t chunks = (n + kChunk - 1) / kChunk;
-  std::vector<double> part(chunks, 0.0);
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, chunks),
+  // In one pass: whose star moved (and has a new normal to write), and each one's vote on the
+  // orientation, old . new (0 for a non-finite old normal).
+  std::vector<double> vote(n, 0.0);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 8192),
                     [&](const tbb::blocked_range<std::size_t>& r) {
-                      for (std::size_t c = r.begin(); c < r.end(); ++c) {
-                        double s = 0;
-                        for (std::size_t i = c * kChunk; i < std::min(n, (c + 1) * kChunk); ++i) {
-                          bool m = self[i];
-                          for (Index k = before.vv_offsets[i]; !m && k < before.vv_offsets[i + 1];
-                               ++k)
-                            m = self[before.vv[k]];
-                          star[i] = m && !(nx[i] == 0 && ny[i] == 0 && nz[i] == 0);
-                          if (!star[i]) continue;
-                          const double d = value(*a[0], i) * nx[i] + value(*a[1], i) * ny[i] +
-                                           value(*a[2], i) * nz[i];
-                          if (std::isfinite(d)) s += d;  // a NaN or infinite old normal: no vote
-                        }
-                        part[c] = s;
+                      for (std::size_t i = r.begin(); i < r.end(); ++i) {
+                        bool m = self[i];
+                        for (Index k = before.vv_offsets[i]; !m && k < before.vv_offsets[i + 1];
+                             ++k)
+                          m = self[before.vv[k]];
+                        star[i] = m && !(nx[i] == 0 && ny[i] == 0 && nz[i] == 0);
+                        if (!star[i]) continue;
+                        const double d = value(*a[0], i) * nx[i] + value(*a[1], i) * ny[i] +
+                                         value(*a[2], i) * nz[i];
+                        if (std::isfinite(d)) vote[i] = d;
                       }
                     });
-  double dot = 0;
-  for (const double s : part) dot += s;
-  const double sign = dot < 0 ? -1.0 : 1.0;
+  // The orientation of each connected part: the sign of its votes' sum, added in vertex order
+  // (the same sum for any thread count). Per part, since a file's parts may each disagree with
+  // their winding differently (a shell written inside out beside one written right).
+  Index parts = 0;
+  const std::vector<Index> label = component_labels(before, &parts);
+  std::vector<double> dot(parts, 0.0);
+  for (std::size_t i = 0; i < n; ++i) dot[label[i]] += vote[i];
+  std::vector<double> sign(parts);
+  for (Index c = 0; c < parts; ++c) sign[c] = dot[c] < 0 ? -1.0 : 1.0;
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 8192),
                     [&](const tbb::blocked_range<std::size_t>& r) {
                       for (std::size_t i = r.begin(); i < r.end(); ++i) {
                         if (!star[i]) continue;
-                        store(*a[0], i, sign * nx[i]);
-                        store(*a[1], i, sign * ny[i]);
-                        store(*a[2], i, sign * nz[i]);
+                        const double sg = sign[label[i]];
+                        store(*a[0], i, sg * nx[i]);
+                        store(*a[1], i, sg * ny[i]);
+                        store(*a[2], i, sg * nz[i]);
                       }
                     });
   return NormalAttributes::recomputed;

@@ -145,12 +145,12 @@ enum class NormalAttributes : std::uint8_t {
 /// of the new positions x, y, z (psm::vertex_normals) at every vertex whose star moved (the
 /// vertex or a neighbour), so that a file's normals describe its new surface instead of the old
 /// one's; where nothing moved they stay as read (a scanner's normals, say), and so does every
-/// other attribute. The file's orientation is kept: when the old normals point against the new
-/// ones on the whole (a negative sum of the dot products; normals that disagree with the
-/// winding), all new ones are flipped. A vertex without a normal in the new positions (isolated,
-/// a fan of zero area) keeps its old one, and a non-finite old normal takes no part in choosing
-/// the orientation. The orientation is one for the whole file: a file whose parts' normals
-/// disagree with their windings differently keeps the majority's. `before`: the mesh at the
+/// other attribute. The file's orientation is kept, part by part: when the old normals of a
+/// connected part point against the new ones on the whole (a negative sum of the dot products;
+/// normals that disagree with the winding), all its new ones are flipped, so a shell written
+/// inside out beside one written right keeps both as they were. A vertex without a normal in the
+/// new positions (isolated, a fan of zero area) keeps its old one, and a non-finite old normal
+/// takes no part in choosing the orientation. `before`: the mesh at the
 /// positions the attributes were read with. Normals are computed in double and stored in the
 /// attributes' type. Deterministic for any thread count.
 /// \throws IoError, when the normals are float or double, if they or x, y, z do not hold

@@ -450,6 +450,43 @@ TEST(IoAttributes, NormalsFollowTheMovedPositions) {
     const auto gz = values_of<float>(a[2]);
     for (std::size_t i = 0; i < n; ++i) EXPECT_EQ(gz[i], -ez[i]) << i;
   }
+  // Two parts, each keeping its own orientation: beside the sphere with outward normals a small
+  // one (42 vertices) whose normals point inward keeps them inward (one vote for the whole file
+  // had turned it outward with the majority).
+  {
+    shapes::Soup two = soup;
+    const shapes::Soup small = shapes::icosphere(1);
+    const Index off = two.num_vertices();
+    for (Index i = 0; i < small.num_vertices(); ++i)
+      two.add(small.x[i] + 5, small.y[i], small.z[i]);
+    for (std::size_t k = 0; k < small.tri.size(); k += 3)
+      two.face(off + small.tri[k], off + small.tri[k + 1], off + small.tri[k + 2]);
+    const Mesh m2 = shapes::mesh(two);
+    const std::size_t n2 = m2.num_vertices();
+    std::vector<float> ox(n2), oy(n2), oz(n2);
+    std::vector<Real> x2(n2), y2(n2), z2(n2);
+    for (std::size_t i = 0; i < n2; ++i) {
+      const bool second = i >= std::size_t(off);
+      const float cx = second ? 5.0f : 0.0f, px = m2.x[i] - cx;
+      const float r = std::sqrt(px * px + m2.y[i] * m2.y[i] + m2.z[i] * m2.z[i]);
+      const float sg = second ? -1.0f : 1.0f;
+      ox[i] = sg * px / r, oy[i] = sg * m2.y[i] / r, oz[i] = sg * m2.z[i] / r;
+      const float s = 1.0f + 0.05f * float(shapes::hash_unit(5, Index(i)));
+      x2[i] = cx + px * s, y2[i] = m2.y[i] * s, z2[i] = m2.z[i] * s;
+    }
+    MeshView moved2 = view(m2);
+    moved2.x = x2, moved2.y = y2, moved2.z = z2;
+    std::vector<float> e2x(n2), e2y(n2), e2z(n2);
+    vertex_normals(moved2, e2x, e2y, e2z);
+    std::vector<io::VertexAttribute> a{attribute_of("nx", io::ScalarType::f32, ox),
+                                       attribute_of("ny", io::ScalarType::f32, oy),
+                                       attribute_of("nz", io::ScalarType::f32, oz)};
+    ASSERT_EQ(io::refresh_normal_attributes(a, view(m2), x2, y2, z2),
+              io::NormalAttributes::recomputed);
+    const auto gx = values_of<float>(a[0]);
+    for (std::size_t i = 0; i < n2; ++i)
+      EXPECT_EQ(gx[i], (i >= std::size_t(off) ? -1.0f : 1.0f) * e2x[i]) << i;
+  }
   // Quantised normals are kept; without nz nothing is done; a wrong size is an error.
   {
     const std::vector<std::int8_t> q(n, 1);

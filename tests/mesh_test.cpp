@@ -252,6 +252,29 @@ TEST(Mesh, EmptyMesh) {
   EXPECT_EQ(s.components, 0u);
 }
 
+// Components numbered in the order of their smallest vertex, an isolated vertex one of its
+// own; mesh_stats counts those with faces. The second cube's vertices come first in the file
+// and two of the first cube's are renumbered to its end, so the labels are not in file order.
+TEST(Mesh, ComponentLabels) {
+  shapes::Soup s = shapes::cube(1);  // 8 vertices
+  const Index loose = s.add(9, 9, 9);  // vertex 8: no face
+  const shapes::Soup c = shapes::cube(1);
+  for (Index i = 0; i < c.num_vertices(); ++i) s.add(c.x[i] + 3, c.y[i], c.z[i]);
+  for (std::size_t k = 0; k < c.tri.size(); ++k) s.tri.push_back(c.tri[k] + 9);
+  std::swap(s.x[0], s.x[12]), std::swap(s.y[0], s.y[12]), std::swap(s.z[0], s.z[12]);
+  for (Index& t : s.tri) t = t == 0 ? 12 : t == 12 ? 0 : t;  // vertex 0 is the second cube's
+  const Mesh m = psm::build_mesh(s.x, s.y, s.z, s.tri);
+  Index count = 0;
+  const std::vector<Index> label = psm::component_labels(psm::view(m), &count);
+  EXPECT_EQ(count, 3u);
+  for (Index i = 0; i < m.num_vertices(); ++i) {
+    const bool second = i == 0 || (i >= 9 && i != 12);
+    EXPECT_EQ(label[i], i == loose ? 2u : second ? 0u : 1u) << i;
+  }
+  EXPECT_EQ(psm::mesh_stats(psm::view(m)).components, 2u);
+  EXPECT_TRUE(psm::component_labels(psm::view(Mesh{})).empty());
+}
+
 TEST(Mesh, ValidationNamesTheCulprit) {
   auto expect_msg = [](auto&& fn, const std::string& needle) {
     try {
