@@ -52,14 +52,9 @@ public:
   std::size_t remaining() const { return std::size_t(end_ - p_); }
 
   void skip_blanks() {
-    for (;;) {
-      while (p_ != end_ && is_blank(*p_)) ++p_;
-      if (!continuation_ || p_ == end_ || *p_ != '\\') return;
-      const char* e = continuation_end(p_);
-      if (!e) return;
-      if (e[-1] == '\n') ++line_;
-      p_ = e;
-    }
+    while (p_ != end_ && is_blank(*p_)) ++p_;
+    if (continuation_ && p_ != end_ && *p_ == '\\') [[unlikely]]
+      skip_continuations();
   }
   /// Skips blanks; true at '\n' or the end of the input.
   bool at_eol() {
@@ -192,6 +187,17 @@ public:
   }
 
 private:
+  // Past line continuations at the cursor and the blanks after each (out of skip_blanks' inlined
+  // path, which every token takes).
+  [[gnu::noinline]] void skip_continuations() {
+    while (p_ != end_ && *p_ == '\\') {
+      const char* e = continuation_end(p_);
+      if (!e) return;
+      if (e[-1] == '\n') ++line_;
+      p_ = e;
+      while (p_ != end_ && is_blank(*p_)) ++p_;
+    }
+  }
   // Past the "\ blanks \n" at p (the end of the input when the backslash ends it), or null
   // when the backslash at p is not the last non-blank of its line.
   const char* continuation_end(const char* p) const {
