@@ -214,7 +214,13 @@ double estimate_noise_sigma(const MeshView& m) {
       ring_ok = finite(m.vv[k]);
     ok[i] = has && interior && ring_ok;
   });
-  // First differences of the mesh along the normals.
+  const auto degree = [&](Index a) { return m.vv_offsets[a + 1] - m.vv_offsets[a]; };
+  const auto dot = [&](Index a, Index b) {
+    const double *p = &nrm[3 * std::size_t(a)], *q = &nrm[3 * std::size_t(b)];
+    return p[0] * q[0] + p[1] * q[1] + p[2] * q[2];
+  };
+  // First differences of the mesh along the normals; at a hub (below) also q, the squares of
+  // its ring's calibration coefficients, sum of (n_i . n_k)^2 / deg^2.
   for_vertices(n, [&](Index i) {
     if (!ok[i]) return;
     const double* ni = &nrm[3 * std::size_t(i)];
@@ -223,8 +229,12 @@ double estimate_noise_sigma(const MeshView& m) {
       const Index j = m.vv[k];
       sx += double(m.x[j]) - m.x[i], sy += double(m.y[j]) - m.y[i], sz += double(m.z[j]) - m.z[i];
     }
-    const double inv = 1.0 / double(m.vv_offsets[i + 1] - m.vv_offsets[i]);
+    const double inv = 1.0 / double(degree(i));
     r[i] = -(ni[0] * sx + ni[1] * sy + ni[2] * sz) * inv;
+    if (degree(i) <= kExactDegree) return;
+    double q = 0;
+    for (Index k = m.vv_offsets[i]; k < m.vv_offsets[i + 1]; ++k) q += sq(dot(i, m.vv[k]));
+    hub_q[i] = q * inv * inv;
   });
   // Second differences over the qualifying ring neighbours, and the standard deviation the same
   // operator gives unit Gaussian noise along the normals (xi_k independent N(0, 1)):
@@ -235,17 +245,6 @@ double estimate_noise_sigma(const MeshView& m) {
   // coefficients, q_j / cnt^2, without their overlap with the other terms (at most a few of its
   // ring; under 1% of the variance at that degree): each of a hub's D neighbours would otherwise
   // walk its D ring vertices, D^2 in all (a fan of 20,000 triangles took 2.5 s).
-  const auto degree = [&](Index a) { return m.vv_offsets[a + 1] - m.vv_offsets[a]; };
-  const auto dot = [&](Index a, Index b) {
-    const double *p = &nrm[3 * std::size_t(a)], *q = &nrm[3 * std::size_t(b)];
-    return p[0] * q[0] + p[1] * q[1] + p[2] * q[2];
-  };
-  for_vertices(n, [&](Index i) {
-    if (!ok[i] || degree(i) <= kExactDegree) return;
-    double sum = 0;
-    for (Index k = m.vv_offsets[i]; k < m.vv_offsets[i + 1]; ++k) sum += sq(dot(i, m.vv[k]));
-    hub_q[i] = sum / sq(double(degree(i)));
-  });
   const auto second_differences = [&](const tbb::blocked_range<Index>& rg) {
     RingCoefficients co;
     // Adds w c_a: w on xi_a, -w (n_a . n_k) / deg(a) on each ring neighbour xi_k.
