@@ -14,6 +14,7 @@ nlohmann::json report_json(const QualityReport& r) {
           {"hausdorff", r.hausdorff},
           {"hausdorff_cand_to_ref", r.hausdorff_cand_to_ref},
           {"hausdorff_ref_to_cand", r.hausdorff_ref_to_cand},
+          {"hausdorff_spacing", r.hausdorff_spacing},
           {"volume_change", r.volume_change},
           {"volume_ref", r.volume_ref},
           {"volume_cand", r.volume_cand},
@@ -29,16 +30,24 @@ void add_eval(CLI::App& app) {
   struct Opts {
     std::string reference, candidate;
     bool json = false;
+    std::string hausdorff = "surface";
   };
   auto o = std::make_shared<Opts>();
   CLI::App* sub = app.add_subcommand("eval", "Compare a smoothed mesh with a clean reference");
   sub->add_option("REFERENCE", o->reference, "Clean mesh")->required();
   sub->add_option("CANDIDATE", o->candidate, "Smoothed (or noisy) mesh")->required();
+  sub->add_option("--hausdorff", o->hausdorff,
+                  "Hausdorff samples: surface (vertices, edges and faces, at most about one mean "
+                  "edge of the finer mesh apart) or vertices (faster, blind inside faces)")
+      ->check(CLI::IsMember({"surface", "vertices"}))
+      ->capture_default_str();
   sub->add_flag("--json", o->json, "Print one JSON object on stdout");
   sub->callback([o] {
     const Loaded ref = load(o->reference);
     const Loaded cand = load(o->candidate);
-    const QualityReport r = evaluate(view(ref.mesh), view(cand.mesh));
+    EvalOptions opt;
+    if (o->hausdorff == "vertices") opt.hausdorff_sampling = HausdorffSampling::vertices;
+    const QualityReport r = evaluate(view(ref.mesh), view(cand.mesh), opt);
     if (r.normal_faces_unmatched > 0)
       std::cerr << "psm: warning: " << r.normal_faces_unmatched << " of " << cand.mesh.num_faces()
                 << " faces of " << o->candidate << " have other vertices than the same face of "

@@ -12,11 +12,14 @@
 // chunk results combined serially in chunk order; max is order-free.
 #include "engine/metrics.hpp"
 
+#include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_invoke.h>
+#include <tbb/parallel_reduce.h>
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <string>
 #include <vector>
@@ -141,6 +144,97 @@ double max_distance(const MeshView& m, const Buffer<double>& d) {
       .v;
 }
 
+// Surface samples of the Hausdorff distance (HausdorffSampling::surface), beyond the vertices.
+// Parts of edge length l at spacing h: at least 2 (the midpoint), capped so that a spacing far
+// below the edge (before the budget coarsens it) cannot overflow the count.
+inline double edge_parts(double l, double h) {
+  return std::clamp(std::ceil(l / h), 2.0, double(1 << 24));
+}
+inline double face_order(const MeshView& m, std::size_t f, double h) {
+  const Index* t = m.triangles.data() + 3 * f;
+  const Vec a = corner(m, t[0]), b = corner(m, t[1]), c = corner(m, t[2]);
+  const double l = std::max({norm(sub(b, a)), norm(sub(c, b)), norm(sub(a, c))});
+  return std::clamp(std::ceil(l / h), 3.0, double(1 << 24));
+}
+
+// Calls on_edge(i, j) for every edge of m once (i < j, from i's sorted ring) in vertices
+// [b, e).
+template <class F>
+void for_edges(const MeshView& m, Index b, Index e, F&& on_edge) {
+  for (Index i = b; i < e; ++i)
+    for (Index k = m.vv_offsets[i]; k < m.vv_offsets[i + 1]; ++k)
+      if (m.vv[k] > i) on_edge(i, m.vv[k]);
+}
+
+// Samples beyond the vertices at spacing h (fixed chunks summed in order: the same bits for any
+// thread count, which keeps the choice of h deterministic).
+double surface_samples(const MeshView& m, double h) {
+  const double edges = chunked_sum<double>(m.num_vertices(), [&](Index b, Index e) {
+    double s = 0;
+    for_edges(m, b, e, [&](Index i, Index j) {
+      s += edge_parts(norm(sub(corner(m, j), corner(m, i))), h) - 1;
+    });
+    return s;
+  });
+  const double faces = chunked_sum<double>(m.num_faces(), [&](Index b, Index e) {
+    double s = 0;
+    for (Index f = b; f < e; ++f) {
+      const double n = face_order(m, f, h);
+      s += (n - 1) * (n - 2) / 2;
+    }
+    return s;
+  });
+  return edges + faces;
+}
+
+// The spacing for sampling m: h0, coarsened until the samples fit the budget (or every edge
+// and face is down to its midpoint and centroid).
+double sample_spacing(const MeshView& m, double h0, double budget) {
+  double h = h0;
+  const double least = surface_samples(m, std::numeric_limits<double>::infinity());
+  for (double n = surface_samples(m, h); n > budget && n > least; n = surface_samples(m, h))
+    h *= std::max(1.125, std::sqrt(n / budget));
+  return h;
+}
+
+// Max distance to `to` over the surface samples of m at spacing h (max is order-free).
+double sampled_max(const MeshView& m, const TriangleLocator& to, double h) {
+  using Range = tbb::blocked_range<Index>;
+  auto dist = [&](const Vec& p) { return to.closest({p.x, p.y, p.z}).distance; };
+  const double on_edges = tbb::parallel_reduce(
+      Range(0, m.num_vertices(), 256), 0.0,
+      [&](const Range& r, double acc) {
+        for_edges(m, r.begin(), r.end(), [&](Index i, Index j) {
+          const Vec a = corner(m, i), d = sub(corner(m, j), a);
+          const double parts = edge_parts(norm(d), h);
+          for (double s = 1; s < parts; ++s) {
+            const double t = s / parts;
+            acc = std::max(acc, dist({a.x + t * d.x, a.y + t * d.y, a.z + t * d.z}));
+          }
+        });
+        return acc;
+      },
+      [](double a, double b) { return std::max(a, b); });
+  const double in_faces = tbb::parallel_reduce(
+      Range(0, m.num_faces(), 64), 0.0,
+      [&](const Range& r, double acc) {
+        for (Index f = r.begin(); f < r.end(); ++f) {
+          const Index* t = m.triangles.data() + 3 * std::size_t(f);
+          const Vec a = corner(m, t[0]), u = sub(corner(m, t[1]), a), v = sub(corner(m, t[2]), a);
+          const double n = face_order(m, f, h);
+          for (double j = 1; j < n - 1; ++j)
+            for (double k = 1; j + k < n; ++k) {
+              const double s = j / n, q = k / n;
+              acc = std::max(acc, dist({a.x + s * u.x + q * v.x, a.y + s * u.y + q * v.y,
+                                        a.z + s * u.z + q * v.z}));
+            }
+        }
+        return acc;
+      },
+      [](double a, double b) { return std::max(a, b); });
+  return std::max(on_edges, in_faces);
+}
+
 }  // namespace
 
 double signed_volume(const MeshView& m, const std::array<double, 3>& origin) {
@@ -177,6 +271,10 @@ public:
   QualityReport evaluate(const MeshView& cand, const EvalOptions& opt,
                          const TriangleLocator* cand_prebuilt = nullptr) const {
     validate(cand, "candidate");
+    const bool surface = opt.hausdorff_sampling == HausdorffSampling::surface;
+    if (surface && !(opt.hausdorff_spacing_rel > 0 && std::isfinite(opt.hausdorff_spacing_rel)))
+      throw InvalidInput("evaluate: hausdorff_spacing_rel must be > 0 and finite, got " +
+                         std::to_string(opt.hausdorff_spacing_rel));
     QualityReport q;
     q.mean_edge_ref = mean_edge_;
     const Index nv = cand.num_vertices();
@@ -219,11 +317,29 @@ public:
     if (ev.area > 0) q.ev = std::sqrt(ev.weighted / ev.area);
     if (mean_edge_ > 0) q.ev_rel = q.ev / mean_edge_;
     q.hausdorff_cand_to_ref = ev.max_dist;
+    // Surface samples: one spacing h0 for both directions, from the finer mesh; each direction
+    // coarsened on its own if its samples would outgrow the budget. A mesh whose edges all have
+    // no length has only its vertices.
+    const double h0 = opt.hausdorff_spacing_rel * std::min(mean_edge_, mean_edge_length(cand));
+    const bool sample_surface = surface && h0 > 0 && std::isfinite(h0);
+    const double budget =
+        kHausdorffSampleBudget * (double(nv) + double(ref_.num_vertices())) + 65536;
+    if (sample_surface) {
+      const double h = sample_spacing(cand, h0, budget);
+      q.hausdorff_spacing = h;
+      q.hausdorff_cand_to_ref = std::max(q.hausdorff_cand_to_ref, sampled_max(cand, locator_, h));
+    }
 
     if (cand_locator) {
       Buffer<double> back(ref_.num_vertices());
       cand_locator->distances(ref_.x, ref_.y, ref_.z, back, ref_.vertex_flags);
       q.hausdorff_ref_to_cand = max_distance(ref_, back);
+      if (sample_surface) {
+        const double h = sample_spacing(ref_, h0, budget);
+        q.hausdorff_spacing = std::max(q.hausdorff_spacing, h);
+        q.hausdorff_ref_to_cand =
+            std::max(q.hausdorff_ref_to_cand, sampled_max(ref_, *cand_locator, h));
+      }
       q.hausdorff = std::max(q.hausdorff_cand_to_ref, q.hausdorff_ref_to_cand);
     } else {
       q.hausdorff = q.hausdorff_cand_to_ref;

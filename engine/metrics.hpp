@@ -1,6 +1,7 @@
 #pragma once
 // Smoothing quality against a clean reference mesh (SPEC section 3): Ev of Belyaev and Ohtake,
-// mean face-normal error, two-sided Hausdorff distance, relative volume change, max displacement.
+// mean face-normal error, two-sided Hausdorff distance (sampled over the surfaces), relative
+// volume change, max displacement.
 
 #include <array>
 #include <limits>
@@ -38,14 +39,21 @@ struct QualityReport {
   Index normal_skipped_faces = 0;    ///< faces skipped for zero area (either mesh)
   Index normal_faces_unmatched = 0;  ///< faces whose vertices differ between the two meshes
 
-  /// Hausdorff distances sampled at vertices: the max over the candidate's vertices of their
-  /// distance to the reference surface, and the max over the reference's vertices of their
-  /// distance to the candidate surface (exact point-surface distances; isolated vertices are
-  /// skipped). hausdorff is the larger of the two. hausdorff_ref_to_cand is NaN (and hausdorff
-  /// the one-sided value) when EvalOptions::two_sided_hausdorff is false.
+  /// Hausdorff distances: the max over points of the candidate's surface of their distance to
+  /// the reference surface, and the max over points of the reference's surface of their
+  /// distance to the candidate surface (exact point-surface distances), taken over the samples
+  /// of EvalOptions::hausdorff_sampling: by default the vertices (isolated ones skipped), points
+  /// along every edge and inside every face at most hausdorff_spacing apart, so that a face
+  /// spanning a hole or a bump of the other mesh is seen (vertices alone would miss it). Each
+  /// sampled max is a lower bound of the exact one. hausdorff is the larger of the two.
+  /// hausdorff_ref_to_cand is NaN (and hausdorff the one-sided value) when
+  /// EvalOptions::two_sided_hausdorff is false.
   double hausdorff = kNaN;
   double hausdorff_cand_to_ref = kNaN;
   double hausdorff_ref_to_cand = kNaN;
+  /// The spacing of the surface samples, model units: the larger of the two directions' (see
+  /// EvalOptions); NaN with HausdorffSampling::vertices, or where the edges have no length.
+  double hausdorff_spacing = kNaN;
 
   /// Signed volumes by the divergence theorem, sum over faces of (a-o).((b-o) x (c-o)) / 6, with
   /// the same origin o (the reference's bounding-box centre) for both meshes. For closed,
@@ -65,10 +73,32 @@ struct QualityReport {
   double max_displacement = kNaN;
 };
 
+/// Where the Hausdorff distances are sampled (QualityReport::hausdorff).
+enum class HausdorffSampling {
+  /// The vertices, and on each mesh's surface: along every edge, the points that divide it into
+  /// m = max(2, ceil(length / h)) equal parts; inside every face, the interior points of its
+  /// barycentric lattice of order n = max(3, ceil(longest edge / h)), (i a + j b + k c) / n with
+  /// i, j, k >= 1 (the centroid when n = 3). h = EvalOptions::hausdorff_spacing_rel times the
+  /// smaller mean edge of the two meshes, made coarser for a direction whose samples would
+  /// outnumber kHausdorffSampleBudget per vertex of the two meshes (a huge reference against a
+  /// small candidate). On two meshes of one resolution: one or two points an edge and one a
+  /// face, about 7 queries per vertex (a 1.2M-vertex `psm eval`: 12.6 s against 3.5 s).
+  /// A mesh against itself reads 0 to rounding (~1e-16 of the coordinates).
+  surface,
+  /// The vertices only: blind to what lies inside faces (a face spanning a hole of the other
+  /// mesh), close where both meshes have one connectivity and small displacements.
+  vertices,
+};
+/// Most surface samples per direction, per vertex of the two meshes together (plus 65536).
+inline constexpr double kHausdorffSampleBudget = 8;
+
 struct EvalOptions {
   /// Also measure reference -> candidate distances. That direction needs a kd-tree over the
   /// candidate, about half the cost of evaluate(); false leaves hausdorff_ref_to_cand NaN.
   bool two_sided_hausdorff = true;
+  HausdorffSampling hausdorff_sampling = HausdorffSampling::surface;
+  /// Sample spacing of HausdorffSampling::surface in mean edges (of the finer mesh); > 0.
+  double hausdorff_spacing_rel = 1.0;
 };
 
 /// Evaluates many candidates against one reference, building the reference's closest-point
@@ -88,7 +118,8 @@ public:
   /// All metrics of `candidate` (any vertex and face count). O((V + F) log F), parallel; every
   /// sum is taken over fixed chunks combined in order, so the report is bitwise identical for
   /// any thread count.
-  /// \throws InvalidInput if the candidate has no faces or the view is inconsistent.
+  /// \throws InvalidInput if the candidate has no faces, the view is inconsistent or
+  ///         options.hausdorff_spacing_rel is not > 0 and finite.
   QualityReport evaluate(const MeshView& candidate, const EvalOptions& options = {}) const;
 
 private:

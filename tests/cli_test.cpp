@@ -452,6 +452,17 @@ TEST(Cli, SmoothNoiseEvalPipeline) {
   const auto after = nlohmann::json::parse(r.out);
   for (const char* key : {"ev", "ev_rel", "normal_error_deg", "hausdorff", "volume_change"})
     EXPECT_TRUE(after.contains(key)) << key;
+  // Hausdorff over the surfaces by default (its spacing given), or at the vertices only, which
+  // can only read lower.
+  EXPECT_GT(after["hausdorff_spacing"].get<double>(), 0.0);
+  r = psm_run("eval " + clean + " " + s1 + " --json --hausdorff vertices");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto at_vertices = nlohmann::json::parse(r.out);
+  EXPECT_TRUE(at_vertices["hausdorff_spacing"].is_null());
+  EXPECT_LE(at_vertices["hausdorff"].get<double>(), after["hausdorff"].get<double>());
+  EXPECT_EQ(at_vertices["ev"], after["ev"]);
+  r = psm_run("eval " + clean + " " + s1 + " --hausdorff faces");
+  EXPECT_NE(r.status, 0);
   EXPECT_LT(after["normal_error_deg"].get<double>(), 0.5 * before["normal_error_deg"].get<double>());
   EXPECT_LT(after["ev"].get<double>(), before["ev"].get<double>());
 

@@ -10,6 +10,7 @@
 
 #include <array>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <numbers>
 #include <string>
@@ -314,7 +315,11 @@ TEST(Ev, MeshAgainstItselfIsZero) {
     const psm::QualityReport q = psm::evaluate(psm::view(m), psm::view(m));
     EXPECT_EQ(q.ev, 0.0);
     EXPECT_EQ(q.ev_rel, 0.0);
-    EXPECT_EQ(q.hausdorff, 0.0);
+    // Samples inside the faces lie on them only to rounding (the coordinates are about 1).
+    EXPECT_LE(q.hausdorff, 1e-15);
+    psm::EvalOptions at_vertices;
+    at_vertices.hausdorff_sampling = psm::HausdorffSampling::vertices;
+    EXPECT_EQ(psm::evaluate(psm::view(m), psm::view(m), at_vertices).hausdorff, 0.0);
     EXPECT_EQ(q.normal_error_deg, 0.0);
     EXPECT_EQ(q.max_displacement, 0.0);
     EXPECT_EQ(q.normal_faces, m.num_faces());
@@ -361,7 +366,9 @@ TEST(Ev, AreaWeightsFollowTheCandidate) {
   shapes::Soup cs = shapes::icosphere(3, 1.0);
   shapes::jitter(cs, 0.01, 7);
   const Mesh ref = shapes::mesh(shapes::icosphere(2, 1.0)), cand = shapes::mesh(cs);
-  const psm::QualityReport q = psm::evaluate(psm::view(ref), psm::view(cand));
+  psm::EvalOptions at_vertices;
+  at_vertices.hausdorff_sampling = psm::HausdorffSampling::vertices;
+  const psm::QualityReport q = psm::evaluate(psm::view(ref), psm::view(cand), at_vertices);
   double num = 0, den = 0, hc = 0, hr = 0;
   std::vector<double> area(cand.num_vertices(), 0);
   for (Index f = 0; f < cand.num_faces(); ++f) {
@@ -390,12 +397,22 @@ TEST(Ev, AreaWeightsFollowTheCandidate) {
   EXPECT_TRUE(std::isnan(q.max_displacement));
   EXPECT_EQ(q.normal_faces, 0u);
   // One-sided option.
-  psm::EvalOptions one;
+  psm::EvalOptions one = at_vertices;
   one.two_sided_hausdorff = false;
   const psm::QualityReport q1 = psm::evaluate(psm::view(ref), psm::view(cand), one);
   EXPECT_TRUE(std::isnan(q1.hausdorff_ref_to_cand));
   EXPECT_EQ(q1.hausdorff, hc);
   EXPECT_EQ(q1.ev, q.ev);
+  // Over the surfaces (the default) the samples include the vertices: at least those maxima,
+  // and here more (the coarse reference's face centres are farther inside the finer sphere
+  // than any vertex), the rest unchanged.
+  const psm::QualityReport s = psm::evaluate(psm::view(ref), psm::view(cand));
+  EXPECT_GE(s.hausdorff_cand_to_ref, hc);
+  EXPECT_GT(s.hausdorff_ref_to_cand, hr);
+  EXPECT_EQ(s.ev, q.ev);
+  one.hausdorff_sampling = psm::HausdorffSampling::surface;
+  EXPECT_EQ(psm::evaluate(psm::view(ref), psm::view(cand), one).hausdorff,
+            s.hausdorff_cand_to_ref);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -412,6 +429,93 @@ Mesh rotated(const shapes::Soup& soup, double angle, int axis) {
     t.x[i] = Real(p[0]), t.y[i] = Real(p[1]), t.z[i] = Real(p[2]);
   }
   return shapes::mesh(t);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Hausdorff over the surfaces
+
+Mesh square(double size) {
+  return psm::build_mesh({0, Real(size), Real(size), 0}, {0, 0, Real(size), Real(size)},
+                         {0, 0, 0, 0}, {0, 1, 2, 0, 2, 3});
+}
+
+TEST(Hausdorff, AFaceSpanningAHoleIsSeen) {
+  // Two triangles over a grid with a round hole of radius 0.2 in the middle: every vertex of
+  // either mesh lies on the other (so the vertices alone read 0), but the middle of the square
+  // is about 0.2 from the grid.
+  const Mesh ref = shapes::mesh(shapes::plane(20, 0.2)), cand = square(1.0);
+  psm::EvalOptions at_vertices;
+  at_vertices.hausdorff_sampling = psm::HausdorffSampling::vertices;
+  const psm::QualityReport v = psm::evaluate(psm::view(ref), psm::view(cand), at_vertices);
+  EXPECT_EQ(v.hausdorff, 0.0);
+  EXPECT_TRUE(std::isnan(v.hausdorff_spacing));
+  const psm::QualityReport q = psm::evaluate(psm::view(ref), psm::view(cand));
+  // The exact value, to within the 0.0025 spacing of a dense grid of queries by brute force
+  // over the hole (elsewhere the square lies on the grid).
+  double exact = 0;
+  for (int j = 100; j <= 300; ++j)
+    for (int i = 100; i <= 300; ++i)
+      exact = std::max(exact, brute_closest(ref, {i / 400.0, j / 400.0, 0}).distance);
+  EXPECT_GT(exact, 0.15);
+  std::printf("hole: exact %.5f, sampled %.5f at spacing %.5f\n", exact,
+              q.hausdorff_cand_to_ref, q.hausdorff_spacing);
+  // A sampled max is a lower bound, and the samples are at most the spacing apart (the distance
+  // is 1-Lipschitz): within the spacing below the exact value. The finer mesh sets the spacing.
+  EXPECT_LE(q.hausdorff_cand_to_ref, exact + 0.0025);
+  EXPECT_GE(q.hausdorff_cand_to_ref, exact - q.hausdorff_spacing);
+  EXPECT_LE(q.hausdorff_spacing, psm::mean_edge_length(psm::view(ref)));
+  EXPECT_EQ(q.hausdorff_ref_to_cand, 0.0);
+  EXPECT_EQ(q.hausdorff, q.hausdorff_cand_to_ref);
+  // A finer spacing gets closer.
+  psm::EvalOptions fine;
+  fine.hausdorff_spacing_rel = 0.25;
+  const psm::QualityReport f = psm::evaluate(psm::view(ref), psm::view(cand), fine);
+  EXPECT_NEAR(f.hausdorff_spacing, 0.25 * q.hausdorff_spacing, 1e-12);
+  EXPECT_GE(f.hausdorff_cand_to_ref, exact - f.hausdorff_spacing);
+  EXPECT_LE(f.hausdorff_cand_to_ref, exact + 0.0025);
+  // At a spacing past the square's edges its samples are its vertices, the midpoints of its
+  // edges and the centroids of its two faces: only the diagonal's midpoint, the middle of the
+  // square, lies over the hole.
+  psm::EvalOptions coarse;
+  coarse.hausdorff_spacing_rel = 20;
+  const psm::QualityReport c = psm::evaluate(psm::view(ref), psm::view(cand), coarse);
+  EXPECT_EQ(c.hausdorff_cand_to_ref, brute_closest(ref, {0.5, 0.5, 0}).distance);
+  EXPECT_GT(c.hausdorff_cand_to_ref, 0.15);
+  // One triangle around the hole, its edges 0.24 from the middle (on the grid nearly
+  // everywhere): only the samples inside the face see the hole from the candidate's side.
+  const double s3 = 0.48 * std::sqrt(3.0) / 2;
+  const Mesh tri = psm::build_mesh({0.5f, Real(0.5 - s3), Real(0.5 + s3)}, {0.98f, 0.26f, 0.26f},
+                                   {0, 0, 0}, {0, 1, 2});
+  EXPECT_EQ(psm::evaluate(psm::view(ref), psm::view(tri), at_vertices).hausdorff_cand_to_ref,
+            0.0);
+  const psm::QualityReport t = psm::evaluate(psm::view(ref), psm::view(tri));
+  EXPECT_GE(t.hausdorff_cand_to_ref, exact - t.hausdorff_spacing);
+  EXPECT_LE(t.hausdorff_cand_to_ref, exact + 0.0025);
+}
+
+TEST(Hausdorff, AHugeFaceAgainstAFineMeshStaysWithinTheSampleBudget) {
+  // A reference of two triangles 1000 wide against a candidate of 10,201 vertices in its
+  // corner: sampling the reference at the candidate's spacing (0.01) would take about 10^10
+  // queries; the spacing is coarsened to the budget. The far corner of the reference is a
+  // vertex, 999 sqrt 2 from the candidate's corner (1, 1).
+  const Mesh ref = square(1000.0), cand = shapes::mesh(shapes::plane(100));
+  const psm::QualityReport q = psm::evaluate(psm::view(ref), psm::view(cand));
+  EXPECT_NEAR(q.hausdorff_ref_to_cand, 999 * std::sqrt(2.0), 1e-9);
+  EXPECT_EQ(q.hausdorff_cand_to_ref, 0.0);
+  const double samples_at_spacing = 1e6 / (q.hausdorff_spacing * q.hausdorff_spacing);
+  EXPECT_LE(samples_at_spacing,
+            2 * (psm::kHausdorffSampleBudget * (4 + cand.num_vertices()) + 65536));
+  EXPECT_GT(q.hausdorff_spacing, 1.0);
+}
+
+TEST(Hausdorff, RejectsABadSpacing) {
+  const Mesh m = shapes::mesh(shapes::icosphere(1));
+  for (double bad : {0.0, -1.0, std::numeric_limits<double>::infinity(),
+                     std::numeric_limits<double>::quiet_NaN()}) {
+    psm::EvalOptions o;
+    o.hausdorff_spacing_rel = bad;
+    EXPECT_THROW(psm::evaluate(psm::view(m), psm::view(m), o), psm::InvalidInput) << bad;
+  }
 }
 
 TEST(NormalError, OneFlippedFace) {
@@ -549,6 +653,7 @@ std::vector<double> fields(const psm::QualityReport& q) {
           q.hausdorff,
           q.hausdorff_cand_to_ref,
           q.hausdorff_ref_to_cand,
+          q.hausdorff_spacing,
           q.volume_ref,
           q.volume_cand,
           q.volume_change,

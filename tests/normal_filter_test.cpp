@@ -39,7 +39,8 @@ psm::QualityReport measure(const Noisy& n, const Out& o) {
   const psm::Evaluator eval(psm::view(n.clean));
   psm::MeshView v = psm::view(n.clean);
   v.x = o.x, v.y = o.y, v.z = o.z;
-  return eval.evaluate(v, {.two_sided_hausdorff = false});
+  return eval.evaluate(
+      v, {.two_sided_hausdorff = false, .hausdorff_sampling = psm::HausdorffSampling::vertices});
 }
 
 psm::SmoothParams robust() {

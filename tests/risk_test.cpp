@@ -576,7 +576,8 @@ TEST(RiskRealData, StopIsNearTheOracleOnACadPartAndAScan) {
       if (st) *st = s;
       psm::MeshView v = psm::view(n.clean);
       v.x = ox, v.y = oy, v.z = oz;
-      return eval.evaluate(v, {.two_sided_hausdorff = false});
+      return eval.evaluate(v, {.two_sided_hausdorff = false,
+                               .hausdorff_sampling = psm::HausdorffSampling::vertices});
     };
     psm::SmoothStats st;
     psm::SmoothParams stop_only = robust();

@@ -63,7 +63,9 @@ Saved save_pick(const Pick& pick, const Evaluator& clean, const MeshView& noisy,
   s.file = (std::filesystem::path(dir) / (name + ".ply")).string();
   io::write_mesh(s.file, x, y, z, noisy.triangles);
   const Mesh back = load_mesh(s.file);
-  const QualityReport r = clean.evaluate(view(back), EvalOptions{.two_sided_hausdorff = false});
+  const QualityReport r = clean.evaluate(
+      view(back), EvalOptions{.two_sided_hausdorff = false,
+                              .hausdorff_sampling = HausdorffSampling::vertices});
   s.file_ev_rel = r.ev_rel, s.file_normal_deg = r.normal_error_deg;
   return s;
 }

@@ -25,7 +25,9 @@ Noisy make_noisy(const MeshView& clean, double level, std::uint64_t seed) {
 
 Curve run_curve(const Variant& v, const Evaluator& clean, const MeshView& noisy, int n) {
   using clock = std::chrono::steady_clock;
-  const EvalOptions opts{.two_sided_hausdorff = false};
+  // Ev and the normal error only: no Hausdorff, so no surface samples either.
+  const EvalOptions opts{.two_sided_hausdorff = false,
+                         .hausdorff_sampling = HausdorffSampling::vertices};
   Curve c;
   c.ev_rel.assign(std::size_t(n) + 1, -1);
   c.normal_error_deg.assign(c.ev_rel.size(), -1);
