@@ -25,11 +25,16 @@ void add_convert(CLI::App& app) {
     io::WriteOptions w;
     w.obj_texture = &l.data.obj_texture;  // a textured OBJ keeps its mapping
     w.ply_comments = &l.data.ply_comments;  // and a PLY its header comments
+    w.polygons = &l.data.polygons;  // and quads and polygons stay what they were
     w.ply_ascii = o->ascii;
     io::write_mesh(o->output, l.mesh.x, l.mesh.y, l.mesh.z, l.mesh.triangles,
                    l.data.vertex_attributes, w);
+    const std::size_t nt = l.mesh.num_faces();
+    const std::size_t faces =
+        io::format_from_path(o->output) == io::Format::stl ? nt : l.data.polygons.faces(nt);
     std::cerr << "psm: wrote " << o->output << " (" << l.mesh.num_vertices() << " vertices, "
-              << l.mesh.num_faces() << " faces)\n";
+              << faces << " faces" << (faces != nt ? ", " + std::to_string(nt) + " triangles" : "")
+              << ")\n";
   });
 }
 

@@ -53,6 +53,7 @@ void add_noise(CLI::App& app) {
     io::WriteOptions w;
     w.obj_texture = &l.data.obj_texture;  // a textured OBJ keeps its mapping
     w.ply_comments = &l.data.ply_comments;  // and a PLY its header comments
+    w.polygons = &l.data.polygons;  // and quads and polygons stay what they were
     w.ply_ascii = o->ascii;
     refresh_normals(l, o->input, ox, oy, oz);
     io::write_mesh(o->output, ox, oy, oz, l.mesh.triangles, l.data.vertex_attributes, w);

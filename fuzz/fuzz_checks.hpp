@@ -68,19 +68,47 @@ inline void check_mesh_data(const io::MeshData& d, const char* what) {
   for (const Index f : t.face_material)
     PSM_FUZZ_CHECK(f == io::kNoMaterial || f < t.materials.size(),
                    "%s: face material %u out of range", what, unsigned(f));
+  // Polygons: 4 or more corners in range each, over increasing nonempty triangle ranges.
+  const io::Polygons& p = d.polygons;
+  const std::size_t np = p.size();
+  PSM_FUZZ_CHECK(p.end.size() == np && (np == 0 ? p.offsets.size() <= 1
+                                                : p.offsets.size() == np + 1 &&
+                                                      p.offsets[np] == p.corners.size()),
+                 "%s: polygon arrays of %zu offsets, %zu corners, %zu / %zu ranges", what,
+                 p.offsets.size(), p.corners.size(), np, p.end.size());
+  for (std::size_t k = 0; k < np; ++k) {
+    PSM_FUZZ_CHECK(p.offsets[k + 1] >= p.offsets[k] + 4 && p.first[k] < p.end[k] &&
+                       p.end[k] <= nf && (k == 0 || p.first[k] >= p.end[k - 1]),
+                   "%s: polygon %zu is inconsistent", what, k);
+    for (Index c = p.offsets[k]; c < p.offsets[k + 1]; ++c)
+      PSM_FUZZ_CHECK(p.corners[c] < nv, "%s: polygon %zu index out of range", what, k);
+  }
 }
 
-/// An OBJ texture as a round trip keeps it: each face's three texture coordinates (none unless
-/// all three corners have one) and its material's name.
+/// An OBJ texture as a round trip keeps it: each triangle's three texture coordinates (none
+/// unless all corners of its face have one: its three, or its polygon's) and its material's
+/// name.
 inline void check_same_texture(const io::MeshData& d, const io::MeshData& r, const char* what) {
   const io::ObjTexture &a = d.obj_texture, &b = r.obj_texture;
   PSM_FUZZ_CHECK(a.uv == b.uv && a.mtllib == b.mtllib, "%s: vt or mtllib change", what);
+  const auto uv = [](const io::ObjTexture& t, std::size_t c) {
+    return t.corner_uv.empty() ? io::kNoUv : t.corner_uv[c];
+  };
+  // A triangle keeps its coordinates where its face has one at every corner: its own three,
+  // or all of its polygon's (a polygon is written whole).
+  std::vector<char> face_full(d.triangles.size() / 3);
+  for (std::size_t f = 0; f < face_full.size(); ++f)
+    face_full[f] = uv(a, 3 * f) != io::kNoUv && uv(a, 3 * f + 1) != io::kNoUv &&
+                   uv(a, 3 * f + 2) != io::kNoUv;
+  const io::Polygons& p = d.polygons;
+  for (std::size_t k = 0; k < p.size(); ++k) {
+    bool all = !p.corner_uv.empty();
+    for (Index c = p.offsets[k]; all && c < p.offsets[k + 1]; ++c)
+      all = p.corner_uv[c] != io::kNoUv;
+    for (Index f = p.first[k]; f < p.end[k]; ++f) face_full[f] = all;
+  }
   for (std::size_t f = 0; f < d.triangles.size() / 3; ++f) {
-    const auto uv = [](const io::ObjTexture& t, std::size_t c) {
-      return t.corner_uv.empty() ? io::kNoUv : t.corner_uv[c];
-    };
-    const bool full = uv(a, 3 * f) != io::kNoUv && uv(a, 3 * f + 1) != io::kNoUv &&
-                      uv(a, 3 * f + 2) != io::kNoUv;
+    const bool full = face_full[f];
     for (std::size_t k = 0; k < 3; ++k)
       PSM_FUZZ_CHECK(uv(b, 3 * f + k) == (full ? uv(a, 3 * f + k) : io::kNoUv),
                      "%s: face %zu's texture coordinates change", what, f);
@@ -118,6 +146,10 @@ inline void check_round_trip(const io::MeshData& d, io::Format out, const char* 
   PSM_FUZZ_CHECK(same_floats(d.x, r.x) && same_floats(d.y, r.y) && same_floats(d.z, r.z),
                  "%s: positions change in a round trip", what);
   PSM_FUZZ_CHECK(d.triangles == r.triangles, "%s: faces change in a round trip", what);
+  PSM_FUZZ_CHECK(d.polygons.offsets == r.polygons.offsets &&
+                     d.polygons.corners == r.polygons.corners &&
+                     d.polygons.first == r.polygons.first && d.polygons.end == r.polygons.end,
+                 "%s: polygons change in a round trip", what);
   if (out == io::Format::obj) check_same_texture(d, r, what);
   // An OBJ's vertex colours (float red, green, blue, as its reader makes them) go through OBJ.
   auto obj_colours = [](const io::MeshData& m) {

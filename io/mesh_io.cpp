@@ -246,9 +246,18 @@ void finish_mesh(MeshData& m, const std::string& name) {
       m.obj_texture.corner_uv.size() == t.size() ? m.obj_texture.corner_uv.data() : nullptr;
   Index* fmat = m.obj_texture.face_material.size() == nf ? m.obj_texture.face_material.data()
                                                           : nullptr;
+  // The polygons' triangle ranges follow the compaction (both are increasing: two cursors).
+  Polygons& poly = m.polygons;
+  const std::size_t np = poly.size();
+  std::size_t k_first = 0, k_end = 0;
+  auto renumber = [&](std::size_t from, std::size_t to) {
+    for (; k_first < np && poly.first[k_first] == from; ++k_first) poly.first[k_first] = Index(to);
+    for (; k_end < np && poly.end[k_end] == from; ++k_end) poly.end[k_end] = Index(to);
+  };
   std::size_t w = 0, dropped = 0, first = 0;
   Index fa = 0, fb = 0, fc = 0;
   for (std::size_t f = 0; f < nf; ++f) {
+    renumber(f, w);
     const Index a = tri[3 * f], b = tri[3 * f + 1], c = tri[3 * f + 2];
     if (a == b || b == c || a == c) {
       if (dropped++ == 0) first = f, fa = a, fb = b, fc = c;
@@ -266,6 +275,25 @@ void finish_mesh(MeshData& m, const std::string& name) {
                   "triangle " + std::to_string(first) + " with vertices " + std::to_string(fa) +
                   " " + std::to_string(fb) + " " + std::to_string(fc) +
                   "): no triangle, not a mesh");
+  renumber(nf, w);
+  if (dropped) {
+    // A polygon left without a triangle goes too.
+    std::size_t kept = 0, c = 0;
+    for (std::size_t k = 0; k < np; ++k) {
+      const Index c0 = poly.offsets[k], c1 = poly.offsets[k + 1];
+      if (poly.first[k] == poly.end[k]) continue;
+      poly.first[kept] = poly.first[k], poly.end[kept] = poly.end[k];
+      std::copy(poly.corners.begin() + c0, poly.corners.begin() + c1, poly.corners.begin() + c);
+      if (!poly.corner_uv.empty())
+        std::copy(poly.corner_uv.begin() + c0, poly.corner_uv.begin() + c1,
+                  poly.corner_uv.begin() + c);
+      c += c1 - c0;
+      poly.offsets[++kept] = Index(c);
+    }
+    poly.first.resize(kept), poly.end.resize(kept), poly.corners.resize(c);
+    if (!poly.corner_uv.empty()) poly.corner_uv.resize(c);
+    poly.offsets.resize(kept ? kept + 1 : 0);
+  }
   t.resize(3 * w);
   if (cuv) m.obj_texture.corner_uv.resize(3 * w);
   if (fmat) m.obj_texture.face_material.resize(w);
@@ -401,6 +429,44 @@ void validate(const std::string& name, const detail::MeshRef& m) {
                     " bytes; expected " + std::to_string(nv) + " values of " +
                     std::to_string(size) + " bytes");
   }
+  if (const Polygons* p = m.polygons) {
+    // Each polygon: at least 4 corners in range, standing for a nonempty range of triangles
+    // after the last one's (what a reader makes, and what for_each_face walks).
+    const std::size_t np = p->size(), nt = m.num_triangles();
+    if (np && (p->end.size() != np || p->offsets.size() != np + 1 || p->offsets[0] != 0 ||
+               p->offsets[np] != p->corners.size()))
+      throw IoError(name + ": the polygons have " + std::to_string(p->offsets.size()) +
+                    " offsets, " + std::to_string(p->corners.size()) + " corners and " +
+                    std::to_string(np) + " / " + std::to_string(p->end.size()) +
+                    " triangle ranges; expected #P + 1 offsets from 0 to the corners");
+    for (std::size_t k = 0; k < np; ++k) {
+      const bool ok = p->offsets[k + 1] >= p->offsets[k] + 4 &&
+                      p->first[k] < p->end[k] && p->end[k] <= nt &&
+                      (k == 0 || p->first[k] >= p->end[k - 1]);
+      if (!ok)
+        throw IoError(name + ": polygon " + std::to_string(k) + " has " +
+                      std::to_string(std::int64_t(p->offsets[k + 1]) - p->offsets[k]) +
+                      " corners and triangles " + std::to_string(p->first[k]) + " to " +
+                      std::to_string(p->end[k]) + " of " + std::to_string(nt) +
+                      "; expected 4 or more corners and a range after the last polygon's");
+    }
+    for (const Index c : p->corners)
+      if (c >= nv)
+        throw IoError(name + ": a polygon has vertex index " + std::to_string(c) +
+                      ", but there are " + std::to_string(nv) + " vertices");
+    // Their texture coordinates, where an OBJ texture is written with them.
+    if (m.obj_texture && !p->corner_uv.empty()) {
+      if (p->corner_uv.size() != p->corners.size())
+        throw IoError(name + ": the polygons have " + std::to_string(p->corners.size()) +
+                      " corners and " + std::to_string(p->corner_uv.size()) +
+                      " corner texture coordinates; expected 0 or one each");
+      for (const Index c : p->corner_uv)
+        if (c != kNoUv && c >= m.obj_texture->uv.size() / 2)
+          throw IoError(name + ": a polygon corner's texture coordinate " + std::to_string(c) +
+                        " is out of range (" + std::to_string(m.obj_texture->uv.size() / 2) +
+                        " coordinates)");
+    }
+  }
   if (m.ply_comments)
     for (const std::string& c : *m.ply_comments) {
       // A header line of its own: one of the two keywords, then anything but a line break (what
@@ -456,7 +522,8 @@ void write_mesh(const std::string& path, Span<const Real> x, Span<const Real> y,
   const ObjTexture* texture = format == Format::obj ? opt.obj_texture : nullptr;
   const bool ply = format == Format::ply_binary || format == Format::ply_ascii;
   const detail::MeshRef m{x, y, z, triangles, attributes, texture,
-                          ply ? opt.ply_comments : nullptr};
+                          ply ? opt.ply_comments : nullptr,
+                          format == Format::stl ? nullptr : opt.polygons};
   validate(path, m);
   detail::AtomicFileSink sink(path);
   encode(sink, format, m);
@@ -472,11 +539,13 @@ std::vector<std::byte> write_mesh_to_memory(Format format, Span<const Real> x, S
                                             Span<const Real> z, Span<const Index> triangles,
                                             const std::vector<VertexAttribute>& attributes,
                                             const ObjTexture* obj_texture,
-                                            const std::vector<std::string>* ply_comments) {
+                                            const std::vector<std::string>* ply_comments,
+                                            const Polygons* polygons) {
   const bool ply = format == Format::ply_binary || format == Format::ply_ascii;
   const detail::MeshRef m{x, y, z, triangles, attributes,
                           format == Format::obj ? obj_texture : nullptr,
-                          ply ? ply_comments : nullptr};
+                          ply ? ply_comments : nullptr,
+                          format == Format::stl ? nullptr : polygons};
   validate("<memory>", m);
   detail::MemorySink sink;
   encode(sink, format, m);

@@ -1,7 +1,8 @@
 #pragma once
 // Mesh files in and out: PLY (ASCII, binary little/big endian), OBJ, OFF, STL (ASCII/binary).
 // Readers produce an indexed triangle set (polygons fan-triangulated, STL corners welded by exact
-// position) plus the per-vertex properties a PLY carries, so they can be written back unchanged.
+// position) plus what is needed to write the file back unchanged: the polygons themselves, the
+// per-vertex properties a PLY carries, an OBJ's texture mapping.
 // Writers go to a temporary file in the target folder and rename it into place.
 
 #include "engine/mesh.hpp"
@@ -47,6 +48,31 @@ struct ObjTexture {
   bool empty() const { return uv.empty() && mtllib.empty() && materials.empty(); }
 };
 
+/// The faces of more than three corners as the file has them (quads, polygons), so that writing
+/// the mesh back writes them rather than their triangles: a smoother moves the vertices and
+/// keeps the faces. Polygon k has the corners corners[offsets[k] .. offsets[k + 1]) (vertex
+/// indices, the file's order) and stands for the triangles [first[k], end[k]) of
+/// MeshData::triangles (its fan, or its ear clipping: untangle_polygons), which are contiguous;
+/// the polygons are in file order. The other triangles are faces of their own. Empty for a file
+/// of triangles (and for STL). A polygon whose triangles were all dropped (finish_mesh: they
+/// repeat an index) is dropped with them.
+struct Polygons {
+  std::vector<Index> offsets;     ///< #P + 1 offsets into corners; empty: no polygon
+  std::vector<Index> corners;     ///< the polygons' vertex indices
+  std::vector<Index> first, end;  ///< #P each: the triangles each polygon stands for
+  /// OBJ: each corner's texture coordinate (ObjTexture::uv / 2, or kNoUv), as corners; empty
+  /// when no polygon corner has one. Written with the polygon when every corner has one.
+  std::vector<Index> corner_uv;
+  bool empty() const { return first.empty(); }
+  std::size_t size() const { return first.size(); }
+  /// The faces of a file with these polygons among `triangles` triangles: the polygons and the
+  /// triangles that none of them stands for.
+  std::size_t faces(std::size_t triangles) const {
+    for (std::size_t k = 0; k < size(); ++k) triangles -= end[k] - first[k] - 1;
+    return triangles;
+  }
+};
+
 /// Whether OBJ output writes a red, green or blue attribute of type t as a vertex colour (0..1):
 /// float and double as they are, uchar and ushort scaled by 255 and 65535; other integer types
 /// have no agreed range.
@@ -67,6 +93,7 @@ struct MeshData {
   /// float red, green, blue (carried to OBJ and PLY output).
   std::vector<VertexAttribute> vertex_attributes;
   ObjTexture obj_texture;                          ///< OBJ only; carried to OBJ output
+  Polygons polygons;  ///< the faces of more than 3 corners; carried to PLY, OBJ and OFF output
   /// A PLY header's `comment` and `obj_info` lines, whole ("comment TextureFile t.png"), in
   /// file order; carried to PLY output, before the writer's own comment.
   std::vector<std::string> ply_comments;
@@ -112,6 +139,9 @@ struct WriteOptions {
   /// Header lines for PLY output (MeshData::ply_comments; each "comment ..." or "obj_info ...",
   /// without line breaks, else IoError); not copied: must outlive the call.
   const std::vector<std::string>* ply_comments = nullptr;
+  /// Faces written by PLY, OBJ and OFF in place of the triangles they stand for (MeshData::
+  /// polygons; validated against the triangles first); STL writes the triangles. Not copied.
+  const Polygons* polygons = nullptr;
 };
 
 /// Writes atomically (temporary file in the same folder, synced, then renamed; a symbolic link
@@ -166,10 +196,11 @@ std::vector<std::byte> write_mesh_to_memory(Format format, Span<const Real> x, S
                                             Span<const Real> z, Span<const Index> triangles,
                                             const std::vector<VertexAttribute>& attributes = {},
                                             const ObjTexture* obj_texture = nullptr,
-                                            const std::vector<std::string>* ply_comments = nullptr);
+                                            const std::vector<std::string>* ply_comments = nullptr,
+                                            const Polygons* polygons = nullptr);
 inline std::vector<std::byte> write_mesh_to_memory(Format format, const MeshData& m) {
   return write_mesh_to_memory(format, m.x, m.y, m.z, m.triangles, m.vertex_attributes,
-                              &m.obj_texture, &m.ply_comments);
+                              &m.obj_texture, &m.ply_comments, &m.polygons);
 }
 
 /// Writes `bytes` to `path` as write_mesh writes a mesh: a temporary file beside it, renamed into

@@ -10,6 +10,7 @@
 #include "io/detail/common.hpp"
 #include "io/detail/text_scanner.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <string>
@@ -220,11 +221,22 @@ private:
       return;
     }
     const std::size_t before = m_.triangles.size();
-    add_fan(m_.triangles, poly_.data(), poly_.size(), &polygons_, &m_);
+    add_fan(m_.triangles, poly_.data(), poly_.size(), &polygons_, &m_, &m_.polygons);
     // Per-corner texture coordinates, from the first corner that has one on (kNoUv before);
     // the same fan.
     if (has_uv && !uv_on_) t_.corner_uv.assign(before, kNoUv), uv_on_ = true;
     if (uv_on_) add_fan(t_.corner_uv, poly_uv_.data(), poly_uv_.size());
+    // A polygon's own corners' (the writer writes the polygon, not its triangles), kept from
+    // the first polygon corner that has one on.
+    if (poly_.size() > 3) {
+      std::vector<Index>& puv = m_.polygons.corner_uv;
+      if (has_uv && !polygon_uv_on_)
+        puv.assign(m_.polygons.corners.size() - poly_.size(), kNoUv), polygon_uv_on_ = true;
+      if (has_uv)
+        puv.insert(puv.end(), poly_uv_.begin(), poly_uv_.end());
+      else if (polygon_uv_on_)
+        puv.resize(puv.size() + poly_.size(), kNoUv);
+    }
     if (material_ != kNoMaterial && !material_on_)
       t_.face_material.assign(before / 3, kNoMaterial), material_on_ = true;
     if (material_on_) t_.face_material.resize(m_.triangles.size() / 3, material_);
@@ -266,6 +278,7 @@ private:
   ObjTexture t_;
   Index material_ = kNoMaterial;  // of the faces that follow (usemtl)
   bool uv_on_ = false, material_on_ = false;  // corner_uv, face_material kept from here on
+  bool polygon_uv_on_ = false;                 // polygons.corner_uv kept from here on
   std::unordered_map<std::string, Index> material_ids_;
   std::size_t bad_uv_ = 0, bad_uv_line_ = 0, bad_vt_ = 0, bad_vt_line_ = 0;
   std::int64_t bad_uv_index_ = 0;
@@ -324,24 +337,33 @@ void write_obj(ByteSink& out, const MeshRef& m) {
     out.commit(q);
   }
   Index material = kNoMaterial;
-  for (std::size_t f = 0; f < m.num_faces(); ++f) {
-    if (!t.face_material.empty() && t.face_material[f] != material) {
-      material = t.face_material[f];  // a bare usemtl: no material (as the reader reads it)
+  const Polygons* pg = m.polygons;
+  std::size_t next = 0;  // the polygon written next
+  m.for_each_face([&](const Index* c, std::size_t n, std::size_t t0, std::size_t) {
+    // A polygon's material is its first triangle's (the reader gives them all its own).
+    if (!t.face_material.empty() && t.face_material[t0] != material) {
+      material = t.face_material[t0];  // a bare usemtl: no material (as the reader reads it)
       out.write(material == kNoMaterial ? std::string("usemtl\n")
                                         : "usemtl " + t.materials[material] + "\n");
     }
-    const Index* uv = t.corner_uv.empty() ? nullptr : &t.corner_uv[3 * f];
-    const bool with_uv = uv && uv[0] != kNoUv && uv[1] != kNoUv && uv[2] != kNoUv;
-    char* q = out.reserve(70);
+    const Index* uv = t.corner_uv.empty() ? nullptr : &t.corner_uv[3 * t0];
+    if (n > 3) {  // a polygon: its own corners' texture coordinates
+      uv = pg->corner_uv.empty() || !m.obj_texture ? nullptr
+                                                   : pg->corner_uv.data() + pg->offsets[next];
+      ++next;
+    }
+    const bool with_uv = uv && std::none_of(uv, uv + n, [](Index u) { return u == kNoUv; });
+    char* q = out.reserve(80);  // 'f', three corners (at most 22 bytes each), the line break
     *q++ = 'f';
-    for (int k = 0; k < 3; ++k) {
+    for (std::size_t k = 0; k < n; ++k) {
+      if (k && k % 3 == 0) out.commit(q), q = out.reserve(80);
       *q++ = ' ';
-      q = put_uint(q, std::uint64_t(m.triangles[3 * f + std::size_t(k)]) + 1);
+      q = put_uint(q, std::uint64_t(c[k]) + 1);
       if (with_uv) *q++ = '/', q = put_uint(q, std::uint64_t(uv[k]) + 1);
     }
     *q++ = '\n';
     out.commit(q);
-  }
+  });
 }
 
 }  // namespace psm::io::detail

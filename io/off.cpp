@@ -121,7 +121,7 @@ MeshData read_off(Span<const std::byte> bytes, const std::string& name) {
     if (n < 3)  // a point or a line: no triangle
       short_faces.skip(f, std::uint64_t(n), [&] { return "line " + std::to_string(s.line()); });
     else
-      add_fan(m.triangles, poly.data(), poly.size(), &polygons, &m);
+      add_fan(m.triangles, poly.data(), poly.size(), &polygons, &m, &m.polygons);
     s.next_line();  // a face colour may follow
   }
   short_faces.finish(m, name);
@@ -143,16 +143,7 @@ void write_off(ByteSink& out, const MeshRef& m) {
     *q++ = '\n';
     out.commit(q);
   }
-  for (std::size_t f = 0; f < m.num_faces(); ++f) {
-    char* q = out.reserve(40);
-    *q++ = '3';
-    for (int k = 0; k < 3; ++k) {
-      *q++ = ' ';
-      q = put_uint(q, m.triangles[3 * f + std::size_t(k)]);
-    }
-    *q++ = '\n';
-    out.commit(q);
-  }
+  write_counted_faces(out, m);
 }
 
 }  // namespace psm::io::detail

@@ -529,7 +529,7 @@ private:
       short_.skip(f, n, [&] { return "byte " + std::to_string(std::size_t(rec - begin_)); });
     else
       add_fan(m_.triangles, poly_.data(), poly_.size(), &polygons_,
-              m_.x.size() == nv_ ? &m_ : nullptr);
+              m_.x.size() == nv_ ? &m_ : nullptr, &m_.polygons);
   }
 
   void binary_faces(const Element& e) {
@@ -785,7 +785,7 @@ private:
           short_.skip(f, n, [&] { return "line " + std::to_string(s_.line()); });
         else
           add_fan(m_.triangles, poly_.data(), poly_.size(), &polygons_,
-                  m_.x.size() == nv_ ? &m_ : nullptr);
+                  m_.x.size() == nv_ ? &m_ : nullptr, &m_.polygons);
       }
       end_record(e, f);
     }
@@ -867,8 +867,11 @@ void write_ply(ByteSink& out, const MeshRef& m, bool ascii) {
        "\nproperty float x\nproperty float y\nproperty float z\n";
   for (const auto& a : m.attributes)
     h += std::string("property ") + scalar_name(a.type) + " " + a.name + "\n";
-  h += "element face " + std::to_string(nf) + "\nproperty list uchar " +
-       (uint_index ? "uint" : "int") + " vertex_indices\nend_header\n";
+  // uchar counts, as nearly every writer has them, unless a polygon has more corners.
+  const bool wide_count = m.max_face_corners() > 255;
+  h += "element face " + std::to_string(nf) + "\nproperty list " +
+       (wide_count ? "uint " : "uchar ") + (uint_index ? "uint" : "int") +
+       " vertex_indices\nend_header\n";
   out.write(h);
 
   if (!ascii) {
@@ -887,12 +890,27 @@ void write_ply(ByteSink& out, const MeshRef& m, bool ascii) {
         out.commit(q + size);
       }
     }
-    for (std::size_t f = 0; f < nf; ++f) {
-      char* q = out.reserve(13);
-      *q++ = 3;
-      for (int k = 0; k < 3; ++k) q = put_le(q, m.triangles[3 * f + std::size_t(k)]);
-      out.commit(q);
+    if (!m.polygons || m.polygons->empty()) {
+      for (std::size_t f = 0; f < nf; ++f) {
+        char* q = out.reserve(13);
+        *q++ = 3;
+        for (int k = 0; k < 3; ++k) q = put_le(q, m.triangles[3 * f + std::size_t(k)]);
+        out.commit(q);
+      }
+      return;
     }
+    m.for_each_face([&](const Index* c, std::size_t n, std::size_t, std::size_t) {
+      char* q = out.reserve(4);
+      if (wide_count)
+        q = put_le(q, std::uint32_t(n));
+      else
+        *q++ = char(n);
+      out.commit(q);
+      for (std::size_t k = 0; k < n; ++k) {
+        q = out.reserve(4);
+        out.commit(put_le(q, c[k]));
+      }
+    });
     return;
   }
   for (std::size_t i = 0; i < nv; ++i) {
@@ -911,16 +929,7 @@ void write_ply(ByteSink& out, const MeshRef& m, bool ascii) {
     *q++ = '\n';
     out.commit(q);
   }
-  for (std::size_t f = 0; f < nf; ++f) {
-    char* q = out.reserve(40);
-    *q++ = '3';
-    for (int k = 0; k < 3; ++k) {
-      *q++ = ' ';
-      q = put_uint(q, m.triangles[3 * f + std::size_t(k)]);
-    }
-    *q++ = '\n';
-    out.commit(q);
-  }
+  write_counted_faces(out, m);
 }
 
 }  // namespace psm::io::detail

@@ -232,11 +232,11 @@ void write_stl(ByteSink& out, const MeshRef& m) {
   std::memcpy(header, note, sizeof note - 1);
   out.write(header, sizeof header);
   char* q = out.reserve(4);
-  std::uint32_t n = std::uint32_t(m.num_faces());
+  std::uint32_t n = std::uint32_t(m.num_triangles());
   if constexpr (!kHostLittle) n = byteswap_value(n);
   std::memcpy(q, &n, 4);
   out.commit(q + 4);
-  for (std::size_t f = 0; f < m.num_faces(); ++f) {
+  for (std::size_t f = 0; f < m.num_triangles(); ++f) {
     const Index a = m.triangles[3 * f], b = m.triangles[3 * f + 1], c = m.triangles[3 * f + 2];
     float rec[12];
     const double ux = double(m.x[b]) - m.x[a], uy = double(m.y[b]) - m.y[a],

@@ -15,6 +15,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <numbers>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -551,6 +552,52 @@ TEST(Cli, NormalsInTheFileFollowTheSurface) {
 
 // A textured OBJ keeps its texture coordinates, materials and library through `smooth` and
 // `convert` (only the positions move), and drops its normals (vn), which described the input.
+TEST(Cli, QuadsStayQuads) {
+  // A quad-meshed torus (a modeller's mesh), noisy: smooth, noise and convert write its quads
+  // back, not their triangles; STL, which has none, gets the triangles and a warning.
+  const fs::path dir = psm::test::scratch_dir("cli_quads");
+  const int nu = 24, nv = 12;
+  std::string obj;
+  for (int j = 0; j < nv; ++j)
+    for (int i = 0; i < nu; ++i) {
+      const double u = 2 * std::numbers::pi * i / nu, v = 2 * std::numbers::pi * j / nv;
+      const double r = 1 + 0.4 * std::cos(v) + 0.01 * std::sin(7.0 * i + 3.0 * j);
+      obj += "v " + std::to_string(r * std::cos(u)) + " " + std::to_string(r * std::sin(u)) +
+             " " + std::to_string(0.4 * std::sin(v)) + "\n";
+    }
+  auto at = [&](int i, int j) { return std::to_string((j % nv) * nu + (i % nu) + 1); };
+  for (int j = 0; j < nv; ++j)
+    for (int i = 0; i < nu; ++i)
+      obj += "f " + at(i, j) + " " + at(i + 1, j) + " " + at(i + 1, j + 1) + " " + at(i, j + 1) +
+             "\n";
+  const std::string in = (dir / "in.obj").string();
+  {
+    std::ofstream f(in, std::ios::binary);
+    f << obj;
+  }
+  const psm::io::MeshData a = psm::io::read_mesh(in);
+  ASSERT_EQ(a.polygons.size(), std::size_t(nu * nv));
+  for (const char* out : {"s.obj", "s.ply", "s.off"}) {
+    const std::string o = (dir / out).string();
+    ASSERT_EQ(psm_run("smooth " + in + " -o " + o + " -q").status, 0) << out;
+    const psm::io::MeshData b = psm::io::read_mesh(o);
+    EXPECT_EQ(b.polygons.corners, a.polygons.corners) << out;
+    EXPECT_EQ(b.polygons.offsets, a.polygons.offsets) << out;
+    EXPECT_EQ(b.triangles, a.triangles) << out;
+    EXPECT_NE(b.x, a.x) << out;  // smoothed
+  }
+  const std::string n = (dir / "n.ply").string(), c = (dir / "c.off").string();
+  ASSERT_EQ(psm_run("noise " + in + " -o " + n + " --sigma 0.1").status, 0);
+  auto r = psm_run("convert " + n + " -o " + c);
+  ASSERT_EQ(r.status, 0);
+  EXPECT_NE(r.err.find("(288 vertices, 288 faces, 576 triangles)"), std::string::npos) << r.err;
+  EXPECT_EQ(psm::io::read_mesh(c).polygons.corners, a.polygons.corners);
+  r = psm_run("convert " + in + " -o " + (dir / "t.stl").string());
+  ASSERT_EQ(r.status, 0);
+  EXPECT_NE(r.err.find("STL holds triangles only"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("(288 vertices, 576 faces)"), std::string::npos) << r.err;
+}
+
 TEST(Cli, ATexturedObjKeepsItsMapping) {
   const fs::path dir = psm::test::scratch_dir("cli_texture");
   const auto soup = psm::shapes::cube(6);

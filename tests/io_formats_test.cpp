@@ -632,7 +632,7 @@ TEST(IoObj, VertexColoursAreKept) {
                 .vertex_attributes.size(),
             3u);
   EXPECT_TRUE(io::write_mesh_to_memory(Format::obj, read(text, Format::obj)) == bytes);
-  for (const std::string& tail : {" 1", " 1 2 3 4", " a b c", " 1 nan 0", " 1 2"}) {
+  for (const std::string tail : {" 1", " 1 2 3 4", " a b c", " 1 nan 0", " 1 2"}) {
     SCOPED_TRACE(tail);
     const auto n = read("v 0 0 0" + tail + "\nv 1 0 0" + tail + "\nv 0 1 0" + tail +
                         "\nv 1 1 0" + tail + "\n" + faces, Format::obj);

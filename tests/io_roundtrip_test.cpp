@@ -6,6 +6,7 @@
 
 #include <tbb/global_control.h>
 
+#include <cmath>
 #include <filesystem>
 #include <limits>
 
@@ -319,6 +320,146 @@ TEST(IoRoundTrip, ObjTextureRoundTrips) {
   // Only OBJ output reads (and checks) the texture: the other formats write the mesh.
   for (const Format f : {Format::ply_binary, Format::off, Format::stl})
     EXPECT_NO_THROW(io::write_mesh_to_memory(f, soup.x, soup.y, soup.z, soup.tri, {}, &bad));
+}
+
+// ---- polygons ------------------------------------------------------------------------------
+
+// The face lines of an OBJ, as written ("f ..." each).
+std::vector<std::string> face_lines(const std::vector<std::byte>& bytes) {
+  std::vector<std::string> out;
+  std::string text(reinterpret_cast<const char*>(bytes.data()), bytes.size()), line;
+  for (std::size_t b = 0, e; b < text.size(); b = e + 1) {
+    e = text.find('\n', b);
+    if (e == std::string::npos) e = text.size();
+    if (text.compare(b, 2, "f ") == 0) out.push_back(text.substr(b, e - b));
+  }
+  return out;
+}
+
+TEST(IoRoundTrip, QuadsAndPolygonsAreWrittenBack) {
+  // A quad, a triangle, a convex pentagon and a concave hexagon (an L whose fan from its first
+  // corner folds, so it is ear-clipped), over a plane grid of 4 x 3 points: psm moves vertices
+  // and keeps faces, so every writer but STL writes them as the file had them, not their
+  // triangles.
+  std::string obj;
+  for (int j = 0; j < 3; ++j)
+    for (int i = 0; i < 4; ++i) obj += "v " + std::to_string(i) + " " + std::to_string(j) + " 0\n";
+  // Vertex (i, j) is 1 + i + 4 j.
+  obj += "f 1 2 6 5\nf 2 3 6\nf 3 4 8 7 6\nf 7 6 10 9 1 3\n";
+  const io::MeshData m = io::read_mesh_from_memory(obj, Format::obj, "p.obj");
+  ASSERT_EQ(m.polygons.size(), 3u);
+  EXPECT_EQ(m.polygons.offsets, (std::vector<Index>{0, 4, 9, 15}));
+  EXPECT_EQ(m.polygons.corners,
+            (std::vector<Index>{0, 1, 5, 4, 2, 3, 7, 6, 5, 6, 5, 9, 8, 0, 2}));
+  EXPECT_EQ(m.polygons.first, (std::vector<Index>{0, 3, 6}));
+  EXPECT_EQ(m.polygons.end, (std::vector<Index>{2, 6, 10}));
+  EXPECT_EQ(m.triangles.size(), 3u * 10);
+  const std::vector<Index> fan = {6, 5, 9, 6, 9, 8, 6, 8, 0, 6, 0, 2};
+  EXPECT_NE(std::vector<Index>(m.triangles.begin() + 18, m.triangles.end()), fan);
+  EXPECT_EQ(face_lines(io::write_mesh_to_memory(Format::obj, m)),
+            (std::vector<std::string>{"f 1 2 6 5", "f 2 3 6", "f 3 4 8 7 6", "f 7 6 10 9 1 3"}));
+  for (const Format f : {Format::ply_binary, Format::ply_ascii, Format::obj, Format::off}) {
+    SCOPED_TRACE(format_name(f));
+    const io::MeshData back =
+        io::read_mesh_from_memory(io::write_mesh_to_memory(f, m), f, "back");
+    EXPECT_EQ(back.triangles, m.triangles);  // the hexagon clipped the same way again
+    EXPECT_EQ(back.polygons.offsets, m.polygons.offsets);
+    EXPECT_EQ(back.polygons.corners, m.polygons.corners);
+    EXPECT_EQ(back.polygons.first, m.polygons.first);
+    EXPECT_EQ(back.polygons.end, m.polygons.end);
+  }
+  const io::MeshData stl =
+      io::read_mesh_from_memory(io::write_mesh_to_memory(Format::stl, m), Format::stl, "s");
+  EXPECT_TRUE(stl.polygons.empty());
+  EXPECT_EQ(stl.triangles.size(), m.triangles.size());
+  // A file of triangles keeps no polygons.
+  EXPECT_TRUE(io::read_mesh_from_memory(std::string("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"),
+                                        Format::obj, "t.obj")
+                  .polygons.empty());
+  // A polygon of 300 corners (a disc fan-triangulated about its first corner): PLY counts it
+  // with a uint list.
+  std::string disc = "OFF\n300 1 0\n";
+  for (int k = 0; k < 300; ++k)
+    disc += std::to_string(std::cos(k * 0.0209)) + " " + std::to_string(std::sin(k * 0.0209)) +
+            " 0\n";
+  disc += "300";
+  for (int k = 0; k < 300; ++k) disc += " " + std::to_string(k);
+  const io::MeshData d = io::read_mesh_from_memory(disc + "\n", Format::off, "d.off");
+  ASSERT_EQ(d.polygons.size(), 1u);
+  for (const Format f : {Format::ply_binary, Format::ply_ascii}) {
+    const auto bytes = io::write_mesh_to_memory(f, d);
+    const std::string head(reinterpret_cast<const char*>(bytes.data()), 400);
+    EXPECT_NE(head.find("property list uint int vertex_indices"), std::string::npos);
+    EXPECT_EQ(io::read_mesh_from_memory(bytes, f, "d.ply").polygons.corners, d.polygons.corners);
+  }
+}
+
+TEST(IoRoundTrip, PolygonsFollowTheDroppedTriangles) {
+  // Quads around two degenerate ones: "1 1 2 2" loses both of its triangles (and goes), "5 6 6
+  // 7" one of them (it stays, with the triangle left); the ranges after them move down.
+  std::string obj;
+  for (int k = 0; k < 8; ++k)
+    obj += "v " + std::to_string(k % 4) + " " + std::to_string(k / 4) + " 0\n";
+  obj += "f 1 2 6 5\nf 1 1 2 2\nf 2 3 7 6\nf 5 6 6 7\nf 3 4 8 7\n";
+  const io::MeshData m = io::read_mesh_from_memory(obj, Format::obj, "q.obj");
+  EXPECT_EQ(m.triangles.size(), 3u * 7);
+  EXPECT_EQ(m.polygons.first, (std::vector<Index>{0, 2, 4, 5}));
+  EXPECT_EQ(m.polygons.end, (std::vector<Index>{2, 4, 5, 7}));
+  EXPECT_EQ(m.polygons.offsets, (std::vector<Index>{0, 4, 8, 12, 16}));
+  EXPECT_EQ(face_lines(io::write_mesh_to_memory(Format::obj, m)),
+            (std::vector<std::string>{"f 1 2 6 5", "f 2 3 7 6", "f 5 6 6 7", "f 3 4 8 7"}));
+  EXPECT_FALSE(m.warnings.empty());
+}
+
+TEST(IoRoundTrip, TexturedQuadsKeepTheirCorners) {
+  const std::string obj =
+      "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 2 0 0\nv 2 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n"
+      "vt 0.5 0.5\nusemtl a\nf 1/1 2/2 3/3 4/4\nusemtl b\nf 2/5 5/1 6/2 3/3\nf 1 3 4\n";
+  const io::MeshData m = io::read_mesh_from_memory(obj, Format::obj, "t.obj");
+  ASSERT_EQ(m.polygons.size(), 2u);
+  EXPECT_EQ(face_lines(io::write_mesh_to_memory(Format::obj, m)),
+            (std::vector<std::string>{"f 1/1 2/2 3/3 4/4", "f 2/5 5/1 6/2 3/3", "f 1 3 4"}));
+  const auto bytes = io::write_mesh_to_memory(Format::obj, m);
+  const std::string text(reinterpret_cast<const char*>(bytes.data()), bytes.size());
+  EXPECT_NE(text.find("usemtl a\nf 1/1 2/2 3/3 4/4\nusemtl b\nf 2/5"), std::string::npos);
+  // A polygon through one vertex twice with two coordinates keeps both; one with a corner
+  // without any is written without (OBJ has no partial corner forms), its triangles too.
+  const std::string pinched =
+      "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 2 2 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n"
+      "vt 0.5 0.5\nf 1/1 2/2 3/3 2/4 4/5\nf 1/1 3/3 4 5/5\n";
+  const io::MeshData q = io::read_mesh_from_memory(pinched, Format::obj, "p.obj");
+  const auto qb = io::write_mesh_to_memory(Format::obj, q);
+  EXPECT_EQ(face_lines(qb), (std::vector<std::string>{"f 1/1 2/2 3/3 2/4 4/5", "f 1 3 4 5"}));
+  const io::MeshData back = io::read_mesh_from_memory(qb, Format::obj, "back.obj");
+  EXPECT_EQ(std::vector<Index>(back.obj_texture.corner_uv.begin(),
+                               back.obj_texture.corner_uv.begin() + 9),
+            std::vector<Index>(q.obj_texture.corner_uv.begin(),
+                               q.obj_texture.corner_uv.begin() + 9));
+}
+
+TEST(IoRoundTrip, WriterRejectsInconsistentPolygons) {
+  const shapes::Soup s = shapes::cube(1);  // 12 triangles
+  io::Polygons p;
+  p.offsets = {0, 4}, p.corners = {0, 1, 2, 3}, p.first = {0}, p.end = {2};
+  auto write = [&](const io::Polygons& q) {
+    return io::write_mesh_to_memory(Format::obj, s.x, s.y, s.z, s.tri, {}, nullptr, nullptr, &q);
+  };
+  EXPECT_NO_THROW(write(p));
+  io::Polygons bad = p;
+  bad.corners[2] = 99;  // no such vertex
+  EXPECT_THROW(write(bad), IoError);
+  bad = p, bad.end = {13};  // past the triangles
+  EXPECT_THROW(write(bad), IoError);
+  bad = p, bad.offsets = {0, 3}, bad.corners = {0, 1, 2};  // a triangle is no polygon
+  EXPECT_THROW(write(bad), IoError);
+  bad = p, bad.offsets = {0, 4, 8}, bad.corners = {0, 1, 2, 3, 4, 5, 6, 7}, bad.first = {0, 1},
+  bad.end = {2, 3};  // overlapping ranges
+  EXPECT_THROW(write(bad), IoError);
+  bad = p, bad.offsets = {0, 5};  // offsets past the corners
+  EXPECT_THROW(write(bad), IoError);
+  // STL writes triangles and does not look at them.
+  EXPECT_NO_THROW(io::write_mesh_to_memory(Format::stl, s.x, s.y, s.z, s.tri, {}, nullptr,
+                                           nullptr, &bad));
 }
 
 // ---- attributes that follow the positions --------------------------------------------------

@@ -132,12 +132,20 @@ bool fan_folds(const MeshData& m, const Index* v, std::size_t n,
 
 /// Appends the fan (v0, vi, vi+1) of an n-gon, n >= 3. With a `polygons` log, n >= 4 corners
 /// are logged for untangle_polygons(): all of them, or with the positions already read
-/// (`known`, the mesh being read) only those whose fan folds (fan_folds).
+/// (`known`, the mesh being read) only those whose fan folds (fan_folds). With `faces`
+/// (MeshData::polygons), an n-gon of n >= 4 corners is kept there with its triangles.
 inline void add_fan(std::vector<Index>& tri, const Index* v, std::size_t n,
                     std::vector<PolygonSpan>* polygons = nullptr,
-                    const MeshData* known = nullptr) {
+                    const MeshData* known = nullptr, Polygons* faces = nullptr) {
   if (polygons && n >= 4 && (!known || fan_folds(*known, v, n)))
     polygons->push_back({tri.size() / 3, n});
+  if (faces && n >= 4) {
+    if (faces->offsets.empty()) faces->offsets.push_back(0);
+    faces->corners.insert(faces->corners.end(), v, v + n);
+    faces->offsets.push_back(Index(faces->corners.size()));
+    faces->first.push_back(Index(tri.size() / 3));
+    faces->end.push_back(Index(tri.size() / 3 + n - 2));
+  }
   for (std::size_t i = 1; i + 1 < n; ++i) tri.insert(tri.end(), {v[0], v[i], v[i + 1]});
 }
 
@@ -172,8 +180,38 @@ struct MeshRef {
   const std::vector<VertexAttribute>& attributes;
   const ObjTexture* obj_texture = nullptr;  // OBJ output only; null or empty: none
   const std::vector<std::string>* ply_comments = nullptr;  // PLY output only; null: none
+  const Polygons* polygons = nullptr;  // PLY, OBJ, OFF output; null or empty: triangles only
   std::size_t num_vertices() const { return x.size(); }
-  std::size_t num_faces() const { return triangles.size() / 3; }
+  std::size_t num_triangles() const { return triangles.size() / 3; }
+  /// The faces written: the polygons, and the triangles that no polygon stands for.
+  std::size_t num_faces() const {
+    return polygons ? polygons->faces(num_triangles()) : num_triangles();
+  }
+  /// Calls face(corners, n, first_triangle, end_triangle) for each face written, in order.
+  template <class F>
+  void for_each_face(F&& face) const {
+    const std::size_t nt = num_triangles(), np = polygons ? polygons->size() : 0;
+    std::size_t k = 0;
+    for (std::size_t t = 0; t < nt;) {
+      if (k < np && polygons->first[k] == t) {
+        const Index* c = polygons->corners.data() + polygons->offsets[k];
+        face(c, std::size_t(polygons->offsets[k + 1] - polygons->offsets[k]), t,
+             std::size_t(polygons->end[k]));
+        t = polygons->end[k++];
+      } else {
+        face(triangles.data() + 3 * t, std::size_t(3), t, t + 1);
+        ++t;
+      }
+    }
+  }
+  /// The most corners of a face written (3 without polygons).
+  std::size_t max_face_corners() const {
+    std::size_t n = 3;
+    if (polygons)
+      for (std::size_t k = 0; k < polygons->size(); ++k)
+        n = std::max<std::size_t>(n, polygons->offsets[k + 1] - polygons->offsets[k]);
+    return n;
+  }
 };
 
 // One reader and one writer per format (ply.cpp, obj.cpp, off.cpp, stl.cpp). Readers get the
@@ -194,5 +232,20 @@ char* put_real(char* p, float v);
 char* put_real(char* p, double v);
 char* put_uint(char* p, std::uint64_t v);
 char* put_int(char* p, std::int64_t v);
+
+/// The faces of m as text lines "n i0 i1 ...", 0-based (OFF, ASCII PLY).
+inline void write_counted_faces(ByteSink& out, const MeshRef& m) {
+  m.for_each_face([&](const Index* c, std::size_t n, std::size_t, std::size_t) {
+    char* q = out.reserve(64);  // the count, three corners (at most 11 bytes each), line break
+    q = put_uint(q, n);
+    for (std::size_t k = 0; k < n; ++k) {
+      if (k && k % 3 == 0) out.commit(q), q = out.reserve(64);
+      *q++ = ' ';
+      q = put_uint(q, c[k]);
+    }
+    *q++ = '\n';
+    out.commit(q);
+  });
+}
 
 }  // namespace psm::io::detail
