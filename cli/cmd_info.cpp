@@ -28,6 +28,10 @@ void add_info(CLI::App& app) {
     nlohmann::json attrs = nlohmann::json::array();
     for (const auto& a : l.data.vertex_attributes) attrs.push_back(a.name);
     j["vertex_attributes"] = attrs;
+    // The counts above are of the triangles psm works on; the file's own faces where it has
+    // quads or polygons (written back as such).
+    j["polygons"] = l.data.polygons.size();
+    j["file_faces"] = l.data.polygons.faces(l.mesh.num_faces());
     if (o->json) {
       std::cout << json_text(j) << "\n";
       return;

@@ -69,7 +69,7 @@ void warn_output_format(const Loaded& l, const std::string& output, bool ascii) 
               << l.data.ply_comments.size() << " line(s)); not written\n";
   if (f != io::Format::obj && !l.data.obj_texture.empty())
     std::cerr << "psm: warning: " << output << ": only OBJ holds the input's texture mapping "
-              << "(vt, usemtl, mtllib); not written\n";
+              << "and parts (vt, usemtl, mtllib, o, g, s); not written\n";
   if (f == io::Format::stl && !l.data.polygons.empty())
     std::cerr << "psm: warning: " << output << ": STL holds triangles only; the input's "
               << l.data.polygons.size() << " face(s) of more than 3 corners are written as their "

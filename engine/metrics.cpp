@@ -188,11 +188,14 @@ double surface_samples(const MeshView& m, double h) {
 }
 
 // The spacing for sampling m: h0, coarsened until the samples fit the budget (or every edge
-// and face is down to its midpoint and centroid).
+// and face is down to its midpoint and centroid, which the budget does not cut). NaN, for no
+// surface samples, where m has a coordinate that is not finite (its counts are not either).
 double sample_spacing(const MeshView& m, double h0, double budget) {
   double h = h0;
   const double least = surface_samples(m, std::numeric_limits<double>::infinity());
-  for (double n = surface_samples(m, h); n > budget && n > least; n = surface_samples(m, h))
+  double n = surface_samples(m, h);
+  if (!std::isfinite(least) || !std::isfinite(n)) return std::numeric_limits<double>::quiet_NaN();
+  for (; n > budget && n > least; n = surface_samples(m, h))
     h *= std::max(1.125, std::sqrt(n / budget));
   return h;
 }
@@ -317,29 +320,34 @@ public:
     if (ev.area > 0) q.ev = std::sqrt(ev.weighted / ev.area);
     if (mean_edge_ > 0) q.ev_rel = q.ev / mean_edge_;
     q.hausdorff_cand_to_ref = ev.max_dist;
-    // Surface samples: one spacing h0 for both directions, from the finer mesh; each direction
-    // coarsened on its own if its samples would outgrow the budget. A mesh whose edges all have
-    // no length has only its vertices.
-    const double h0 = opt.hausdorff_spacing_rel * std::min(mean_edge_, mean_edge_length(cand));
+    // Surface samples: one spacing h0 for both directions, from the finer mesh (of the two mean
+    // edges that are positive and finite: a mesh collapsed to points has none); each direction
+    // coarsened on its own if its samples would outgrow the budget, and left to its vertices if
+    // it has a coordinate that is not finite.
+    double finer = std::numeric_limits<double>::infinity();
+    for (const double e : {mean_edge_, mean_edge_length(cand)})
+      if (e > 0 && e < finer) finer = e;
+    const double h0 = opt.hausdorff_spacing_rel * finer;
     const bool sample_surface = surface && h0 > 0 && std::isfinite(h0);
     const double budget =
         kHausdorffSampleBudget * (double(nv) + double(ref_.num_vertices())) + 65536;
-    if (sample_surface) {
-      const double h = sample_spacing(cand, h0, budget);
-      q.hausdorff_spacing = h;
-      q.hausdorff_cand_to_ref = std::max(q.hausdorff_cand_to_ref, sampled_max(cand, locator_, h));
-    }
+    auto sample = [&](const MeshView& m, const TriangleLocator& to, double& h_max) {
+      const double h = sample_spacing(m, h0, budget);
+      if (!(h > 0)) return 0.0;  // NaN: not sampled
+      h_max = std::isnan(h_max) ? h : std::max(h_max, h);
+      return sampled_max(m, to, h);
+    };
+    if (sample_surface)
+      q.hausdorff_cand_to_ref =
+          std::max(q.hausdorff_cand_to_ref, sample(cand, locator_, q.hausdorff_spacing));
 
     if (cand_locator) {
       Buffer<double> back(ref_.num_vertices());
       cand_locator->distances(ref_.x, ref_.y, ref_.z, back, ref_.vertex_flags);
       q.hausdorff_ref_to_cand = max_distance(ref_, back);
-      if (sample_surface) {
-        const double h = sample_spacing(ref_, h0, budget);
-        q.hausdorff_spacing = std::max(q.hausdorff_spacing, h);
+      if (sample_surface)
         q.hausdorff_ref_to_cand =
-            std::max(q.hausdorff_ref_to_cand, sampled_max(ref_, *cand_locator, h));
-      }
+            std::max(q.hausdorff_ref_to_cand, sample(ref_, *cand_locator, q.hausdorff_spacing));
       q.hausdorff = std::max(q.hausdorff_cand_to_ref, q.hausdorff_ref_to_cand);
     } else {
       q.hausdorff = q.hausdorff_cand_to_ref;

@@ -51,8 +51,10 @@ struct QualityReport {
   double hausdorff = kNaN;
   double hausdorff_cand_to_ref = kNaN;
   double hausdorff_ref_to_cand = kNaN;
-  /// The spacing of the surface samples, model units: the larger of the two directions' (see
-  /// EvalOptions); NaN with HausdorffSampling::vertices, or where the edges have no length.
+  /// The spacing of the surface samples, model units: the larger of the directions sampled (see
+  /// EvalOptions); NaN where no surface was sampled: HausdorffSampling::vertices, neither mesh
+  /// with an edge of positive length, a spacing_rel so large that the spacing overflows, or
+  /// coordinates that are not finite (a mesh with one is sampled at its vertices only).
   double hausdorff_spacing = kNaN;
 
   /// Signed volumes by the divergence theorem, sum over faces of (a-o).((b-o) x (c-o)) / 6, with
@@ -79,10 +81,12 @@ enum class HausdorffSampling {
   /// m = max(2, ceil(length / h)) equal parts; inside every face, the interior points of its
   /// barycentric lattice of order n = max(3, ceil(longest edge / h)), (i a + j b + k c) / n with
   /// i, j, k >= 1 (the centroid when n = 3). h = EvalOptions::hausdorff_spacing_rel times the
-  /// smaller mean edge of the two meshes, made coarser for a direction whose samples would
-  /// outnumber kHausdorffSampleBudget per vertex of the two meshes (a huge reference against a
-  /// small candidate). On two meshes of one resolution: one or two points an edge and one a
-  /// face, about 7 queries per vertex (a 1.2M-vertex `psm eval`: 12.6 s against 3.5 s).
+  /// smaller mean edge of the two meshes (of those positive), made coarser for a direction whose
+  /// samples would outnumber kHausdorffSampleBudget per vertex of the two meshes (a huge
+  /// reference against a small candidate), down to the midpoints and centroids at most, which
+  /// the budget does not cut (a soup of many more faces than vertices). On two meshes of one
+  /// resolution: one or two points an edge and one a face, about 7 queries per vertex (a
+  /// 1.2M-vertex `psm eval`: 12.6 s against 3.5 s).
   /// A mesh against itself reads 0 to rounding (~1e-16 of the coordinates).
   surface,
   /// The vertices only: blind to what lies inside faces (a face spanning a hole of the other

@@ -68,6 +68,10 @@ inline void check_mesh_data(const io::MeshData& d, const char* what) {
   for (const Index f : t.face_material)
     PSM_FUZZ_CHECK(f == io::kNoMaterial || f < t.materials.size(),
                    "%s: face material %u out of range", what, unsigned(f));
+  PSM_FUZZ_CHECK(t.face_group.empty() || t.face_group.size() == nf,
+                 "%s: %zu face groups for %zu faces", what, t.face_group.size(), nf);
+  for (const Index g : t.face_group)
+    PSM_FUZZ_CHECK(g < t.groups.size(), "%s: face group %u out of range", what, unsigned(g));
   // Polygons: 4 or more corners in range each, over increasing nonempty triangle ranges.
   const io::Polygons& p = d.polygons;
   const std::size_t np = p.size();
@@ -119,6 +123,10 @@ inline void check_same_texture(const io::MeshData& d, const io::MeshData& r, con
     const std::string *ma = name(a, f), *mb = name(b, f);
     PSM_FUZZ_CHECK((!ma && !mb) || (ma && mb && *ma == *mb), "%s: face %zu's material changes",
                    what, f);
+    const auto group = [](const io::ObjTexture& t, std::size_t g) {
+      return t.face_group.empty() ? std::array<std::string, 3>{} : t.groups[t.face_group[g]];
+    };
+    PSM_FUZZ_CHECK(group(a, f) == group(b, f), "%s: face %zu's o, g or s changes", what, f);
   }
 }
 

@@ -239,6 +239,12 @@ void finish_mesh(MeshData& m, const std::string& name) {
   if (nf == 0 && nv > 0)
     throw IoError(name + ": " + std::to_string(nv) +
                   " vertices but no faces (a point cloud, not a mesh)");
+  // Before anything indexes them in 32 bits (the polygons' ranges and offsets too: a polygon has
+  // fewer corners than its triangles).
+  if (t.size() > kMaxCount)
+    throw IoError(name + ": " + std::to_string(nf) +
+                  " triangles exceed 32-bit corner indices (at most " +
+                  std::to_string(kMaxCount / 3) + ")");
   // One pass: drop faces repeating an index.
   Index* tri = t.data();
   // An OBJ's per-corner texture coordinates and per-face materials go with their faces.
@@ -246,6 +252,8 @@ void finish_mesh(MeshData& m, const std::string& name) {
       m.obj_texture.corner_uv.size() == t.size() ? m.obj_texture.corner_uv.data() : nullptr;
   Index* fmat = m.obj_texture.face_material.size() == nf ? m.obj_texture.face_material.data()
                                                           : nullptr;
+  Index* fgroup =
+      m.obj_texture.face_group.size() == nf ? m.obj_texture.face_group.data() : nullptr;
   // The polygons' triangle ranges follow the compaction (both are increasing: two cursors).
   Polygons& poly = m.polygons;
   const std::size_t np = poly.size();
@@ -267,6 +275,7 @@ void finish_mesh(MeshData& m, const std::string& name) {
       tri[3 * w] = a, tri[3 * w + 1] = b, tri[3 * w + 2] = c;
       if (cuv) std::copy(cuv + 3 * f, cuv + 3 * f + 3, cuv + 3 * w);
       if (fmat) fmat[w] = fmat[f];
+      if (fgroup) fgroup[w] = fgroup[f];
     }
     ++w;
   }
@@ -297,15 +306,12 @@ void finish_mesh(MeshData& m, const std::string& name) {
   t.resize(3 * w);
   if (cuv) m.obj_texture.corner_uv.resize(3 * w);
   if (fmat) m.obj_texture.face_material.resize(w);
+  if (fgroup) m.obj_texture.face_group.resize(w);
   if (dropped)
     m.warnings.push_back("dropped " + std::to_string(dropped) +
                          " face(s) that repeat a vertex index (first: triangle " +
                          std::to_string(first) + " with vertices " + std::to_string(fa) + " " +
                          std::to_string(fb) + " " + std::to_string(fc) + ")");
-  if (t.size() > kMaxCount)
-    throw IoError(name + ": " + std::to_string(w) +
-                  " triangles exceed 32-bit corner indices (at most " +
-                  std::to_string(kMaxCount / 3) + ")");
   const Duplicates d = find_duplicate_faces(t, nv);
   if (d.count)
     m.warnings.push_back(std::to_string(d.count) +
@@ -440,7 +446,7 @@ void validate(const std::string& name, const detail::MeshRef& m) {
                     std::to_string(np) + " / " + std::to_string(p->end.size()) +
                     " triangle ranges; expected #P + 1 offsets from 0 to the corners");
     for (std::size_t k = 0; k < np; ++k) {
-      const bool ok = p->offsets[k + 1] >= p->offsets[k] + 4 &&
+      const bool ok = std::uint64_t(p->offsets[k + 1]) >= std::uint64_t(p->offsets[k]) + 4 &&
                       p->first[k] < p->end[k] && p->end[k] <= nt &&
                       (k == 0 || p->first[k] >= p->end[k - 1]);
       if (!ok)
@@ -493,6 +499,23 @@ void validate(const std::string& name, const detail::MeshRef& m) {
       if (f != kNoMaterial && f >= t->materials.size())
         throw IoError(name + ": a triangle's material " + std::to_string(f) +
                       " is out of range (" + std::to_string(t->materials.size()) + " materials)");
+    if (!(t->face_group.empty() || t->face_group.size() == nf))
+      throw IoError(name + ": the OBJ texture has " + std::to_string(t->face_group.size()) +
+                    " face groups; expected 0 or one per triangle (" + std::to_string(nf) + ")");
+    for (const Index f : t->face_group)
+      if (f >= t->groups.size())
+        throw IoError(name + ": a triangle's group " + std::to_string(f) + " is out of range (" +
+                      std::to_string(t->groups.size()) + " groups)");
+    for (const auto& g : t->groups)
+      for (std::size_t k = 0; k < 3; ++k) {
+        // Empty, or the statement's keyword alone or followed by a blank, on one line.
+        const char key = "ogs"[k];
+        const std::string& l = g[k];
+        if (!l.empty() && (l[0] != key || (l.size() > 1 && l[1] != ' ' && l[1] != '\t') ||
+                           l.find('\n') != std::string::npos))
+          throw IoError(name + ": OBJ line " + detail::quote(l) + " is not usable (expected '" +
+                        std::string(1, key) + " ...' on one line)");
+      }
     for (const auto& text : {std::cref(t->mtllib), std::cref(t->materials)})
       for (const std::string& w : text.get())
         if (w.empty() || w.find('\n') != std::string::npos)

@@ -34,18 +34,25 @@ struct VertexAttribute {
 inline constexpr Index kNoUv = Index(-1);        ///< ObjTexture::corner_uv: a corner without vt
 inline constexpr Index kNoMaterial = Index(-1);  ///< ObjTexture::face_material: no material
 
-/// What a textured OBJ needs to keep its texture mapping through psm, whose smoothers move the
-/// positions only: its texture coordinates, each triangle corner's coordinate, its material
-/// libraries and each triangle's material. Read from OBJ (empty for the other formats and for an
-/// OBJ without them) and written back to OBJ (the other writers drop it). Vertex normals (vn)
-/// are not kept: they describe the surface before a smooth, and viewers compute them.
+/// What an OBJ needs to keep its texture mapping and its parts through psm, whose smoothers move
+/// the positions only: its texture coordinates, each triangle corner's coordinate, its material
+/// libraries, each triangle's material, and the objects, groups and smoothing groups (`o`, `g`,
+/// `s`) each triangle is in. Read from OBJ (empty for the other formats and for an OBJ without
+/// them) and written back to OBJ (the other writers drop it). Vertex normals (vn) are not kept:
+/// they describe the surface before a smooth, and viewers compute them.
 struct ObjTexture {
   std::vector<float> uv;               ///< u, v of each `vt` (a third value w is dropped)
   std::vector<Index> corner_uv;        ///< #F*3 indices into uv / 2, or kNoUv; empty: none used
   std::vector<std::string> mtllib;     ///< what follows each `mtllib`, in file order
   std::vector<std::string> materials;  ///< the `usemtl` names, in order of first use
   std::vector<Index> face_material;    ///< #F indices into materials, or kNoMaterial; empty: none
-  bool empty() const { return uv.empty() && mtllib.empty() && materials.empty(); }
+  /// The `o`, `g` and `s` lines in force at a face, whole ("o car", "g wheel left", "s 1"; empty:
+  /// none yet), in order of first use.
+  std::vector<std::array<std::string, 3>> groups;
+  std::vector<Index> face_group;  ///< #F indices into groups; empty: the file has none
+  bool empty() const {
+    return uv.empty() && mtllib.empty() && materials.empty() && groups.empty();
+  }
 };
 
 /// The faces of more than three corners as the file has them (quads, polygons), so that writing

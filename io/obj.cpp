@@ -5,8 +5,9 @@
 // indices, triangulating polygons (fans, ear clipping where a fan folds: untangle_polygons);
 // keeps what the texture mapping needs through a smooth (`vt`, each corner's vt, `mtllib`,
 // `usemtl`: MeshData::obj_texture) and writes it back.
-// Normals (vn), groups, objects and smoothing groups are not part of a smoothing mesh and are
-// ignored; unknown statements are counted in one warning.
+// and the objects, groups and smoothing groups (`o`, `g`, `s`) of the faces, also written back.
+// Normals (vn), points and lines are not part of a smoothing mesh and are ignored; unknown
+// statements are counted in one warning.
 #include "io/detail/common.hpp"
 #include "io/detail/text_scanner.hpp"
 
@@ -14,6 +15,7 @@
 #include <cmath>
 #include <cstring>
 #include <string>
+#include <map>
 #include <unordered_map>
 
 namespace psm::io::detail {
@@ -163,7 +165,8 @@ private:
   }
 
   // What follows the statement word on this line, without surrounding blanks.
-  std::string rest_of_line() { return std::string(s_.rest_of_line()); }
+  // The rest of a statement (its continuation lines joined, as next_line() skips them).
+  std::string rest_of_line() { return s_.rest_of_statement(); }
 
   // One corner "v", "v/vt", "v//vn" or "v/vt/vn"; v and vt are kept (uv: kNoUv without vt).
   Index corner(Index& uv) {
@@ -240,6 +243,8 @@ private:
     if (material_ != kNoMaterial && !material_on_)
       t_.face_material.assign(before / 3, kNoMaterial), material_on_ = true;
     if (material_on_) t_.face_material.resize(m_.triangles.size() / 3, material_);
+    if (group_ != kNoGroup && !group_on_) t_.face_group.assign(before / 3, 0), group_on_ = true;
+    if (group_on_) t_.face_group.resize(m_.triangles.size() / 3, group_);
     ++faces_;
   }
 
@@ -260,8 +265,21 @@ private:
       if (std::string files = rest_of_line(); !files.empty()) t_.mtllib.push_back(files);
       return;
     }
-    static constexpr std::string_view known[] = {"vn", "vp", "o", "g", "s", "l", "p", "usemap",
-                                                 "maplib"};
+    if (w == "o" || w == "g" || w == "s") {
+      // The faces that follow are in this object, group or smoothing group (with the other two
+      // as they were): one state of the three lines, numbered in order of first use. Faces
+      // before the first are in state 0, none of the three.
+      const std::size_t k = w == "o" ? 0 : w == "g" ? 1 : 2;
+      const std::string rest = rest_of_line();
+      if (t_.groups.empty()) t_.groups.emplace_back(), group_ids_.emplace(t_.groups[0], 0);
+      std::array<std::string, 3> state = t_.groups[group_ == kNoGroup ? 0 : group_];
+      state[k] = std::string(w) + (rest.empty() ? "" : " " + rest);
+      const auto [it, added] = group_ids_.try_emplace(state, Index(t_.groups.size()));
+      if (added) t_.groups.push_back(state);
+      group_ = it->second;
+      return;
+    }
+    static constexpr std::string_view known[] = {"vn", "vp", "l", "p", "usemap", "maplib"};
     for (const auto k : known)
       if (w == k) return;
     if (unknown_++ == 0) {
@@ -277,6 +295,10 @@ private:
   MeshData m_;
   ObjTexture t_;
   Index material_ = kNoMaterial;  // of the faces that follow (usemtl)
+  static constexpr Index kNoGroup = Index(-1);
+  Index group_ = kNoGroup;  // the o, g, s state of the faces that follow; none yet
+  bool group_on_ = false;   // face_group kept from here on
+  std::map<std::array<std::string, 3>, Index> group_ids_;
   bool uv_on_ = false, material_on_ = false;  // corner_uv, face_material kept from here on
   bool polygon_uv_on_ = false;                 // polygons.corner_uv kept from here on
   std::unordered_map<std::string, Index> material_ids_;
@@ -339,7 +361,17 @@ void write_obj(ByteSink& out, const MeshRef& m) {
   Index material = kNoMaterial;
   const Polygons* pg = m.polygons;
   std::size_t next = 0;  // the polygon written next
+  static const std::array<std::string, 3> kNoLines;
+  const std::array<std::string, 3>* lines = &kNoLines;  // the o, g, s in force
   m.for_each_face([&](const Index* c, std::size_t n, std::size_t t0, std::size_t) {
+    // Where the face's object, group or smoothing group changes, the lines that change (the
+    // reader's states only ever set a line: none goes back to empty).
+    if (!t.face_group.empty() && &t.groups[t.face_group[t0]] != lines) {
+      const std::array<std::string, 3>& now = t.groups[t.face_group[t0]];
+      for (std::size_t k = 0; k < 3; ++k)
+        if (now[k] != (*lines)[k] && !now[k].empty()) out.write(now[k] + "\n");
+      lines = &now;
+    }
     // A polygon's material is its first triangle's (the reader gives them all its own).
     if (!t.face_material.empty() && t.face_material[t0] != material) {
       material = t.face_material[t0];  // a bare usemtl: no material (as the reader reads it)

@@ -140,7 +140,12 @@ void untangle_polygons(MeshData& m, const std::vector<PolygonSpan>& polygons) {
                                : nullptr;
   // Budget: 1024 containment tests a triangle of the file, so no file can make this quadratic
   // in its size (ear_clip also stops a polygon at 8 n^2); past it the polygons keep their fans.
-  const std::uint64_t budget = 1024 * std::uint64_t(tri.size() / 3) + 1000000;
+  // Only triangles of three distinct vertices count: finish_mesh drops the others, so the file
+  // written from this mesh, read again, has the same budget and clips the same polygons.
+  std::uint64_t triangles = 0;
+  for (std::size_t t = 0; t + 2 < tri.size(); t += 3)
+    triangles += tri[t] != tri[t + 1] && tri[t + 1] != tri[t + 2] && tri[t] != tri[t + 2];
+  const std::uint64_t budget = 1024 * triangles + 1000000;
   std::uint64_t work = 0;
   std::size_t kept = 0;
   std::vector<Index> corner, corner_uv;

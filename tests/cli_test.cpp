@@ -550,8 +550,6 @@ TEST(Cli, NormalsInTheFileFollowTheSurface) {
   for (int k = 0; k < 3; ++k) EXPECT_EQ(d.vertex_attributes[k].data, attrs[k].data) << k;
 }
 
-// A textured OBJ keeps its texture coordinates, materials and library through `smooth` and
-// `convert` (only the positions move), and drops its normals (vn), which described the input.
 TEST(Cli, QuadsStayQuads) {
   // A quad-meshed torus (a modeller's mesh), noisy: smooth, noise and convert write its quads
   // back, not their triangles; STL, which has none, gets the triangles and a warning.
@@ -596,8 +594,17 @@ TEST(Cli, QuadsStayQuads) {
   ASSERT_EQ(r.status, 0);
   EXPECT_NE(r.err.find("STL holds triangles only"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("(288 vertices, 576 faces)"), std::string::npos) << r.err;
+  // info counts the triangles psm works on, and the file's own faces.
+  r = psm_run("info " + in + " --json");
+  ASSERT_EQ(r.status, 0);
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["faces"], 576);
+  EXPECT_EQ(j["polygons"], 288);
+  EXPECT_EQ(j["file_faces"], 288);
 }
 
+// A textured OBJ keeps its texture coordinates, materials and library through `smooth` and
+// `convert` (only the positions move), and drops its normals (vn), which described the input.
 TEST(Cli, ATexturedObjKeepsItsMapping) {
   const fs::path dir = psm::test::scratch_dir("cli_texture");
   const auto soup = psm::shapes::cube(6);

@@ -6,6 +6,7 @@
 
 #include <tbb/global_control.h>
 
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <limits>
@@ -437,6 +438,64 @@ TEST(IoRoundTrip, TexturedQuadsKeepTheirCorners) {
                                q.obj_texture.corner_uv.begin() + 9));
 }
 
+TEST(IoRoundTrip, ObjectsGroupsAndSmoothingGroupsAreWrittenBack) {
+  // A part of a CAD export keeps its name through psm: each face's o, g and s, the lines written
+  // where they change (a quad's from its first triangle); faces before any are in none.
+  const std::string obj =
+      "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3\no car\ng body paint\ns 1\nf 1 3 4\n"
+      "g wheel\ns off\nf 2 3 4\nf 1 2 3 4\no bike\nf 1 2 4\ng\nf 1 2 3\n";
+  const io::MeshData m = io::read_mesh_from_memory(obj, Format::obj, "g.obj");
+  ASSERT_EQ(m.obj_texture.face_group.size(), 7u);
+  const auto& g = m.obj_texture.groups;
+  auto lines = [&](std::size_t f) { return g.at(m.obj_texture.face_group[f]); };
+  using L = std::array<std::string, 3>;
+  EXPECT_EQ(lines(0), (L{"", "", ""}));
+  EXPECT_EQ(lines(1), (L{"o car", "g body paint", "s 1"}));
+  EXPECT_EQ(lines(2), (L{"o car", "g wheel", "s off"}));
+  EXPECT_EQ(lines(4), lines(2));
+  EXPECT_EQ(lines(5), (L{"o bike", "g wheel", "s off"}));
+  EXPECT_EQ(lines(6), (L{"o bike", "g", "s off"}));
+  const auto bytes = io::write_mesh_to_memory(Format::obj, m);
+  const std::string text(reinterpret_cast<const char*>(bytes.data()), bytes.size());
+  EXPECT_NE(text.find("f 1 2 3\no car\ng body paint\ns 1\nf 1 3 4\ng wheel\ns off\nf 2 3 4\n"
+                      "f 1 2 3 4\no bike\nf 1 2 4\ng\nf 1 2 3\n"),
+            std::string::npos)
+      << text;
+  const io::MeshData back = io::read_mesh_from_memory(bytes, Format::obj, "back.obj");
+  EXPECT_EQ(back.obj_texture.groups, g);
+  EXPECT_EQ(back.obj_texture.face_group, m.obj_texture.face_group);
+  // A statement continued on the next line ('\' ending its line) is read whole, and written on
+  // one line (written as read, the backslash would swallow the face after it: a fuzz finding).
+  const io::MeshData c = io::read_mesh_from_memory(
+      std::string("v 0 0 0\nv 1 0 0\nv 0 1 0\ng a \\\n  b\\\nf 1 2 3\nusemtl m\\\nf 1 3 2\n"
+                  "f 2 1 3\n"),
+      Format::obj, "c.obj");
+  ASSERT_EQ(c.triangles.size(), 3u);  // the lines after the continuations are not faces
+  EXPECT_EQ(c.obj_texture.groups.back()[1], "g a b f 1 2 3");
+  EXPECT_EQ(c.obj_texture.materials, (std::vector<std::string>{"m f 1 3 2"}));
+  const auto cb = io::write_mesh_to_memory(Format::obj, c);
+  const io::MeshData cr = io::read_mesh_from_memory(cb, Format::obj, "cr.obj");
+  EXPECT_EQ(cr.triangles, c.triangles);
+  EXPECT_EQ(cr.obj_texture.groups, c.obj_texture.groups);
+  EXPECT_EQ(cr.obj_texture.materials, c.obj_texture.materials);
+  // A degenerate face dropped takes its entry along; the rest stay with their faces.
+  const io::MeshData d = io::read_mesh_from_memory(
+      std::string("v 0 0 0\nv 1 0 0\nv 0 1 0\ng a\nf 1 1 2\ng b\nf 1 2 3\n"), Format::obj,
+      "d.obj");
+  ASSERT_EQ(d.obj_texture.face_group.size(), 1u);
+  EXPECT_EQ(d.obj_texture.groups[d.obj_texture.face_group[0]][1], "g b");
+  // Lines that would not read back are refused.
+  io::ObjTexture bad = m.obj_texture;
+  bad.groups[1][1] = "gx";
+  EXPECT_THROW(io::write_mesh_to_memory(Format::obj, m.x, m.y, m.z, m.triangles, {}, &bad,
+                                        nullptr, &m.polygons),
+               IoError);
+  bad = m.obj_texture, bad.face_group[2] = 99;
+  EXPECT_THROW(io::write_mesh_to_memory(Format::obj, m.x, m.y, m.z, m.triangles, {}, &bad,
+                                        nullptr, &m.polygons),
+               IoError);
+}
+
 TEST(IoRoundTrip, WriterRejectsInconsistentPolygons) {
   const shapes::Soup s = shapes::cube(1);  // 12 triangles
   io::Polygons p;
@@ -457,6 +516,23 @@ TEST(IoRoundTrip, WriterRejectsInconsistentPolygons) {
   EXPECT_THROW(write(bad), IoError);
   bad = p, bad.offsets = {0, 5};  // offsets past the corners
   EXPECT_THROW(write(bad), IoError);
+  bad = p, bad.offsets = {1, 4};  // not from 0
+  EXPECT_THROW(write(bad), IoError);
+  // Offsets whose + 4 would wrap in 32 bits (then read some 4G corners).
+  bad = p, bad.offsets = {0, 0xFFFFFFFEu, 4}, bad.first = {0, 2}, bad.end = {1, 3};
+  EXPECT_THROW(write(bad), IoError);
+  // Corner texture coordinates: one a corner, each a vt of the texture (checked with one).
+  io::ObjTexture t;
+  t.uv = {0, 0, 1, 0, 1, 1};
+  bad = p, bad.corner_uv = {0, 1, 2};
+  EXPECT_THROW(io::write_mesh_to_memory(Format::obj, s.x, s.y, s.z, s.tri, {}, &t, nullptr, &bad),
+               IoError);
+  bad.corner_uv = {0, 1, 2, 3};
+  EXPECT_THROW(io::write_mesh_to_memory(Format::obj, s.x, s.y, s.z, s.tri, {}, &t, nullptr, &bad),
+               IoError);
+  bad.corner_uv = {0, 1, 2, io::kNoUv};
+  EXPECT_NO_THROW(
+      io::write_mesh_to_memory(Format::obj, s.x, s.y, s.z, s.tri, {}, &t, nullptr, &bad));
   // STL writes triangles and does not look at them.
   EXPECT_NO_THROW(io::write_mesh_to_memory(Format::stl, s.x, s.y, s.z, s.tri, {}, nullptr,
                                            nullptr, &bad));

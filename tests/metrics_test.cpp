@@ -502,10 +502,27 @@ TEST(Hausdorff, AHugeFaceAgainstAFineMeshStaysWithinTheSampleBudget) {
   const psm::QualityReport q = psm::evaluate(psm::view(ref), psm::view(cand));
   EXPECT_NEAR(q.hausdorff_ref_to_cand, 999 * std::sqrt(2.0), 1e-9);
   EXPECT_EQ(q.hausdorff_cand_to_ref, 0.0);
-  const double samples_at_spacing = 1e6 / (q.hausdorff_spacing * q.hausdorff_spacing);
-  EXPECT_LE(samples_at_spacing,
-            2 * (psm::kHausdorffSampleBudget * (4 + cand.num_vertices()) + 65536));
-  EXPECT_GT(q.hausdorff_spacing, 1.0);
+  // The samples of the reference at its spacing, as HausdorffSampling::surface defines them:
+  // within the budget, and not far inside it (the spacing grows by steps of 1.125 at least).
+  const double h = q.hausdorff_spacing, side = 1000, diagonal = side * std::sqrt(2.0);
+  auto parts = [&](double l) { return std::max(2.0, std::ceil(l / h)); };
+  const double n = std::max(3.0, std::ceil(diagonal / h));
+  const double samples = 4 * (parts(side) - 1) + (parts(diagonal) - 1) + 2 * (n - 1) * (n - 2) / 2;
+  const double budget = psm::kHausdorffSampleBudget * double(4 + cand.num_vertices()) + 65536;
+  EXPECT_LE(samples, budget);
+  EXPECT_GT(samples, budget / 4);
+  EXPECT_GT(h, 1.0);
+}
+
+TEST(Hausdorff, ANonFiniteCoordinateIsNotSampled) {
+  // A diverged result (an infinite coordinate) must not make the sampling run forever: that mesh
+  // is read at its vertices only.
+  const Mesh ref = shapes::mesh(shapes::icosphere(2));
+  Mesh cand = ref;
+  cand.x[5] = std::numeric_limits<Real>::infinity();
+  const psm::QualityReport q = psm::evaluate(psm::view(ref), psm::view(cand));
+  EXPECT_FALSE(std::isfinite(q.hausdorff_cand_to_ref));
+  EXPECT_FALSE(std::isfinite(q.ev));
 }
 
 TEST(Hausdorff, RejectsABadSpacing) {

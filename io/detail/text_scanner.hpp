@@ -118,6 +118,23 @@ public:
     p_ = e;
     return {b, std::size_t(t - b)};
   }
+  /// rest_of_line() of a statement that goes on (set_continuation) over the lines after a '\'
+  /// ending its line, as next_line() skips them: the pieces without their backslashes, joined by
+  /// one blank ("g a\" then "b" is "a b"); the cursor moves to the end of its last line.
+  std::string rest_of_statement() {
+    std::string out(rest_of_line());
+    // At a line's '\n' that continued() says goes on, or at the end after a last backslash.
+    while (continuation_ && !out.empty() && out.back() == '\\' &&
+           (p_ == end_ || continued(p_))) {
+      out.pop_back();
+      while (!out.empty() && is_space(out.back())) out.pop_back();
+      if (p_ == end_) break;
+      ++p_, ++line_;
+      const std::string_view more = rest_of_line();
+      if (!more.empty()) out += (out.empty() ? "" : " ") + std::string(more);
+    }
+    return out;
+  }
   /// The next token on this line (empty at the end of the line).
   std::string_view word() {
     skip_blanks();
