@@ -124,6 +124,13 @@ void validate(const MeshView& m, const char* what) {
   if (m.num_faces() == 0)
     throw InvalidInput(std::string("evaluate: ") + what +
                        " has no faces; the metrics need a surface");
+  // A diverged result (a coordinate at infinity or NaN) has no distance to measure.
+  for (std::size_t i = 0; i < n; ++i)
+    if (!(m.vertex_flags[i] & kIsolated) &&
+        !(std::isfinite(m.x[i]) && std::isfinite(m.y[i]) && std::isfinite(m.z[i])))
+      throw InvalidInput(std::string("evaluate: ") + what + " vertex " + std::to_string(i) +
+                         " has a coordinate that is not finite (" + std::to_string(m.x[i]) +
+                         ", " + std::to_string(m.y[i]) + ", " + std::to_string(m.z[i]) + ")");
 }
 
 bool closed_manifold(const MeshView& m) {
@@ -189,7 +196,8 @@ double surface_samples(const MeshView& m, double h) {
 
 // The spacing for sampling m: h0, coarsened until the samples fit the budget (or every edge
 // and face is down to its midpoint and centroid, which the budget does not cut). NaN, for no
-// surface samples, where m has a coordinate that is not finite (its counts are not either).
+// surface samples, where the counts are not finite (evaluate refuses such coordinates first;
+// a second guard, since a NaN floor would end the loop before it starts).
 double sample_spacing(const MeshView& m, double h0, double budget) {
   double h = h0;
   const double least = surface_samples(m, std::numeric_limits<double>::infinity());
@@ -200,26 +208,48 @@ double sample_spacing(const MeshView& m, double h0, double budget) {
   return h;
 }
 
-// Max distance to `to` over the surface samples of m at spacing h (max is order-free).
-double sampled_max(const MeshView& m, const TriangleLocator& to, double h) {
+// The distance of p to face f of `to` (the locator's own primitive, on the same values: the
+// locator's distance, a minimum over the faces, is never larger).
+double face_distance(const MeshView& to, Index f, const Vec& p) {
+  if (f >= to.num_faces()) return std::numeric_limits<double>::infinity();
+  const Index* t = to.triangles.data() + 3 * std::size_t(f);
+  auto at = [&](Index i) { return Point3{to.x[i], to.y[i], to.z[i]}; };
+  return std::sqrt(closest_point_on_triangle({p.x, p.y, p.z}, at(t[0]), at(t[1]), at(t[2]))
+                       .distance_squared);
+}
+
+// Max distance to the surface `to` (its locator `loc`) over the surface samples of m at spacing
+// h, or `floor` (a max already reached, at the vertices) if none is farther. `near`: the face of
+// `to` closest to each vertex of m. A sample whose distance to the near face of one of its
+// corners is at most the max so far cannot raise it, and is not queried (the queried distance is
+// a minimum over faces including that one): the same result as querying all (max is
+// order-free), with most queries saved where the two surfaces are close.
+double sampled_max(const MeshView& m, const TriangleLocator& loc, const MeshView& to,
+                   const Index* near, double h, double floor) {
   using Range = tbb::blocked_range<Index>;
-  auto dist = [&](const Vec& p) { return to.closest({p.x, p.y, p.z}).distance; };
+  auto farther = [&](const Vec& p, const Index* v, int nv, double acc) {
+    double bound = std::numeric_limits<double>::infinity();
+    for (int k = 0; k < nv && bound > acc; ++k)
+      bound = std::min(bound, face_distance(to, near[v[k]], p));
+    return bound > acc ? std::max(acc, loc.closest({p.x, p.y, p.z}).distance) : acc;
+  };
   const double on_edges = tbb::parallel_reduce(
-      Range(0, m.num_vertices(), 256), 0.0,
+      Range(0, m.num_vertices(), 256), floor,
       [&](const Range& r, double acc) {
         for_edges(m, r.begin(), r.end(), [&](Index i, Index j) {
           const Vec a = corner(m, i), d = sub(corner(m, j), a);
           const double parts = edge_parts(norm(d), h);
+          const Index ends[2] = {i, j};
           for (double s = 1; s < parts; ++s) {
             const double t = s / parts;
-            acc = std::max(acc, dist({a.x + t * d.x, a.y + t * d.y, a.z + t * d.z}));
+            acc = farther({a.x + t * d.x, a.y + t * d.y, a.z + t * d.z}, ends, 2, acc);
           }
         });
         return acc;
       },
       [](double a, double b) { return std::max(a, b); });
   const double in_faces = tbb::parallel_reduce(
-      Range(0, m.num_faces(), 64), 0.0,
+      Range(0, m.num_faces(), 64), floor,
       [&](const Range& r, double acc) {
         for (Index f = r.begin(); f < r.end(); ++f) {
           const Index* t = m.triangles.data() + 3 * std::size_t(f);
@@ -228,8 +258,9 @@ double sampled_max(const MeshView& m, const TriangleLocator& to, double h) {
           for (double j = 1; j < n - 1; ++j)
             for (double k = 1; j + k < n; ++k) {
               const double s = j / n, q = k / n;
-              acc = std::max(acc, dist({a.x + s * u.x + q * v.x, a.y + s * u.y + q * v.y,
-                                        a.z + s * u.z + q * v.z}));
+              acc = farther({a.x + s * u.x + q * v.x, a.y + s * u.y + q * v.y,
+                             a.z + s * u.z + q * v.z},
+                            t, 3, acc);
             }
         }
         return acc;
@@ -284,11 +315,16 @@ public:
 
     // Candidate -> reference distances, and (concurrently) the candidate's locator for the
     // other direction. Both are deterministic on their own.
+    // Each vertex's nearest face too, which bounds the surface samples near it (sampled_max).
     Buffer<double> dist(nv);
+    Buffer<Index> near(surface ? nv : 0);
     std::unique_ptr<TriangleLocator> cand_owned;
     const TriangleLocator* cand_locator = opt.two_sided_hausdorff ? cand_prebuilt : nullptr;
     tbb::parallel_invoke(
-        [&] { locator_.distances(cand.x, cand.y, cand.z, dist, cand.vertex_flags); },
+        [&] {
+          locator_.distances(cand.x, cand.y, cand.z, dist, cand.vertex_flags,
+                             Span<Index>(near.data(), near.size()));
+        },
         [&] {
           if (opt.two_sided_hausdorff && !cand_locator)
             cand_owned = std::make_unique<TriangleLocator>(cand);
@@ -331,23 +367,27 @@ public:
     const bool sample_surface = surface && h0 > 0 && std::isfinite(h0);
     const double budget =
         kHausdorffSampleBudget * (double(nv) + double(ref_.num_vertices())) + 65536;
-    auto sample = [&](const MeshView& m, const TriangleLocator& to, double& h_max) {
+    // m's samples against `to` (its locator `loc`; near: to's face nearest each vertex of m),
+    // from the max at m's vertices.
+    auto sample = [&](const MeshView& m, const TriangleLocator& loc, const MeshView& to,
+                      const Buffer<Index>& to_near, double at_vertices) {
       const double h = sample_spacing(m, h0, budget);
-      if (!(h > 0)) return 0.0;  // NaN: not sampled
-      h_max = std::isnan(h_max) ? h : std::max(h_max, h);
-      return sampled_max(m, to, h);
+      if (!(h > 0)) return at_vertices;  // NaN: not sampled
+      q.hausdorff_spacing = std::isnan(q.hausdorff_spacing) ? h : std::max(q.hausdorff_spacing, h);
+      return sampled_max(m, loc, to, to_near.data(), h, at_vertices);
     };
     if (sample_surface)
-      q.hausdorff_cand_to_ref =
-          std::max(q.hausdorff_cand_to_ref, sample(cand, locator_, q.hausdorff_spacing));
+      q.hausdorff_cand_to_ref = sample(cand, locator_, ref_, near, q.hausdorff_cand_to_ref);
 
     if (cand_locator) {
       Buffer<double> back(ref_.num_vertices());
-      cand_locator->distances(ref_.x, ref_.y, ref_.z, back, ref_.vertex_flags);
+      Buffer<Index> back_near(surface ? ref_.num_vertices() : 0);
+      cand_locator->distances(ref_.x, ref_.y, ref_.z, back, ref_.vertex_flags,
+                              Span<Index>(back_near.data(), back_near.size()));
       q.hausdorff_ref_to_cand = max_distance(ref_, back);
       if (sample_surface)
         q.hausdorff_ref_to_cand =
-            std::max(q.hausdorff_ref_to_cand, sample(ref_, *cand_locator, q.hausdorff_spacing));
+            sample(ref_, *cand_locator, cand, back_near, q.hausdorff_ref_to_cand);
       q.hausdorff = std::max(q.hausdorff_cand_to_ref, q.hausdorff_ref_to_cand);
     } else {
       q.hausdorff = q.hausdorff_cand_to_ref;

@@ -53,8 +53,7 @@ struct QualityReport {
   double hausdorff_ref_to_cand = kNaN;
   /// The spacing of the surface samples, model units: the larger of the directions sampled (see
   /// EvalOptions); NaN where no surface was sampled: HausdorffSampling::vertices, neither mesh
-  /// with an edge of positive length, a spacing_rel so large that the spacing overflows, or
-  /// coordinates that are not finite (a mesh with one is sampled at its vertices only).
+  /// with an edge of positive length, or a spacing_rel so large that the spacing overflows.
   double hausdorff_spacing = kNaN;
 
   /// Signed volumes by the divergence theorem, sum over faces of (a-o).((b-o) x (c-o)) / 6, with
@@ -122,7 +121,8 @@ public:
   /// All metrics of `candidate` (any vertex and face count). O((V + F) log F), parallel; every
   /// sum is taken over fixed chunks combined in order, so the report is bitwise identical for
   /// any thread count.
-  /// \throws InvalidInput if the candidate has no faces, the view is inconsistent or
+  /// \throws InvalidInput if the candidate has no faces, the view is inconsistent, a vertex
+  ///         (not isolated) has a coordinate that is not finite, or
   ///         options.hausdorff_spacing_rel is not > 0 and finite.
   QualityReport evaluate(const MeshView& candidate, const EvalOptions& options = {}) const;
 

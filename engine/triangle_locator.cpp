@@ -186,6 +186,14 @@ public:
     const Index nf = m.num_faces();
     if (nf == 0) return;
     const Index* t = m.triangles.data();
+    // A corner at infinity (or NaN) would make every search radius infinite: each query would
+    // visit every face.
+    for (std::size_t c = 0; c < 3 * std::size_t(nf); ++c) {
+      const Index i = t[c];
+      if (!std::isfinite(m.x[i]) || !std::isfinite(m.y[i]) || !std::isfinite(m.z[i]))
+        throw InvalidInput("TriangleLocator: vertex " + std::to_string(i) + " of face " +
+                           std::to_string(c / 3) + " has a coordinate that is not finite");
+    }
     // Per face: centroid, R, and the bucket key floor(log2 R).
     std::vector<Point3> cen(nf);
     std::vector<double> rad(nf);
@@ -216,8 +224,8 @@ public:
     // smaller (those triangles are so small that their R hardly widens the search).
     auto bucket = [&](double r) {
       if (!(r > 0) || r_all <= 0) return kMaxGroups - 1;
-      const int b = int(std::floor(std::log2(r_all / r)));
-      return std::clamp(b, 0, kMaxGroups - 1);
+      const double b = std::floor(std::log2(r_all / r));  // clamped before it becomes an int
+      return b >= kMaxGroups - 1 ? kMaxGroups - 1 : b > 0 ? int(b) : 0;
     };
     std::vector<Index> count(kMaxGroups, 0);
     std::vector<int> key(nf);
@@ -302,23 +310,28 @@ TriangleLocator::Hit TriangleLocator::closest(const Point3& p) const {
 }
 
 void TriangleLocator::distances(Span<const Real> x, Span<const Real> y, Span<const Real> z,
-                                Span<double> out, Span<const std::uint8_t> vertex_flags) const {
+                                Span<double> out, Span<const std::uint8_t> vertex_flags,
+                                Span<Index> faces) const {
   const std::size_t n = x.size();
   if (y.size() != n || z.size() != n || out.size() != n ||
-      (!vertex_flags.empty() && vertex_flags.size() != n))
-    throw InvalidInput("TriangleLocator::distances: x, y, z, out, vertex_flags have " +
+      (!vertex_flags.empty() && vertex_flags.size() != n) || (!faces.empty() && faces.size() != n))
+    throw InvalidInput("TriangleLocator::distances: x, y, z, out, vertex_flags, faces have " +
                        std::to_string(x.size()) + ", " + std::to_string(y.size()) + ", " +
                        std::to_string(z.size()) + ", " + std::to_string(out.size()) + ", " +
-                       std::to_string(vertex_flags.size()) +
-                       " elements; expected equal sizes (vertex_flags may be empty)");
+                       std::to_string(vertex_flags.size()) + ", " +
+                       std::to_string(faces.size()) +
+                       " elements; expected equal sizes (vertex_flags and faces may be empty)");
   const Impl& impl = *impl_;
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, kQueryGrain), [&](const auto& r) {
     for (std::size_t i = r.begin(); i < r.end(); ++i) {
       if (!vertex_flags.empty() && (vertex_flags[i] & kIsolated)) {
         out[i] = std::numeric_limits<double>::quiet_NaN();
+        if (!faces.empty()) faces[i] = kNoFace;
         continue;
       }
-      out[i] = impl.closest({x[i], y[i], z[i]}).distance;
+      const Hit h = impl.closest({x[i], y[i], z[i]});
+      out[i] = h.distance;
+      if (!faces.empty()) faces[i] = h.face;
     }
   });
 }

@@ -55,7 +55,8 @@ public:
 
   /// Indexes every face of `mesh` (zero-area faces included: they act as segments or points).
   /// O(F log F) time, about 90 bytes per face. A mesh without faces gives an empty locator whose
-  /// queries return an infinite distance.
+  /// queries return an infinite distance. \throws InvalidInput if a face has a corner whose
+  /// coordinates are not all finite.
   explicit TriangleLocator(const MeshView& mesh);
   ~TriangleLocator();
   TriangleLocator(TriangleLocator&&) noexcept;
@@ -69,12 +70,13 @@ public:
   Hit closest(const Point3& p) const;
 
   /// Distances of many points to the surface, in parallel: out[i] = closest({x[i], y[i], z[i]})
-  /// .distance. With vertex_flags given (the points are a mesh's vertices), points flagged
-  /// kIsolated are not queried and get NaN: they are not part of that mesh's surface.
-  /// x, y, z, out: #P each; vertex_flags: #P or empty.
+  /// .distance, and faces[i] its .face when `faces` is given. With vertex_flags given (the points
+  /// are a mesh's vertices), points flagged kIsolated are not queried and get NaN (and face
+  /// Index(-1)): they are not part of that mesh's surface.
+  /// x, y, z, out: #P each; vertex_flags, faces: #P or empty.
   /// \throws InvalidInput if the sizes differ.
   void distances(Span<const Real> x, Span<const Real> y, Span<const Real> z, Span<double> out,
-                 Span<const std::uint8_t> vertex_flags = {}) const;
+                 Span<const std::uint8_t> vertex_flags = {}, Span<Index> faces = {}) const;
 
 private:
   class Impl;

@@ -413,6 +413,43 @@ TEST(Ev, AreaWeightsFollowTheCandidate) {
   one.hausdorff_sampling = psm::HausdorffSampling::surface;
   EXPECT_EQ(psm::evaluate(psm::view(ref), psm::view(cand), one).hausdorff,
             s.hausdorff_cand_to_ref);
+  // Both directions equal, to the bit, the brute-force max over the samples as
+  // HausdorffSampling::surface defines them (so the queries the evaluator skips, where a
+  // sample's distance to a near face cannot raise the max, change nothing).
+  const double h = s.hausdorff_spacing;
+  auto brute_surface = [&](const Mesh& from, const Mesh& to) {
+    double best = 0;
+    auto at = [&](const Point3& p) { best = std::max(best, brute_closest(to, p).distance); };
+    for (Index i = 0; i < from.num_vertices(); ++i) at(vertex(from, i));
+    for (Index f = 0; f < from.num_faces(); ++f) {
+      Point3 c[3];
+      for (int k = 0; k < 3; ++k) c[k] = vertex(from, from.triangles[3 * f + k]);
+      double longest = 0;
+      for (int k = 0; k < 3; ++k) {
+        const Index ia = from.triangles[3 * f + k], ib = from.triangles[3 * f + (k + 1) % 3];
+        const Point3 &a = c[k], &b = c[(k + 1) % 3];
+        const Point3 d{b[0] - a[0], b[1] - a[1], b[2] - a[2]};
+        const double l = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+        longest = std::max(longest, l);
+        // Each edge once, from its smaller vertex (of a closed mesh, one face runs it that way).
+        if (ia > ib) continue;
+        const double parts = std::max(2.0, std::ceil(l / h));
+        for (double t = 1; t < parts; ++t)
+          at({a[0] + t / parts * d[0], a[1] + t / parts * d[1], a[2] + t / parts * d[2]});
+      }
+      const double n = std::max(3.0, std::ceil(longest / h));
+      for (double j = 1; j < n - 1; ++j)
+        for (double k = 1; j + k < n; ++k) {
+          const double u = j / n, v = k / n;
+          at({c[0][0] + u * (c[1][0] - c[0][0]) + v * (c[2][0] - c[0][0]),
+              c[0][1] + u * (c[1][1] - c[0][1]) + v * (c[2][1] - c[0][1]),
+              c[0][2] + u * (c[1][2] - c[0][2]) + v * (c[2][2] - c[0][2])});
+        }
+    }
+    return best;
+  };
+  EXPECT_EQ(s.hausdorff_cand_to_ref, brute_surface(cand, ref));
+  EXPECT_EQ(s.hausdorff_ref_to_cand, brute_surface(ref, cand));
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -514,15 +551,29 @@ TEST(Hausdorff, AHugeFaceAgainstAFineMeshStaysWithinTheSampleBudget) {
   EXPECT_GT(h, 1.0);
 }
 
-TEST(Hausdorff, ANonFiniteCoordinateIsNotSampled) {
-  // A diverged result (an infinite coordinate) must not make the sampling run forever: that mesh
-  // is read at its vertices only.
+TEST(Evaluate, ANonFiniteCoordinateIsRefused) {
+  // A diverged result (a coordinate at infinity or NaN) has no distance to measure: a clear
+  // error naming the vertex, in either role, where it had made the surface sampling run without
+  // end (a NaN floor for its budget) and every locator query visit every face.
   const Mesh ref = shapes::mesh(shapes::icosphere(2));
-  Mesh cand = ref;
-  cand.x[5] = std::numeric_limits<Real>::infinity();
-  const psm::QualityReport q = psm::evaluate(psm::view(ref), psm::view(cand));
-  EXPECT_FALSE(std::isfinite(q.hausdorff_cand_to_ref));
-  EXPECT_FALSE(std::isfinite(q.ev));
+  constexpr Real kInf = std::numeric_limits<Real>::infinity();
+  for (const Real bad : {kInf, -kInf, std::numeric_limits<Real>::quiet_NaN()}) {
+    Mesh cand = ref;
+    cand.x[5] = bad;
+    for (const psm::HausdorffSampling h :
+         {psm::HausdorffSampling::surface, psm::HausdorffSampling::vertices}) {
+      psm::EvalOptions o;
+      o.hausdorff_sampling = h;
+      try {
+        psm::evaluate(psm::view(ref), psm::view(cand), o);
+        ADD_FAILURE() << "no throw";
+      } catch (const psm::InvalidInput& e) {
+        EXPECT_NE(std::string(e.what()).find("candidate vertex 5"), std::string::npos) << e.what();
+      }
+      EXPECT_THROW(psm::evaluate(psm::view(cand), psm::view(ref), o), psm::InvalidInput);
+    }
+    EXPECT_THROW(psm::TriangleLocator{psm::view(cand)}, psm::InvalidInput);
+  }
 }
 
 TEST(Hausdorff, RejectsABadSpacing) {
