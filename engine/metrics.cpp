@@ -358,8 +358,7 @@ public:
     q.hausdorff_cand_to_ref = ev.max_dist;
     // Surface samples: one spacing h0 for both directions, from the finer mesh (of the two mean
     // edges that are positive and finite: a mesh collapsed to points has none); each direction
-    // coarsened on its own if its samples would outgrow the budget, and left to its vertices if
-    // it has a coordinate that is not finite.
+    // coarsened on its own if its samples would outgrow the budget.
     double finer = std::numeric_limits<double>::infinity();
     for (const double e : {mean_edge_, mean_edge_length(cand)})
       if (e > 0 && e < finer) finer = e;

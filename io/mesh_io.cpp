@@ -506,21 +506,32 @@ void validate(const std::string& name, const detail::MeshRef& m) {
       if (f >= t->groups.size())
         throw IoError(name + ": a triangle's group " + std::to_string(f) + " is out of range (" +
                       std::to_string(t->groups.size()) + " groups)");
+    // A line that ends in a backslash (outside a comment) would continue onto the next.
+    auto continues = [](const std::string& l) {
+      return !l.empty() && l.back() == '\\' && l.find('#') == std::string::npos;
+    };
     for (const auto& g : t->groups)
       for (std::size_t k = 0; k < 3; ++k) {
         // Empty, or the statement's keyword alone or followed by a blank, on one line.
         const char key = "ogs"[k];
         const std::string& l = g[k];
         if (!l.empty() && (l[0] != key || (l.size() > 1 && l[1] != ' ' && l[1] != '\t') ||
-                           l.find('\n') != std::string::npos))
+                           l.find('\n') != std::string::npos || continues(l)))
           throw IoError(name + ": OBJ line " + detail::quote(l) + " is not usable (expected '" +
-                        std::string(1, key) + " ...' on one line)");
+                        std::string(1, key) + " ...' on one line, not ending in a backslash)");
       }
+    // The writer writes a line where it changes: none can go back to unset (the reader's states
+    // never do), or the file would read the previous one there.
+    for (std::size_t f = 1; f < t->face_group.size(); ++f)
+      for (std::size_t k = 0; k < 3; ++k)
+        if (!t->groups[t->face_group[f - 1]][k].empty() && t->groups[t->face_group[f]][k].empty())
+          throw IoError(name + ": triangle " + std::to_string(f) + "'s OBJ groups unset the '" +
+                        std::string(1, "ogs"[k]) + "' line of the triangle before it");
     for (const auto& text : {std::cref(t->mtllib), std::cref(t->materials)})
       for (const std::string& w : text.get())
-        if (w.empty() || w.find('\n') != std::string::npos)
+        if (w.empty() || w.find('\n') != std::string::npos || continues(w))
           throw IoError(name + ": an OBJ material or library name " + detail::quote(w) +
-                        " is empty or holds a line break");
+                        " is empty, holds a line break or ends in a backslash");
   }
 }
 

@@ -4,8 +4,8 @@
 // (v, v/vt, v//vn, v/vt/vn) with absolute or negative (relative)
 // indices, triangulating polygons (fans, ear clipping where a fan folds: untangle_polygons);
 // keeps what the texture mapping needs through a smooth (`vt`, each corner's vt, `mtllib`,
-// `usemtl`: MeshData::obj_texture) and writes it back.
-// and the objects, groups and smoothing groups (`o`, `g`, `s`) of the faces, also written back.
+// `usemtl`: MeshData::obj_texture) and the objects, groups and smoothing groups (`o`, `g`, `s`)
+// of the faces, and writes them back.
 // Normals (vn), points and lines are not part of a smoothing mesh and are ignored; unknown
 // statements are counted in one warning.
 #include "io/detail/common.hpp"

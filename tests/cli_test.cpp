@@ -566,15 +566,19 @@ TEST(Cli, QuadsStayQuads) {
   auto at = [&](int i, int j) { return std::to_string((j % nv) * nu + (i % nu) + 1); };
   for (int j = 0; j < nv; ++j)
     for (int i = 0; i < nu; ++i)
-      obj += "f " + at(i, j) + " " + at(i + 1, j) + " " + at(i + 1, j + 1) + " " + at(i, j + 1) +
-             "\n";
+      if (i == 0 && j == 0)  // one quad as two triangles: a mesh of both
+        obj += "f " + at(0, 0) + " " + at(1, 0) + " " + at(1, 1) + "\nf " + at(0, 0) + " " +
+               at(1, 1) + " " + at(0, 1) + "\n";
+      else
+        obj += "f " + at(i, j) + " " + at(i + 1, j) + " " + at(i + 1, j + 1) + " " +
+               at(i, j + 1) + "\n";
   const std::string in = (dir / "in.obj").string();
   {
     std::ofstream f(in, std::ios::binary);
     f << obj;
   }
   const psm::io::MeshData a = psm::io::read_mesh(in);
-  ASSERT_EQ(a.polygons.size(), std::size_t(nu * nv));
+  ASSERT_EQ(a.polygons.size(), std::size_t(nu * nv - 1));
   for (const char* out : {"s.obj", "s.ply", "s.off"}) {
     const std::string o = (dir / out).string();
     ASSERT_EQ(psm_run("smooth " + in + " -o " + o + " -q").status, 0) << out;
@@ -588,7 +592,7 @@ TEST(Cli, QuadsStayQuads) {
   ASSERT_EQ(psm_run("noise " + in + " -o " + n + " --sigma 0.1").status, 0);
   auto r = psm_run("convert " + n + " -o " + c);
   ASSERT_EQ(r.status, 0);
-  EXPECT_NE(r.err.find("(288 vertices, 288 faces, 576 triangles)"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("(288 vertices, 289 faces, 576 triangles)"), std::string::npos) << r.err;
   EXPECT_EQ(psm::io::read_mesh(c).polygons.corners, a.polygons.corners);
   r = psm_run("convert " + in + " -o " + (dir / "t.stl").string());
   ASSERT_EQ(r.status, 0);
@@ -599,8 +603,8 @@ TEST(Cli, QuadsStayQuads) {
   ASSERT_EQ(r.status, 0);
   const auto j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j["faces"], 576);
-  EXPECT_EQ(j["polygons"], 288);
-  EXPECT_EQ(j["file_faces"], 288);
+  EXPECT_EQ(j["polygons"], 287);
+  EXPECT_EQ(j["file_faces"], 289);
 }
 
 // A textured OBJ keeps its texture coordinates, materials and library through `smooth` and

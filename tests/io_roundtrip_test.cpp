@@ -478,6 +478,21 @@ TEST(IoRoundTrip, ObjectsGroupsAndSmoothingGroupsAreWrittenBack) {
   EXPECT_EQ(cr.triangles, c.triangles);
   EXPECT_EQ(cr.obj_texture.groups, c.obj_texture.groups);
   EXPECT_EQ(cr.obj_texture.materials, c.obj_texture.materials);
+  // A backslash left at the end of a statement (two, over an empty line) is dropped: written,
+  // it would continue the line and swallow the next (mtllib: the first vertex).
+  for (const char* head :
+       {"g a\\\\\n\n", "mtllib a\\\\\n\n", "usemtl m\\\\\r\n\r\n", "o \\\\\n \n"}) {
+    SCOPED_TRACE(head);
+    const io::MeshData e = io::read_mesh_from_memory(
+        std::string(head) + "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", Format::obj, "e.obj");
+    const io::MeshData er =
+        io::read_mesh_from_memory(io::write_mesh_to_memory(Format::obj, e), Format::obj, "er");
+    EXPECT_EQ(er.x, e.x);
+    EXPECT_EQ(er.triangles, e.triangles);
+    EXPECT_EQ(er.obj_texture.groups, e.obj_texture.groups);
+    EXPECT_EQ(er.obj_texture.materials, e.obj_texture.materials);
+    EXPECT_EQ(er.obj_texture.mtllib, e.obj_texture.mtllib);
+  }
   // A degenerate face dropped takes its entry along; the rest stay with their faces.
   const io::MeshData d = io::read_mesh_from_memory(
       std::string("v 0 0 0\nv 1 0 0\nv 0 1 0\ng a\nf 1 1 2\ng b\nf 1 2 3\n"), Format::obj,
@@ -491,6 +506,20 @@ TEST(IoRoundTrip, ObjectsGroupsAndSmoothingGroupsAreWrittenBack) {
                                         nullptr, &m.polygons),
                IoError);
   bad = m.obj_texture, bad.face_group[2] = 99;
+  EXPECT_THROW(io::write_mesh_to_memory(Format::obj, m.x, m.y, m.z, m.triangles, {}, &bad,
+                                        nullptr, &m.polygons),
+               IoError);
+  // A line unset from one face to the next (the file would keep the old one), and a line or
+  // name ending in a backslash (it would continue onto the next line).
+  bad = m.obj_texture, bad.face_group[2] = 0;  // face 1 in "o car", face 2 in no object
+  EXPECT_THROW(io::write_mesh_to_memory(Format::obj, m.x, m.y, m.z, m.triangles, {}, &bad,
+                                        nullptr, &m.polygons),
+               IoError);
+  bad = m.obj_texture, bad.groups[1][1] = "g body\\";
+  EXPECT_THROW(io::write_mesh_to_memory(Format::obj, m.x, m.y, m.z, m.triangles, {}, &bad,
+                                        nullptr, &m.polygons),
+               IoError);
+  bad = m.obj_texture, bad.mtllib = {"a.mtl\\"};
   EXPECT_THROW(io::write_mesh_to_memory(Format::obj, m.x, m.y, m.z, m.triangles, {}, &bad,
                                         nullptr, &m.polygons),
                IoError);

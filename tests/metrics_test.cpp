@@ -570,7 +570,12 @@ TEST(Evaluate, ANonFiniteCoordinateIsRefused) {
       } catch (const psm::InvalidInput& e) {
         EXPECT_NE(std::string(e.what()).find("candidate vertex 5"), std::string::npos) << e.what();
       }
-      EXPECT_THROW(psm::evaluate(psm::view(cand), psm::view(ref), o), psm::InvalidInput);
+      try {
+        psm::evaluate(psm::view(cand), psm::view(ref), o);
+        ADD_FAILURE() << "no throw";
+      } catch (const psm::InvalidInput& e) {
+        EXPECT_NE(std::string(e.what()).find("reference vertex 5"), std::string::npos) << e.what();
+      }
     }
     EXPECT_THROW(psm::TriangleLocator{psm::view(cand)}, psm::InvalidInput);
   }

@@ -133,6 +133,11 @@ public:
       const std::string_view more = rest_of_line();
       if (!more.empty()) out += (out.empty() ? "" : " ") + std::string(more);
     }
+    // A backslash still ending it ("a\\" over an empty line) would continue the line it is
+    // written on and swallow the next: dropped, unless a comment holds it (comments do not
+    // continue, see continued()).
+    if (continuation_ && (comment_ == 0 || out.find(comment_) == std::string::npos))
+      while (!out.empty() && (out.back() == '\\' || is_space(out.back()))) out.pop_back();
     return out;
   }
   /// The next token on this line (empty at the end of the line).
