@@ -147,7 +147,7 @@ struct WriteOptions {
   /// without line breaks, else IoError); not copied: must outlive the call.
   const std::vector<std::string>* ply_comments = nullptr;
   /// Faces written by PLY, OBJ and OFF in place of the triangles they stand for (MeshData::
-  /// polygons; validated against the triangles first); STL writes the triangles. Not copied.
+  /// polygons; their ranges and indices validated first); STL writes the triangles. Not copied.
   const Polygons* polygons = nullptr;
 };
 
