@@ -220,10 +220,10 @@ double face_distance(const MeshView& to, Index f, const Vec& p) {
 
 // Max distance to the surface `to` (its locator `loc`) over the surface samples of m at spacing
 // h, or `floor` (a max already reached, at the vertices) if none is farther. `near`: the face of
-// `to` closest to each vertex of m. A sample whose distance to the near face of one of its
-// corners is at most the max so far cannot raise it, and is not queried (the queried distance is
-// a minimum over faces including that one): the same result as querying all (max is
-// order-free), with most queries saved where the two surfaces are close.
+// `to` closest to each vertex of m. A sample whose distance to some face of `to` (the near face
+// of one of its corners, or a face around the first one's) is at most the max so far cannot
+// raise it, and is not queried (the queried distance is a minimum over all faces): the same
+// result as querying all (max is order-free), with queries saved where the surfaces are close.
 double sampled_max(const MeshView& m, const TriangleLocator& loc, const MeshView& to,
                    const Index* near, double h, double floor) {
   using Range = tbb::blocked_range<Index>;
@@ -231,6 +231,15 @@ double sampled_max(const MeshView& m, const TriangleLocator& loc, const MeshView
     double bound = std::numeric_limits<double>::infinity();
     for (int k = 0; k < nv && bound > acc; ++k)
       bound = std::min(bound, face_distance(to, near[v[k]], p));
+    // Then the faces around the first corner's near face (a sample between two vertices is
+    // often nearest a neighbour of their near faces).
+    const Index f0 = near[v[0]];
+    if (bound > acc && f0 < to.num_faces())
+      for (int c = 0; c < 3 && bound > acc; ++c) {
+        const Index w = to.triangles[3 * std::size_t(f0) + std::size_t(c)];
+        for (Index q = to.vf_offsets[w]; q < to.vf_offsets[w + 1] && bound > acc; ++q)
+          bound = std::min(bound, face_distance(to, to.vf[q] / 3, p));
+      }
     return bound > acc ? std::max(acc, loc.closest({p.x, p.y, p.z}).distance) : acc;
   };
   const double on_edges = tbb::parallel_reduce(

@@ -84,8 +84,9 @@ enum class HausdorffSampling {
   /// samples would outnumber kHausdorffSampleBudget per vertex of the two meshes (a huge
   /// reference against a small candidate), down to the midpoints and centroids at most, which
   /// the budget does not cut (a soup of many more faces than vertices). On two meshes of one
-  /// resolution: one or two points an edge and one a face, about 7 queries per vertex (a
-  /// 1.2M-vertex `psm eval`: 12.6 s against 3.5 s).
+  /// resolution: one or two points an edge and one a face, about 7 samples per vertex (those
+  /// whose distance to a face near their corners is at most the max so far need no query: a
+  /// 1.2M-vertex `psm eval` takes 5.7 s, against 3.5 s at the vertices).
   /// A mesh against itself reads 0 to rounding (~1e-16 of the coordinates).
   surface,
   /// The vertices only: blind to what lies inside faces (a face spanning a hole of the other
