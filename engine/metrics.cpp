@@ -196,13 +196,14 @@ double surface_samples(const MeshView& m, double h) {
 
 // The spacing for sampling m: h0, coarsened until the samples fit the budget (or every edge
 // and face is down to its midpoint and centroid, which the budget does not cut). NaN, for no
-// surface samples, where the counts are not finite (evaluate refuses such coordinates first;
-// a second guard, since a NaN floor would end the loop before it starts).
+// surface samples, where the count is not finite (evaluate refuses such coordinates first).
 double sample_spacing(const MeshView& m, double h0, double budget) {
   double h = h0;
-  const double least = surface_samples(m, std::numeric_limits<double>::infinity());
+  // At infinite spacing: one midpoint an edge (the ring CSR holds each edge twice) and one
+  // centroid a face.
+  const double least = 0.5 * double(m.vv.size()) + double(m.num_faces());
   double n = surface_samples(m, h);
-  if (!std::isfinite(least) || !std::isfinite(n)) return std::numeric_limits<double>::quiet_NaN();
+  if (!std::isfinite(n)) return std::numeric_limits<double>::quiet_NaN();
   for (; n > budget && n > least; n = surface_samples(m, h))
     h *= std::max(1.125, std::sqrt(n / budget));
   return h;
@@ -369,8 +370,9 @@ public:
     // edges that are positive and finite: a mesh collapsed to points has none); each direction
     // coarsened on its own if its samples would outgrow the budget.
     double finer = std::numeric_limits<double>::infinity();
-    for (const double e : {mean_edge_, mean_edge_length(cand)})
-      if (e > 0 && e < finer) finer = e;
+    if (surface)  // (the candidate's mean edge is a pass of its own: only when it is needed)
+      for (const double e : {mean_edge_, mean_edge_length(cand)})
+        if (e > 0 && e < finer) finer = e;
     const double h0 = opt.hausdorff_spacing_rel * finer;
     const bool sample_surface = surface && h0 > 0 && std::isfinite(h0);
     const double budget =

@@ -360,10 +360,9 @@ void write_obj(ByteSink& out, const MeshRef& m) {
   }
   Index material = kNoMaterial;
   const Polygons* pg = m.polygons;
-  std::size_t next = 0;  // the polygon written next
   static const std::array<std::string, 3> kNoLines;
   const std::array<std::string, 3>* lines = &kNoLines;  // the o, g, s in force
-  m.for_each_face([&](const Index* c, std::size_t n, std::size_t t0, std::size_t) {
+  m.for_each_face([&](const Index* c, std::size_t n, std::size_t t0, std::size_t polygon) {
     // Where the face's object, group or smoothing group changes, the lines that change (the
     // reader's states only ever set a line: none goes back to empty).
     if (!t.face_group.empty() && &t.groups[t.face_group[t0]] != lines) {
@@ -379,11 +378,9 @@ void write_obj(ByteSink& out, const MeshRef& m) {
                                         : "usemtl " + t.materials[material] + "\n");
     }
     const Index* uv = t.corner_uv.empty() ? nullptr : &t.corner_uv[3 * t0];
-    if (n > 3) {  // a polygon: its own corners' texture coordinates
+    if (polygon != MeshRef::kNotPolygon)  // its own corners' texture coordinates
       uv = pg->corner_uv.empty() || !m.obj_texture ? nullptr
-                                                   : pg->corner_uv.data() + pg->offsets[next];
-      ++next;
-    }
+                                                   : pg->corner_uv.data() + pg->offsets[polygon];
     const bool with_uv = uv && std::none_of(uv, uv + n, [](Index u) { return u == kNoUv; });
     char* q = out.reserve(80);  // 'f', three corners (at most 22 bytes each), the line break
     *q++ = 'f';

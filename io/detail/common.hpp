@@ -187,7 +187,9 @@ struct MeshRef {
   std::size_t num_faces() const {
     return polygons ? polygons->faces(num_triangles()) : num_triangles();
   }
-  /// Calls face(corners, n, first_triangle, end_triangle) for each face written, in order.
+  /// Calls face(corners, n, first_triangle, polygon) for each face written, in order; polygon
+  /// is the face's index in `polygons`, or kNotPolygon for a triangle of its own.
+  static constexpr std::size_t kNotPolygon = std::size_t(-1);
   template <class F>
   void for_each_face(F&& face) const {
     const std::size_t nt = num_triangles(), np = polygons ? polygons->size() : 0;
@@ -195,11 +197,10 @@ struct MeshRef {
     for (std::size_t t = 0; t < nt;) {
       if (k < np && polygons->first[k] == t) {
         const Index* c = polygons->corners.data() + polygons->offsets[k];
-        face(c, std::size_t(polygons->offsets[k + 1] - polygons->offsets[k]), t,
-             std::size_t(polygons->end[k]));
+        face(c, std::size_t(polygons->offsets[k + 1] - polygons->offsets[k]), t, k);
         t = polygons->end[k++];
       } else {
-        face(triangles.data() + 3 * t, std::size_t(3), t, t + 1);
+        face(triangles.data() + 3 * t, std::size_t(3), t, kNotPolygon);
         ++t;
       }
     }
