@@ -2,10 +2,51 @@
 #include "cli/common.hpp"
 #include "engine/noise_level.hpp"
 
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
 #include <iostream>
 #include <memory>
+#include <vector>
 
 namespace psm::cli {
+
+namespace {
+
+// The edges of the file's own faces (a polygon's sides, without the diagonals of the triangles
+// it stands for): their count and mean length, in double.
+std::pair<std::size_t, double> file_edges(const MeshView& m, const io::Polygons& poly) {
+  std::vector<std::uint64_t> keys;
+  keys.reserve(m.triangles.size());
+  auto side = [&](Index a, Index b) {
+    if (a > b) std::swap(a, b);
+    keys.push_back(std::uint64_t(a) << 32 | b);
+  };
+  const std::size_t nt = m.num_faces();
+  for (std::size_t t = 0, k = 0; t < nt;) {
+    if (k < poly.size() && poly.first[k] == t) {
+      const Index* c = poly.corners.data() + poly.offsets[k];
+      const std::size_t n = poly.offsets[k + 1] - poly.offsets[k];
+      for (std::size_t q = 0; q < n; ++q) side(c[q], c[(q + 1) % n]);
+      t = poly.end[k++];
+    } else {
+      const Index* c = m.triangles.data() + 3 * t++;
+      side(c[0], c[1]), side(c[1], c[2]), side(c[2], c[0]);
+    }
+  }
+  std::sort(keys.begin(), keys.end());
+  keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
+  double sum = 0;
+  for (const std::uint64_t e : keys) {
+    const Index a = Index(e >> 32), b = Index(e);
+    const double dx = double(m.x[a]) - m.x[b], dy = double(m.y[a]) - m.y[b],
+                 dz = double(m.z[a]) - m.z[b];
+    sum += std::sqrt(dx * dx + dy * dy + dz * dz);
+  }
+  return {keys.size(), keys.empty() ? 0.0 : sum / double(keys.size())};
+}
+
+}  // namespace
 
 void add_info(CLI::App& app) {
   struct Opts {
@@ -32,6 +73,14 @@ void add_info(CLI::App& app) {
     // quads or polygons (written back as such).
     j["polygons"] = l.data.polygons.size();
     j["file_faces"] = l.data.polygons.faces(l.mesh.num_faces());
+    // edges and mean_edge (the relative parameters' unit) count the diagonals of those
+    // triangles too; the file's own edges do not.
+    if (l.data.polygons.empty()) {
+      j["file_edges"] = s.edges, j["file_mean_edge"] = s.mean_edge;
+    } else {
+      const auto [count, mean] = file_edges(view(l.mesh), l.data.polygons);
+      j["file_edges"] = count, j["file_mean_edge"] = mean;
+    }
     if (o->json) {
       std::cout << json_text(j) << "\n";
       return;

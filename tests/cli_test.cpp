@@ -605,6 +605,22 @@ TEST(Cli, QuadsStayQuads) {
   EXPECT_EQ(j["faces"], 576);
   EXPECT_EQ(j["polygons"], 287);
   EXPECT_EQ(j["file_faces"], 289);
+  // Its edges: those of the triangles (with each quad's diagonal, 576 + 288) and the file's
+  // own (the grid's 576 and the one diagonal of the two triangles), with their mean lengths.
+  EXPECT_EQ(j["edges"], 864);
+  EXPECT_EQ(j["file_edges"], 577);
+  auto len = [&](int p, int q) {
+    return std::hypot(double(a.x[p]) - a.x[q], double(a.y[p]) - a.y[q], double(a.z[p]) - a.z[q]);
+  };
+  auto id = [&](int i, int j) { return (j % nv) * nu + (i % nu); };
+  double grid = 0, diagonals = 0;
+  for (int j = 0; j < nv; ++j)
+    for (int i = 0; i < nu; ++i) {
+      grid += len(id(i, j), id(i + 1, j)) + len(id(i, j), id(i, j + 1));
+      diagonals += len(id(i, j), id(i + 1, j + 1));  // each quad fanned from its first corner
+    }
+  EXPECT_NEAR(j["file_mean_edge"].get<double>(), (grid + len(id(0, 0), id(1, 1))) / 577, 1e-12);
+  EXPECT_NEAR(j["mean_edge"].get<double>(), (grid + diagonals) / 864, 1e-6);
 }
 
 // A textured OBJ keeps its texture coordinates, materials and library through `smooth` and
