@@ -14,8 +14,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
-#include <string>
 #include <map>
+#include <string>
 #include <unordered_map>
 
 namespace psm::io::detail {
