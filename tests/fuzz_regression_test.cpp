@@ -1,8 +1,10 @@
-// The committed fuzz regression corpus (fuzz/regressions/<target>/) as a unit test in every
-// build, sanitized or not and with any compiler: each file goes through the same checks as its
-// libFuzzer target (fuzz/fuzz_checks.hpp), which abort on a violated property, so a crash that
-// was found and fixed fails this test if it comes back.
+// The committed fuzz regression corpus (fuzz/regressions/<target>/) and the generated seeds
+// (fuzz/seeds.hpp) as a unit test in every build, sanitized or not and with any compiler: each
+// input goes through the same checks as its libFuzzer target (fuzz/fuzz_checks.hpp), which
+// abort on a violated property, so a crash that was found and fixed fails this test if it comes
+// back, and so does one on a seed (small shapes in every format, degenerate smooth encodings).
 #include "fuzz_checks.hpp"
+#include "seeds.hpp"
 #include "shapes.hpp"
 
 #include <gtest/gtest.h>
@@ -10,6 +12,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -38,16 +41,20 @@ int replay(const std::string& target, Fn&& fn) {
   return n;
 }
 
+const std::pair<const char*, psm::io::Format> kReaders[] = {{"ply", psm::io::Format::ply_binary},
+                                                            {"obj", psm::io::Format::obj},
+                                                            {"off", psm::io::Format::off},
+                                                            {"stl", psm::io::Format::stl}};
+
 TEST(FuzzRegressions, Readers) {
-  using psm::io::Format;
-  const std::pair<const char*, Format> targets[] = {
-      {"ply", Format::ply_binary}, {"obj", Format::obj}, {"off", Format::off}, {"stl", Format::stl}};
+  ASSERT_TRUE(fs::is_directory(PSM_FUZZ_REGRESSIONS)) << PSM_FUZZ_REGRESSIONS;
   int n = 0;
-  for (const auto& [name, format] : targets)
+  for (const auto& [name, format] : kReaders)
     n += replay(name, [format = format](const std::uint8_t* d, std::size_t s) {
       psm::fuzz::reader_one_input(d, s, format);
     });
   std::printf("replayed %d reader regression input(s)\n", n);
+  EXPECT_GE(n, 5);  // committed: 3 PLY, 2 OBJ
 }
 
 TEST(FuzzRegressions, Smooth) {
@@ -55,6 +62,23 @@ TEST(FuzzRegressions, Smooth) {
     psm::fuzz::smooth_one_input(d, s);
   });
   std::printf("replayed %d smooth regression input(s)\n", n);
+  if (n == 0) GTEST_SKIP() << "no smooth regression input is committed (the seeds run in Seeds)";
+}
+
+TEST(FuzzRegressions, Seeds) {
+  std::map<std::string, int> count;
+  psm::fuzz::make_seeds([&](const std::string& target, const std::string& name,
+                            const std::vector<std::uint8_t>& b) {
+    SCOPED_TRACE(target + "/" + name);
+    ++count[target];
+    if (target == "smooth") return psm::fuzz::smooth_one_input(b.data(), b.size());
+    for (const auto& [t, format] : kReaders)
+      if (target == t) return psm::fuzz::reader_one_input(b.data(), b.size(), format);
+    ADD_FAILURE() << "no such target";
+  });
+  for (const auto& [t, c] : count) std::printf("%s: %d seed(s)\n", t.c_str(), c);
+  for (const char* t : {"ply", "obj", "off", "stl"}) EXPECT_GE(count[t], 11) << t;
+  EXPECT_GE(count["smooth"], 11 * 8 + 2);  // each shape with 7 flags and tiny, 2 raw encodings
 }
 
 // The harness itself: a decoded seed round-trips, and its checks reject what they should.

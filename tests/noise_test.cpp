@@ -5,8 +5,10 @@
 #include <tbb/global_control.h>
 #include <tbb/task_arena.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <numbers>
 #include <vector>
 
 #include "shapes.hpp"
@@ -102,13 +104,19 @@ TEST(Noise, NormalDirectionIsGaussianAlongTheNormalOnly) {
 }
 
 TEST(Noise, RandomDirectionIsUniformWithGaussianMagnitude) {
-  const Mesh& m = big_sphere();
+  // On a plane every vertex normal is +z, so noise along the normal (or along any one axis)
+  // fails at once; the histograms of the direction's z component (uniform on [-1, 1] for
+  // directions uniform on the sphere) and azimuth (uniform) catch laws that only look uniform to
+  // moments (e.g. a normalised point of a cube: mean squares 1/3 too, by symmetry).
+  const Mesh m = shapes::mesh(shapes::plane(200));  // 40401 vertices
   NoiseParams p;
   p.level = 0.2;
   p.direction = NoiseDirection::random;
   const Noisy r = noisy(m, p);
   const double sigma = r.stats.sigma;
-  double sum_len2 = 0, mean[3] = {0, 0, 0}, sq[3] = {0, 0, 0}, dirmean[3] = {0, 0, 0};
+  double sum_len2 = 0, mean[3] = {0, 0, 0}, sq[3] = {0, 0, 0};
+  constexpr int kZBins = 10, kAzBins = 12;
+  double zbin[kZBins] = {}, azbin[kAzBins] = {};
   const double count = m.num_vertices();
   for (Index i = 0; i < m.num_vertices(); ++i) {
     const double d[3] = {double(r.x[i]) - m.x[i], double(r.y[i]) - m.y[i], double(r.z[i]) - m.z[i]};
@@ -116,18 +124,29 @@ TEST(Noise, RandomDirectionIsUniformWithGaussianMagnitude) {
     sum_len2 += l * l;
     for (int k = 0; k < 3; ++k) {
       mean[k] += d[k] / count;
-      if (l > 0) sq[k] += (d[k] / l) * (d[k] / l) / count, dirmean[k] += d[k] / l / count;
+      if (l > 0) sq[k] += (d[k] / l) * (d[k] / l) / count;
+    }
+    if (l > 0) {
+      zbin[std::min(kZBins - 1, int((d[2] / l + 1) / 2 * kZBins))] += 1;
+      const double az = std::atan2(d[1], d[0]) + std::numbers::pi;
+      azbin[std::min(kAzBins - 1, int(az / (2 * std::numbers::pi) * kAzBins))] += 1;
     }
   }
   // The signed magnitude is N(0, sigma): RMS length sigma. Each unit-direction component has
-  // mean 0 and mean square 1/3 when directions are uniform on the sphere. (The sign of the
-  // magnitude makes dirmean 0 anyway; sq is the real uniformity check.)
+  // mean square 1/3 when directions are uniform on the sphere.
   EXPECT_NEAR(std::sqrt(sum_len2 / count), sigma, 0.03 * sigma);
   for (int k = 0; k < 3; ++k) {
     EXPECT_NEAR(mean[k], 0.0, 4 * sigma / std::sqrt(3 * count)) << k;
     EXPECT_NEAR(sq[k], 1.0 / 3.0, 0.01) << k;
-    EXPECT_NEAR(dirmean[k], 0.0, 0.02) << k;
   }
+  // Each bin within 5 binomial standard deviations of its share (a normalised cube point is
+  // off by about 20 of them at this count).
+  auto check = [&](const double* bins, int nb, const char* what) {
+    const double e = count / nb, sd = std::sqrt(e * (1 - 1.0 / nb));
+    for (int k = 0; k < nb; ++k) EXPECT_NEAR(bins[k], e, 5 * sd) << what << " bin " << k;
+  };
+  check(zbin, kZBins, "z");
+  check(azbin, kAzBins, "azimuth");
 }
 
 TEST(Noise, IsotropicIsIndependentPerCoordinate) {
@@ -149,10 +168,12 @@ TEST(Noise, IsotropicIsIndependentPerCoordinate) {
     EXPECT_NEAR(mo.sd, sigma, 0.03 * sigma) << k;
     EXPECT_NEAR(mo.mean, 0.0, 4 * sigma / std::sqrt(count)) << k;
   }
-  double cxy = 0, cyz = 0;
-  for (Index i = 0; i < m.num_vertices(); ++i) cxy += d[0][i] * d[1][i], cyz += d[1][i] * d[2][i];
+  double cxy = 0, cyz = 0, cxz = 0;
+  for (Index i = 0; i < m.num_vertices(); ++i)
+    cxy += d[0][i] * d[1][i], cyz += d[1][i] * d[2][i], cxz += d[0][i] * d[2][i];
   EXPECT_NEAR(cxy / count / (sigma * sigma), 0.0, 0.03);
   EXPECT_NEAR(cyz / count / (sigma * sigma), 0.0, 0.03);
+  EXPECT_NEAR(cxz / count / (sigma * sigma), 0.0, 0.03);
 }
 
 TEST(Noise, SeedDeterminesTheOutput) {
