@@ -195,8 +195,9 @@ TEST(RobustCli, BadGeometryMatrixEveryMethod) {
           ASSERT_TRUE(std::isfinite(got.x[i]) && std::isfinite(got.y[i]) &&
                       std::isfinite(got.z[i]))
               << what << ": vertex " << i;
-      } else {
+      } else {  // no method refuses a mesh for its geometry
         ++refused;
+        ADD_FAILURE() << what << ": refused: " << describe(r);
         expect_clear_error(r, in, what);
         EXPECT_FALSE(fs::exists(out)) << what << ": an output was written after an error";
       }

@@ -325,7 +325,8 @@ TEST(ExtremeParams, TenThousandIterationsStayFiniteAndInsideTheHull) {
   }
 }
 
-// The baselines' own length/step parameters over the same range: finite or a clear refusal.
+// The baselines' own length/step parameters over the same range: finite, or the one documented
+// refusal (below).
 TEST(ExtremeParams, BaselinesStayFinite) {
   Soup noisy = shapes::icosphere(2);
   shapes::jitter(noisy, 0.05, 6);
@@ -336,7 +337,12 @@ TEST(ExtremeParams, BaselinesStayFinite) {
       try {
         meth.run(view(m), Boundary::free, out.x, out.y, out.z);
       } catch (const InvalidInput& e) {
-        EXPECT_FALSE(std::string(e.what()).empty());
+        // The one documented limit in this range: bilateral's sigma_c_rel is at most 8 (its
+        // neighbourhoods would span the mesh).
+        const std::string msg = e.what();
+        EXPECT_TRUE(meth.name == "bilateral" && r > 8 &&
+                    msg.find("sigma_c_rel must be in (0, 8]") != std::string::npos)
+            << meth.name << " at " << r << " refused: " << msg;
         continue;
       }
       EXPECT_TRUE(all_finite(out)) << meth.name << " at " << r;

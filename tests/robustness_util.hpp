@@ -295,10 +295,11 @@ inline void expect_no_blow_up(const MeshView& m, const Positions& out, const std
     }
 }
 
-/// Runs every method with both boundary rules on `s`: each either throws InvalidInput with a
-/// message naming the function, or writes finite positions that stay near the input, keep
-/// isolated vertices (and, under Boundary::fixed, boundary vertices) in place, and for the
-/// convex methods stay inside each ring's box.
+/// Runs every method with both boundary rules on `s`: each writes finite positions that stay
+/// near the input, keep isolated vertices (and, under Boundary::fixed, boundary vertices) in
+/// place, and for the convex methods stay inside each ring's box. No method refuses a mesh for
+/// its geometry (degenerate faces, non-manifold parts, extreme scales are handled on purpose):
+/// an InvalidInput is a failure.
 inline void run_matrix(const std::string& label, const shapes::Soup& s) {
   Mesh mesh;
   ASSERT_NO_THROW(mesh = build_mesh(s.x, s.y, s.z, s.tri)) << label;
@@ -312,11 +313,7 @@ inline void run_matrix(const std::string& label, const shapes::Soup& s) {
       try {
         meth.run(v, b, out.x, out.y, out.z);
       } catch (const InvalidInput& e) {
-        // A refusal is an accepted outcome when it is clear: one line naming the function.
-        const std::string msg = e.what();
-        EXPECT_NE(msg.find(": "), std::string::npos) << what << ": unclear error: " << msg;
-        EXPECT_EQ(msg.find('\n'), std::string::npos) << what << ": " << msg;
-        std::printf("note: %s refused: %s\n", what.c_str(), msg.c_str());
+        ADD_FAILURE() << what << ": refused: " << e.what();
         continue;
       }
       ASSERT_TRUE(all_finite(out)) << what;
