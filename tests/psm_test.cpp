@@ -769,39 +769,57 @@ Pos transform(const Pos& p, double s, const double R[3][3], D3 t) {
   return o;
 }
 
+// The defaults, and the paper's variant with its kernel (tau_rel scales with e^4 there).
+std::vector<std::pair<const char*, SmoothParams>> scaling_params() {
+  SmoothParams paper;
+  paper.variant = psm::Variant::paper;
+  paper.kernel = psm::Kernel::paper;
+  return {{"defaults", SmoothParams{}}, {"paper kernel", paper}};
+}
+
 // Smoothing commutes with rigid motions and uniform scaling (relative units): T(smooth(x)) =
 // smooth(T(x)) up to float rounding, measured relative to the mean edge length.
+
 TEST(PsmGeometry, CommutesWithRigidMotionsAndScaling) {
   shapes::Soup s = shapes::cube(12);
   shapes::jitter(s, 0.02, 21);
   const psm::Mesh m = shapes::mesh(std::move(s));
-  const Pos in = positions(m), out = run(m, SmoothParams{});
-  const double e = mean_edge(m);
-  const double a = 0.7, b = -0.4;  // rotation: about z by a, then about x by b
-  const double R[3][3] = {{std::cos(a), -std::sin(a), 0},
-                          {std::cos(b) * std::sin(a), std::cos(b) * std::cos(a), -std::sin(b)},
-                          {std::sin(b) * std::sin(a), std::sin(b) * std::cos(a), std::cos(b)}};
-  const double I[3][3] = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
-  struct Case {
-    const char* name;
-    double s;
-    const double (*R)[3];
-    D3 t;
-  };
-  for (const Case& c : {Case{"rigid", 1.0, R, D3{0.3, -1.2, 0.7}}, Case{"x1000", 1000.0, I, D3{}},
-                        Case{"x0.001", 0.001, I, D3{}}}) {
-    const psm::Mesh mt = with_positions(m, transform(in, c.s, c.R, c.t));
-    const Pos got = run(mt, SmoothParams{});
-    const Pos want = transform(out, c.s, c.R, c.t);
-    double worst = 0, rms = 0;
-    for (Index i = 0; i < m.num_vertices(); ++i) {
-      const double d = norm(sub(at(got, i), at(want, i))) / (c.s * e);
-      worst = std::max(worst, d);
-      rms += d * d;
+  for (const auto& [label, prm] : scaling_params()) {
+    SCOPED_TRACE(label);
+    psm::SmoothStats st0;
+    const Pos in = positions(m), out = run(m, prm, &st0);
+    const double e = mean_edge(m);
+    const double e2 = e * e;
+    // The absolute parameters the relative ones stand for (SPEC 1).
+    EXPECT_DOUBLE_EQ(st0.tau, prm.tau_rel * (prm.kernel == psm::Kernel::paper ? e2 * e2 : e2));
+    EXPECT_DOUBLE_EQ(st0.lambda, prm.lambda_rel / e);
+    const double a = 0.7, b = -0.4;  // rotation: about z by a, then about x by b
+    const double R[3][3] = {{std::cos(a), -std::sin(a), 0},
+                            {std::cos(b) * std::sin(a), std::cos(b) * std::cos(a), -std::sin(b)},
+                            {std::sin(b) * std::sin(a), std::sin(b) * std::cos(a), std::cos(b)}};
+    const double I[3][3] = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
+    struct Case {
+      const char* name;
+      double s;
+      const double (*R)[3];
+      D3 t;
+    };
+    for (const Case& c : {Case{"rigid", 1.0, R, D3{0.3, -1.2, 0.7}},
+                          Case{"x1000", 1000.0, I, D3{}}, Case{"x0.001", 0.001, I, D3{}}}) {
+      const psm::Mesh mt = with_positions(m, transform(in, c.s, c.R, c.t));
+      const Pos got = run(mt, prm);
+      const Pos want = transform(out, c.s, c.R, c.t);
+      double worst = 0, rms = 0;
+      for (Index i = 0; i < m.num_vertices(); ++i) {
+        const double d = norm(sub(at(got, i), at(want, i))) / (c.s * e);
+        worst = std::max(worst, d);
+        rms += d * d;
+      }
+      rms = std::sqrt(rms / m.num_vertices());
+      std::printf("[ invariance %s, %s ] max deviation %.3g e, rms %.3g e\n", label, c.name, worst,
+                  rms);
+      EXPECT_LT(worst, 1e-3) << c.name;
     }
-    rms = std::sqrt(rms / m.num_vertices());
-    std::printf("[ invariance %s ] max deviation %.3g e, rms %.3g e\n", c.name, worst, rms);
-    EXPECT_LT(worst, 1e-3) << c.name;
   }
 }
 
@@ -812,11 +830,14 @@ TEST(PsmGeometry, PowerOfFourScalingIsExact) {
   shapes::Soup s = shapes::cube(8);
   shapes::jitter(s, 0.02, 5);
   const psm::Mesh m = shapes::mesh(std::move(s));
-  const Pos in = positions(m), out = run(m, SmoothParams{});
-  const double I[3][3] = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
-  for (const double f : {std::ldexp(1.0, 40), std::ldexp(1.0, -40)}) {
-    const psm::Mesh mt = with_positions(m, transform(in, f, I, D3{}));
-    EXPECT_TRUE(run(mt, SmoothParams{}) == transform(out, f, I, D3{})) << f;
+  for (const auto& [label, prm] : scaling_params()) {
+    const Pos in = positions(m), out = run(m, prm);
+    EXPECT_NE(out, in) << label;
+    const double I[3][3] = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
+    for (const double f : {std::ldexp(1.0, 40), std::ldexp(1.0, -40)}) {
+      const psm::Mesh mt = with_positions(m, transform(in, f, I, D3{}));
+      EXPECT_TRUE(run(mt, prm) == transform(out, f, I, D3{})) << label << " " << f;
+    }
   }
 }
 
