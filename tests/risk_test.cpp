@@ -378,14 +378,18 @@ TEST(Risk, TracksTheTrueErrorIterateByIterate) {
 // The stop: the first iterate whose risk rose is not taken; the one returned is within 10% of
 // the best true error over 40 iterations. On the sphere the error has a minimum inside the 40
 // (the shape erodes after it); on the cube the flat faces keep improving, so the rule must not
-// stop early there.
+// stop early there. The stop alone: without the normal-filtering stage that follows it by
+// default (which would improve on any stop).
 TEST(Risk, StopEndsNearTheTrueMinimum) {
   for (const bool cube : {false, true}) {
     const Noisy n = noisy(cube ? shapes::cube(24) : shapes::icosphere(4), 0.3);
     const psm::MeshView in = n.view();
     psm::SmoothStats st;
     std::vector<Real> ox(n.x.size()), oy(ox.size()), oz(ox.size());
-    st = psm::smooth(in, robust(), ox, oy, oz);
+    psm::SmoothParams stop = robust();
+    stop.normal_filter_max = 0;
+    st = psm::smooth(in, stop, ox, oy, oz);
+    EXPECT_EQ(st.normal_iterations, 0);
     if (!cube) {
       EXPECT_TRUE(st.stopped);
     }
@@ -403,6 +407,9 @@ TEST(Risk, StopEndsNearTheTrueMinimum) {
     std::printf("[ %s 0.3 e ] stopped at %d (true error %.4g), best %d (%.4g)\n",
                 cube ? "cube" : "sphere", st.iterations_run, got, best_k, best);
     EXPECT_LE(got, 1.1 * best);
+    if (cube) {
+      EXPECT_GE(st.iterations_run, 0.8 * best_k);  // not stopped early
+    }
   }
 }
 
