@@ -118,9 +118,34 @@ TEST(Reorder, SmoothGivesTheCallersNumberingBackWithTheSameResult) {
   EXPECT_EQ(run(psm::Reorder::automatic, 2), renumbered);
   EXPECT_EQ(run(psm::Reorder::automatic, 1), renumbered);
   EXPECT_EQ(run(psm::Reorder::always, 8), renumbered);
-  // A well-ordered mesh is left as it is by default.
-  const psm::Mesh ordered = shapes::mesh(shapes::torus(2.0, 0.7, 400, 200));
+}
+
+// Reorder::automatic leaves a well-ordered mesh, and a poorly ordered one below 65536 vertices,
+// in its own numbering: the bytes of Reorder::never (renumbered, the float sums would run in
+// another order: Reorder::always gives other bytes on the same mesh).
+TEST(Reorder, AutomaticLeavesAnOrderedOrSmallMeshAlone) {
+  shapes::Soup t = shapes::torus(2.0, 0.7, 400, 200);
+  shapes::jitter(t, 0.004, 5);
+  const psm::Mesh ordered = shapes::mesh(std::move(t));
+  const psm::Mesh small = shapes::mesh(shuffled_torus(200, 200));  // 40000 vertices
+  ASSERT_GE(ordered.num_vertices(), 1u << 16);
+  ASSERT_LT(small.num_vertices(), 1u << 16);
   EXPECT_LT(psm::far_neighbour_fraction(psm::view(ordered)), 0.2);
+  EXPECT_GT(psm::far_neighbour_fraction(psm::view(small)), 0.2);
+  for (const psm::Mesh* m : {&ordered, &small}) {
+    auto run = [&](psm::Reorder r) {
+      psm::SmoothParams p;
+      p.iterations = 3;
+      p.reorder = r;
+      const Index V = m->num_vertices();
+      std::vector<Real> x(V), y(V), z(V);
+      psm::smooth(psm::view(*m), p, x, y, z);
+      return std::vector<std::vector<Real>>{x, y, z};
+    };
+    const auto never = run(psm::Reorder::never);
+    EXPECT_EQ(run(psm::Reorder::automatic), never) << m->num_vertices();
+    EXPECT_NE(run(psm::Reorder::always), never) << m->num_vertices();
+  }
 }
 
 TEST(Reorder, CancelLeavesTheLastIterationInTheCallersNumbering) {
