@@ -311,7 +311,8 @@ void add_smooth(CLI::App& app) {
   sub->add_option("--conductance", o->conductance, "psm: eq. 15 as printed, or continuous")
       ->check(CLI::IsMember({"printed", "continuous"}))
       ->capture_default_str();
-  sub->add_option("--boundary", o->boundary, "Boundary vertices fixed or free")
+  sub->add_option("--boundary", o->boundary,
+                  "Boundary and non-manifold vertices fixed (default) or free")
       ->check(CLI::IsMember({"fixed", "free"}))
       ->capture_default_str();
   sub->add_option("--step", o->step, "laplacian/taubin: step lambda (0.5)");

@@ -25,6 +25,23 @@ namespace {
 constexpr Index kNone = std::numeric_limits<Index>::max();
 constexpr std::size_t kGrain = 4096;  // vertices or faces per task: amortises TBB overhead
 
+// build_mesh's mark, between its steps 2 and 3, of a vertex with a face that repeats the vertices
+// of another face (not a VertexFlag: cleared before build_mesh returns).
+constexpr std::uint8_t kHasDuplicates = 0x80;
+
+// The number of distinct third(key) over the n keys of one ring slot (its faces): 1 or 2 for
+// nearly every edge, so those without a buffer.
+template <class Third>
+Index distinct_thirds(const std::uint64_t* keys, std::size_t n, Third&& third,
+                      std::vector<Index>& buf) {
+  if (n == 1) return 1;
+  if (n == 2) return third(keys[0]) == third(keys[1]) ? 1 : 2;
+  buf.resize(n);
+  for (std::size_t k = 0; k < n; ++k) buf[k] = third(keys[k]);
+  std::sort(buf.begin(), buf.end());
+  return Index(std::unique(buf.begin(), buf.end()) - buf.begin());
+}
+
 // Smallest index in [0, n) for which bad(i) holds, or n. Parallel, result independent of threads.
 template <class Pred>
 std::size_t first_bad(std::size_t n, Pred bad) {
@@ -215,6 +232,7 @@ Mesh build_mesh(Span<const Real> x, Span<const Real> y, Span<const Real> z,
   m.vertex_flags.resize(nv);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nv, kGrain), [&](const auto& r) {
     std::vector<std::uint64_t> keys;
+    std::vector<Index> ends, thirds;  // ends[candidate]: its vertex
     std::vector<Index> parent;  // union-find over the incident faces of one vertex (fan count)
     for (std::size_t i = r.begin(); i < r.end(); ++i) {
       const Index q0 = vfo[i], nfi = vfo[i + 1] - q0;
@@ -224,13 +242,17 @@ Mesh build_mesh(Span<const Real> x, Span<const Real> y, Span<const Real> z,
         continue;
       }
       keys.resize(2 * std::size_t(nfi));
+      ends.resize(keys.size());
       for (Index q = 0; q < nfi; ++q) {
         const Index c = m.vf[q0 + q], f = c / 3, k = c % 3;
         const std::uint64_t j1 = tri[3 * f + (k + 1) % 3], j2 = tri[3 * f + (k + 2) % 3];
         keys[2 * q] = j1 << 32 | (2 * q);
         keys[2 * q + 1] = j2 << 32 | (2 * q + 1);
+        ends[2 * q] = Index(j1), ends[2 * q + 1] = Index(j2);
       }
       std::sort(keys.begin(), keys.end());
+      // The third vertex of a candidate's face: the corner's other neighbour.
+      auto third = [&](std::uint64_t key) { return ends[Index(key) ^ 1]; };
       parent.resize(nfi);
       std::iota(parent.begin(), parent.end(), Index(0));
       auto root = [&](Index a) {
@@ -252,13 +274,17 @@ Mesh build_mesh(Span<const Real> x, Span<const Real> y, Span<const Real> z,
             --fans;
           }
         }
-        if (b - a == 1) flags |= kBoundary;     // an edge of one face
-        if (b - a > 2) flags |= kNonManifold;  // of three or more
+        // The edge's faces counted by their third vertex: a face that repeats the vertices of
+        // another (in either orientation) is not another face of the edge.
+        const Index d = distinct_thirds(keys.data() + a, b - a, third, thirds);
+        if (d != b - a) flags |= kHasDuplicates;
+        if (d == 1) flags |= kBoundary;     // an edge of one face
+        if (d > 2) flags |= kNonManifold;  // of three or more
         a = b;
       }
       if (fans > 1) flags |= kNonManifold;
       m.vv_offsets[i + 1] = deg;
-      m.vertex_flags[i] = flags;
+      m.vertex_flags[i] = flags;  // kHasDuplicates is cleared in step 3
     }
   });
   // Up to 2 #C directed edges: more than 32-bit slots hold on a huge non-manifold input.
@@ -269,6 +295,7 @@ Mesh build_mesh(Span<const Real> x, Span<const Real> y, Span<const Real> z,
   m.vv.resize(vvo[nv]);
   m.edge_faces.resize(vvo[nv]);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nv, kGrain), [&](const auto& r) {
+    std::vector<std::uint64_t> pairs;  // slot << 32 | third vertex of one of the slot's faces
     for (std::size_t i = r.begin(); i < r.end(); ++i) {
       const Index base = vvo[i];
       std::fill(m.edge_faces.begin() + base, m.edge_faces.begin() + vvo[i + 1], Index(0));
@@ -281,6 +308,21 @@ Mesh build_mesh(Span<const Real> x, Span<const Real> y, Span<const Real> z,
           ++m.edge_faces[slot];
         }
       }
+      if (!(m.vertex_flags[i] & kHasDuplicates)) continue;
+      // Faces repeating another's vertices: each edge counts the distinct third vertices of its
+      // faces (as the flags of step 2 did). Rare, so a second pass here.
+      m.vertex_flags[i] &= std::uint8_t(~kHasDuplicates);
+      pairs.clear();
+      for (Index p = vfo[i]; p < vfo[i + 1]; ++p) {
+        const Index c = m.vf[p], f = c / 3, k = c % 3;
+        for (Index side = 0; side < 2; ++side)
+          pairs.push_back(std::uint64_t(m.vf_slots[2 * std::size_t(p) + side]) << 32 |
+                          tri[3 * f + (k + 2 - side) % 3]);
+      }
+      std::sort(pairs.begin(), pairs.end());
+      pairs.erase(std::unique(pairs.begin(), pairs.end()), pairs.end());
+      std::fill(m.edge_faces.begin() + base, m.edge_faces.begin() + vvo[i + 1], Index(0));
+      for (const std::uint64_t q : pairs) ++m.edge_faces[q >> 32];
     }
   });
   return m;

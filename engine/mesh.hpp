@@ -7,7 +7,8 @@
 //   vv_offsets      #V+1               ring of i: vv[vv_offsets[i] .. vv_offsets[i+1]), sorted, unique,
 //   vv              #E2 (= 2 #edges)   no self-loops. A "CSR entry" is a slot of vv: edge i -> j.
 //   edge_faces      #E2                number of faces containing edge i-j (1: boundary, 2: interior,
-//                                      > 2: non-manifold)
+//                                      > 2: non-manifold); a face that repeats the vertices of
+//                                      another (either orientation) is not counted again
 //   vf_offsets      #V+1               incident corners of i: vf[vf_offsets[i] .. vf_offsets[i+1]),
 //   vf              #C (= 3 #F)        sorted; each is a corner index c (face c/3, local corner c%3)
 //   vf_slots        #C*2               for incident corner c of i (at vf position p): the vv slots
@@ -30,10 +31,14 @@ namespace psm {
 
 /// Per-vertex topology flags (bits of Mesh::vertex_flags).
 enum VertexFlag : std::uint8_t {
-  kBoundary = 1,     ///< on an edge used by exactly one face
+  kBoundary = 1,     ///< on an edge used by exactly one face (edge_faces: duplicates once)
   kNonManifold = 2,  ///< on a non-manifold edge, or its faces form more than one fan (bow-tie)
   kIsolated = 4,     ///< used by no face
 };
+/// The vertices Boundary::fixed keeps: on a boundary, or where the surface around the vertex is
+/// not one disk (non-manifold: a fin's edge, a bow-tie), whose ring mixes sheets that smoothing
+/// would pull into each other.
+constexpr std::uint8_t kFixedByBoundaryRule = kBoundary | kNonManifold;
 
 /// Owning mesh; built once, read-only while smoothing. Arrays are Buffer<T> (a std::vector
 /// without zero fill, on huge pages: buffer.hpp); copy out with `std::vector<T>(b.begin(), b.end())`.

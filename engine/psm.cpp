@@ -449,7 +449,7 @@ Index count_fixed(const MeshView& m, const SmoothParams& p) {
   Index n = 0;
   for (Index i = 0; i < m.num_vertices(); ++i) {
     const std::uint8_t f = m.vertex_flags[i];
-    if ((f & kIsolated) || (p.boundary == Boundary::fixed && (f & kBoundary)) ||
+    if ((f & kIsolated) || (p.boundary == Boundary::fixed && (f & kFixedByBoundaryRule)) ||
         (!p.pinned.empty() && p.pinned[i]))
       ++n;
   }

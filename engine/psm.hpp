@@ -54,10 +54,11 @@ enum class Conductance : std::uint8_t {
   continuous,  ///< G(s) = 1 / (1 + (s/lambda)^2) everywhere (no jump at |s| = lambda)
 };
 
-/// What happens at vertices on a boundary edge (Mesh kBoundary).
+/// What happens at vertices on a boundary edge (Mesh kBoundary) and at non-manifold vertices
+/// (kNonManifold; together kFixedByBoundaryRule).
 enum class Boundary : std::uint8_t {
-  fixed,  ///< boundary vertices keep their positions. Default.
-  free,   ///< boundary vertices move by the same formula with an isotropic metric (Q = identity)
+  fixed,  ///< both keep their positions. Default.
+  free,   ///< both move by the same formula, boundary vertices with an isotropic metric (Q = I)
 };
 
 inline constexpr int kDefaultIterations = 8;      ///< SPEC 1 (paper Table 1 uses 6 on fandisk)
@@ -215,7 +216,7 @@ struct SmoothStats {
   double mean_edge = 0;         ///< e, mean edge length of the input
   double tau = 0;               ///< absolute tau used
   double lambda = 0;            ///< absolute lambda used
-  Index fixed_vertices = 0;     ///< kept by rule: isolated, boundary (fixed) or pinned
+  Index fixed_vertices = 0;     ///< kept by rule: isolated, boundary or non-manifold (fixed), pinned
   /// Vertex-iterations in which a vertex kept its position because its estimate was unusable
   /// (no ring area, zero normal, non-finite curvature, metric or result).
   std::uint64_t unusable = 0;

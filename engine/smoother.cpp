@@ -134,7 +134,7 @@ std::vector<std::uint8_t> keep_mask(const MeshView& m, const SmootherControl& c,
       [&](const tbb::blocked_range<Index>& r, Index n) {
         for (Index i = r.begin(); i < r.end(); ++i) {
           const std::uint8_t f = m.vertex_flags[i];
-          const bool k = (f & kIsolated) || (fix_boundary && (f & kBoundary)) ||
+          const bool k = (f & kIsolated) || (fix_boundary && (f & kFixedByBoundaryRule)) ||
                          (!c.pinned.empty() && c.pinned[i]);
           keep[i] = k;
           n += k;

@@ -318,7 +318,7 @@ void finish_mesh(MeshData& m, const std::string& name) {
                          " face(s) repeat the vertices of an earlier face, kept (first: triangle " +
                          std::to_string(d.later) + " has the vertices of triangle " +
                          std::to_string(d.earlier) + ": " + face_text(t, d.earlier) +
-                         "); their edges are non-manifold");
+                         "); the mesh's boundary and manifold flags count them once");
   if (std::string coarse = coarse_grid_warning(m); !coarse.empty())
     m.warnings.push_back(std::move(coarse));
 }

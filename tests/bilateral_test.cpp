@@ -65,7 +65,7 @@ std::vector<std::array<double, 3>> bilateral_ref(const Mesh& m) {
   };
   for (Index i = 0; i < nv; ++i) {
     out[i] = pos(i);
-    if (m.vertex_flags[i] & (kBoundary | kIsolated)) continue;
+    if (m.vertex_flags[i] & (psm::kFixedByBoundaryRule | kIsolated)) continue;
     double sc = std::numeric_limits<double>::infinity();
     for (Index k = m.vv_offsets[i]; k < m.vv_offsets[i + 1]; ++k)
       sc = std::min(sc, dist(i, m.vv[k]));

@@ -612,12 +612,12 @@ TEST(Cli, QuadsStayQuads) {
   auto len = [&](int p, int q) {
     return std::hypot(double(a.x[p]) - a.x[q], double(a.y[p]) - a.y[q], double(a.z[p]) - a.z[q]);
   };
-  auto id = [&](int i, int j) { return (j % nv) * nu + (i % nu); };
+  auto id = [&](int i, int k) { return (k % nv) * nu + (i % nu); };
   double grid = 0, diagonals = 0;
-  for (int j = 0; j < nv; ++j)
+  for (int k = 0; k < nv; ++k)
     for (int i = 0; i < nu; ++i) {
-      grid += len(id(i, j), id(i + 1, j)) + len(id(i, j), id(i, j + 1));
-      diagonals += len(id(i, j), id(i + 1, j + 1));  // each quad fanned from its first corner
+      grid += len(id(i, k), id(i + 1, k)) + len(id(i, k), id(i, k + 1));
+      diagonals += len(id(i, k), id(i + 1, k + 1));  // each quad fanned from its first corner
     }
   EXPECT_NEAR(j["file_mean_edge"].get<double>(), (grid + len(id(0, 0), id(1, 1))) / 577, 1e-12);
   EXPECT_NEAR(j["mean_edge"].get<double>(), (grid + diagonals) / 864, 1e-6);

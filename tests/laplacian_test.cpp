@@ -52,7 +52,7 @@ P3 positions(const Mesh& m) {
 }
 
 bool kept(const Mesh& m, Index i, bool fixed_boundary) {
-  return (m.vertex_flags[i] & kIsolated) || (fixed_boundary && (m.vertex_flags[i] & kBoundary));
+  return (m.vertex_flags[i] & kIsolated) || (fixed_boundary && (m.vertex_flags[i] & psm::kFixedByBoundaryRule));
 }
 
 std::array<double, 3> ring_mean(const Mesh& m, const P3& q, Index i) {

@@ -52,7 +52,7 @@ std::vector<std::array<double, 3>> mcf_ref(const Mesh& m, double dt) {
   std::vector<Index> mov;
   std::vector<int> col(n, -1);
   for (Index i = 0; i < n; ++i)
-    if (!(m.vertex_flags[i] & (kBoundary | kIsolated))) col[i] = int(mov.size()), mov.push_back(i);
+    if (!(m.vertex_flags[i] & (psm::kFixedByBoundaryRule | kIsolated))) col[i] = int(mov.size()), mov.push_back(i);
   const Index k = Index(mov.size());
   Eigen::MatrixXd M = Eigen::MatrixXd::Zero(k, k), B(k, 3);
   for (Index r = 0; r < k; ++r) {

@@ -53,18 +53,19 @@ void expect_csr_consistent(const Mesh& m) {
       }
     }
   }
-  // edge_faces by brute force
+  // edge_faces by brute force: the faces on i and j, those with the same third vertex (the same
+  // vertices, in either orientation) once
   for (Index i = 0; i < nv; ++i)
     for (Index s = m.vv_offsets[i]; s < m.vv_offsets[i + 1]; ++s) {
       const Index j = m.vv[s];
-      Index count = 0;
+      std::set<Index> thirds;
       for (Index f = 0; f < nf; ++f) {
         const Index* t = &m.triangles[3 * f];
         const bool hi = t[0] == i || t[1] == i || t[2] == i;
         const bool hj = t[0] == j || t[1] == j || t[2] == j;
-        count += hi && hj;
+        if (hi && hj) thirds.insert(t[0] ^ t[1] ^ t[2] ^ i ^ j);
       }
-      EXPECT_EQ(m.edge_faces[s], count) << "edge " << i << "-" << j;
+      EXPECT_EQ(m.edge_faces[s], thirds.size()) << "edge " << i << "-" << j;
     }
 }
 
@@ -151,11 +152,33 @@ TEST(Mesh, NonManifoldEdgeAndDuplicateFace) {
   EXPECT_TRUE(m.vertex_flags[1] & psm::kNonManifold);
   EXPECT_EQ(m.edge_faces[psm::find_slot(psm::view(m), 0, 1)], 3u);
 
+  // A face repeating another's vertices (either orientation) is the same face to the topology:
+  // a triangle and its reverse still have three boundary edges, and the fin stays a fin.
   Mesh d = psm::build_mesh(x, y, z, {0, 1, 2, 2, 1, 0});
   expect_csr_consistent(d);
   s = psm::mesh_stats(psm::view(d));
-  EXPECT_EQ(s.boundary_edges, 0u);  // every edge used twice
+  EXPECT_EQ(s.boundary_edges, 3u);
+  EXPECT_EQ(s.nonmanifold_edges, 0u);
   EXPECT_EQ(s.isolated_vertices, 2u);
+  for (Index i = 0; i < 3; ++i) EXPECT_EQ(d.vertex_flags[i], psm::kBoundary) << i;
+  Mesh f = psm::build_mesh(x, y, z, {0, 1, 2, 1, 0, 3, 0, 1, 4, 0, 1, 2, 3, 0, 1});
+  expect_csr_consistent(f);
+  EXPECT_EQ(f.edge_faces[psm::find_slot(psm::view(f), 0, 1)], 3u);
+  EXPECT_EQ(psm::mesh_stats(psm::view(f)).nonmanifold_edges, 1u);
+  EXPECT_EQ(psm::mesh_stats(psm::view(f)).boundary_edges, 6u);
+  // A grid whose corner triangle is repeated: the corner, whose only face that is, stays on the
+  // boundary (counting the copy, its two edges had two faces and it read as interior).
+  shapes::Soup g = shapes::plane(3);
+  ASSERT_EQ(std::vector<Index>(g.tri.begin() + 12, g.tri.begin() + 15),
+            (std::vector<Index>{2, 3, 7}));  // vertex 3 is the corner (1, 0)
+  g.tri.insert(g.tri.end(), {2, 3, 7});
+  const Mesh gm = shapes::mesh(g);
+  expect_csr_consistent(gm);
+  EXPECT_EQ(psm::mesh_stats(psm::view(gm)).boundary_edges, 12u);
+  for (Index i = 0; i < gm.num_vertices(); ++i) {
+    const bool on_boundary = gm.x[i] == 0 || gm.x[i] == 1 || gm.y[i] == 0 || gm.y[i] == 1;
+    EXPECT_EQ(gm.vertex_flags[i], on_boundary ? psm::kBoundary : 0) << i;
+  }
 }
 
 TEST(Mesh, IsolatedAndDegenerate) {
@@ -175,7 +198,8 @@ TEST(Mesh, IsolatedAndDegenerate) {
 }
 
 // Flags by their definition: boundary if an edge of i has one face, non-manifold if one has
-// three or more or i's faces form more than one fan (faces joined through shared edges at i).
+// three or more (faces on the same three vertices counted once) or i's faces form more than one
+// fan (faces joined through shared edges at i).
 std::uint8_t brute_force_flags(const Mesh& m, Index i) {
   std::vector<Index> faces;
   for (Index f = 0; f < m.num_faces(); ++f)
@@ -191,7 +215,11 @@ std::uint8_t brute_force_flags(const Mesh& m, Index i) {
     for (int k = 0; k < 3; ++k)
       if (m.triangles[3 * f + k] != i) ring.insert(m.triangles[3 * f + k]);
   for (const Index j : ring) {
-    const auto n = std::count_if(faces.begin(), faces.end(), [&](Index f) { return has(f, j); });
+    std::set<Index> thirds;  // faces on the same vertices once
+    for (const Index f : faces)
+      if (has(f, j))
+        thirds.insert(m.triangles[3 * f] ^ m.triangles[3 * f + 1] ^ m.triangles[3 * f + 2] ^ i ^ j);
+    const std::size_t n = thirds.size();
     if (n == 1) flags |= psm::kBoundary;
     if (n > 2) flags |= psm::kNonManifold;
   }

@@ -84,7 +84,7 @@ std::vector<V3> nim_ref(const Mesh& m, double sf, double sg, bool mollify) {
   for (Index f = 0; f < nf; ++f) n[f] = normal_of(q, f).first;
   std::vector<V3> out = p;
   for (Index i = 0; i < nv; ++i) {
-    if (m.vertex_flags[i] & (kBoundary | kIsolated)) continue;
+    if (m.vertex_flags[i] & (psm::kFixedByBoundaryRule | kIsolated)) continue;
     double sw = 0;
     V3 s{0, 0, 0};
     for (Index f = 0; f < nf; ++f) {

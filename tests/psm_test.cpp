@@ -870,6 +870,49 @@ TEST(PsmRules, BoundaryFixedKeepsBoundaryVerticesAndFreeMovesThem) {
   EXPECT_EQ(moved_interior, int(m.num_vertices()) - boundary);
 }
 
+// A fin standing on a plane along an interior line of its grid: the line's vertices are
+// non-manifold (three sheets meet there) and Boundary::fixed keeps them, so the plane stays
+// flat to the bit (moving them pulled the plane towards the fin: z up to 0.27 e), while the
+// fin's own interior is smoothed.
+TEST(PsmRules, BoundaryFixedKeepsNonManifoldVertices) {
+  const int n = 12;
+  shapes::Soup s = shapes::plane(n);
+  auto at = [&](int i, int j) { return Index(j * (n + 1) + i); };
+  std::vector<Index> row;  // the fin's rows: row 0 is the plane's line y = 0.5
+  for (int i = 0; i <= n; ++i) row.push_back(at(i, n / 2));
+  for (int k = 1; k <= 4; ++k) {
+    std::vector<Index> up;
+    for (int i = 0; i <= n; ++i)
+      up.push_back(s.add(double(i) / n, 0.5 + 0.01 * ((i * 7 + k * 3) % 5 - 2),
+                         double(k) / n + 0.02 * ((i * 5 + k) % 3 - 1)));
+    for (int i = 0; i < n; ++i)
+      s.face(row[i], row[i + 1], up[i + 1]), s.face(row[i], up[i + 1], up[i]);
+    row = up;
+  }
+  const psm::Mesh m = shapes::mesh(std::move(s));
+  for (int i = 1; i < n; ++i) EXPECT_TRUE(m.vertex_flags[at(i, n / 2)] & psm::kNonManifold) << i;
+  for (const psm::Variant v : {psm::Variant::paper, psm::Variant::robust}) {
+    SmoothParams p;
+    p.variant = v;
+    p.iterations = 8;
+    p.stop = psm::StopRule::none;
+    psm::SmoothStats st;
+    const Pos out = run(m, p, &st);
+    int fin_moved = 0;
+    for (Index i = 0; i < m.num_vertices(); ++i) {
+      if (i < Index((n + 1) * (n + 1)))
+        EXPECT_EQ(out.z[i], 0.0f) << "plane vertex " << i;
+      else
+        fin_moved += out.x[i] != m.x[i] || out.y[i] != m.y[i] || out.z[i] != m.z[i];
+    }
+    // (robust may read the clean plane as noiseless and move nothing at all)
+    if (v == psm::Variant::paper) {
+      EXPECT_GT(fin_moved, 2 * (n - 1));
+    }
+    EXPECT_GE(st.fixed_vertices, Index(4 * n + n - 1)) << int(v);  // boundary and the fin's line
+  }
+}
+
 TEST(PsmRules, PinnedVerticesNeverMove) {
   const psm::Mesh m = shapes::mesh(noisy_torus(40, 20, 0.03));
   std::vector<std::uint8_t> mask(m.num_vertices());

@@ -74,6 +74,17 @@ inline std::vector<Method> methods() {
                  p.boundary = b;
                  smooth(v, p, x, y, z);
                }});
+  // The paper's iteration: no stop, so it moves what it may (the robust default can stop at 0).
+  auto paper = [](int n) {
+    return [n](const MeshView& v, Boundary b, Span<Real> x, Span<Real> y, Span<Real> z) {
+      SmoothParams p;
+      p.variant = Variant::paper;
+      p.iterations = n;
+      p.boundary = b;
+      smooth(v, p, x, y, z);
+    };
+  };
+  m.push_back({"psm-paper", paper(3), true, true, paper(1)});
   m.push_back({"laplacian", [](const MeshView& v, Boundary b, Span<Real> x, Span<Real> y,
                                Span<Real> z) {
                  LaplacianParams p;
@@ -321,7 +332,7 @@ inline void run_matrix(const std::string& label, const shapes::Soup& s) {
       for (Index i = 0; i < nv; ++i) {
         const bool kept = (mesh.vertex_flags[i] & kIsolated) ||
                           (meth.keeps_boundary && b == Boundary::fixed &&
-                           (mesh.vertex_flags[i] & kBoundary));
+                           (mesh.vertex_flags[i] & kFixedByBoundaryRule));
         if (kept && (out.x[i] != mesh.x[i] || out.y[i] != mesh.y[i] || out.z[i] != mesh.z[i])) {
           ADD_FAILURE() << what << ": kept vertex " << i << " (flags "
                         << int(mesh.vertex_flags[i]) << ") moved";

@@ -43,7 +43,8 @@ Index robust_curvature_range_kernel(const MeshView& topo, bool free_boundary,
       const std::uint8_t fl = vflags[i];
       B.P[j] = 1, B.ku[j] = B.kuv[j] = B.kv[j] = 0;  // harmless stand-in for skipped lanes
       for (int d = 0; d < 3; ++d) B.n[d][j] = B.u[d][j] = 0;
-      if ((fl & kIsolated) || (!free_boundary && (fl & kBoundary)) || (pinned && pinned[i])) {
+      if ((fl & kIsolated) || (!free_boundary && (fl & kFixedByBoundaryRule)) ||
+          (pinned && pinned[i])) {
         mode[j] = kRule;  // kept by rule (SPEC 1)
         continue;
       }
