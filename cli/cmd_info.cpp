@@ -73,6 +73,8 @@ void add_info(CLI::App& app) {
     // quads or polygons (written back as such).
     j["polygons"] = l.data.polygons.size();
     j["file_faces"] = l.data.polygons.faces(l.mesh.num_faces());
+    // Interior edges whose two faces are wound the same way (smooth and noise rewind them).
+    j["misoriented_edges"] = misoriented_edges(view(l.mesh));
     // edges and mean_edge (the relative parameters' unit) count the diagonals of those
     // triangles too; the file's own edges do not.
     if (l.data.polygons.empty()) {

@@ -49,7 +49,10 @@ void add_noise(CLI::App& app) {
     const Index n = l.mesh.num_vertices();
     std::vector<Real> ox(n), oy(n), oz(n);
     NoiseStats s;
-    naming_the_file(o->input, [&] { s = add_noise(view(l.mesh), p, ox, oy, oz); });
+    std::optional<Mesh> wound;  // noise along the normals of the canonical winding
+    wind(l, o->input, wound, false);
+    naming_the_file(o->input,
+                    [&] { s = add_noise(view(wound ? *wound : l.mesh), p, ox, oy, oz); });
     io::WriteOptions w;
     w.obj_texture = &l.data.obj_texture;  // a textured OBJ keeps its mapping
     w.ply_comments = &l.data.ply_comments;  // and a PLY its header comments

@@ -77,11 +77,19 @@ void run(const Opts& o) {
 
   Loaded l = load(o.input);
   warn_output_format(l, o.output, o.ascii);
-  const MeshView v = view(l.mesh);
+  std::optional<Mesh> wound;  // the faces as the methods see them (common.hpp: wind)
+  const Orientation winding = wind(l, o.input, wound, o.quiet);
+  const MeshView v = view(wound ? *wound : l.mesh);
   const Index n = l.mesh.num_vertices();
   std::vector<Real> ox(n), oy(n), oz(n);
-  nlohmann::json j = {{"input", o.input}, {"output", o.output}, {"method", o.method},
-                      {"vertices", n},    {"faces", l.mesh.num_faces()}, {"threads", threads}};
+  nlohmann::json j = {{"input", o.input},
+                      {"output", o.output},
+                      {"method", o.method},
+                      {"vertices", n},
+                      {"faces", l.mesh.num_faces()},
+                      {"threads", threads},
+                      {"misoriented_edges", winding.misoriented_edges},
+                      {"reoriented_faces", winding.flipped}};
   // The engine's refusals of a parameter name the file they were for (SPEC 5).
   naming_the_file(o.input, [&] {
     if (o.method == "psm") {

@@ -49,6 +49,22 @@ void check_output_path(const std::string& input, const std::string& output, bool
   io::check_writable(output);  // now, not after minutes of smoothing
 }
 
+Orientation wind(const Loaded& l, const std::string& path, std::optional<Mesh>& wound,
+                 bool quiet) {
+  const MeshView v = view(l.mesh);
+  Orientation o = canonical_orientation(v);
+  if (o.flipped) wound = build_mesh(v.x, v.y, v.z, oriented_triangles(v, o));
+  if (o.misoriented_edges && !quiet) {
+    std::cerr << "psm: warning: " << path << ": " << o.misoriented_edges
+              << " edge(s) join faces wound opposite ways; smoothed with " << o.flipped
+              << " face(s) reversed";
+    if (o.nonorientable)
+      std::cerr << " (" << o.nonorientable << " part(s) cannot be wound one way)";
+    std::cerr << "; the faces are written as read\n";
+  }
+  return o;
+}
+
 void warn_output_format(const Loaded& l, const std::string& output, bool ascii) {
   const io::Format f = io::format_from_path(output);
   if (ascii && f != io::Format::ply_binary)

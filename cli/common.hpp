@@ -4,6 +4,7 @@
 
 #include "engine/mesh.hpp"
 #include "engine/metrics.hpp"
+#include "engine/orientation.hpp"
 #include "io/mesh_io.hpp"
 
 #include <CLI/CLI.hpp>
@@ -25,6 +26,13 @@ struct Loaded {
 /// triangles are then in `mesh` only (data keeps the other vertex attributes and the warnings).
 /// \throws IoError for unreadable files, InvalidInput (prefixed with the path) for bad meshes.
 Loaded load(const std::string& path);
+
+/// The faces of `l` as the methods that read their winding should see them: the canonical
+/// winding of engine/orientation.hpp, in `wound` when it reverses faces (else `wound` stays
+/// empty and l.mesh is it). A warning on stderr (unless `quiet`) when the file's faces disagree
+/// across edges. The file's own faces are what is written back.
+Orientation wind(const Loaded& l, const std::string& path, std::optional<Mesh>& wound,
+                 bool quiet);
 
 /// Before writing the moved positions ox, oy, oz of `l`: its nx, ny, nz attributes become the
 /// normals of the new surface (io::refresh_normal_attributes); a warning on stderr when they

@@ -12,6 +12,7 @@ add_library(psm_engine
   noise_level.cpp
   risk.cpp
   normal_filter.cpp
+  orientation.cpp
   triangle_locator.cpp
   smoother.cpp
   laplacian.cpp
@@ -44,4 +45,5 @@ endif()
 set_source_files_properties(psm.cpp curvature.cpp detail/curvature_kernels.cpp
     detail/psm_kernels.cpp detail/psm_robust_kernels.cpp
     normal_filter.cpp
+  orientation.cpp
     PROPERTIES COMPILE_OPTIONS "$<$<CXX_COMPILER_ID:GNU,Clang>:-fno-math-errno;-fno-trapping-math>")

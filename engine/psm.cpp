@@ -30,6 +30,7 @@
 #include "engine/detail/psm_robust_kernels.hpp"
 #include "engine/noise_level.hpp"
 #include "engine/normal_filter.hpp"
+#include "engine/orientation.hpp"
 #include "engine/risk.hpp"
 #include "engine/smoother.hpp"  // detail::check_view, detail::check_outputs (shared checks)
 
@@ -649,12 +650,31 @@ SmoothStats smooth_reordered(const MeshView& mesh, const SmoothParams& params, S
   return st;
 }
 
+SmoothStats smooth_wound(const MeshView& mesh, const SmoothParams& params, Span<Real> out_x,
+                         Span<Real> out_y, Span<Real> out_z) {
+  if (wants_reorder(mesh, params)) return smooth_reordered(mesh, params, out_x, out_y, out_z);
+  return smooth_impl(mesh, params, out_x, out_y, out_z, true);
+}
+
 }  // namespace
 
 SmoothStats smooth(const MeshView& mesh, const SmoothParams& params, Span<Real> out_x,
                    Span<Real> out_y, Span<Real> out_z) {
-  if (wants_reorder(mesh, params)) return smooth_reordered(mesh, params, out_x, out_y, out_z);
-  return smooth_impl(mesh, params, out_x, out_y, out_z, true);
+  check_smooth_args("smooth", mesh, params);
+  // The canonical winding (orientation.hpp): the same surface wound another way smooths alike.
+  const Orientation o = canonical_orientation(mesh);
+  SmoothStats st;
+  if (o.flipped == 0) {
+    st = smooth_wound(mesh, params, out_x, out_y, out_z);
+  } else {
+    detail::check_outputs("smooth", mesh.num_vertices(), mesh.x, mesh.y, mesh.z, out_x, out_y,
+                          out_z);
+    const Mesh wound = build_mesh(mesh.x, mesh.y, mesh.z, oriented_triangles(mesh, o));
+    st = smooth_wound(view(wound), params, out_x, out_y, out_z);
+  }
+  st.misoriented_edges = o.misoriented_edges;
+  st.reoriented_faces = o.flipped;
+  return st;
 }
 
 RingWeights ring_weights(const MeshView& mesh, const SmoothParams& params) {

@@ -232,6 +232,11 @@ struct SmoothStats {
   /// Variant::robust with StopRule::risk: the normal iterations of the normal-filtering stage
   /// (0: the stage declined, or it is off).
   int normal_iterations = 0;
+  /// The input's interior edges whose two faces are wound the same way (orientation.hpp);
+  /// smooth() worked on the canonical winding, which reversed `reoriented_faces` faces (all of
+  /// them for a mesh wound inward). Positions only come back: the caller's faces stay as given.
+  Index misoriented_edges = 0;
+  Index reoriented_faces = 0;
 };
 
 /// Smooths the mesh at its positions mesh.x/y/z, writing the result to out_x/out_y/out_z

@@ -46,6 +46,7 @@ psm_test_executable(psm_engine_tests
   nim_test.cpp
   mcf_test.cpp
   reorder_test.cpp
+  orientation_test.cpp
   risk_test.cpp
   normal_filter_test.cpp
 )

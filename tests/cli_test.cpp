@@ -15,6 +15,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <numbers>
 #include <sstream>
 #include <string>
@@ -621,6 +622,50 @@ TEST(Cli, QuadsStayQuads) {
     }
   EXPECT_NEAR(j["file_mean_edge"].get<double>(), (grid + len(id(0, 0), id(1, 1))) / 577, 1e-12);
   EXPECT_NEAR(j["mean_edge"].get<double>(), (grid + diagonals) / 864, 1e-6);
+}
+
+// A file whose faces disagree in winding (every third face reversed) or are all wound inward:
+// info counts the edges, smooth and noise say so and work on the canonical winding, so the
+// positions come out as from the consistently wound file, and the faces are written as read.
+TEST(Cli, FacesWoundEitherWaySmoothAlike) {
+  using psm::Index;
+  const fs::path dir = psm::test::scratch_dir("cli_winding");
+  psm::shapes::Soup s = psm::shapes::icosphere(3);
+  psm::shapes::jitter(s, 0.02, 4);
+  psm::shapes::Soup third = s, inward = s;
+  for (Index f = 0; f < s.num_faces(); ++f) {
+    if (f % 3 == 1) std::swap(third.tri[3 * f + 1], third.tri[3 * f + 2]);
+    std::swap(inward.tri[3 * f + 1], inward.tri[3 * f + 2]);
+  }
+  std::map<std::string, psm::io::MeshData> got;
+  const std::pair<std::string, const psm::shapes::Soup*> cases[] = {
+      {"out", &s}, {"third", &third}, {"inward", &inward}};
+  for (const auto& [name, soup] : cases) {
+    const std::string in = (dir / (name + ".ply")).string(), o = (dir / (name + "_s.ply")).string();
+    psm::io::write_mesh(in, soup->x, soup->y, soup->z, soup->tri);
+    CliRun r = psm_run("info " + in + " --json");
+    ASSERT_EQ(r.status, 0) << r.err;
+    const Index mis = nlohmann::json::parse(r.out)["misoriented_edges"].get<Index>();
+    EXPECT_EQ(mis > 0, name == "third") << name << ": " << mis;
+    r = psm_run("smooth " + in + " -o " + o + " --json");
+    ASSERT_EQ(r.status, 0) << r.err;
+    const auto j = nlohmann::json::parse(r.out);
+    EXPECT_EQ(j["misoriented_edges"].get<Index>(), mis) << name;
+    EXPECT_EQ(j["reoriented_faces"].get<Index>(),
+              name == "out" ? 0 : name == "third" ? (s.num_faces() + 1) / 3 : s.num_faces());
+    EXPECT_EQ(r.err.find("wound opposite ways") != std::string::npos, mis > 0) << r.err;
+    got[name] = psm::io::read_mesh(o);
+    EXPECT_EQ(got[name].triangles, soup->tri) << name;  // the file's faces
+    const std::string n = (dir / (name + "_n.ply")).string();
+    ASSERT_EQ(psm_run("noise " + in + " -o " + n + " --sigma 0.2").status, 0);
+    got[name + " noise"] = psm::io::read_mesh(n);
+  }
+  for (const std::string name : {"third", "inward"}) {
+    EXPECT_EQ(got[name].x, got["out"].x) << name;
+    EXPECT_EQ(got[name].z, got["out"].z) << name;
+    EXPECT_EQ(got[name + " noise"].y, got["out noise"].y) << name;
+  }
+  EXPECT_NE(got["out"].x, s.x);  // smoothed
 }
 
 // A textured OBJ keeps its texture coordinates, materials and library through `smooth` and
