@@ -47,7 +47,18 @@ void add_eval(CLI::App& app) {
     const Loaded cand = load(o->candidate);
     EvalOptions opt;
     if (o->hausdorff == "vertices") opt.hausdorff_sampling = HausdorffSampling::vertices;
-    const QualityReport r = evaluate(view(ref.mesh), view(cand.mesh), opt);
+    QualityReport r;
+    try {
+      r = evaluate(view(ref.mesh), view(cand.mesh), opt);
+    } catch (const InvalidInput& e) {  // "evaluate: reference ..." or "... candidate ...": its file
+      const std::string m = e.what();
+      const bool is_ref = m.starts_with("evaluate: reference"),
+                 is_cand = m.starts_with("evaluate: candidate");
+      throw InvalidInput((is_ref    ? o->reference
+                          : is_cand ? o->candidate
+                                    : o->reference + " and " + o->candidate) +
+                         ": " + m);
+    }
     if (r.normal_faces_unmatched > 0)
       std::cerr << "psm: warning: " << r.normal_faces_unmatched << " of " << cand.mesh.num_faces()
                 << " faces of " << o->candidate << " have other vertices than the same face of "

@@ -56,7 +56,7 @@ Orientation wind(const Loaded& l, const std::string& path, std::optional<Mesh>& 
   if (o.flipped) wound = build_mesh(v.x, v.y, v.z, oriented_triangles(v, o));
   if (o.misoriented_edges && !quiet) {
     std::cerr << "psm: warning: " << path << ": " << o.misoriented_edges
-              << " edge(s) join faces wound opposite ways; smoothed with " << o.flipped
+              << " edge(s) join faces wound opposite ways; psm works on them with " << o.flipped
               << " face(s) reversed";
     if (o.nonorientable)
       std::cerr << " (" << o.nonorientable << " part(s) cannot be wound one way)";

@@ -13,6 +13,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <set>
 
 namespace psm::io {
@@ -37,6 +38,9 @@ Format format_from_path(const std::string& path) {
   if (ext == ".obj") return Format::obj;
   if (ext == ".off") return Format::off;
   if (ext == ".stl") return Format::stl;
+  std::error_code ec;
+  if ((!path.empty() && path.back() == '/') || std::filesystem::is_directory(path, ec))
+    throw IoError(path + ": is a folder; expected a mesh file (.ply, .obj, .off or .stl)");
   throw IoError(path + ": unknown mesh format '" + ext + "' (expected .ply, .obj, .off or .stl)");
 }
 

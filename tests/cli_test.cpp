@@ -465,6 +465,18 @@ TEST(Cli, SmoothNoiseEvalPipeline) {
   EXPECT_EQ(at_vertices["ev"], after["ev"]);
   r = psm_run("eval " + clean + " " + s1 + " --hausdorff faces");
   EXPECT_NE(r.status, 0);
+  // A mesh eval cannot measure (no faces) is named in the error, in either role.
+  const std::string empty = (dir / "empty.ply").string();
+  {
+    std::ofstream f(empty, std::ios::binary);
+    f << "ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nproperty float y\n"
+         "property float z\nelement face 0\nproperty list uchar int vertex_indices\nend_header\n";
+  }
+  for (const bool ref : {true, false}) {
+    r = psm_run("eval " + (ref ? empty + " " + s1 : s1 + " " + empty));
+    EXPECT_EQ(r.status, 1);
+    EXPECT_EQ(r.err.rfind("psm: error: " + empty + ": evaluate: ", 0), 0u) << r.err;
+  }
   EXPECT_LT(after["normal_error_deg"].get<double>(), 0.5 * before["normal_error_deg"].get<double>());
   EXPECT_LT(after["ev"].get<double>(), before["ev"].get<double>());
 

@@ -90,6 +90,10 @@ TEST(IoWrite, CheckWritableTouchesNothing) {
               HasSubstr("does not exist"));
   EXPECT_THAT(io_error_of([&] { io::check_writable(dir.string() + "/", false); }),
               HasSubstr("not a file path"));
+  // A folder given where a mesh file is expected is named as such (it has no extension).
+  for (const std::string& folder : {dir.string(), dir.string() + "/"})
+    EXPECT_THAT(io_error_of([&] { io::check_writable(folder); }),
+                HasSubstr(folder + ": is a folder; expected a mesh file"));
   fs::permissions(kept, fs::perms::owner_read);
   EXPECT_THAT(io_error_of([&] { io::check_writable(kept); }), HasSubstr("read-only"));
   EXPECT_EQ(files_in(dir), std::vector<std::string>{"kept.obj"});
