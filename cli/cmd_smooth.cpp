@@ -266,12 +266,18 @@ void add_smooth(CLI::App& app) {
       std::to_string(NimParams{}.iterations) + ", mcf " + std::to_string(McfParams{}.iterations) +
       ", normal-filter " + std::to_string(kDefaultNormalIterations) + " normal iterations)";
   sub->add_option("-n,--iterations", o->iterations, defaults);
-  auto* tr = sub->add_option("--tau-rel", o->tau_rel, "psm: tau in mean edge lengths^2 (0.5)");
-  auto* ta = sub->add_option("--tau", o->tau, "psm: absolute tau (mesh units^2)");
+  // Lengths and scales must be > 0 and finite: refused while parsing, before the input is read
+  // (and before a warning could call an option ignored that the engine would then refuse).
+  auto* tr = sub->add_option("--tau-rel", o->tau_rel, "psm: tau in mean edge lengths^2 (0.5)")
+                 ->check(kPositive);
+  auto* ta =
+      sub->add_option("--tau", o->tau, "psm: absolute tau (mesh units^2)")->check(kPositive);
   tr->excludes(ta);
   auto* lr = sub->add_option("--lambda-rel", o->lambda_rel,
-                             "psm: curvature threshold lambda times the mean edge length (0.2)");
-  auto* la = sub->add_option("--lambda", o->lambda, "psm: absolute lambda (1/mesh units)");
+                             "psm: curvature threshold lambda times the mean edge length (0.2)")
+                 ->check(kPositive);
+  auto* la = sub->add_option("--lambda", o->lambda, "psm: absolute lambda (1/mesh units)")
+                 ->check(kPositive);
   lr->excludes(la);
   sub->add_option("--variant", o->variant,
                   "psm: paper (the SGP 2008 method as SPEC 1) or robust (data-driven lambda, "
@@ -296,8 +302,8 @@ void add_smooth(CLI::App& app) {
       ->check(CLI::IsMember({"risk", "ratio", "none"}))
       ->capture_default_str();
   sub->add_option("--stop-ratio", o->stop_ratio,
-                  "psm robust, --stop ratio: the threshold in [0, 1] (" +
-                      fmt_num(kDefaultStopRatio) + ")")
+                  "psm robust, --stop ratio: the threshold in [0, 1]; 0: off, the rule never "
+                  "stops (" + fmt_num(kDefaultStopRatio) + ")")
       ->check(CLI::Range(0.0, 1.0));
   sub->add_option("--noise-sigma", o->noise_sigma,
                   "psm robust, --stop risk: the noise level, standard deviation along the "
@@ -328,12 +334,17 @@ void add_smooth(CLI::App& app) {
   sub->add_option("--hc-alpha", o->hc_alpha, "hc: alpha (0.1)");
   sub->add_option("--hc-beta", o->hc_beta, "hc: beta (0.5)");
   sub->add_option("--sigma-c-rel", o->sigma_c_rel,
-                  "bilateral: spatial sigma in mean edges, in (0, 8]");
-  sub->add_option("--sigma-s-rel", o->sigma_s_rel, "bilateral: range sigma in mean edges");
+                  "bilateral: spatial sigma in mean edges, in (0, 8]")
+      ->check(kPositive);
+  sub->add_option("--sigma-s-rel", o->sigma_s_rel, "bilateral: range sigma in mean edges")
+      ->check(kPositive);
   sub->add_option("--sigma-f-rel", o->sigma_f_rel,
-                  "nim: spatial sigma in mean edges, in (0, 8] (1.0)");
-  sub->add_option("--sigma-g-rel", o->sigma_g_rel, "nim: influence sigma in mean edges (1.0)");
-  sub->add_option("--dt-rel", o->dt_rel, "mcf: time step in mean edge lengths^2 (0.01)");
+                  "nim: spatial sigma in mean edges, in (0, 8] (1.0)")
+      ->check(kPositive);
+  sub->add_option("--sigma-g-rel", o->sigma_g_rel, "nim: influence sigma in mean edges (1.0)")
+      ->check(kPositive);
+  sub->add_option("--dt-rel", o->dt_rel, "mcf: time step in mean edge lengths^2 (0.01)")
+      ->check(kPositive);
   sub->add_option("--threads", o->threads, "Worker threads, 1 or more; more than the cores run "
                                            "as many as the cores (default: all cores)")
       ->check(CLI::Range(1, 1 << 20));

@@ -444,6 +444,18 @@ TEST(Cli, SmoothNoiseEvalPipeline) {
   EXPECT_NE(r.status, 0);
   r = psm_run("smooth " + noisy + " -o " + p2 + " --back-step 1");
   EXPECT_NE(r.status, 0);
+  // Lengths and scales that cannot be are refused while parsing: before the input is read (a
+  // missing one is not what the error is about) and before any warning calls them ignored.
+  for (const char* bad : {"--tau 0", "--tau-rel -1", "--lambda -1", "--lambda-rel 0",
+                          "--sigma-c-rel 0", "--sigma-s-rel -2", "--sigma-f-rel 0",
+                          "--sigma-g-rel 0", "--dt-rel 0", "--tau nan"}) {
+    r = psm_run("smooth " + (dir / "missing.ply").string() + " -o " + p2 + " " + bad);
+    EXPECT_EQ(r.status, 1) << bad;
+    EXPECT_NE(r.err.find(std::string(bad).substr(0, std::string(bad).find(' ')) + ": expected"),
+              std::string::npos)
+        << bad << ": " << r.err;
+    EXPECT_EQ(r.err.find("ignored"), std::string::npos) << bad << ": " << r.err;
+  }
 
   // Smoothing brings the mesh closer to the clean one than the noise left it.
   r = psm_run("eval " + clean + " " + noisy + " --json");
