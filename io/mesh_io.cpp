@@ -285,7 +285,7 @@ void finish_mesh(MeshData& m, const std::string& name) {
   }
   if (w == 0 && nf > 0)  // a mesh of vertices only would be written, and then refused
     throw IoError(name + ": all " + std::to_string(nf) + " face(s) repeat a vertex index (first: "
-                  "triangle " + std::to_string(first) + " with vertices " + std::to_string(fa) +
+                  "triangle " + std::to_string(first) + " with vertices (0-based) " + std::to_string(fa) +
                   " " + std::to_string(fb) + " " + std::to_string(fc) +
                   "): no triangle, not a mesh");
   renumber(nf, w);
@@ -314,14 +314,14 @@ void finish_mesh(MeshData& m, const std::string& name) {
   if (dropped)
     m.warnings.push_back("dropped " + std::to_string(dropped) +
                          " face(s) that repeat a vertex index (first: triangle " +
-                         std::to_string(first) + " with vertices " + std::to_string(fa) + " " +
+                         std::to_string(first) + " with vertices (0-based) " + std::to_string(fa) + " " +
                          std::to_string(fb) + " " + std::to_string(fc) + ")");
   const Duplicates d = find_duplicate_faces(t, nv);
   if (d.count)
     m.warnings.push_back(std::to_string(d.count) +
                          " face(s) repeat the vertices of an earlier face, kept (first: triangle " +
                          std::to_string(d.later) + " has the vertices of triangle " +
-                         std::to_string(d.earlier) + ": " + face_text(t, d.earlier) +
+                         std::to_string(d.earlier) + ", 0-based: " + face_text(t, d.earlier) +
                          "); the mesh's boundary and manifold flags count them once");
   if (std::string coarse = coarse_grid_warning(m); !coarse.empty())
     m.warnings.push_back(std::move(coarse));

@@ -116,7 +116,9 @@ bool fan_folds(const MeshData& m, const Index* v, std::size_t n, std::array<doub
   for (std::size_t i = 1; i < n; ++i)
     if (off_plane(v[i]) > 1e-3 * diag) return false;
   // A fan triangle facing against the normal by more than rounding (1e-6 of the polygon's
-  // area): a corner that lies on an edge in the file's decimals may round a hair either way.
+  // area): a corner that lies on an edge in the file's decimals may round a hair either way. Or
+  // one without area (within the same 1e-6): a corner on the line of v0's edge (a straight
+  // corner of the outline) next to v0; ear clipping, which takes no flat ear, avoids it.
   bool folds = false;
   for (std::size_t i = 1; i + 1 < n && !folds; ++i) {
     const Index a = v[0], b = v[i], c = v[i + 1];
@@ -126,7 +128,7 @@ bool fan_folds(const MeshData& m, const Index* v, std::size_t n, std::array<doub
                          double(m.z[c]) - m.z[a]};
     const double cx = u[1] * w[2] - u[2] * w[1], cy = u[2] * w[0] - u[0] * w[2],
                  cz = u[0] * w[1] - u[1] * w[0];
-    folds = cx * nn[0] + cy * nn[1] + cz * nn[2] < -1e-6 * n2;
+    folds = cx * nn[0] + cy * nn[1] + cz * nn[2] <= 1e-6 * n2;
   }
   if (normal) *normal = nn;
   return folds;
@@ -185,7 +187,8 @@ void untangle_polygons(MeshData& m, const std::vector<PolygonSpan>& polygons) {
       }
   }
   if (kept)
-    m.warnings.push_back(std::to_string(kept) + " polygon(s) fold over when fanned and could "
+    m.warnings.push_back(std::to_string(kept) + " polygon(s) fold over (or flatten a triangle) "
+                         "when fanned and could "
                          "not be ear-clipped (edges that meet, over " +
                          std::to_string(kMaxCorners) + " corners, or past the work budget); "
                          "kept as fans");

@@ -105,7 +105,7 @@ TEST(IoData, DuplicateFaceLoadsWithAWarning) {
   EXPECT_THAT(m.warnings[0], ::testing::StartsWith("1 face(s) repeat the vertices of an earlier"));
   // Lines "f 655 647 656" and "f 647 656 655" of the file: 0-based vertices 654 646 655.
   EXPECT_THAT(m.warnings[0],
-              HasSubstr("triangle 1289 has the vertices of triangle 1258: 654 646 655"));
+              HasSubstr("triangle 1289 has the vertices of triangle 1258, 0-based: 654 646 655"));
 }
 
 }  // namespace

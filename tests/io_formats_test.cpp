@@ -389,7 +389,7 @@ TEST(IoRead, FacesOfFewerThanThreeVerticesAreSkipped) {
   // as a mesh of vertices only, which psm wrote and then refused to read).
   EXPECT_THAT(error("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 1 2\nf 1 2\n", Format::obj, "d.obj"),
               HasSubstr("d.obj: all 1 face(s) repeat a vertex index (first: triangle 0 with "
-                        "vertices 0 0 1): no triangle, not a mesh"));
+                        "vertices (0-based) 0 0 1): no triangle, not a mesh"));
   // Many empty faces in a body that holds no triangle of them (1 byte a face): read.
   ByteWriter b;
   b.text("ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\n"
@@ -566,7 +566,7 @@ TEST(IoPly, DuplicateFacesAcrossChunksAreCountedAndTheFirstIsNamed) {
     EXPECT_THAT(m.warnings[0], HasSubstr("3 face(s) repeat the vertices of an earlier face"));
     EXPECT_THAT(m.warnings[0],
                 HasSubstr("first: triangle " + std::to_string(nv - 2) +
-                          " has the vertices of triangle 5: 5 6 7"));
+                          " has the vertices of triangle 5, 0-based: 5 6 7"));
   }
 }
 
@@ -749,7 +749,7 @@ TEST(IoObj, PolygonsAndUnknownStatements) {
   EXPECT_THAT(m.warnings[0], HasSubstr("ignored 1 line(s) with unknown statements"));
   EXPECT_THAT(m.warnings[0], HasSubstr("line 10: 'curv'"));
   // The zigzag positions make both polygons cross themselves, and one's fan folds: kept.
-  EXPECT_THAT(m.warnings[1], HasSubstr("1 polygon(s) fold over when fanned"));
+  EXPECT_THAT(m.warnings[1], HasSubstr("1 polygon(s) fold over (or flatten a triangle) when fanned"));
 }
 
 // A concave polygon (an L of six corners) is ear-clipped in its plane, in every reader that
@@ -821,18 +821,30 @@ TEST(IoRead, ConcavePolygonsAreEarClipped) {
     for (std::size_t c = 0; c < 3; ++c) EXPECT_EQ(t.corner_uv[c], io::kNoUv);
     for (std::size_t c = 3; c < 15; ++c) EXPECT_EQ(t.corner_uv[c], meshes[0].triangles[c]) << c;
   }
-  // A convex hexagon keeps the fan; so does a convex pentagon whose corner lies on an edge in
-  // decimal but a hair inside or outside it in float; and a bent quad (a surface, not a folded
-  // outline).
+  // A convex hexagon keeps the fan; and a bent quad (a surface, not a folded outline).
   const auto convex = read("OFF\n6 1 0\n2 0 0\n3 1 0\n2 2 0\n0 2 0\n-1 1 0\n0 0 0\n"
                            "6 0 1 2 3 4 5\n",
                            Format::off);
   EXPECT_EQ(convex.triangles, (std::vector<Index>{0, 1, 2, 0, 2, 3, 0, 3, 4, 0, 4, 5}));
-  for (const char* corner : {"0.369 0.082 0", "0.333 0.074 0"}) {
+  // A convex pentagon whose corner 1 lies on the edge from corner 0 to 2 (in decimal; a hair
+  // inside or outside it in float): its fan's first triangle would have no area (a sliver that
+  // leaves corner 1 without ring area), so it is ear-clipped, every triangle with area, and the
+  // polygon's area and winding kept (a straight corner is never an ear).
+  for (const char* corner : {"0.369 0.082 0", "0.333 0.074 0", "0.45 0.1 0"}) {
     const auto flat = read(std::string("OFF\n5 1 0\n0 0 0\n") + corner +
                                "\n0.9 0.2 0\n0.9 1 0\n0 1 0\n5 0 1 2 3 4\n",
                            Format::off);
-    EXPECT_EQ(flat.triangles, (std::vector<Index>{0, 1, 2, 0, 2, 3, 0, 3, 4})) << corner;
+    ASSERT_EQ(flat.triangles.size(), 9u) << corner;
+    EXPECT_NE(flat.triangles, (std::vector<Index>{0, 1, 2, 0, 2, 3, 0, 3, 4})) << corner;
+    double total = 0;
+    for (std::size_t t = 0; t < 3; ++t) {
+      const Index* c = flat.triangles.data() + 3 * t;
+      auto d = [&](int k, const std::vector<psm::Real>& q) { return double(q[c[k]]) - q[c[0]]; };
+      const double z = d(1, flat.x) * d(2, flat.y) - d(1, flat.y) * d(2, flat.x);
+      EXPECT_GT(0.5 * z, 0.05) << corner << " triangle " << t;  // counter-clockwise, with area
+      total += 0.5 * z;
+    }
+    EXPECT_NEAR(total, 0.81, 1e-6) << corner;  // 0.9 * 1 - 0.9 * 0.2 / 2
   }
   const auto bent = read("v 0 0 0\nv 1 1 0\nv 0 2 0\nv 1.2 1.1 1.7\nf 1 2 3 4\n", Format::obj);
   EXPECT_EQ(bent.triangles, (std::vector<Index>{0, 1, 2, 0, 2, 3}));
@@ -856,7 +868,7 @@ TEST(IoObj, DuplicatesInABigFanAreFoundAndTheFirstIsNamed) {
   EXPECT_EQ(m.triangles.size(), 3u * 42u);
   ASSERT_EQ(m.warnings.size(), 1u);
   EXPECT_THAT(m.warnings[0], ::testing::StartsWith("2 face(s) repeat the vertices"));
-  EXPECT_THAT(m.warnings[0], HasSubstr("triangle 40 has the vertices of triangle 5: 0 6 7"));
+  EXPECT_THAT(m.warnings[0], HasSubstr("triangle 40 has the vertices of triangle 5, 0-based: 0 6 7"));
 }
 
 TEST(IoObj, Errors) {
