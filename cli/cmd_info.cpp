@@ -19,6 +19,7 @@ std::pair<std::size_t, double> file_edges(const MeshView& m, const io::Polygons&
   std::vector<std::uint64_t> keys;
   keys.reserve(m.triangles.size());
   auto side = [&](Index a, Index b) {
+    if (a == b) return;  // a corner repeated in a polygon: no edge
     if (a > b) std::swap(a, b);
     keys.push_back(std::uint64_t(a) << 32 | b);
   };

@@ -49,7 +49,7 @@ void add_noise(CLI::App& app) {
     const Index n = l.mesh.num_vertices();
     std::vector<Real> ox(n), oy(n), oz(n);
     NoiseStats s;
-    std::optional<Mesh> wound;  // noise along the normals of the canonical winding
+    std::optional<Mesh> wound;  // noise along the normals of a consistent winding
     wind(l, o->input, wound, false);
     naming_the_file(o->input,
                     [&] { s = add_noise(view(wound ? *wound : l.mesh), p, ox, oy, oz); });

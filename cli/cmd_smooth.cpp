@@ -77,8 +77,10 @@ void run(const Opts& o) {
 
   Loaded l = load(o.input);
   warn_output_format(l, o.output, o.ascii);
-  std::optional<Mesh> wound;  // the faces as the methods see them (common.hpp: wind)
-  const Orientation winding = wind(l, o.input, wound, o.quiet);
+  // The faces as the baselines see them (common.hpp: wind); psm's smooth() winds them itself.
+  std::optional<Mesh> wound;
+  const Orientation winding =
+      o.method == "psm" ? Orientation{} : wind(l, o.input, wound, o.quiet);
   const MeshView v = view(wound ? *wound : l.mesh);
   const Index n = l.mesh.num_vertices();
   std::vector<Real> ox(n), oy(n), oz(n);
@@ -89,7 +91,7 @@ void run(const Opts& o) {
                       {"faces", l.mesh.num_faces()},
                       {"threads", threads},
                       {"misoriented_edges", winding.misoriented_edges},
-                      {"reoriented_faces", winding.flipped}};
+                      {"reoriented_faces", winding.flipped}};  // psm: from its stats, below
   // The engine's refusals of a parameter name the file they were for (SPEC 5).
   naming_the_file(o.input, [&] {
     if (o.method == "psm") {
@@ -116,6 +118,10 @@ void run(const Opts& o) {
       p.boundary = o.boundary == "free" ? Boundary::free : Boundary::fixed;
       p.progress = progress_printer(p.iterations, o.quiet);
       const SmoothStats s = smooth(v, p, ox, oy, oz);
+      warn_winding(o.input, s.misoriented_edges, s.reoriented_faces, s.nonorientable_parts,
+                   o.quiet);
+      j.update({{"misoriented_edges", s.misoriented_edges},
+                {"reoriented_faces", s.reoriented_faces}});
       if (!o.quiet && s.stopped && ::isatty(STDERR_FILENO)) std::fprintf(stderr, "\n");
       j.update({{"iterations", s.iterations_run}, {"seconds", s.seconds}, {"variant", o.variant},
                 {"kernel", o.kernel}, {"tau", s.tau}, {"lambda", s.lambda},

@@ -52,17 +52,20 @@ void check_output_path(const std::string& input, const std::string& output, bool
 Orientation wind(const Loaded& l, const std::string& path, std::optional<Mesh>& wound,
                  bool quiet) {
   const MeshView v = view(l.mesh);
-  Orientation o = canonical_orientation(v);
+  Orientation o = consistent_orientation(v);
   if (o.flipped) wound = build_mesh(v.x, v.y, v.z, oriented_triangles(v, o));
-  if (o.misoriented_edges && !quiet) {
-    std::cerr << "psm: warning: " << path << ": " << o.misoriented_edges
-              << " edge(s) join faces wound opposite ways; psm works on them with " << o.flipped
-              << " face(s) reversed";
-    if (o.nonorientable)
-      std::cerr << " (" << o.nonorientable << " part(s) cannot be wound one way)";
-    std::cerr << "; the faces are written as read\n";
-  }
+  warn_winding(path, o.misoriented_edges, o.flipped, o.nonorientable, quiet);
   return o;
+}
+
+void warn_winding(const std::string& path, Index misoriented, Index flipped,
+                  Index nonorientable, bool quiet) {
+  if (!misoriented || quiet) return;
+  std::cerr << "psm: warning: " << path << ": " << misoriented
+            << " edge(s) join faces wound opposite ways; psm works on them with " << flipped
+            << " face(s) reversed";
+  if (nonorientable) std::cerr << " (" << nonorientable << " part(s) cannot be wound one way)";
+  std::cerr << "; the faces are written as read\n";
 }
 
 void warn_output_format(const Loaded& l, const std::string& output, bool ascii) {

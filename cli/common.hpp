@@ -27,12 +27,15 @@ struct Loaded {
 /// \throws IoError for unreadable files, InvalidInput (prefixed with the path) for bad meshes.
 Loaded load(const std::string& path);
 
-/// The faces of `l` as the methods that read their winding should see them: the canonical
+/// The faces of `l` as the methods that read their winding should see them: the consistent
 /// winding of engine/orientation.hpp, in `wound` when it reverses faces (else `wound` stays
-/// empty and l.mesh is it). A warning on stderr (unless `quiet`) when the file's faces disagree
-/// across edges. The file's own faces are what is written back.
+/// empty and l.mesh is it). warn_winding() says so. The file's own faces are what is written
+/// back. (psm's smooth() does this itself.)
 Orientation wind(const Loaded& l, const std::string& path, std::optional<Mesh>& wound,
                  bool quiet);
+/// A warning on stderr (unless `quiet`) when `path`'s faces disagree across edges.
+void warn_winding(const std::string& path, Index misoriented, Index flipped,
+                  Index nonorientable, bool quiet);
 
 /// Before writing the moved positions ox, oy, oz of `l`: its nx, ny, nz attributes become the
 /// normals of the new surface (io::refresh_normal_attributes); a warning on stderr when they

@@ -54,7 +54,7 @@ struct McfParams : SmootherControl {
 /// Implicit mean-curvature flow of the mesh at its positions mesh.x/y/z into out_x/out_y/out_z
 /// (#V each, caller-allocated, overlapping neither each other nor the input).
 ///
-/// Kept vertices (isolated, boundary under Boundary::fixed, pinned) are Dirichlet conditions:
+/// Kept vertices (isolated, boundary or non-manifold under fixed, pinned) are Dirichlet conditions:
 /// their rows are removed and their known positions moved to the right-hand side, so the system
 /// is over the moving vertices only.
 /// Triangles: obtuse angles keep their (negative) cotangents, since the cotangent matrix is a sum

@@ -223,7 +223,8 @@ Mesh build_mesh(Span<const Real> x, Span<const Real> y, Span<const Real> z,
   // 2. Per vertex: its ring candidates (each incident corner's two other vertices) as keys
   //    j << 32 | candidate, candidate = 2 q + side for the q-th incident corner, sorted, so equal
   //    j lie side by side in ascending order and each run is one ring slot (the sorted, unique
-  //    ring, and each run's length is the edge's face count). Written now: the ring size, the
+  //    ring; a run's length is the edge's count of faces, its distinct third vertices the
+  //    count edge_faces keeps). Written now: the ring size, the
   //    flags, and each candidate's local slot in vf_slots (made absolute in step 3). A vertex
   //    writes only its own entries, so there are no races.
   m.vv_offsets.resize(nv + 1);

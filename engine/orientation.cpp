@@ -1,13 +1,13 @@
-// Face winding: the count of misoriented edges and the canonical winding (orientation.hpp).
+// Face winding: the count of misoriented edges and the consistent winding (orientation.hpp).
 #include "engine/orientation.hpp"
 
-#include "engine/metrics.hpp"
-
 #include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
 
-#include <array>
+#include <algorithm>
 #include <bit>
+#include <string>
 
 namespace psm {
 
@@ -15,6 +15,48 @@ namespace {
 
 constexpr Index kGrain = 4096;
 constexpr Index kNone = ~Index(0);
+
+// One face of an edge (a, b), seen from a < b: the face, which of its edges (a, b) is (edge k
+// runs from corner k to corner k + 1), whether it runs a -> b, and its third vertex.
+struct EdgeFace {
+  Index slot, third, face;
+  std::uint8_t k, forward;
+  bool operator<(const EdgeFace& o) const {
+    return slot != o.slot ? slot < o.slot : third != o.third ? third < o.third : face < o.face;
+  }
+};
+
+// The faces of vertex i's edges to larger neighbours with two distinct faces (edge_faces 2),
+// sorted by slot, then third vertex, then face: a face and its copies (the same third vertex)
+// side by side.
+void edge_faces_of(const MeshView& m, Index i, std::vector<EdgeFace>& out) {
+  out.clear();
+  const Index* t = m.triangles.data();
+  for (Index p = m.vf_offsets[i]; p < m.vf_offsets[i + 1]; ++p) {
+    const Index c = m.vf[p], f = c / 3, k = c % 3;
+    const Index next = t[3 * f + (k + 1) % 3], prev = t[3 * f + (k + 2) % 3];
+    const Index sn = m.vf_slots[2 * std::size_t(p)], sp = m.vf_slots[2 * std::size_t(p) + 1];
+    // Edge k runs i -> next; edge k + 2 runs prev -> i.
+    if (next > i && m.edge_faces[sn] == 2) out.push_back({sn, prev, f, std::uint8_t(k), 1});
+    if (prev > i && m.edge_faces[sp] == 2)
+      out.push_back({sp, next, f, std::uint8_t((k + 2) % 3), 0});
+  }
+  std::sort(out.begin(), out.end());
+}
+
+// Calls pair(x, y) for each edge of `e` (one slot's run) with two distinct faces: x and y the
+// first face of each of the two third vertices (copies are not neighbours).
+template <class Pair>
+void for_each_pair(const std::vector<EdgeFace>& e, Pair&& pair) {
+  for (std::size_t a = 0; a < e.size();) {
+    std::size_t b = a + 1;
+    while (b < e.size() && e[b].slot == e[a].slot) ++b;
+    std::size_t second = a + 1;
+    while (second < b && e[second].third == e[a].third) ++second;
+    if (second < b) pair(e[a], e[second]);  // edge_faces 2: exactly two third vertices
+    a = b;
+  }
+}
 
 }  // namespace
 
@@ -24,7 +66,7 @@ Index misoriented_edges(const MeshView& m) {
   return tbb::parallel_reduce(
       tbb::blocked_range<Index>(0, nv, kGrain), Index(0),
       [&](const tbb::blocked_range<Index>& r, Index n) {
-        std::vector<std::array<std::uint16_t, 2>> dir;  // per ring slot: corners going to j, from j
+        std::vector<EdgeFace> e;
         for (Index i = r.begin(); i < r.end(); ++i) {
           const Index s0 = m.vv_offsets[i], s1 = m.vv_offsets[i + 1];
           const Index q0 = m.vf_offsets[i], q1 = m.vf_offsets[i + 1];
@@ -37,101 +79,70 @@ Index misoriented_edges(const MeshView& m) {
             if (Index(std::popcount(to)) == q1 - q0 && Index(std::popcount(from)) == q1 - q0)
               continue;
           }
-          dir.assign(s1 - s0, {0, 0});
-          // Corner p of i: its face goes i -> next (the slot vf_slots[2p]) and prev -> i.
-          for (Index p = q0; p < q1; ++p)
-            for (int side = 0; side < 2; ++side) {
-              std::uint16_t& c = dir[m.vf_slots[2 * std::size_t(p) + side] - s0][side];
-              c = std::uint16_t(c + (c < 0xffff));
-            }
-          for (Index s = s0; s < s1; ++s)  // each edge once, from its smaller end
-            if (m.vv[s] > i && m.edge_faces[s] == 2) {
-              const auto [to, from] = dir[s - s0];
-              n += to + from == 2 && (to == 2 || from == 2);  // two faces (no repeat), one way
-            }
+          edge_faces_of(m, i, e);
+          for_each_pair(e, [&](const EdgeFace& x, const EdgeFace& y) {
+            n += x.forward == y.forward;
+          });
         }
         return n;
       },
       [](Index a, Index b) { return a + b; });
 }
 
-Orientation canonical_orientation(const MeshView& m) {
+Orientation consistent_orientation(const MeshView& m) {
   Orientation o;
   o.misoriented_edges = misoriented_edges(m);
-  const Index nf = m.num_faces();
-  if (nf == 0) return o;
-  const BoundingBox box = bounding_box(m);
-  const std::array<double, 3> centre = {0.5 * (box.min[0] + box.max[0]),
-                                        0.5 * (box.min[1] + box.max[1]),
-                                        0.5 * (box.min[2] + box.max[2])};
-  if (o.misoriented_edges == 0) {
-    if (signed_volume(m, centre) < 0) {
-      o.flip.assign(nf, 1);
-      o.flipped = nf;
+  const Index nf = m.num_faces(), nv = m.num_vertices();
+  if (o.misoriented_edges == 0) return o;
+  // Each face's neighbour across each edge (a face of the edge's other third vertex) and
+  // whether it runs the edge the same way, written by the edge's smaller vertex (no races).
+  std::vector<Index> nbr(3 * std::size_t(nf), kNone);
+  std::vector<std::uint8_t> same(3 * std::size_t(nf), 0);
+  tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kGrain), [&](const auto& r) {
+    std::vector<EdgeFace> e;
+    for (Index i = r.begin(); i < r.end(); ++i) {
+      edge_faces_of(m, i, e);
+      for_each_pair(e, [&](const EdgeFace& x, const EdgeFace& y) {
+        nbr[3 * std::size_t(x.face) + x.k] = y.face;
+        nbr[3 * std::size_t(y.face) + y.k] = x.face;
+        same[3 * std::size_t(x.face) + x.k] = same[3 * std::size_t(y.face) + y.k] =
+            x.forward == y.forward;
+      });
     }
-    return o;
-  }
-  const Index* t = m.triangles.data();
+  });
+  // Breadth-first from each patch's first face: a neighbour that runs the shared edge the same
+  // way as the face (as wound now) is reversed. Serial: the same result for any thread count.
   std::vector<std::uint8_t> flip(nf, 0);
   std::vector<Index> patch(nf, kNone), queue;
-  std::vector<std::uint8_t> bad;
   for (Index seed = 0; seed < nf; ++seed) {
     if (patch[seed] != kNone) continue;
     const Index id = o.patches++;
-    bad.push_back(0);
+    bool bad = false;
     patch[seed] = id;
     queue.assign(1, seed);
     for (std::size_t q = 0; q < queue.size(); ++q) {
       const Index f = queue[q];
       for (int k = 0; k < 3; ++k) {
-        // Edge a -> b of f's own winding; third: f's other vertex.
-        const Index a = t[3 * f + k], b = t[3 * f + (k + 1) % 3], third = t[3 * f + (k + 2) % 3];
-        // The one other face on a and b (not on f's three vertices), else no neighbour: a
-        // boundary or non-manifold edge does not join faces.
-        Index g = kNone, found = 0;
-        bool g_forward = false;  // g's own winding goes a -> b
-        for (Index p = m.vf_offsets[a]; p < m.vf_offsets[a + 1] && found < 2; ++p) {
-          const Index c = m.vf[p], h = c / 3, kk = c % 3;
-          if (h == f) continue;
-          const Index nx = t[3 * h + (kk + 1) % 3], pv = t[3 * h + (kk + 2) % 3];
-          if (nx != b && pv != b) continue;
-          if ((nx == b ? pv : nx) == third) continue;  // f repeated
-          g = h, g_forward = nx == b, ++found;
-        }
-        if (found != 1) continue;
-        // Consistent: g goes b -> a where f (as wound now) goes a -> b.
-        const bool f_forward = !flip[f];
-        const bool want_flip = g_forward == f_forward;
+        const Index g = nbr[3 * std::size_t(f) + k];
+        if (g == kNone) continue;
+        const bool want = bool(flip[f]) != bool(same[3 * std::size_t(f) + k]);
         if (patch[g] == kNone) {
-          patch[g] = id, flip[g] = want_flip;
+          patch[g] = id, flip[g] = want;
           queue.push_back(g);
-        } else if (patch[g] == id && bool(flip[g]) != want_flip) {
-          bad[id] = 1;  // the walk came round the other way: no consistent winding
+        } else if (bool(flip[g]) != want) {
+          bad = true;  // came round the other way: no consistent winding
         }
       }
     }
+    // The winding most of the patch's faces have in the file: the fewer reversed (a tie keeps
+    // the first face's).
+    std::size_t reversed = 0;
+    for (const Index f : queue) reversed += flip[f];
+    if (2 * reversed > queue.size())
+      for (const Index f : queue) flip[f] ^= 1;
+    o.nonorientable += bad;
   }
-  // Each patch outward: its signed volume about the box centre, in face order (deterministic).
-  std::vector<double> volume(o.patches, 0.0);
-  for (Index f = 0; f < nf; ++f) {
-    double v[3][3];
-    for (int k = 0; k < 3; ++k) {
-      const Index i = t[3 * f + k];
-      v[k][0] = double(m.x[i]) - centre[0];
-      v[k][1] = double(m.y[i]) - centre[1];
-      v[k][2] = double(m.z[i]) - centre[2];
-    }
-    const double cx = v[1][1] * v[2][2] - v[1][2] * v[2][1],
-                 cy = v[1][2] * v[2][0] - v[1][0] * v[2][2],
-                 cz = v[1][0] * v[2][1] - v[1][1] * v[2][0];
-    const double d = v[0][0] * cx + v[0][1] * cy + v[0][2] * cz;
-    volume[patch[f]] += flip[f] ? -d : d;
-  }
-  for (Index f = 0; f < nf; ++f) {
-    flip[f] ^= std::uint8_t(volume[patch[f]] < 0);
-    o.flipped += flip[f];
-  }
-  for (const std::uint8_t b : bad) o.nonorientable += b;
+  for (const std::uint8_t b : flip) o.flipped += b;
   if (o.flipped) o.flip = std::move(flip);
   return o;
 }

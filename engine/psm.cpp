@@ -661,8 +661,8 @@ SmoothStats smooth_wound(const MeshView& mesh, const SmoothParams& params, Span<
 SmoothStats smooth(const MeshView& mesh, const SmoothParams& params, Span<Real> out_x,
                    Span<Real> out_y, Span<Real> out_z) {
   check_smooth_args("smooth", mesh, params);
-  // The canonical winding (orientation.hpp): the same surface wound another way smooths alike.
-  const Orientation o = canonical_orientation(mesh);
+  // A consistent winding (orientation.hpp): faces reversed in the file are smoothed as if not.
+  const Orientation o = consistent_orientation(mesh);
   SmoothStats st;
   if (o.flipped == 0) {
     st = smooth_wound(mesh, params, out_x, out_y, out_z);
@@ -674,6 +674,7 @@ SmoothStats smooth(const MeshView& mesh, const SmoothParams& params, Span<Real> 
   }
   st.misoriented_edges = o.misoriented_edges;
   st.reoriented_faces = o.flipped;
+  st.nonorientable_parts = o.nonorientable;
   return st;
 }
 

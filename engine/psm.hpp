@@ -216,7 +216,8 @@ struct SmoothStats {
   double mean_edge = 0;         ///< e, mean edge length of the input
   double tau = 0;               ///< absolute tau used
   double lambda = 0;            ///< absolute lambda used
-  Index fixed_vertices = 0;     ///< kept by rule: isolated, boundary or non-manifold (fixed), pinned
+  /// Kept by rule: isolated, boundary or non-manifold (under fixed), pinned.
+  Index fixed_vertices = 0;
   /// Vertex-iterations in which a vertex kept its position because its estimate was unusable
   /// (no ring area, zero normal, non-finite curvature, metric or result).
   std::uint64_t unusable = 0;
@@ -233,10 +234,12 @@ struct SmoothStats {
   /// (0: the stage declined, or it is off).
   int normal_iterations = 0;
   /// The input's interior edges whose two faces are wound the same way (orientation.hpp);
-  /// smooth() worked on the canonical winding, which reversed `reoriented_faces` faces (all of
-  /// them for a mesh wound inward). Positions only come back: the caller's faces stay as given.
+  /// smooth() worked on consistent_orientation(), which reversed `reoriented_faces` faces and
+  /// found `nonorientable_parts` patches with no consistent winding. Positions only come back:
+  /// the caller's faces stay as given.
   Index misoriented_edges = 0;
   Index reoriented_faces = 0;
+  Index nonorientable_parts = 0;
 };
 
 /// Smooths the mesh at its positions mesh.x/y/z, writing the result to out_x/out_y/out_z
@@ -250,7 +253,10 @@ struct SmoothStats {
 /// 28 bytes per vertex of its own on a mesh of fewer than 0.44 faces per vertex) and adds
 /// 48 per vertex (curvature records, |k| samples, self weights), with StopRule::risk its tracker
 /// and normal-filtering stage (peak of `psm smooth` on a 1.2M-vertex scan, everything included:
-/// about 545 bytes per vertex, docs/PERFORMANCE.md).
+/// about 545 bytes per vertex, docs/PERFORMANCE.md). Faces wound against their neighbours
+/// (misoriented_edges, orientation.hpp) are smoothed as consistent_orientation() winds them: a
+/// second Mesh of that winding (about 190 bytes per vertex more) for the run; counting them is
+/// one O(V + E) pass (about 5 ms at 1.2M vertices, 2 threads).
 /// Parallel (TBB); the result does not depend on the thread count.
 /// \throws InvalidInput before any work if a parameter is out of range, an output or the pinned
 ///         mask has the wrong size, an output overlaps the input, or the view is inconsistent.
@@ -331,7 +337,8 @@ bool auto_stop(const SmoothParams& params, const StepStats& step, double mean_ed
 /// through lambda_factor 0 and lambda to reproduce it). StepStats means count every local vertex,
 /// halo included.
 /// Variant::robust: one robust iteration (lambda from this step's own curvature field, forward
-/// and back step); the automatic stop is the caller's (auto_stop() on the returned stats).
+/// and back step); the automatic stop is the caller's (auto_stop() on the returned stats). The
+/// faces' winding as given (smooth() makes it consistent first: orientation.hpp).
 /// \throws InvalidInput on wrong sizes or non-positive tau / lambda / mean_edge (O(1) checks).
 StepStats psm_step(const MeshView& topo, const StepParams& params,
                    Span<const std::uint8_t> pinned, Span<const Real> x, Span<const Real> y,
@@ -344,9 +351,11 @@ struct RingWeights {
   std::vector<Real> self;      ///< #V: w_ii
   std::vector<Real> neighbor;  ///< #E2, CSR slot s of mesh.vv (ring of i: vv_offsets[i..i+1))
 };
-/// A kept vertex (isolated, boundary under `fixed`, pinned, unusable estimate) has w_ii = 1 and
-/// zero neighbour weights. Otherwise every weight is >= 0, w_ii > 0, and they sum to 1 (to float
-/// rounding). O(V + F).
+/// A kept vertex (isolated, boundary or non-manifold under `fixed`, pinned, unusable estimate) has
+/// w_ii = 1 and zero neighbour weights. Otherwise every weight is >= 0, w_ii > 0, and they sum
+/// to 1 (to float rounding). O(V + F). The mesh's winding as given: smooth() first winds faces
+/// reversed against their neighbours consistently (orientation.hpp), which this and psm_step
+/// leave to the caller (oriented_triangles(consistent_orientation(mesh))).
 /// \throws InvalidInput as smooth() (iterations is ignored).
 RingWeights ring_weights(const MeshView& mesh, const SmoothParams& params);
 

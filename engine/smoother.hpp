@@ -9,8 +9,9 @@
 //    identical for any thread count.
 //  - Lengths are relative to e, the mean edge length of the input (mean_edge_length()), computed
 //    once before the first iteration; absolute values, when given, override the relative ones.
-//  - Vertices kept in place by rule: isolated vertices (always), boundary vertices under
-//    Boundary::fixed (the default), and pinned vertices. They still serve as neighbours.
+//  - Vertices kept in place by rule: isolated vertices (always), boundary and non-manifold
+//    vertices under Boundary::fixed (the default; kFixedByBoundaryRule), and pinned vertices.
+//    They still serve as neighbours.
 //  - Every vertex and face keeps its index; nothing non-finite is ever written: a vertex whose
 //    update is undefined (no neighbourhood, zero normal, non-finite result) keeps its position
 //    and is counted in BaselineStats::unusable.
@@ -29,7 +30,8 @@ namespace psm {
 
 /// Controls common to every baseline smoother (each method's parameter struct derives from it).
 struct SmootherControl {
-  /// Boundary::fixed (default): vertices on a boundary edge keep their positions.
+  /// Boundary::fixed (default): vertices on a boundary edge, and non-manifold ones, keep their
+  /// positions.
   /// Boundary::free: they follow the method's update like interior vertices (over whatever
   /// neighbourhood they have, which pulls open boundaries inward).
   Boundary boundary = Boundary::fixed;
@@ -53,7 +55,7 @@ struct BaselineStats {
   /// e, the mean edge length of the input, for the methods with length parameters (bilateral,
   /// nim, mcf); 0 for laplacian, taubin and hc, whose parameters are dimensionless.
   double mean_edge = 0;
-  Index fixed_vertices = 0;  ///< kept by rule: isolated, boundary (fixed) or pinned
+  Index fixed_vertices = 0;  ///< kept by rule: isolated, boundary or non-manifold (fixed), pinned
   /// Vertex-iterations in which a movable vertex kept its position because its update was
   /// undefined (see each method: empty neighbourhood, zero normal, zero area, non-finite result).
   std::uint64_t unusable = 0;
@@ -90,7 +92,7 @@ void check_positive(const char* who, const char* name, double v);
 double max_displacement(const MeshView& mesh, Span<const Real> ox, Span<const Real> oy,
                         Span<const Real> oz);
 
-/// #V flags, 1 for every vertex kept by rule (isolated, boundary under Boundary::fixed, pinned);
+/// #V flags, 1 for every vertex kept by rule (isolated, kFixedByBoundaryRule under fixed, pinned);
 /// `fixed` receives their count.
 std::vector<std::uint8_t> keep_mask(const MeshView& mesh, const SmootherControl& control,
                                     Index& fixed);

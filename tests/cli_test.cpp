@@ -646,12 +646,24 @@ TEST(Cli, QuadsStayQuads) {
     }
   EXPECT_NEAR(j["file_mean_edge"].get<double>(), (grid + len(id(0, 0), id(1, 1))) / 577, 1e-12);
   EXPECT_NEAR(j["mean_edge"].get<double>(), (grid + diagonals) / 864, 1e-6);
+  // A polygon that repeats a corner (a unit square written with 5 corners) has its 4 sides.
+  const std::string rep = (dir / "rep.off").string();
+  {
+    std::ofstream f(rep, std::ios::binary);
+    f << "OFF\n4 1 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n5 0 1 1 2 3\n";
+  }
+  r = psm_run("info " + rep + " --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto jr = nlohmann::json::parse(r.out);
+  EXPECT_EQ(jr["file_edges"], 4);
+  EXPECT_DOUBLE_EQ(jr["file_mean_edge"].get<double>(), 1.0);
 }
 
-// A file whose faces disagree in winding (every third face reversed) or are all wound inward:
-// info counts the edges, smooth and noise say so and work on the canonical winding, so the
-// positions come out as from the consistently wound file, and the faces are written as read.
-TEST(Cli, FacesWoundEitherWaySmoothAlike) {
+// A file whose faces disagree in winding (every third face reversed): info counts the edges,
+// smooth (psm and a baseline that reads the normals) and noise say so and work on a consistent
+// winding, so the positions come out as from the consistently wound file, and the faces are
+// written as read. A file wound inward as a whole is consistent: nothing is said or reversed.
+TEST(Cli, FacesWoundInconsistentlySmoothAsIfConsistent) {
   using psm::Index;
   const fs::path dir = psm::test::scratch_dir("cli_winding");
   psm::shapes::Soup s = psm::shapes::icosphere(3);
@@ -665,31 +677,33 @@ TEST(Cli, FacesWoundEitherWaySmoothAlike) {
   const std::pair<std::string, const psm::shapes::Soup*> cases[] = {
       {"out", &s}, {"third", &third}, {"inward", &inward}};
   for (const auto& [name, soup] : cases) {
-    const std::string in = (dir / (name + ".ply")).string(), o = (dir / (name + "_s.ply")).string();
+    const std::string in = (dir / (name + ".ply")).string();
     psm::io::write_mesh(in, soup->x, soup->y, soup->z, soup->tri);
     CliRun r = psm_run("info " + in + " --json");
     ASSERT_EQ(r.status, 0) << r.err;
     const Index mis = nlohmann::json::parse(r.out)["misoriented_edges"].get<Index>();
     EXPECT_EQ(mis > 0, name == "third") << name << ": " << mis;
-    r = psm_run("smooth " + in + " -o " + o + " --json");
-    ASSERT_EQ(r.status, 0) << r.err;
-    const auto j = nlohmann::json::parse(r.out);
-    EXPECT_EQ(j["misoriented_edges"].get<Index>(), mis) << name;
-    EXPECT_EQ(j["reoriented_faces"].get<Index>(),
-              name == "out" ? 0 : name == "third" ? (s.num_faces() + 1) / 3 : s.num_faces());
-    EXPECT_EQ(r.err.find("wound opposite ways") != std::string::npos, mis > 0) << r.err;
-    got[name] = psm::io::read_mesh(o);
-    EXPECT_EQ(got[name].triangles, soup->tri) << name;  // the file's faces
+    for (const std::string method : {"psm", "bilateral"}) {
+      const std::string o = (dir / (name + "_" + method + ".ply")).string();
+      r = psm_run("smooth " + in + " -o " + o + " --method " + method + " --json");
+      ASSERT_EQ(r.status, 0) << r.err;
+      const auto j = nlohmann::json::parse(r.out);
+      EXPECT_EQ(j["misoriented_edges"].get<Index>(), mis) << name;
+      EXPECT_EQ(j["reoriented_faces"].get<Index>(), name == "third" ? (s.num_faces() + 1) / 3 : 0)
+          << name << " " << method;
+      EXPECT_EQ(r.err.find("wound opposite ways") != std::string::npos, mis > 0) << r.err;
+      got[name + " " + method] = psm::io::read_mesh(o);
+      EXPECT_EQ(got[name + " " + method].triangles, soup->tri) << name;  // the file's faces
+    }
     const std::string n = (dir / (name + "_n.ply")).string();
     ASSERT_EQ(psm_run("noise " + in + " -o " + n + " --sigma 0.2").status, 0);
     got[name + " noise"] = psm::io::read_mesh(n);
   }
-  for (const std::string name : {"third", "inward"}) {
-    EXPECT_EQ(got[name].x, got["out"].x) << name;
-    EXPECT_EQ(got[name].z, got["out"].z) << name;
-    EXPECT_EQ(got[name + " noise"].y, got["out noise"].y) << name;
+  for (const char* what : {" psm", " bilateral", " noise"}) {
+    EXPECT_EQ(got[std::string("third") + what].x, got[std::string("out") + what].x) << what;
+    EXPECT_EQ(got[std::string("third") + what].z, got[std::string("out") + what].z) << what;
   }
-  EXPECT_NE(got["out"].x, s.x);  // smoothed
+  EXPECT_NE(got["out psm"].x, s.x);  // smoothed
 }
 
 // A textured OBJ keeps its texture coordinates, materials and library through `smooth` and

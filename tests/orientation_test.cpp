@@ -1,5 +1,5 @@
-// Face winding (engine/orientation.hpp): the misoriented-edge count, the canonical winding, and
-// smooth() giving the same positions for one surface however its faces are wound.
+// Face winding (engine/orientation.hpp): the misoriented-edge count, the consistent winding, and
+// smooth() giving the same positions for one surface with some of its faces reversed.
 #include "engine/orientation.hpp"
 #include "engine/psm.hpp"
 
@@ -34,34 +34,86 @@ shapes::Soup noisy_sphere() {
 TEST(Orientation, CountsAndRewindsMisorientedFaces) {
   const shapes::Soup out = noisy_sphere();
   const Index nf = out.num_faces();
+  auto all = [](Index) { return true; };
+  auto third = [](Index f) { return f % 3 == 1; };
   const psm::Mesh m = shapes::mesh(out);
-  psm::Orientation o = psm::canonical_orientation(psm::view(m));
+  psm::Orientation o = psm::consistent_orientation(psm::view(m));
   EXPECT_EQ(psm::misoriented_edges(psm::view(m)), 0u);
-  EXPECT_EQ(o.flipped, 0u);  // wound outward: kept
+  EXPECT_EQ(o.flipped, 0u);
   EXPECT_TRUE(o.flip.empty());
 
-  // Wound inward as a whole: consistent, reversed as a whole.
-  const psm::Mesh in = shapes::mesh(reversed(out, [](Index) { return true; }));
-  o = psm::canonical_orientation(psm::view(in));
+  // Wound inward as a whole: consistent, kept.
+  const shapes::Soup in = reversed(out, all);
+  o = psm::consistent_orientation(psm::view(shapes::mesh(in)));
   EXPECT_EQ(o.misoriented_edges, 0u);
-  EXPECT_EQ(o.flipped, nf);
-  EXPECT_EQ(psm::oriented_triangles(psm::view(in), o), out.tri);
+  EXPECT_EQ(o.flipped, 0u);
 
-  // Faces 1, 4, 7, ... reversed: face 0 keeps its winding, so exactly those come back.
-  auto third = [](Index f) { return f % 3 == 1; };
+  // Faces 1, 4, 7, ... reversed: exactly those come back (the majority's winding).
   const psm::Mesh mixed = shapes::mesh(reversed(out, third));
-  o = psm::canonical_orientation(psm::view(mixed));
+  o = psm::consistent_orientation(psm::view(mixed));
   EXPECT_GT(o.misoriented_edges, nf / 4);
   EXPECT_EQ(o.patches, 1u);
   EXPECT_EQ(o.nonorientable, 0u);
   for (Index f = 0; f < nf; ++f) EXPECT_EQ(o.flip[f], third(f) ? 1 : 0) << f;
   EXPECT_EQ(psm::oriented_triangles(psm::view(mixed), o), out.tri);
-  // ... and the same set reversed on the inward mesh: the walk winds it like face 0 (inward),
-  // the patch's volume turns it outward.
-  const psm::Mesh mixed_in =
-      shapes::mesh(reversed(reversed(out, [](Index) { return true; }), third));
-  o = psm::canonical_orientation(psm::view(mixed_in));
-  EXPECT_EQ(psm::oriented_triangles(psm::view(mixed_in), o), out.tri);
+  // Faces 0, 3, 6, ... reversed, the walk's first face among them: the majority (outward) wins.
+  const psm::Mesh first = shapes::mesh(reversed(out, [](Index f) { return f % 3 == 0; }));
+  o = psm::consistent_orientation(psm::view(first));
+  EXPECT_EQ(psm::oriented_triangles(psm::view(first), o), out.tri);
+  // Two faces in three reversed: the majority is inward, and the rest follow it.
+  const psm::Mesh most = shapes::mesh(reversed(out, [&](Index f) { return !third(f); }));
+  o = psm::consistent_orientation(psm::view(most));
+  EXPECT_EQ(psm::oriented_triangles(psm::view(most), o), in.tri);
+}
+
+// A hollow ball (its cavity wound into the cavity) and a second ball wound inward, in one file,
+// with one face of the outer surface reversed: only that face comes back; each shell keeps its
+// own winding. A face reversed and repeated is still found (its copy is no second neighbour).
+TEST(Orientation, EachPartKeepsItsWinding) {
+  shapes::Soup s = noisy_sphere();
+  const Index nf1 = s.num_faces();
+  auto append = [&](shapes::Soup p, double scale, double shift, bool inward) {
+    const Index base = s.num_vertices();
+    for (Index i = 0; i < p.num_vertices(); ++i)
+      s.add(scale * p.x[i] + shift, scale * p.y[i], scale * p.z[i]);
+    for (Index f = 0; f < p.num_faces(); ++f) {
+      const Index* c = p.tri.data() + 3 * f;
+      if (inward)
+        s.face(base + c[0], base + c[2], base + c[1]);
+      else
+        s.face(base + c[0], base + c[1], base + c[2]);
+    }
+  };
+  const shapes::Soup ball = shapes::icosphere(2);
+  append(ball, 0.5, 0.0, true);  // the cavity
+  append(ball, 1.0, 5.0, true);  // another ball, wound inward
+  const shapes::Soup good = s;
+  std::swap(s.tri[3 * 7 + 1], s.tri[3 * 7 + 2]);  // one face of the outer surface
+  psm::Orientation o = psm::consistent_orientation(psm::view(shapes::mesh(s)));
+  EXPECT_EQ(o.misoriented_edges, 3u);
+  EXPECT_EQ(o.patches, 3u);
+  EXPECT_EQ(o.flipped, 1u);
+  ASSERT_EQ(o.flip.size(), s.num_faces());
+  EXPECT_EQ(o.flip[7], 1);
+  EXPECT_EQ(psm::oriented_triangles(psm::view(shapes::mesh(s)), o), good.tri);
+  // Faces 7, 57, 107, ... of the outer surface reversed, each with a copy (either way round)
+  // appended: the copies change nothing.
+  auto picked = [](Index f) { return f % 50 == 7; };
+  shapes::Soup r = reversed(good, [&](Index f) { return f < nf1 && picked(f); });
+  const Index mis = psm::misoriented_edges(psm::view(shapes::mesh(r)));
+  EXPECT_GE(mis, 3u * (nf1 / 50));
+  for (const bool copy_reversed : {false, true}) {
+    shapes::Soup d = r;
+    for (Index f = 0; f < nf1; ++f)
+      if (picked(f)) {
+        const Index* c = r.tri.data() + 3 * f;
+        copy_reversed ? d.face(c[0], c[2], c[1]) : d.face(c[0], c[1], c[2]);
+      }
+    o = psm::consistent_orientation(psm::view(shapes::mesh(d)));
+    EXPECT_EQ(o.misoriented_edges, mis) << copy_reversed;
+    ASSERT_EQ(o.flip.size(), d.num_faces()) << copy_reversed;
+    for (Index f = 0; f < nf1; ++f) EXPECT_EQ(o.flip[f], picked(f) ? 1 : 0) << f;
+  }
 }
 
 TEST(Orientation, AMoebiusStripCannotBeWoundOneWay) {
@@ -79,33 +131,32 @@ TEST(Orientation, AMoebiusStripCannotBeWoundOneWay) {
     s.face(a, c, d), s.face(a, d, b);
   }
   const psm::Mesh m = shapes::mesh(s);
-  const psm::Orientation o = psm::canonical_orientation(psm::view(m));
+  const psm::Orientation o = psm::consistent_orientation(psm::view(m));
   EXPECT_GT(o.misoriented_edges, 0u);
   EXPECT_EQ(o.patches, 1u);
   EXPECT_EQ(o.nonorientable, 1u);
 }
 
-// smooth() works on the canonical winding: the same positions, to the bit, for the surface wound
-// outward, inward, or with a third of its faces reversed; the stats say what it found.
-TEST(Orientation, SmoothIsTheSameHoweverTheFacesAreWound) {
+// smooth() works on a consistent winding: the same positions, to the bit, for the surface wound
+// outward and with a third of its faces reversed (robust: the variant whose estimate reads the
+// normals' sign); the stats say what it found.
+TEST(Orientation, SmoothIsTheSameWithFacesReversed) {
   const shapes::Soup out = noisy_sphere();
   auto run = [](const shapes::Soup& s, psm::SmoothStats* st) {
     const psm::Mesh m = shapes::mesh(s);
     std::vector<Real> x(s.num_vertices()), y(x.size()), z(x.size());
-    *st = psm::smooth(psm::view(m), psm::SmoothParams{}, x, y, z);
+    *st = psm::smooth(psm::view(m), psm::robust_params(), x, y, z);
     return std::vector<std::vector<Real>>{x, y, z};
   };
-  psm::SmoothStats a, b, c;
+  psm::SmoothStats a, c;
   const auto want = run(out, &a);
   EXPECT_EQ(a.misoriented_edges, 0u);
   EXPECT_EQ(a.reoriented_faces, 0u);
   EXPECT_GT(a.iterations_run, 0);
-  EXPECT_EQ(run(reversed(out, [](Index) { return true; }), &b), want);
-  EXPECT_EQ(b.misoriented_edges, 0u);
-  EXPECT_EQ(b.reoriented_faces, out.num_faces());
   EXPECT_EQ(run(reversed(out, [](Index f) { return f % 3 == 1; }), &c), want);
   EXPECT_GT(c.misoriented_edges, 0u);
   EXPECT_EQ(c.reoriented_faces, (out.num_faces() + 1) / 3);
+  EXPECT_EQ(c.nonorientable_parts, 0u);
   EXPECT_EQ(c.iterations_run, a.iterations_run);
   EXPECT_EQ(c.normal_iterations, a.normal_iterations);
 }

@@ -896,6 +896,9 @@ TEST(PsmRules, BoundaryFixedKeepsNonManifoldVertices) {
     p.variant = v;
     p.iterations = 8;
     p.stop = psm::StopRule::none;
+    // Robust's data-driven lambda reads the flat plane's zero curvature as the scale and keeps
+    // everything; the paper's fixed lambda lets it move the fin.
+    p.lambda_factor = 0;
     psm::SmoothStats st;
     const Pos out = run(m, p, &st);
     int fin_moved = 0;
@@ -905,10 +908,7 @@ TEST(PsmRules, BoundaryFixedKeepsNonManifoldVertices) {
       else
         fin_moved += out.x[i] != m.x[i] || out.y[i] != m.y[i] || out.z[i] != m.z[i];
     }
-    // (robust may read the clean plane as noiseless and move nothing at all)
-    if (v == psm::Variant::paper) {
-      EXPECT_GT(fin_moved, 2 * (n - 1));
-    }
+    EXPECT_GT(fin_moved, 2 * (n - 1)) << int(v);
     EXPECT_GE(st.fixed_vertices, Index(4 * n + n - 1)) << int(v);  // boundary and the fin's line
   }
 }
