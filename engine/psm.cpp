@@ -370,6 +370,14 @@ void check_step_args(const MeshView& topo, const StepParams& params,
   check_positive(who, "mean_edge", params.mean_edge);
   if (params.variant != Variant::paper && params.variant != Variant::robust)
     throw InvalidInput(std::string(who) + ": unknown variant " + std::to_string(int(params.variant)));
+  if (params.kernel != Kernel::heat && params.kernel != Kernel::paper)
+    throw InvalidInput(std::string(who) + ": unknown kernel " + std::to_string(int(params.kernel)));
+  if (params.conductance != Conductance::printed && params.conductance != Conductance::continuous)
+    throw InvalidInput(std::string(who) + ": unknown conductance " +
+                       std::to_string(int(params.conductance)));
+  if (params.boundary != Boundary::fixed && params.boundary != Boundary::free)
+    throw InvalidInput(std::string(who) + ": unknown boundary rule " +
+                       std::to_string(int(params.boundary)));
   if (params.variant == Variant::robust) {
     if (params.kernel != Kernel::heat)
       throw InvalidInput(std::string(who) + ": variant robust needs kernel heat");

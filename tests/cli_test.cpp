@@ -193,7 +193,8 @@ TEST(Cli, OptionsTheMethodIgnoresAreWarnedAbout) {
 }
 
 TEST(Cli, HelpForEverySubcommand) {
-  for (const char* sub : {"", "info", "convert", "demo", "smooth"}) {
+  for (const char* sub :
+       {"", "info", "convert", "demo", "smooth", "noise", "eval", "render"}) {
     const CliRun r = psm_run(std::string(sub) + " --help");
     EXPECT_EQ(r.status, 0) << sub;
     EXPECT_NE(r.out.find("Usage"), std::string::npos) << sub;

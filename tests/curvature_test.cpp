@@ -148,8 +148,11 @@ TEST(Curvature, FrameIsOrthonormalOnNoisyMesh) {
     EXPECT_NEAR(dot3(b[0], b[1], b[2], b[0], b[1], b[2]), 1, 1e-5);
     EXPECT_NEAR(dot3(a[0], a[1], a[2], n[0], n[1], n[2]), 0, 1e-5);
     EXPECT_NEAR(dot3(a[0], a[1], a[2], b[0], b[1], b[2]), 0, 1e-5);
-    // e2 = N x e1
+    // e2 = N x e1, every component (so also e2 . N = 0)
     EXPECT_NEAR(n[1] * a[2] - n[2] * a[1], b[0], 1e-5);
+    EXPECT_NEAR(n[2] * a[0] - n[0] * a[2], b[1], 1e-5);
+    EXPECT_NEAR(n[0] * a[1] - n[1] * a[0], b[2], 1e-5);
+    EXPECT_NEAR(dot3(b[0], b[1], b[2], n[0], n[1], n[2]), 0, 1e-5);
   }
 }
 

@@ -39,6 +39,7 @@ TEST(IoData, RealMeshSurvivesEveryFormat) {
     const io::MeshData r =
         io::read_mesh_from_memory(io::write_mesh_to_memory(f, m), f, "fandisk copy");
     EXPECT_TRUE(same_bits(r.x, m.x));
+    EXPECT_TRUE(same_bits(r.y, m.y));
     EXPECT_TRUE(same_bits(r.z, m.z));
     EXPECT_EQ(r.triangles, m.triangles);
   }

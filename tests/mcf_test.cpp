@@ -9,6 +9,7 @@
 #include <Eigen/Dense>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <string>
@@ -233,9 +234,24 @@ TEST(Mcf, SolversAgree) {
   McfParams b = a;
   b.solver = McfSolver::cg;
   const Out oa = run(m, mcf(a)), ob = run(m, mcf(b));
-  double d = 0;
-  for (Index i = 0; i < m.num_vertices(); ++i) d = std::max(d, double(std::abs(oa.x[i] - ob.x[i])));
+  double d = 0, moved = 0;
+  for (Index i = 0; i < m.num_vertices(); ++i) {
+    d = std::max({d, double(std::abs(oa.x[i] - ob.x[i])), double(std::abs(oa.y[i] - ob.y[i])),
+                  double(std::abs(oa.z[i] - ob.z[i]))});
+    moved = std::max(moved, double(std::abs(oa.z[i] - m.z[i])));
+  }
   EXPECT_LT(d, 1e-5);
+  EXPECT_GT(moved, 1e-3);  // the comparison is not of two copies of the input
+  // CG stopped after one iteration a step: finite, and visibly short of the solution.
+  McfParams c = b;
+  c.cg_max_iterations = 1;
+  const Out oc = run(m, mcf(c));
+  double dc = 0;
+  for (Index i = 0; i < m.num_vertices(); ++i) {
+    ASSERT_TRUE(std::isfinite(oc.x[i]) && std::isfinite(oc.y[i]) && std::isfinite(oc.z[i]));
+    dc = std::max(dc, double(std::abs(oc.x[i] - oa.x[i])));
+  }
+  EXPECT_GT(dc, 100 * d);
 }
 
 TEST(Mcf, DeterministicAcrossThreadCounts) {

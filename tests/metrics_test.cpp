@@ -785,14 +785,7 @@ TEST(Evaluate, RejectsMeshesWithoutFaces) {
 TEST(Evaluate, RealMeshWithNoise) {
   PSM_REQUIRE_DATA();
   const std::string path = (psm::test::data_dir() / "fandisk.ply").string();
-  psm::io::MeshData data;
-  try {
-    data = psm::io::read_mesh(path);
-  } catch (const psm::IoError& e) {
-    if (std::string(e.what()).find("not implemented") != std::string::npos)
-      GTEST_SKIP() << "psm::io::read_mesh is not implemented yet";
-    throw;
-  }
+  const psm::io::MeshData data = psm::io::read_mesh(path);
   const Mesh ref = psm::build_mesh(data.x, data.y, data.z, data.triangles);
   std::vector<Real> x(ref.num_vertices()), y(x.size()), z(x.size());
   psm::NoiseParams p;

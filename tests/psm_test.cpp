@@ -625,6 +625,42 @@ TEST(PsmWeights, PositiveAndSumToOne) {
   }
 }
 
+// One step commutes with translations to the last bits: the curvature, the metric and the update
+// (v_i plus normalised weights times differences, eq. 14) read differences only, so translating
+// the mesh by c translates the result by c. Coordinates on a grid of 2^-12, so x + c is exact and
+// every difference the step forms is the same; what is left is the rounding of the result at
+// the magnitude of c (a result scaled by 1 + 1e-6 about the origin fails).
+TEST(PsmWeights, TheUpdateIsTranslationInvariant) {
+  shapes::Soup s = shapes::icosphere(3);
+  shapes::jitter(s, 0.03, 5);
+  for (auto* c : {&s.x, &s.y, &s.z})
+    for (Real& v : *c) v = Real(std::round(double(v) * 4096) / 4096);
+  const psm::Mesh m = shapes::mesh(s);
+  const double shift = 64;
+  shapes::Soup t = s;
+  for (auto* c : {&t.x, &t.y, &t.z})
+    for (Real& v : *c) v = Real(double(v) + shift);
+  const psm::Mesh mt = shapes::mesh(t);
+  for (const psm::Variant variant : {psm::Variant::paper, psm::Variant::robust}) {
+    SmoothParams p;
+    p.variant = variant;
+    p.iterations = 1;
+    p.stop = psm::StopRule::none;
+    p.lambda_factor = 0;
+    p.normal_filter_max = 0;
+    const Pos a = run(m, p), b = run(mt, p);
+    double worst = 0, moved = 0;
+    for (Index i = 0; i < m.num_vertices(); ++i) {
+      worst = std::max({worst, std::abs(double(b.x[i]) - shift - a.x[i]),
+                        std::abs(double(b.y[i]) - shift - a.y[i]),
+                        std::abs(double(b.z[i]) - shift - a.z[i])});
+      moved = std::max(moved, std::abs(double(a.x[i]) - m.x[i]));
+    }
+    EXPECT_GT(moved, 1e-3) << int(variant);
+    EXPECT_LE(worst, 2 * std::ldexp(1.0, -17)) << int(variant);  // 2 ulp at 64
+  }
+}
+
 // eq. 14: the new position is the convex combination sum_j w_ij v_j of the closed ring (checked
 // against ring_weights) and lies inside the ring's bounding box.
 TEST(PsmUpdate, ConvexCombinationOfTheRing) {
@@ -1157,6 +1193,82 @@ TEST(PsmParams, InvalidParametersThrowBeforeAnyWork) {
   }
   EXPECT_THROW(psm::smooth(psm::view(m), SmoothParams{}, o.x, o.x, o.z), psm::InvalidInput);
   EXPECT_TRUE(positions(m) == positions(shapes::mesh(shapes::icosphere(1))));  // input untouched
+  // Enumerations out of range, and the outputs untouched by every refusal.
+  Pos sentinel(m.num_vertices());
+  std::fill(sentinel.x.begin(), sentinel.x.end(), Real(-7));
+  expect_invalid(m, with([](SmoothParams& p) { p.variant = psm::Variant(9); }), "variant",
+                 &sentinel);
+  expect_invalid(m, with([](SmoothParams& p) { p.kernel = psm::Kernel(9); }), "kernel", &sentinel);
+  expect_invalid(m, with([](SmoothParams& p) { p.conductance = psm::Conductance(9); }),
+                 "conductance", &sentinel);
+  expect_invalid(m, with([](SmoothParams& p) { p.boundary = psm::Boundary(9); }), "boundary",
+                 &sentinel);
+  expect_invalid(m, with([](SmoothParams& p) { p.tau_rel = 0; }), "tau_rel", &sentinel);
+  for (const Real v : sentinel.x) ASSERT_EQ(v, Real(-7));
+}
+
+// psm_step, the partition-level entry, checks its arguments before any work: each refusal is
+// InvalidInput naming what is wrong, and the outputs are untouched.
+TEST(PsmParams, StepRejectsBadArgumentsBeforeAnyWork) {
+  const psm::Mesh m = shapes::mesh(shapes::icosphere(2));
+  const psm::MeshView v = psm::view(m);
+  const std::size_t n = m.num_vertices();
+  const psm::StepParams good = psm::resolve_step_params(SmoothParams{}, mean_edge(m));
+  EXPECT_THROW(psm::resolve_step_params(SmoothParams{}, 0.0), psm::InvalidInput);
+  const std::vector<Real> x(m.x.begin(), m.x.end()), y(m.y.begin(), m.y.end()),
+      z(m.z.begin(), m.z.end());
+  std::vector<Real> ox(n, -7), oy(n, -7), oz(n, -7);
+  psm::StepWorkspace ws;
+  auto expect = [&](const psm::StepParams& p, const std::string& word, auto&&... spans) {
+    try {
+      psm::psm_step(v, p, spans...);
+      ADD_FAILURE() << "no exception; expected one naming '" << word << "'";
+    } catch (const psm::InvalidInput& e) {
+      EXPECT_NE(std::string(e.what()).find(word), std::string::npos) << e.what();
+    }
+    for (std::size_t i = 0; i < n; ++i) ASSERT_TRUE(ox[i] == -7 && oy[i] == -7 && oz[i] == -7);
+  };
+  const psm::Span<const std::uint8_t> none;
+  auto with = [&](auto f) {
+    psm::StepParams p = good;
+    f(p);
+    return p;
+  };
+  const std::vector<Real> shorter(n - 1);
+  std::vector<Real> short_out(n - 1);
+  const std::vector<std::uint8_t> mask(n + 1);
+  expect(good, "x, y, z", none, shorter, y, z, ox, oy, oz, ws);
+  expect(good, "pinned", psm::Span<const std::uint8_t>(mask), x, y, z, ox, oy, oz, ws);
+  expect(good, "out", none, x, y, z, short_out, oy, oz, ws);
+  expect(good, "overlaps", none, x, y, z, ox, ox, oz, ws);
+  for (const double bad : {0.0, -1.0, std::nan("")}) {
+    expect(with([&](psm::StepParams& p) { p.tau = bad; }), "tau", none, x, y, z, ox, oy, oz, ws);
+    expect(with([&](psm::StepParams& p) { p.lambda = bad; }), "lambda", none, x, y, z, ox, oy,
+           oz, ws);
+    expect(with([&](psm::StepParams& p) { p.mean_edge = bad; }), "mean_edge", none, x, y, z, ox,
+           oy, oz, ws);
+  }
+  expect(with([](psm::StepParams& p) { p.variant = psm::Variant(9); }), "variant", none, x, y, z,
+         ox, oy, oz, ws);
+  expect(with([](psm::StepParams& p) { p.kernel = psm::Kernel(9); }), "kernel", none, x, y, z, ox,
+         oy, oz, ws);
+  expect(with([](psm::StepParams& p) { p.conductance = psm::Conductance(9); }), "conductance",
+         none, x, y, z, ox, oy, oz, ws);
+  expect(with([](psm::StepParams& p) { p.boundary = psm::Boundary(9); }), "boundary", none, x, y,
+         z, ox, oy, oz, ws);
+  expect(with([](psm::StepParams& p) {
+           p.variant = psm::Variant::robust;
+           p.kernel = psm::Kernel::paper;
+         }),
+         "kernel heat", none, x, y, z, ox, oy, oz, ws);
+  expect(with([](psm::StepParams& p) {
+           p.variant = psm::Variant::robust;
+           p.back_step = 5;
+         }),
+         "back_step", none, x, y, z, ox, oy, oz, ws);
+  // And a good call writes them.
+  psm::psm_step(v, good, none, x, y, z, ox, oy, oz, ws);
+  EXPECT_NE(ox[0], -7);
 }
 
 TEST(PsmParams, ProgressAndCancellation) {
@@ -1237,7 +1349,12 @@ TEST(PsmDegenerate, ExtremeScalesStayFinite) {
     shapes::Soup s = shapes::cube(6, scale);
     shapes::jitter(s, 0.02 * scale, 2);
     const psm::Mesh m = shapes::mesh(std::move(s));
-    EXPECT_TRUE(all_finite(run(m, SmoothParams{}))) << scale;
+    psm::SmoothStats st;
+    const Pos out = run(m, SmoothParams{}, &st);
+    EXPECT_TRUE(all_finite(out)) << scale;
+    // Smoothed there as anywhere: no vertex left unusable, and the noise visibly reduced.
+    EXPECT_EQ(st.unusable, 0u) << scale;
+    EXPECT_GT(st.max_displacement, 0.002 * scale) << scale;
   }
 }
 

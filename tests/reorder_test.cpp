@@ -162,6 +162,7 @@ TEST(Reorder, CancelLeavesTheLastIterationInTheCallersNumbering) {
   std::vector<Real> x(V), y(V), z(V);
   EXPECT_THROW(psm::smooth(psm::view(m), p, x, y, z), psm::Cancelled);
   EXPECT_EQ(x, x2);
+  EXPECT_EQ(y, y2);
   EXPECT_EQ(z, z2);
 }
 

@@ -494,6 +494,32 @@ TEST(Risk, RejectsBadArguments) {
   EXPECT_THROW(risk.advance(ws, 0.9, shorter, shorter, shorter), psm::InvalidInput);
 }
 
+// undo_last() takes the probe back to J_{k-1} p: after k + 1 advances and an undo, bitwise the
+// probe of a tracker that advanced k times (and the risk of iterate k with it); not that of k + 1.
+TEST(Risk, UndoTakesTheProbeBackOneIteration) {
+  const Noisy n = noisy(shapes::icosphere(3), 0.3);
+  const psm::MeshView in = n.view();
+  const psm::StepParams sp = psm::resolve_step_params(robust(), psm::mean_edge_length(in));
+  psm::RiskTracker a(in, n.sigma), b(in, n.sigma);
+  psm::StepWorkspace ws;
+  std::vector<Real> px(in.x.begin(), in.x.end()), py(in.y.begin(), in.y.end()),
+      pz(in.z.begin(), in.z.end()), qx(px.size()), qy(px.size()), qz(px.size());
+  const int k = 4;
+  std::vector<Real> kx, ky, kz;  // iterate k
+  for (int it = 0; it <= k; ++it) {
+    psm::psm_step(in, sp, {}, px, py, pz, qx, qy, qz, ws);
+    a.advance(ws, sp.back_step, qx, qy, qz);
+    if (it < k) b.advance(ws, sp.back_step, qx, qy, qz);
+    if (it == k - 1) kx = qx, ky = qy, kz = qz;
+    std::swap(px, qx), std::swap(py, qy), std::swap(pz, qz);
+  }
+  ASSERT_EQ(a.probe().size(), b.probe().size());
+  EXPECT_FALSE(std::equal(a.probe().begin(), a.probe().end(), b.probe().begin()));
+  a.undo_last();
+  EXPECT_TRUE(std::equal(a.probe().begin(), a.probe().end(), b.probe().begin()));
+  EXPECT_EQ(a.risk(kx, ky, kz, a.probe()), b.risk(kx, ky, kz, b.probe()));
+}
+
 // The noisy mesh with `count` isolated vertices appended (away from it).
 psm::Mesh with_isolated_vertices(const Noisy& n, int count) {
   std::vector<Real> x = n.x, y = n.y, z = n.z;
