@@ -1,5 +1,6 @@
 // psm info INPUT [--json]: counts and topology of a mesh file.
 #include "cli/common.hpp"
+#include "engine/seams.hpp"
 #include "engine/noise_level.hpp"
 
 #include <algorithm>
@@ -76,6 +77,10 @@ void add_info(CLI::App& app) {
     j["file_faces"] = l.data.polygons.faces(l.mesh.num_faces());
     // Interior edges whose two faces are wound the same way (smooth and noise rewind them).
     j["misoriented_edges"] = misoriented_edges(view(l.mesh));
+    // Boundary vertices at exactly another's position (seams; psm smooth --weld joins them).
+    Index copies = 0;
+    seam_representatives(view(l.mesh), &copies);
+    j["seam_copies"] = copies;
     // edges and mean_edge (the relative parameters' unit) count the diagonals of those
     // triangles too; the file's own edges do not.
     if (l.data.polygons.empty()) {

@@ -50,7 +50,7 @@ void add_noise(CLI::App& app) {
     std::vector<Real> ox(n), oy(n), oz(n);
     NoiseStats s;
     std::optional<Mesh> wound;  // noise along the normals of a consistent winding
-    wind(l, o->input, wound, false);
+    wind(view(l.mesh), o->input, wound, false);
     naming_the_file(o->input,
                     [&] { s = add_noise(view(wound ? *wound : l.mesh), p, ox, oy, oz); });
     io::WriteOptions w;

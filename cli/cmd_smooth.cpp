@@ -1,5 +1,6 @@
 // psm smooth INPUT -o OUTPUT: PSM (default) or one of the baselines, with the flags of SPEC 5.
 #include "cli/common.hpp"
+#include "engine/seams.hpp"
 #include "engine/bilateral.hpp"
 #include "engine/laplacian.hpp"
 #include "engine/mcf.hpp"
@@ -42,7 +43,7 @@ struct Opts {
   std::optional<double> step, mu, hc_alpha, hc_beta, sigma_c_rel, sigma_s_rel, sigma_f_rel,
       sigma_g_rel, dt_rel;
   int threads = 0;
-  bool json = false, ascii = false, overwrite = false, quiet = false;
+  bool json = false, ascii = false, overwrite = false, quiet = false, weld = false;
 };
 
 // Progress on stderr: a self-overwriting line on a terminal, else a line every 5 seconds.
@@ -77,11 +78,22 @@ void run(const Opts& o) {
 
   Loaded l = load(o.input);
   warn_output_format(l, o.output, o.ascii);
+  // Seams (engine/seams.hpp): welded for the run with --weld, else said.
+  Index copies = 0;
+  const std::vector<Index> rep = seam_representatives(view(l.mesh), &copies);
+  std::optional<Mesh> welded;
+  if (o.weld && copies)
+    welded = build_mesh(l.mesh.x, l.mesh.y, l.mesh.z, welded_triangles(view(l.mesh), rep));
+  else if (copies && !o.quiet)
+    std::cerr << "psm: warning: " << o.input << ": " << copies
+              << " boundary vertices lie exactly on another (seams, as a textured export "
+                 "writes them): kept as boundary; --weld smooths across them\n";
+  const Mesh& base = welded ? *welded : l.mesh;
   // The faces as the baselines see them (common.hpp: wind); psm's smooth() winds them itself.
   std::optional<Mesh> wound;
   const Orientation winding =
-      o.method == "psm" ? Orientation{} : wind(l, o.input, wound, o.quiet);
-  const MeshView v = view(wound ? *wound : l.mesh);
+      o.method == "psm" ? Orientation{} : wind(view(base), o.input, wound, o.quiet);
+  const MeshView v = view(wound ? *wound : base);
   const Index n = l.mesh.num_vertices();
   std::vector<Real> ox(n), oy(n), oz(n);
   nlohmann::json j = {{"input", o.input},
@@ -91,7 +103,9 @@ void run(const Opts& o) {
                       {"faces", l.mesh.num_faces()},
                       {"threads", threads},
                       {"misoriented_edges", winding.misoriented_edges},
-                      {"reoriented_faces", winding.flipped}};  // psm: from its stats, below
+                      {"reoriented_faces", winding.flipped},  // psm: from its stats, below
+                      {"seam_copies", copies},
+                      {"welded", bool(welded)}};
   // The engine's refusals of a parameter name the file they were for (SPEC 5).
   naming_the_file(o.input, [&] {
     if (o.method == "psm") {
@@ -179,6 +193,9 @@ void run(const Opts& o) {
                 {"unusable", s.unusable}});
     }
   });
+  if (welded)  // each copy where its seam partner went
+    for (Index i = 0; i < n; ++i)
+      if (rep[i] != i) ox[i] = ox[rep[i]], oy[i] = oy[rep[i]], oz[i] = oz[rep[i]];
   io::WriteOptions w;
   w.obj_texture = &l.data.obj_texture;  // a textured OBJ keeps its mapping
   w.ply_comments = &l.data.ply_comments;  // and a PLY its header comments
@@ -358,6 +375,9 @@ void add_smooth(CLI::App& app) {
   sub->add_flag("--ascii", o->ascii, "Write ASCII PLY instead of binary little-endian");
   sub->add_flag("--overwrite-input", o->overwrite, "Allow OUTPUT to be the INPUT file");
   sub->add_flag("-q,--quiet", o->quiet, "No progress lines");
+  sub->add_flag("--weld", o->weld,
+                "Smooth boundary vertices at exactly the position of another (seams of a "
+                "textured export) as one vertex; both copies get its result");
   sub->callback([o, sub] {
     warn_unused(*sub, *o);
     run(*o);

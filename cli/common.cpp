@@ -49,9 +49,8 @@ void check_output_path(const std::string& input, const std::string& output, bool
   io::check_writable(output);  // now, not after minutes of smoothing
 }
 
-Orientation wind(const Loaded& l, const std::string& path, std::optional<Mesh>& wound,
+Orientation wind(const MeshView& v, const std::string& path, std::optional<Mesh>& wound,
                  bool quiet) {
-  const MeshView v = view(l.mesh);
   Orientation o = consistent_orientation(v);
   if (o.flipped) wound = build_mesh(v.x, v.y, v.z, oriented_triangles(v, o));
   warn_winding(path, o.misoriented_edges, o.flipped, o.nonorientable, quiet);

@@ -27,11 +27,11 @@ struct Loaded {
 /// \throws IoError for unreadable files, InvalidInput (prefixed with the path) for bad meshes.
 Loaded load(const std::string& path);
 
-/// The faces of `l` as the methods that read their winding should see them: the consistent
+/// The faces of `mesh` as the methods that read their winding should see them: the consistent
 /// winding of engine/orientation.hpp, in `wound` when it reverses faces (else `wound` stays
-/// empty and l.mesh is it). warn_winding() says so. The file's own faces are what is written
+/// empty and `mesh` is it). warn_winding() says so. The file's own faces are what is written
 /// back. (psm's smooth() does this itself.)
-Orientation wind(const Loaded& l, const std::string& path, std::optional<Mesh>& wound,
+Orientation wind(const MeshView& mesh, const std::string& path, std::optional<Mesh>& wound,
                  bool quiet);
 /// A warning on stderr (unless `quiet`) when `path`'s faces disagree across edges.
 void warn_winding(const std::string& path, Index misoriented, Index flipped,

@@ -13,6 +13,7 @@ add_library(psm_engine
   risk.cpp
   normal_filter.cpp
   orientation.cpp
+  seams.cpp
   triangle_locator.cpp
   smoother.cpp
   laplacian.cpp
@@ -46,4 +47,5 @@ set_source_files_properties(psm.cpp curvature.cpp detail/curvature_kernels.cpp
     detail/psm_kernels.cpp detail/psm_robust_kernels.cpp
     normal_filter.cpp
   orientation.cpp
+  seams.cpp
     PROPERTIES COMPILE_OPTIONS "$<$<CXX_COMPILER_ID:GNU,Clang>:-fno-math-errno;-fno-trapping-math>")

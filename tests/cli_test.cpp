@@ -707,6 +707,71 @@ TEST(Cli, FacesWoundInconsistentlySmoothAsIfConsistent) {
   EXPECT_NE(got["out psm"].x, s.x);  // smoothed
 }
 
+// A ball cut along its equator into two halves that share no vertex (each seam vertex written
+// twice, as a textured export does): info counts the copies, smooth warns and keeps the seam as a
+// boundary, and with --weld smooths it as the ball it is: its vertices as smoothing the joined
+// file moves them (to the bit, --variant paper), every copy with its partner (no crack).
+TEST(Cli, WeldSmoothsAcrossSeams) {
+  using psm::Index;
+  const fs::path dir = psm::test::scratch_dir("cli_weld");
+  psm::shapes::Soup ball = psm::shapes::icosphere(3);
+  psm::shapes::jitter(ball, 0.02, 8);
+  const Index n = ball.num_vertices();
+  psm::shapes::Soup cut = ball;
+  std::vector<Index> copy(n, Index(-1)), lower_use(n, 0), upper_use(n, 0);
+  auto lower = [&](Index f) {
+    const Index* c = ball.tri.data() + 3 * f;
+    return ball.z[c[0]] + ball.z[c[1]] + ball.z[c[2]] < 0;
+  };
+  for (Index f = 0; f < ball.num_faces(); ++f)
+    for (int k = 0; k < 3; ++k) (lower(f) ? lower_use : upper_use)[ball.tri[3 * f + k]] = 1;
+  for (Index f = 0; f < ball.num_faces(); ++f)
+    for (int k = 0; k < 3; ++k) {
+      Index& c = cut.tri[3 * f + k];
+      if (!lower(f) || !upper_use[c]) continue;
+      if (copy[c] == Index(-1)) copy[c] = cut.add(ball.x[c], ball.y[c], ball.z[c]);
+      c = copy[c];
+    }
+  const Index copies = cut.num_vertices() - n;
+  ASSERT_GT(copies, 20u);
+  const std::string joined = (dir / "ball.obj").string(), halves = (dir / "halves.obj").string();
+  psm::io::write_mesh(joined, ball.x, ball.y, ball.z, ball.tri);
+  psm::io::write_mesh(halves, cut.x, cut.y, cut.z, cut.tri);
+  CliRun r = psm_run("info " + halves + " --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(nlohmann::json::parse(r.out)["seam_copies"].get<Index>(), copies);
+  EXPECT_EQ(nlohmann::json::parse(psm_run("info " + joined + " --json").out)["seam_copies"], 0);
+  const std::string args = " --variant paper -n 3 --json";
+  const std::string a = (dir / "a.obj").string(), b = (dir / "b.obj").string(),
+                    c = (dir / "c.obj").string();
+  r = psm_run("smooth " + halves + " -o " + a + args);
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.err.find(std::to_string(copies) + " boundary vertices lie exactly on another"),
+            std::string::npos)
+      << r.err;
+  r = psm_run("smooth " + halves + " -o " + b + args + " --weld");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(r.err.find("lie exactly"), std::string::npos) << r.err;
+  EXPECT_TRUE(nlohmann::json::parse(r.out)["welded"].get<bool>());
+  ASSERT_EQ(psm_run("smooth " + joined + " -o " + c + args).status, 0);
+  const psm::io::MeshData ma = psm::io::read_mesh(a), mb = psm::io::read_mesh(b),
+                          mc = psm::io::read_mesh(c);
+  EXPECT_EQ(mb.triangles, cut.tri);  // the file's faces
+  int seam_moved_a = 0;
+  for (Index i = 0; i < n; ++i) {
+    EXPECT_EQ(mb.x[i], mc.x[i]) << i;
+    EXPECT_EQ(mb.z[i], mc.z[i]) << i;
+    if (copy[i] != Index(-1)) {
+      EXPECT_EQ(mb.x[copy[i]], mb.x[i]) << i;
+      EXPECT_EQ(mb.y[copy[i]], mb.y[i]) << i;
+      EXPECT_EQ(mb.z[copy[i]], mb.z[i]) << i;
+      seam_moved_a += ma.x[i] != ball.x[i] || ma.z[i] != ball.z[i];
+    }
+  }
+  EXPECT_EQ(seam_moved_a, 0);  // without --weld the seam is a boundary, kept
+  EXPECT_NE(mb.x, cut.x);
+}
+
 // A textured OBJ keeps its texture coordinates, materials and library through `smooth` and
 // `convert` (only the positions move), and drops its normals (vn), which described the input.
 TEST(Cli, ATexturedObjKeepsItsMapping) {

@@ -1,5 +1,6 @@
 // Mesh core: CSR invariants, topology flags, derived quantities, validation, determinism.
 #include "engine/mesh.hpp"
+#include "engine/seams.hpp"
 
 #include "shapes.hpp"
 
@@ -12,6 +13,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <numbers>
+#include <numeric>
 #include <set>
 #include <tuple>
 #include <vector>
@@ -269,6 +271,35 @@ TEST(Mesh, RandomSoupsMatchTheDefinitions) {
   for (Index i = 0; i < m.num_vertices(); ++i)
     EXPECT_EQ(int(m.vertex_flags[i]), int(brute_force_flags(m, i))) << "vertex " << i;
   EXPECT_EQ(m.vertex_flags[hub], psm::kBoundary | psm::kNonManifold);  // two fans, an open one
+}
+
+// Seams (engine/seams.hpp): boundary vertices at bitwise the same position map to the smallest
+// of them (-0 and +0 alike); an interior vertex, an isolated one, or one a hair away does not.
+TEST(Mesh, SeamRepresentatives) {
+  shapes::Soup s;
+  // Two triangles side by side that share no vertex along x = 1, and a third far off.
+  s.add(0, 0, 0), s.add(1, 0, 0), s.add(1, 1, 0);           // 0 1 2
+  s.add(1, 0, 0), s.add(2, 0, 0), s.add(1, 1, -0.0);        // 3 4 5: 3 = 1, 5 = 2 (-0 z)
+  s.add(1, 1, 0), s.add(9, 9, 9);                           // 6: isolated at 2's place; 7
+  s.add(std::nextafter(1.0f, 2.0f), 0, 0), s.add(3, 0, 0), s.add(3, 1, 0);  // 8 9 10
+  s.face(0, 1, 2), s.face(3, 4, 5), s.face(8, 9, 10);
+  const Mesh m = shapes::mesh(s);
+  Index copies = 0;
+  const std::vector<Index> rep = psm::seam_representatives(psm::view(m), &copies);
+  EXPECT_EQ(rep, (std::vector<Index>{0, 1, 2, 1, 4, 2, 6, 7, 8, 9, 10}));
+  EXPECT_EQ(copies, 2u);
+  std::vector<Index> kept;
+  EXPECT_EQ(psm::welded_triangles(psm::view(m), rep, &kept),
+            (std::vector<Index>{0, 1, 2, 1, 4, 2, 8, 9, 10}));
+  EXPECT_EQ(kept, (std::vector<Index>{0, 1, 2}));
+  // A closed mesh has no boundary, so nothing to weld even where positions repeat.
+  EXPECT_EQ(psm::seam_representatives(psm::view(shapes::mesh(shapes::icosphere(1))), &copies),
+            [] {
+              std::vector<Index> r(42);
+              std::iota(r.begin(), r.end(), Index(0));
+              return r;
+            }());
+  EXPECT_EQ(copies, 0u);
 }
 
 TEST(Mesh, EmptyMesh) {
