@@ -1,12 +1,12 @@
 // psm smooth INPUT -o OUTPUT: PSM (default) or one of the baselines, with the flags of SPEC 5.
 #include "cli/common.hpp"
-#include "engine/seams.hpp"
 #include "engine/bilateral.hpp"
 #include "engine/laplacian.hpp"
 #include "engine/mcf.hpp"
 #include "engine/nim.hpp"
 #include "engine/normal_filter.hpp"
 #include "engine/psm.hpp"
+#include "engine/seams.hpp"
 
 #include <tbb/global_control.h>
 #include <tbb/info.h>
@@ -193,9 +193,11 @@ void run(const Opts& o) {
                 {"unusable", s.unusable}});
     }
   });
-  if (welded)  // each copy where its seam partner went
+  if (welded) {  // each copy where its seam partner went (the welded mesh counted it as isolated)
     for (Index i = 0; i < n; ++i)
       if (rep[i] != i) ox[i] = ox[rep[i]], oy[i] = oy[rep[i]], oz[i] = oz[rep[i]];
+    j["fixed_vertices"] = j["fixed_vertices"].get<Index>() - copies;
+  }
   io::WriteOptions w;
   w.obj_texture = &l.data.obj_texture;  // a textured OBJ keeps its mapping
   w.ply_comments = &l.data.ply_comments;  // and a PLY its header comments

@@ -668,6 +668,7 @@ SmoothStats smooth_wound(const MeshView& mesh, const SmoothParams& params, Span<
 
 SmoothStats smooth(const MeshView& mesh, const SmoothParams& params, Span<Real> out_x,
                    Span<Real> out_y, Span<Real> out_z) {
+  const auto t0 = std::chrono::steady_clock::now();
   check_smooth_args("smooth", mesh, params);
   // A consistent winding (orientation.hpp): faces reversed in the file are smoothed as if not.
   const Orientation o = consistent_orientation(mesh);
@@ -683,6 +684,7 @@ SmoothStats smooth(const MeshView& mesh, const SmoothParams& params, Span<Real> 
   st.misoriented_edges = o.misoriented_edges;
   st.reoriented_faces = o.flipped;
   st.nonorientable_parts = o.nonorientable;
+  st.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return st;
 }
 

@@ -89,7 +89,8 @@ Index metric_range_kernel(const MeshView& topo, const StepConsts& c, const std::
       const std::uint8_t fl = vflags[i];
       B.P[j] = 1, B.ku[j] = B.kuv[j] = B.kv[j] = 0;  // harmless stand-in for skipped lanes
       for (int d = 0; d < 3; ++d) B.n[d][j] = B.u[d][j] = 0;
-      // Kept by rule (SPEC 1): isolated, boundary or non-manifold under `fixed`, pinned. No estimate needed.
+      // Kept by rule (SPEC 1): isolated, boundary or non-manifold under `fixed`, pinned. No
+      // estimate needed.
       if ((fl & kIsolated) || (!c.free_boundary && (fl & kFixedByBoundaryRule)) ||
           (pinned && pinned[i])) {
         mode[j] = kRule;
