@@ -1,7 +1,7 @@
 // psm info INPUT [--json]: counts and topology of a mesh file.
 #include "cli/common.hpp"
-#include "engine/seams.hpp"
 #include "engine/noise_level.hpp"
+#include "engine/seams.hpp"
 
 #include <algorithm>
 #include <cmath>

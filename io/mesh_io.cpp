@@ -285,8 +285,8 @@ void finish_mesh(MeshData& m, const std::string& name) {
   }
   if (w == 0 && nf > 0)  // a mesh of vertices only would be written, and then refused
     throw IoError(name + ": all " + std::to_string(nf) + " face(s) repeat a vertex index (first: "
-                  "triangle " + std::to_string(first) + " with vertices (0-based) " + std::to_string(fa) +
-                  " " + std::to_string(fb) + " " + std::to_string(fc) +
+                  "triangle " + std::to_string(first) + " with vertices (0-based) " +
+                  std::to_string(fa) + " " + std::to_string(fb) + " " + std::to_string(fc) +
                   "): no triangle, not a mesh");
   renumber(nf, w);
   if (dropped) {
@@ -314,8 +314,9 @@ void finish_mesh(MeshData& m, const std::string& name) {
   if (dropped)
     m.warnings.push_back("dropped " + std::to_string(dropped) +
                          " face(s) that repeat a vertex index (first: triangle " +
-                         std::to_string(first) + " with vertices (0-based) " + std::to_string(fa) + " " +
-                         std::to_string(fb) + " " + std::to_string(fc) + ")");
+                         std::to_string(first) + " with vertices (0-based) " +
+                         std::to_string(fa) + " " + std::to_string(fb) + " " +
+                         std::to_string(fc) + ")");
   const Duplicates d = find_duplicate_faces(t, nv);
   if (d.count)
     m.warnings.push_back(std::to_string(d.count) +

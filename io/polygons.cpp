@@ -188,8 +188,7 @@ void untangle_polygons(MeshData& m, const std::vector<PolygonSpan>& polygons) {
   }
   if (kept)
     m.warnings.push_back(std::to_string(kept) + " polygon(s) fold over (or flatten a triangle) "
-                         "when fanned and could "
-                         "not be ear-clipped (edges that meet, over " +
+                         "when fanned and could not be ear-clipped (edges that meet, over " +
                          std::to_string(kMaxCorners) + " corners, or past the work budget); "
                          "kept as fans");
 }

@@ -124,10 +124,10 @@ struct PolygonSpan {
 };
 
 /// Whether the fan (v0, vi, vi+1) of a nearly planar polygon of n >= 4 corners folds over or
-/// flattens: a fan triangle faces against the polygon's Newell normal, or has no area (either
-/// by more than, or within, 1e-6 of the polygon's area; a polygon off its plane by over 1e-3 of
-/// its size is a surface and does not count). The
-/// normal goes to `normal` when given. Reads m.x, m.y, m.z at the corners.
+/// flattens: a fan triangle faces against the polygon's Newell normal or has no area, its
+/// signed area at most 1e-6 of the polygon's (a polygon off its plane by over 1e-3 of its size
+/// is a surface and does not count). The normal goes to `normal` when given. Reads m.x, m.y,
+/// m.z at the corners.
 bool fan_folds(const MeshData& m, const Index* v, std::size_t n,
                std::array<double, 3>* normal = nullptr);
 
