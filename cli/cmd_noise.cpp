@@ -9,7 +9,7 @@ namespace psm::cli {
 
 void add_noise(CLI::App& app) {
   struct Opts {
-    std::string input, output, direction = "normal";
+    std::string input, output, direction = "normal", boundary = "free";
     double level = 0.1;
     std::optional<double> sigma_abs;
     std::uint64_t seed = 1;
@@ -32,6 +32,11 @@ void add_noise(CLI::App& app) {
   sub->add_option("--seed", o->seed, "Seed; the noise at vertex i depends only on (seed, i)")
       ->check(kUnsigned64)
       ->capture_default_str();
+  sub->add_option("--boundary", o->boundary,
+                  "Boundary and non-manifold vertices get noise (free, default) or keep their "
+                  "positions (fixed: as psm smooth keeps them by default)")
+      ->check(CLI::IsMember({"fixed", "free"}))
+      ->capture_default_str();
   sub->add_flag("--json", o->json, "Print one JSON object on stdout");
   sub->add_flag("--ascii", o->ascii, "Write ASCII PLY instead of binary little-endian");
   sub->add_flag("--overwrite-input", o->overwrite, "Allow OUTPUT to be the INPUT file");
@@ -46,6 +51,7 @@ void add_noise(CLI::App& app) {
                   : o->direction == "isotropic" ? NoiseDirection::isotropic
                                                 : NoiseDirection::normal;
     p.seed = o->seed;
+    p.keep_boundary = o->boundary == "fixed";
     const Index n = l.mesh.num_vertices();
     std::vector<Real> ox(n), oy(n), oz(n);
     NoiseStats s;
@@ -63,7 +69,7 @@ void add_noise(CLI::App& app) {
     if (o->json)
       std::cout << json_text({{"vertices", n}, {"sigma", s.sigma}, {"mean_edge", s.mean_edge},
                               {"direction", o->direction}, {"seed", o->seed},
-                              {"unchanged", s.unchanged}})
+                              {"boundary", o->boundary}, {"unchanged", s.unchanged}})
                 << "\n";
     else
       std::cerr << "psm: noise sigma " << s.sigma << " ("

@@ -91,12 +91,12 @@ double validate(const MeshView& m, const NoiseParams& p, Span<Real> ox, Span<Rea
 
 // The noise kernel over a vertex range; returns the number of vertices left unchanged.
 Index noise_range(const MeshView& m, NoiseDirection dir, double sigma, const VertexRandom& rng,
-                  Index begin, Index end, Real* ox, Real* oy, Real* oz) {
+                  std::uint8_t keep, Index begin, Index end, Real* ox, Real* oy, Real* oz) {
   Index unchanged = 0;
   for (Index i = begin; i < end; ++i) {
     const double px = m.x[i], py = m.y[i], pz = m.z[i];
     double dx = 0, dy = 0, dz = 0;
-    if (m.vertex_flags[i] & kIsolated) {
+    if (m.vertex_flags[i] & keep) {
       ++unchanged;
     } else {
       double g0, g1, g2, g3;
@@ -155,13 +155,15 @@ NoiseStats add_noise(const MeshView& mesh, const NoiseParams& params, Span<Real>
                        ") out of the float range");
   const Index n = mesh.num_vertices();
   const VertexRandom rng(params.seed);
+  const std::uint8_t keep =
+      std::uint8_t(kIsolated | (params.keep_boundary ? kFixedByBoundaryRule : 0));
   // Per-chunk counts summed in order: the count is exact anyway, this just avoids atomics.
   const Index chunks = Index((n + kGrain - 1) / kGrain);
   std::vector<Index> unchanged(chunks, 0);
   tbb::parallel_for(Index(0), chunks, [&](Index c) {
     const Index b = Index(c * kGrain), e = Index(std::min<std::size_t>(n, (c + 1) * kGrain));
-    unchanged[c] = noise_range(mesh, params.direction, stats.sigma, rng, b, e, out_x.data(),
-                               out_y.data(), out_z.data());
+    unchanged[c] = noise_range(mesh, params.direction, stats.sigma, rng, keep, b, e,
+                               out_x.data(), out_y.data(), out_z.data());
   });
   for (Index u : unchanged) stats.unchanged += u;
   return stats;

@@ -26,12 +26,17 @@ struct NoiseParams {
   NoiseDirection direction = NoiseDirection::normal;
   /// The random numbers drawn for vertex i are a pure function of (seed, i); any value is valid.
   std::uint64_t seed = 1;
+  /// true: vertices on a boundary or non-manifold (kFixedByBoundaryRule) are copied unchanged,
+  /// as Boundary::fixed keeps them when smoothing (else the smoothed result's error there is the
+  /// noise itself, whatever the method). The others draw the same noise either way.
+  bool keep_boundary = false;
 };
 
 struct NoiseStats {
   double sigma = 0;      ///< the standard deviation used, model units
   double mean_edge = 0;  ///< e of the input mesh
-  Index unchanged = 0;   ///< vertices copied unchanged (isolated, or zero normal under `normal`)
+  Index unchanged = 0;   ///< vertices copied unchanged (isolated, kept boundary, or zero normal
+                         ///< under `normal`)
 };
 
 /// Writes a noisy copy of the mesh's positions: out = position + noise.

@@ -772,6 +772,32 @@ TEST(Cli, WeldSmoothsAcrossSeams) {
   EXPECT_NE(mb.x, cut.x);
 }
 
+// psm noise --boundary fixed leaves the boundary as it was (what psm smooth keeps by default);
+// the default gives it noise too.
+TEST(Cli, NoiseCanKeepTheBoundary) {
+  const fs::path dir = psm::test::scratch_dir("cli_noise_boundary");
+  const psm::shapes::Soup s = psm::shapes::plane(16, 0.2);
+  const std::string in = (dir / "p.ply").string(), a = (dir / "a.ply").string(),
+                    b = (dir / "b.ply").string();
+  psm::io::write_mesh(in, s.x, s.y, s.z, s.tri);
+  const psm::Mesh m = psm::shapes::mesh(s);
+  psm::Index boundary = 0;
+  for (const std::uint8_t f : m.vertex_flags) boundary += (f & psm::kBoundary) != 0;
+  CliRun r = psm_run("noise " + in + " -o " + a + " --sigma 0.2 --boundary fixed --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(nlohmann::json::parse(r.out)["unchanged"].get<psm::Index>(), boundary);
+  r = psm_run("noise " + in + " -o " + b + " --sigma 0.2 --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(nlohmann::json::parse(r.out)["unchanged"].get<psm::Index>(), 0u);
+  const psm::io::MeshData ma = psm::io::read_mesh(a), mb = psm::io::read_mesh(b);
+  for (psm::Index i = 0; i < m.num_vertices(); ++i)
+    if (m.vertex_flags[i] & psm::kBoundary) {
+      EXPECT_EQ(ma.z[i], s.z[i]) << i;
+      EXPECT_NE(mb.z[i], s.z[i]) << i;
+    }
+  EXPECT_NE(psm_run("noise " + in + " -o " + a + " --sigma 0.2 --boundary none").status, 0);
+}
+
 // A textured OBJ keeps its texture coordinates, materials and library through `smooth` and
 // `convert` (only the positions move), and drops its normals (vn), which described the input.
 TEST(Cli, ATexturedObjKeepsItsMapping) {

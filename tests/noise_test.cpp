@@ -289,6 +289,31 @@ TEST(Noise, IsolatedAndZeroNormalVerticesStay) {
   EXPECT_NE(r.x[0], m.x[0]);
 }
 
+// keep_boundary: the boundary (and non-manifold) vertices keep their positions, every other
+// vertex gets the same noise as without it; without it they move too.
+TEST(Noise, KeepBoundaryLeavesTheBoundaryClean) {
+  const Mesh m = shapes::mesh(shapes::plane(20, 0.2));  // an outer and a hole boundary
+  NoiseParams p;
+  p.level = 0.2;
+  const Noisy all = noisy(m, p);
+  p.keep_boundary = true;
+  const Noisy kept = noisy(m, p);
+  Index boundary = 0, moved_all = 0;
+  for (Index i = 0; i < m.num_vertices(); ++i) {
+    const bool b = m.vertex_flags[i] & psm::kBoundary;
+    boundary += b;
+    if (b) {
+      EXPECT_TRUE(kept.x[i] == m.x[i] && kept.y[i] == m.y[i] && kept.z[i] == m.z[i]) << i;
+      moved_all += all.z[i] != m.z[i];
+    } else {
+      EXPECT_TRUE(kept.x[i] == all.x[i] && kept.y[i] == all.y[i] && kept.z[i] == all.z[i]) << i;
+    }
+  }
+  EXPECT_GT(boundary, 80u);
+  EXPECT_EQ(moved_all, boundary);
+  EXPECT_EQ(kept.stats.unchanged, boundary);
+}
+
 TEST(Noise, RejectsBadArguments) {
   const Mesh m = shapes::mesh(shapes::cube(2));
   const Index n = m.num_vertices();
