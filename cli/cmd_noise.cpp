@@ -55,16 +55,29 @@ void add_noise(CLI::App& app) {
     const Index n = l.mesh.num_vertices();
     std::vector<Real> ox(n), oy(n), oz(n);
     NoiseStats s;
-    std::optional<Mesh> wound;  // noise along the normals of a consistent winding
-    wind(view(l.mesh), o->input, wound, false);
+    // Noise drawn once per seam position (engine/seams.hpp: its copies move together, so the
+    // seam stays closed), along the normals of a consistent winding.
+    const Seams seams = find_seams(l, o->input, true, true, true);
+    std::optional<Mesh> wound;
+    wind(view(seams.mesh(l)), o->input, wound, false);
     naming_the_file(o->input,
-                    [&] { s = add_noise(view(wound ? *wound : l.mesh), p, ox, oy, oz); });
+                    [&] { s = add_noise(view(wound ? *wound : seams.mesh(l)), p, ox, oy, oz); });
+    seams.follow(ox, oy, oz);
+    if (seams.welded) {  // the welded mesh left every copy unchanged: now as its partner is
+      s.unchanged -= seams.copies;
+      for (Index i = 0; i < n; ++i) {
+        const Index r = seams.rep[i];
+        s.unchanged +=
+            r != i && ox[r] == l.mesh.x[r] && oy[r] == l.mesh.y[r] && oz[r] == l.mesh.z[r];
+      }
+    }
     io::WriteOptions w;
     w.obj_texture = &l.data.obj_texture;  // a textured OBJ keeps its mapping
     w.ply_comments = &l.data.ply_comments;  // and a PLY its header comments
     w.polygons = &l.data.polygons;  // and quads and polygons stay what they were
     w.ply_ascii = o->ascii;
-    refresh_normals(l, o->input, ox, oy, oz);
+    refresh_normals(l, o->input, view(seams.mesh(l)), ox, oy, oz);
+    if (seams.welded) seams.follow(ox, oy, oz, &l.data.vertex_attributes);
     io::write_mesh(o->output, ox, oy, oz, l.mesh.triangles, l.data.vertex_attributes, w);
     if (o->json)
       std::cout << json_text({{"vertices", n}, {"sigma", s.sigma}, {"mean_edge", s.mean_edge},

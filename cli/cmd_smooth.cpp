@@ -79,20 +79,14 @@ void run(const Opts& o) {
   Loaded l = load(o.input);
   warn_output_format(l, o.output, o.ascii);
   // Seams (engine/seams.hpp): welded for the run with --weld, else said.
-  Index copies = 0;
-  const std::vector<Index> rep = seam_representatives(view(l.mesh), &copies);
-  std::optional<Mesh> welded;
-  if (o.weld && copies)
-    welded = build_mesh(l.mesh.x, l.mesh.y, l.mesh.z, welded_triangles(view(l.mesh), rep));
-  else if (copies && !o.quiet)
-    std::cerr << "psm: warning: " << o.input << ": " << copies
-              << " boundary vertices lie exactly on another (seams, as a textured export "
-                 "writes them): kept as boundary; --weld smooths across them\n";
-  const Mesh& base = welded ? *welded : l.mesh;
+  const Seams seams = find_seams(l, o.input, o.weld, o.quiet, o.boundary != "free");
+  const Mesh& base = seams.mesh(l);
+  // The winding's counts are of the welded mesh when welded (a seam can join parts wound apart).
+  const std::string wound_label = o.input + (seams.welded ? " (seams welded)" : "");
   // The faces as the baselines see them (common.hpp: wind); psm's smooth() winds them itself.
   std::optional<Mesh> wound;
   const Orientation winding =
-      o.method == "psm" ? Orientation{} : wind(view(base), o.input, wound, o.quiet);
+      o.method == "psm" ? Orientation{} : wind(view(base), wound_label, wound, o.quiet);
   const MeshView v = view(wound ? *wound : base);
   const Index n = l.mesh.num_vertices();
   std::vector<Real> ox(n), oy(n), oz(n);
@@ -104,8 +98,8 @@ void run(const Opts& o) {
                       {"threads", threads},
                       {"misoriented_edges", winding.misoriented_edges},
                       {"reoriented_faces", winding.flipped},  // psm: from its stats, below
-                      {"seam_copies", copies},
-                      {"welded", bool(welded)}};
+                      {"seam_copies", seams.copies},
+                      {"welded", bool(seams.welded)}};
   // The engine's refusals of a parameter name the file they were for (SPEC 5).
   naming_the_file(o.input, [&] {
     if (o.method == "psm") {
@@ -132,7 +126,7 @@ void run(const Opts& o) {
       p.boundary = o.boundary == "free" ? Boundary::free : Boundary::fixed;
       p.progress = progress_printer(p.iterations, o.quiet);
       const SmoothStats s = smooth(v, p, ox, oy, oz);
-      warn_winding(o.input, s.misoriented_edges, s.reoriented_faces, s.nonorientable_parts,
+      warn_winding(wound_label, s.misoriented_edges, s.reoriented_faces, s.nonorientable_parts,
                    o.quiet);
       j.update({{"misoriented_edges", s.misoriented_edges},
                 {"reoriented_faces", s.reoriented_faces}});
@@ -193,17 +187,24 @@ void run(const Opts& o) {
                 {"unusable", s.unusable}});
     }
   });
-  if (welded) {  // each copy where its seam partner went (the welded mesh counted it as isolated)
+  if (seams.welded) {
+    // The welded mesh counted every copy as isolated (kept); a copy moved unless its partner
+    // was kept by rule (fixed boundary: on a boundary or non-manifold in the welded mesh).
+    Index moved = 0;
+    const bool fixed = o.boundary != "free";
     for (Index i = 0; i < n; ++i)
-      if (rep[i] != i) ox[i] = ox[rep[i]], oy[i] = oy[rep[i]], oz[i] = oz[rep[i]];
-    j["fixed_vertices"] = j["fixed_vertices"].get<Index>() - copies;
+      moved += seams.rep[i] != i &&
+               !(fixed && (seams.welded->vertex_flags[seams.rep[i]] & kFixedByBoundaryRule));
+    j["fixed_vertices"] = j["fixed_vertices"].get<Index>() - moved;
   }
+  seams.follow(ox, oy, oz);  // each copy where its partner went
   io::WriteOptions w;
   w.obj_texture = &l.data.obj_texture;  // a textured OBJ keeps its mapping
   w.ply_comments = &l.data.ply_comments;  // and a PLY its header comments
   w.polygons = &l.data.polygons;  // and quads and polygons stay what they were
   w.ply_ascii = o.ascii;
-  refresh_normals(l, o.input, ox, oy, oz);
+  refresh_normals(l, o.input, view(base), ox, oy, oz);  // over the welded surface, if welded
+  if (seams.welded) seams.follow(ox, oy, oz, &l.data.vertex_attributes);
   io::write_mesh(o.output, ox, oy, oz, l.mesh.triangles, l.data.vertex_attributes, w);
   // Vertices the method could not move (degenerate rings, or parameters past what the mesh
   // allows, as a huge MCF time step): the result is written, but not silently.
@@ -378,8 +379,8 @@ void add_smooth(CLI::App& app) {
   sub->add_flag("--overwrite-input", o->overwrite, "Allow OUTPUT to be the INPUT file");
   sub->add_flag("-q,--quiet", o->quiet, "No progress lines");
   sub->add_flag("--weld", o->weld,
-                "Smooth boundary vertices at exactly the position of another (seams of a "
-                "textured export) as one vertex; both copies get its result");
+                "Smooth boundary vertices at exactly the position of another (a seam, where a "
+                "mesh was saved in parts) as one vertex; every copy gets its result");
   sub->callback([o, sub] {
     warn_unused(*sub, *o);
     run(*o);

@@ -1,6 +1,8 @@
 // Shared pieces of the psm subcommands.
 #include "cli/common.hpp"
 
+#include "engine/seams.hpp"
+
 #include <tbb/info.h>
 
 #include <algorithm>
@@ -34,12 +36,47 @@ Loaded load(const std::string& path) {
 
 void refresh_normals(Loaded& l, const std::string& path, Span<const Real> ox,
                      Span<const Real> oy, Span<const Real> oz) {
+  refresh_normals(l, path, view(l.mesh), ox, oy, oz);
+}
+
+void refresh_normals(Loaded& l, const std::string& path, const MeshView& surface,
+                     Span<const Real> ox, Span<const Real> oy, Span<const Real> oz) {
   const io::NormalAttributes r =
-      io::refresh_normal_attributes(l.data.vertex_attributes, view(l.mesh), ox, oy, oz);
+      io::refresh_normal_attributes(l.data.vertex_attributes, surface, ox, oy, oz);
   if (r == io::NormalAttributes::kept)
     std::cerr << "psm: warning: " << path
               << ": the vertex normals nx, ny, nz are not float or double; written as read, "
                  "not recomputed for the new positions\n";
+}
+
+Seams find_seams(const Loaded& l, const std::string& path, bool weld, bool quiet,
+                 bool fixed_boundary) {
+  Seams s;
+  s.rep = seam_representatives(view(l.mesh), &s.copies);
+  if (weld && s.copies)
+    s.welded = build_mesh(l.mesh.x, l.mesh.y, l.mesh.z, welded_triangles(view(l.mesh), s.rep));
+  else if (s.copies && !quiet)
+    std::cerr << "psm: warning: " << path << ": " << s.copies
+              << " boundary vertices lie exactly on another (a seam, where a mesh was saved with "
+              << "its parts apart): " << (fixed_boundary ? "kept as boundary" : "torn apart")
+              << "; --weld smooths across them\n";
+  return s;
+}
+
+void Seams::follow(Span<Real> x, Span<Real> y, Span<Real> z,
+                   std::vector<io::VertexAttribute>* attrs) const {
+  if (!welded) return;
+  for (std::size_t i = 0; i < rep.size(); ++i)
+    if (rep[i] != i) x[i] = x[rep[i]], y[i] = y[rep[i]], z[i] = z[rep[i]];
+  if (attrs)
+    for (io::VertexAttribute& a : *attrs)
+      if (a.name == "nx" || a.name == "ny" || a.name == "nz") {
+        const std::size_t w = io::scalar_size(a.type);
+        for (std::size_t i = 0; i < rep.size(); ++i)
+          if (rep[i] != i)
+            std::copy_n(a.data.begin() + std::ptrdiff_t(rep[i] * w), w,
+                        a.data.begin() + std::ptrdiff_t(i * w));
+      }
 }
 
 void check_output_path(const std::string& input, const std::string& output, bool allow) {

@@ -27,6 +27,21 @@ struct Loaded {
 /// \throws IoError for unreadable files, InvalidInput (prefixed with the path) for bad meshes.
 Loaded load(const std::string& path);
 
+/// Seams of `l` (engine/seams.hpp): the copies' representatives and, when `weld` and there are
+/// copies, the mesh with them welded (the copies unused there). Without `weld`, a warning
+/// (unless `quiet`) that the copies are there.
+struct Seams {
+  std::vector<Index> rep;
+  Index copies = 0;
+  std::optional<Mesh> welded;
+  const Mesh& mesh(const Loaded& l) const { return welded ? *welded : l.mesh; }
+  /// Each copy's position (and its nx, ny, nz attributes, where `attrs`) from its partner.
+  void follow(Span<Real> x, Span<Real> y, Span<Real> z,
+              std::vector<io::VertexAttribute>* attrs = nullptr) const;
+};
+Seams find_seams(const Loaded& l, const std::string& path, bool weld, bool quiet,
+                 bool fixed_boundary);
+
 /// The faces of `mesh` as the methods that read their winding should see them: the consistent
 /// winding of engine/orientation.hpp, in `wound` when it reverses faces (else `wound` stays
 /// empty and `mesh` is it). warn_winding() says so. The file's own faces are what is written
@@ -42,6 +57,9 @@ void warn_winding(const std::string& path, Index misoriented, Index flipped,
 /// are of a type that cannot hold them (written as read).
 void refresh_normals(Loaded& l, const std::string& path, Span<const Real> ox,
                      Span<const Real> oy, Span<const Real> oz);
+/// The same over `surface` (the welded mesh of a seam: l.mesh's vertices, other faces).
+void refresh_normals(Loaded& l, const std::string& path, const MeshView& surface,
+                     Span<const Real> ox, Span<const Real> oy, Span<const Real> oz);
 
 /// Warnings on stderr before writing `l` to `output` (call after check_output_path): --ascii
 /// (`ascii`) for an output that is not PLY (it changes only PLY output), and what the output's

@@ -17,18 +17,18 @@ constexpr Index kGrain = 4096;
 constexpr Index kNone = ~Index(0);
 
 // One face of an edge (a, b), seen from a < b: the face, which of its edges (a, b) is (edge k
-// runs from corner k to corner k + 1), whether it runs a -> b, and its third vertex.
+// runs from corner k to corner k + 1), whether it runs a -> b, its third vertex, and b.
 struct EdgeFace {
-  Index slot, third, face;
+  Index slot, third, face, other;
   std::uint8_t k, forward;
   bool operator<(const EdgeFace& o) const {
     return slot != o.slot ? slot < o.slot : third != o.third ? third < o.third : face < o.face;
   }
 };
 
-// The faces of vertex i's edges to larger neighbours with two distinct faces (edge_faces 2),
-// sorted by slot, then third vertex, then face: a face and its copies (the same third vertex)
-// side by side.
+// The faces of vertex i's edges to larger neighbours with one or two distinct faces
+// (edge_faces 1 or 2), sorted by slot, then third vertex, then face: a face and its copies (the
+// same third vertex) side by side, the face first (the smallest index of its vertex set).
 void edge_faces_of(const MeshView& m, Index i, std::vector<EdgeFace>& out) {
   out.clear();
   const Index* t = m.triangles.data();
@@ -37,9 +37,10 @@ void edge_faces_of(const MeshView& m, Index i, std::vector<EdgeFace>& out) {
     const Index next = t[3 * f + (k + 1) % 3], prev = t[3 * f + (k + 2) % 3];
     const Index sn = m.vf_slots[2 * std::size_t(p)], sp = m.vf_slots[2 * std::size_t(p) + 1];
     // Edge k runs i -> next; edge k + 2 runs prev -> i.
-    if (next > i && m.edge_faces[sn] == 2) out.push_back({sn, prev, f, std::uint8_t(k), 1});
-    if (prev > i && m.edge_faces[sp] == 2)
-      out.push_back({sp, next, f, std::uint8_t((k + 2) % 3), 0});
+    if (next > i && m.edge_faces[sn] <= 2)
+      out.push_back({sn, prev, f, next, std::uint8_t(k), 1});
+    if (prev > i && m.edge_faces[sp] <= 2)
+      out.push_back({sp, next, f, prev, std::uint8_t((k + 2) % 3), 0});
   }
   std::sort(out.begin(), out.end());
 }
@@ -54,6 +55,20 @@ void for_each_pair(const std::vector<EdgeFace>& e, Pair&& pair) {
     std::size_t second = a + 1;
     while (second < b && e[second].third == e[a].third) ++second;
     if (second < b) pair(e[a], e[second]);  // edge_faces 2: exactly two third vertices
+    a = b;
+  }
+}
+
+// Calls copy(first, c) for each copy c of a face (the same three vertices, either way round)
+// with `first`, the face it repeats; once a copy: at the face's edge between its two smallest
+// vertices (third > other, seen from the smallest).
+template <class Copy>
+void for_each_copy(const std::vector<EdgeFace>& e, Copy&& copy) {
+  for (std::size_t a = 0; a < e.size();) {
+    std::size_t b = a + 1;
+    while (b < e.size() && e[b].slot == e[a].slot && e[b].third == e[a].third) ++b;
+    if (e[a].third > e[a].other)
+      for (std::size_t c = a + 1; c < b; ++c) copy(e[a], e[c]);
     a = b;
   }
 }
@@ -83,6 +98,9 @@ Index misoriented_edges(const MeshView& m) {
           for_each_pair(e, [&](const EdgeFace& x, const EdgeFace& y) {
             n += x.forward == y.forward;
           });
+          // A copy wound against the face it repeats: the same defect.
+          for_each_copy(e,
+                        [&](const EdgeFace& f, const EdgeFace& c) { n += f.forward != c.forward; });
         }
         return n;
       },
@@ -98,6 +116,10 @@ Orientation consistent_orientation(const MeshView& m) {
   // whether it runs the edge the same way, written by the edge's smaller vertex (no races).
   std::vector<Index> nbr(3 * std::size_t(nf), kNone);
   std::vector<std::uint8_t> same(3 * std::size_t(nf), 0);
+  // A copy of a face: the face it repeats (written once, at its first edge) and whether it runs
+  // the same way; wound like that face after the walk.
+  std::vector<Index> copy_of(nf, kNone);
+  std::vector<std::uint8_t> copy_same(nf, 0);
   tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kGrain), [&](const auto& r) {
     std::vector<EdgeFace> e;
     for (Index i = r.begin(); i < r.end(); ++i) {
@@ -108,6 +130,9 @@ Orientation consistent_orientation(const MeshView& m) {
         same[3 * std::size_t(x.face) + x.k] = same[3 * std::size_t(y.face) + y.k] =
             x.forward == y.forward;
       });
+      for_each_copy(e, [&](const EdgeFace& f, const EdgeFace& c) {
+        copy_of[c.face] = f.face, copy_same[c.face] = f.forward == c.forward;
+      });
     }
   });
   // Breadth-first from each patch's first face: a neighbour that runs the shared edge the same
@@ -115,7 +140,7 @@ Orientation consistent_orientation(const MeshView& m) {
   std::vector<std::uint8_t> flip(nf, 0);
   std::vector<Index> patch(nf, kNone), queue;
   for (Index seed = 0; seed < nf; ++seed) {
-    if (patch[seed] != kNone) continue;
+    if (patch[seed] != kNone || copy_of[seed] != kNone) continue;
     const Index id = o.patches++;
     bool bad = false;
     patch[seed] = id;
@@ -142,6 +167,8 @@ Orientation consistent_orientation(const MeshView& m) {
       for (const Index f : queue) flip[f] ^= 1;
     o.nonorientable += bad;
   }
+  for (Index f = 0; f < nf; ++f)
+    if (copy_of[f] != kNone) flip[f] = std::uint8_t(flip[copy_of[f]] ^ !copy_same[f]);
   for (const std::uint8_t b : flip) o.flipped += b;
   if (o.flipped) o.flip = std::move(flip);
   return o;

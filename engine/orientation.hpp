@@ -18,8 +18,8 @@
 namespace psm {
 
 /// Interior edges (two distinct faces, counted as edge_faces counts them: a face and its copies
-/// once) that those two faces run in the same direction: 0 for a consistently wound mesh.
-/// Parallel, O(V + E).
+/// once) that those two faces run in the same direction, plus the copies of a face (the same
+/// three vertices) wound against it: 0 for a consistently wound mesh. Parallel, O(V + E).
 Index misoriented_edges(const MeshView& mesh);
 
 /// A consistent winding of a mesh's faces.
@@ -36,8 +36,9 @@ struct Orientation {
 /// wound by a breadth-first walk from its first face (index order), then given the winding most
 /// of its faces have in the file (the fewer reversed; a tie keeps the first face's): a defect is
 /// undone, and nested shells (a cavity wound into the cavity) keep their own. A patch with no
-/// consistent winding keeps what the walk reached. O(V + E) (the walk is serial and
-/// deterministic; the neighbour table parallel).
+/// consistent winding gets the walk's winding the same way (where the walk closes against
+/// itself is where its seam stays). A copy of a face is wound like the face it repeats. O(V + E)
+/// (the walk is serial and deterministic; the neighbour table parallel).
 Orientation consistent_orientation(const MeshView& mesh);
 
 /// The triangles of `mesh` with the faces of o.flip reversed (corners 1 and 2 swapped).

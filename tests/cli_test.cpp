@@ -753,6 +753,7 @@ TEST(Cli, WeldSmoothsAcrossSeams) {
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_EQ(r.err.find("lie exactly"), std::string::npos) << r.err;
   EXPECT_TRUE(nlohmann::json::parse(r.out)["welded"].get<bool>());
+  EXPECT_EQ(nlohmann::json::parse(r.out)["fixed_vertices"], 0);  // welded, the ball is closed
   ASSERT_EQ(psm_run("smooth " + joined + " -o " + c + args).status, 0);
   const psm::io::MeshData ma = psm::io::read_mesh(a), mb = psm::io::read_mesh(b),
                           mc = psm::io::read_mesh(c);
@@ -760,16 +761,58 @@ TEST(Cli, WeldSmoothsAcrossSeams) {
   int seam_moved_a = 0;
   for (Index i = 0; i < n; ++i) {
     EXPECT_EQ(mb.x[i], mc.x[i]) << i;
+    EXPECT_EQ(mb.y[i], mc.y[i]) << i;
     EXPECT_EQ(mb.z[i], mc.z[i]) << i;
     if (copy[i] != Index(-1)) {
       EXPECT_EQ(mb.x[copy[i]], mb.x[i]) << i;
       EXPECT_EQ(mb.y[copy[i]], mb.y[i]) << i;
       EXPECT_EQ(mb.z[copy[i]], mb.z[i]) << i;
-      seam_moved_a += ma.x[i] != ball.x[i] || ma.z[i] != ball.z[i];
+      seam_moved_a += ma.x[i] != ball.x[i] || ma.y[i] != ball.y[i] || ma.z[i] != ball.z[i];
     }
   }
   EXPECT_EQ(seam_moved_a, 0);  // without --weld the seam is a boundary, kept
   EXPECT_NE(mb.x, cut.x);
+  // psm noise draws once per seam position: the seam stays closed (and --weld finds it again).
+  const std::string hn = (dir / "hn.obj").string();
+  ASSERT_EQ(psm_run("noise " + halves + " -o " + hn + " --sigma 0.1").status, 0);
+  const psm::io::MeshData mn = psm::io::read_mesh(hn);
+  for (Index i = 0; i < n; ++i)
+    if (copy[i] != Index(-1)) {
+      EXPECT_EQ(mn.x[copy[i]], mn.x[i]) << i;
+      EXPECT_EQ(mn.y[copy[i]], mn.y[i]) << i;
+      EXPECT_EQ(mn.z[copy[i]], mn.z[i]) << i;
+    }
+  EXPECT_NE(mn.x, cut.x);
+  EXPECT_EQ(nlohmann::json::parse(psm_run("info " + hn + " --json").out)["seam_copies"]
+                .get<Index>(),
+            copies);
+  // A PLY's normals after --weld: each copy's is its partner's (the welded surface's), not a
+  // one-sided normal of its half.
+  std::vector<psm::io::VertexAttribute> normals;
+  for (const char* name : {"nx", "ny", "nz"}) {
+    psm::io::VertexAttribute attr{name, psm::io::ScalarType::f32, {}};
+    for (Index i = 0; i < cut.num_vertices(); ++i) {
+      const float v = name[1] == 'x' ? cut.x[i] : name[1] == 'y' ? cut.y[i] : cut.z[i];
+      const auto* bytes = reinterpret_cast<const std::byte*>(&v);
+      attr.data.insert(attr.data.end(), bytes, bytes + sizeof v);
+    }
+    normals.push_back(attr);
+  }
+  const std::string hp = (dir / "halves.ply").string(), hw = (dir / "hw.ply").string();
+  psm::io::write_mesh(hp, cut.x, cut.y, cut.z, cut.tri, normals);
+  ASSERT_EQ(psm_run("smooth " + hp + " -o " + hw + args + " --weld").status, 0);
+  const psm::io::MeshData mw = psm::io::read_mesh(hw);
+  ASSERT_EQ(mw.vertex_attributes.size(), 3u);
+  int seam_normals = 0;
+  for (const psm::io::VertexAttribute& attr : mw.vertex_attributes) {
+    const float* v = reinterpret_cast<const float*>(attr.data.data());
+    for (Index i = 0; i < n; ++i)
+      if (copy[i] != Index(-1)) {
+        EXPECT_EQ(v[copy[i]], v[i]) << attr.name << " " << i;
+        ++seam_normals;
+      }
+  }
+  EXPECT_EQ(seam_normals, int(3 * copies));
 }
 
 // psm noise --boundary fixed leaves the boundary as it was (what psm smooth keeps by default);

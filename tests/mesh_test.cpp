@@ -292,13 +292,18 @@ TEST(Mesh, SeamRepresentatives) {
   EXPECT_EQ(psm::welded_triangles(psm::view(m), rep, &kept),
             (std::vector<Index>{0, 1, 2, 1, 4, 2, 8, 9, 10}));
   EXPECT_EQ(kept, (std::vector<Index>{0, 1, 2}));
-  // A closed mesh has no boundary, so nothing to weld even where positions repeat.
-  EXPECT_EQ(psm::seam_representatives(psm::view(shapes::mesh(shapes::icosphere(1))), &copies),
-            [] {
-              std::vector<Index> r(42);
-              std::iota(r.begin(), r.end(), Index(0));
-              return r;
-            }());
+  // Two closed tetrahedra with a corner at the same place (vertices 0 and 4): no boundary, so
+  // nothing to weld although the positions repeat.
+  shapes::Soup t;
+  t.add(0, 0, 0), t.add(1, 0, 0), t.add(0, 1, 0), t.add(0, 0, 1);
+  t.add(0, 0, 0), t.add(-1, 0, 0), t.add(0, -1, 0), t.add(0, 0, -1);
+  for (const Index b : {Index(0), Index(4)})
+    t.face(b, b + 2, b + 1), t.face(b, b + 1, b + 3), t.face(b, b + 3, b + 2),
+        t.face(b + 1, b + 2, b + 3);
+  const std::vector<Index> tr = psm::seam_representatives(psm::view(shapes::mesh(t)), &copies);
+  std::vector<Index> identity(8);
+  std::iota(identity.begin(), identity.end(), Index(0));
+  EXPECT_EQ(tr, identity);
   EXPECT_EQ(copies, 0u);
 }
 

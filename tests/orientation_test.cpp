@@ -97,7 +97,8 @@ TEST(Orientation, EachPartKeepsItsWinding) {
   EXPECT_EQ(o.flip[7], 1);
   EXPECT_EQ(psm::oriented_triangles(psm::view(shapes::mesh(s)), o), good.tri);
   // Faces 7, 57, 107, ... of the outer surface reversed, each with a copy (either way round)
-  // appended: the copies change nothing.
+  // appended: the faces come back as without copies, and each copy is wound like its face (a
+  // copy against the reversed face counts as misoriented too).
   auto picked = [](Index f) { return f % 50 == 7; };
   shapes::Soup r = reversed(good, [&](Index f) { return f < nf1 && picked(f); });
   const Index mis = psm::misoriented_edges(psm::view(shapes::mesh(r)));
@@ -109,10 +110,21 @@ TEST(Orientation, EachPartKeepsItsWinding) {
         const Index* c = r.tri.data() + 3 * f;
         copy_reversed ? d.face(c[0], c[2], c[1]) : d.face(c[0], c[1], c[2]);
       }
-    o = psm::consistent_orientation(psm::view(shapes::mesh(d)));
-    EXPECT_EQ(o.misoriented_edges, mis) << copy_reversed;
+    const psm::Mesh dm = shapes::mesh(d);
+    o = psm::consistent_orientation(psm::view(dm));
+    const Index copies = d.num_faces() - s.num_faces();
+    EXPECT_EQ(o.misoriented_edges, mis + (copy_reversed ? copies : 0)) << copy_reversed;
     ASSERT_EQ(o.flip.size(), d.num_faces()) << copy_reversed;
     for (Index f = 0; f < nf1; ++f) EXPECT_EQ(o.flip[f], picked(f) ? 1 : 0) << f;
+    const std::vector<Index> t = psm::oriented_triangles(psm::view(dm), o);
+    for (Index k = 0, f = 0; f < nf1; ++f)
+      if (picked(f)) {  // copy k: the good face's corners in its order (a rotation of it)
+        const Index* g = good.tri.data() + 3 * f;
+        const Index* c = t.data() + 3 * (s.num_faces() + k++);
+        const bool same_cycle = (c[0] == g[0] && c[1] == g[1]) || (c[0] == g[1] && c[1] == g[2]) ||
+                                (c[0] == g[2] && c[1] == g[0]);
+        EXPECT_TRUE(same_cycle) << "copy of face " << f << ", " << copy_reversed;
+      }
   }
 }
 
