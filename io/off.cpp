@@ -78,6 +78,10 @@ MeshData read_off(Span<const std::byte> bytes, const std::string& name) {
   MeshData m;
   if (!joined.empty())  // as written by some exporters (ModelNet's OFF files, for one)
     m.warnings.push_back("header " + quote(joined) + " read as 'OFF' then the vertex count");
+  if (keyword.size() > 3)  // COFF, NOFF, STOFF...: what the prefix announces is not kept
+    m.warnings.push_back("header " + quote(keyword) +
+                         ": the per-vertex colours, normals or texture coordinates it announces "
+                         "are not read (psm keeps the positions; no output carries them)");
   resize_fresh(m.x, nv);
   resize_fresh(m.y, nv);
   resize_fresh(m.z, nv);

@@ -904,12 +904,24 @@ TEST(IoOff, HeadersColoursCommentsPolygons) {
   std::string coff = "COFF 7 2 9\n\n";
   for (int i = 0; i < 7; ++i) coff += std::to_string(i) + " 0 0 255 0 0 255 # red\n";
   coff += "4 0 1 2 3 0.5 0.5 0.5\n\n5 1 4 5 6 2 1 0 0 1\n";
-  EXPECT_EQ(read(coff, Format::off).triangles, kQuadAndPentagon);
+  const auto coff_mesh = read(coff, Format::off);
+  EXPECT_EQ(coff_mesh.triangles, kQuadAndPentagon);
   // NOFF: a normal per vertex; no edge count.
   const auto noff = read("NOFF\n3 1\n0 0 0 0 0 1\n1 0 0 0 0 1\n0 1 0 0 0 1\n3 0 1 2\n",
                          Format::off);
   EXPECT_EQ(noff.triangles, (std::vector<Index>{0, 1, 2}));
   EXPECT_EQ(noff.x[1], 1.0f);
+  // What their headers announce is dropped with a word; plain OFF has nothing to say of it.
+  auto announced = [](const io::MeshData& m) {
+    return std::count_if(m.warnings.begin(), m.warnings.end(), [](const std::string& w) {
+      return w.find("colours, normals or texture coordinates it announces are not read") !=
+             std::string::npos;
+    });
+  };
+  EXPECT_EQ(announced(coff_mesh), 1);
+  EXPECT_EQ(announced(noff), 1);
+  EXPECT_EQ(announced(plain), 0);
+  EXPECT_THAT(coff_mesh.warnings, testing::Contains(HasSubstr("header 'COFF': the per-vertex")));
 }
 
 TEST(IoOff, KeywordJoinedToTheVertexCount) {
