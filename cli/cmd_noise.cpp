@@ -77,7 +77,7 @@ void add_noise(CLI::App& app) {
     w.polygons = &l.data.polygons;  // and quads and polygons stay what they were
     w.ply_ascii = o->ascii;
     refresh_normals(l, o->input, view(seams.mesh(l)), ox, oy, oz);
-    if (seams.welded) seams.follow(ox, oy, oz, &l.data.vertex_attributes);
+    seams.follow_normals(l.data.vertex_attributes);
     io::write_mesh(o->output, ox, oy, oz, l.mesh.triangles, l.data.vertex_attributes, w);
     if (o->json)
       std::cout << json_text({{"vertices", n}, {"sigma", s.sigma}, {"mean_edge", s.mean_edge},

@@ -204,7 +204,7 @@ void run(const Opts& o) {
   w.polygons = &l.data.polygons;  // and quads and polygons stay what they were
   w.ply_ascii = o.ascii;
   refresh_normals(l, o.input, view(base), ox, oy, oz);  // over the welded surface, if welded
-  if (seams.welded) seams.follow(ox, oy, oz, &l.data.vertex_attributes);
+  seams.follow_normals(l.data.vertex_attributes);
   io::write_mesh(o.output, ox, oy, oz, l.mesh.triangles, l.data.vertex_attributes, w);
   // Vertices the method could not move (degenerate rings, or parameters past what the mesh
   // allows, as a huge MCF time step): the result is written, but not silently.

@@ -63,20 +63,22 @@ Seams find_seams(const Loaded& l, const std::string& path, bool weld, bool quiet
   return s;
 }
 
-void Seams::follow(Span<Real> x, Span<Real> y, Span<Real> z,
-                   std::vector<io::VertexAttribute>* attrs) const {
+void Seams::follow(Span<Real> x, Span<Real> y, Span<Real> z) const {
   if (!welded) return;
   for (std::size_t i = 0; i < rep.size(); ++i)
     if (rep[i] != i) x[i] = x[rep[i]], y[i] = y[rep[i]], z[i] = z[rep[i]];
-  if (attrs)
-    for (io::VertexAttribute& a : *attrs)
-      if (a.name == "nx" || a.name == "ny" || a.name == "nz") {
-        const std::size_t w = io::scalar_size(a.type);
-        for (std::size_t i = 0; i < rep.size(); ++i)
-          if (rep[i] != i)
-            std::copy_n(a.data.begin() + std::ptrdiff_t(rep[i] * w), w,
-                        a.data.begin() + std::ptrdiff_t(i * w));
-      }
+}
+
+void Seams::follow_normals(std::vector<io::VertexAttribute>& attrs) const {
+  if (!welded) return;
+  for (io::VertexAttribute& a : attrs) {
+    if (a.name != "nx" && a.name != "ny" && a.name != "nz") continue;
+    const std::size_t w = io::scalar_size(a.type);
+    for (std::size_t i = 0; i < rep.size(); ++i)
+      if (rep[i] != i)
+        std::copy_n(a.data.begin() + std::ptrdiff_t(rep[i] * w), w,
+                    a.data.begin() + std::ptrdiff_t(i * w));
+  }
 }
 
 void check_output_path(const std::string& input, const std::string& output, bool allow) {

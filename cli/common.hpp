@@ -35,9 +35,11 @@ struct Seams {
   Index copies = 0;
   std::optional<Mesh> welded;
   const Mesh& mesh(const Loaded& l) const { return welded ? *welded : l.mesh; }
-  /// Each copy's position (and its nx, ny, nz attributes, where `attrs`) from its partner.
-  void follow(Span<Real> x, Span<Real> y, Span<Real> z,
-              std::vector<io::VertexAttribute>* attrs = nullptr) const;
+  /// Each copy's position from its partner's (when welded).
+  void follow(Span<Real> x, Span<Real> y, Span<Real> z) const;
+  /// Each copy's nx, ny, nz attributes from its partner's (when welded; after refresh_normals
+  /// over the welded surface, which leaves the copies, unused there, as read).
+  void follow_normals(std::vector<io::VertexAttribute>& attrs) const;
 };
 Seams find_seams(const Loaded& l, const std::string& path, bool weld, bool quiet,
                  bool fixed_boundary);

@@ -351,6 +351,18 @@ void check_robust(const char* who, double lambda_factor, double back_step, int m
                        std::to_string(mollify));
 }
 
+// The option enumerations smooth() and psm_step share: each a value it names.
+void check_enums(const char* who, Kernel kernel, Conductance conductance, Boundary boundary) {
+  if (kernel != Kernel::heat && kernel != Kernel::paper)
+    throw InvalidInput(std::string(who) + ": unknown kernel " + std::to_string(int(kernel)));
+  if (conductance != Conductance::printed && conductance != Conductance::continuous)
+    throw InvalidInput(std::string(who) + ": unknown conductance " +
+                       std::to_string(int(conductance)));
+  if (boundary != Boundary::fixed && boundary != Boundary::free)
+    throw InvalidInput(std::string(who) + ": unknown boundary rule " +
+                       std::to_string(int(boundary)));
+}
+
 void check_step_args(const MeshView& topo, const StepParams& params,
                      Span<const std::uint8_t> pinned, Span<const Real> x, Span<const Real> y,
                      Span<const Real> z, Span<Real> ox, Span<Real> oy, Span<Real> oz) {
@@ -370,14 +382,7 @@ void check_step_args(const MeshView& topo, const StepParams& params,
   check_positive(who, "mean_edge", params.mean_edge);
   if (params.variant != Variant::paper && params.variant != Variant::robust)
     throw InvalidInput(std::string(who) + ": unknown variant " + std::to_string(int(params.variant)));
-  if (params.kernel != Kernel::heat && params.kernel != Kernel::paper)
-    throw InvalidInput(std::string(who) + ": unknown kernel " + std::to_string(int(params.kernel)));
-  if (params.conductance != Conductance::printed && params.conductance != Conductance::continuous)
-    throw InvalidInput(std::string(who) + ": unknown conductance " +
-                       std::to_string(int(params.conductance)));
-  if (params.boundary != Boundary::fixed && params.boundary != Boundary::free)
-    throw InvalidInput(std::string(who) + ": unknown boundary rule " +
-                       std::to_string(int(params.boundary)));
+  check_enums(who, params.kernel, params.conductance, params.boundary);
   if (params.variant == Variant::robust) {
     if (params.kernel != Kernel::heat)
       throw InvalidInput(std::string(who) + ": variant robust needs kernel heat");
@@ -435,14 +440,7 @@ void check_smooth_args(const char* who, const MeshView& mesh, const SmoothParams
       throw InvalidInput(std::string(who) + ": noise_sigma must be >= 0 and finite, got " +
                          num(*p.noise_sigma));
   }
-  if (p.kernel != Kernel::heat && p.kernel != Kernel::paper)
-    throw InvalidInput(std::string(who) + ": unknown kernel " + std::to_string(int(p.kernel)));
-  if (p.conductance != Conductance::printed && p.conductance != Conductance::continuous)
-    throw InvalidInput(std::string(who) + ": unknown conductance " +
-                       std::to_string(int(p.conductance)));
-  if (p.boundary != Boundary::fixed && p.boundary != Boundary::free)
-    throw InvalidInput(std::string(who) + ": unknown boundary rule " +
-                       std::to_string(int(p.boundary)));
+  check_enums(who, p.kernel, p.conductance, p.boundary);
   const std::size_t nv = mesh.num_vertices();
   if (!p.pinned.empty() && p.pinned.size() != nv)
     throw InvalidInput(std::string(who) + ": pinned has " + std::to_string(p.pinned.size()) +
