@@ -18,11 +18,14 @@
 // the step has already computed. (Against a finite-difference divergence of the nonlinear step
 // on the 27 noisy meshes of the experiment: median difference 2% at iteration 5, 6% at 40, at
 // most 22%; at most 0.05 sigma^2 on R_k. Weights that follow the positions are what it leaves
-// out.) The probe's signs are drawn per vertex index (counter-based, fixed seed), so the
-// estimate's Monte-Carlo error, and with it where the stop falls and how many iterations the
-// normal-filtering stage keeps, depend on the vertex numbering beyond the last bits (with noise
-// 0.3 e, six random renumberings: fandisk kept 4 or 8 normal iterations, 16 in file order;
-// block stopped after 37 to 40 iterations).
+// out.) The probe's signs are drawn per input position (a hash of the coordinates' bits, fixed
+// seed), not per vertex index: the estimate's Monte-Carlo error, and with it where the stop falls
+// and how many iterations the normal-filtering stage keeps, is the same for any numbering of the
+// vertices. (Drawn per index, six random renumberings of fandisk with noise 0.3 e kept 4 or 8
+// normal iterations, 16 in file order, results up to 0.28 e apart, and block stopped after 36 to
+// 40 iterations; drawn per position, 8 and 39 for all seven orders, at most 0.002 e apart: the
+// rounding of ring sums in another order, where it tips a vertex across the printed
+// conductance's step.) Vertices at one position (seam copies, duplicates) share a sign.
 
 #include "engine/buffer.hpp"
 #include "engine/mesh.hpp"
@@ -39,9 +42,11 @@ namespace psm {
 /// partition of a distributed mesh can run it on its local mesh: risk() is then a mean over its
 /// n local vertices (the risk is a sum over vertices divided by n, less sigma^2), so partitions
 /// that each counted their own vertices only would combine exactly, as the mean of their risks
-/// weighted by their n. A partition's local mesh has its halo too, which this class counts: a
-/// pinned halo vertex adds no residual but a unit divergence term, as an unmoved vertex does, so
-/// its risk is biased by its halo's share (a mask to leave the halo out is not there yet).
+/// weighted by their n (the probe is drawn per position, so a partition's vertices get the signs
+/// they get in the whole mesh, whatever their local numbers). A partition's local mesh has its
+/// halo too, which this class counts: a pinned halo vertex adds no residual but a unit
+/// divergence term, as an unmoved vertex does, so its risk is biased by its halo's share (a mask
+/// to leave the halo out is not there yet).
 class RiskTracker {
 public:
   /// `input`: the mesh at its noisy positions (iterate 0; the view must outlive the tracker).

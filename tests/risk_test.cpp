@@ -18,6 +18,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstdio>
 #include <cstring>
 #include <numbers>
 #include <random>
@@ -290,6 +292,78 @@ TEST(NoiseLevel, DoesNotDependOnTheVertexOrder) {
     const double b = psm::estimate_noise_sigma(psm::view(shuffled));
     EXPECT_GT(a, 0.5 * n.sigma);
     EXPECT_NEAR(b, a, 1e-9 * a);
+  }
+}
+
+// A random renumbering of the vertices and of the faces, and the result brought back.
+struct Renumbered {
+  psm::Mesh mesh;
+  std::vector<Index> perm;  // new index of vertex i
+};
+Renumbered renumbered(const psm::MeshView& v, std::uint32_t seed) {
+  const Index nv = v.num_vertices();
+  Renumbered r;
+  r.perm.resize(nv);
+  for (Index i = 0; i < nv; ++i) r.perm[i] = i;
+  std::mt19937 rng(seed);
+  std::shuffle(r.perm.begin(), r.perm.end(), rng);
+  std::vector<Real> x(nv), y(nv), z(nv);
+  for (Index i = 0; i < nv; ++i) {
+    const Index k = r.perm[i];
+    x[k] = v.x[i], y[k] = v.y[i], z[k] = v.z[i];
+  }
+  std::vector<Index> faces(v.num_faces());
+  for (Index f = 0; f < v.num_faces(); ++f) faces[f] = f;
+  std::shuffle(faces.begin(), faces.end(), rng);
+  std::vector<Index> tri;
+  for (const Index f : faces)
+    for (int k = 0; k < 3; ++k) tri.push_back(r.perm[v.triangles[3 * std::size_t(f) + k]]);
+  r.mesh = psm::build_mesh(x, y, z, tri);
+  return r;
+}
+
+// The defaults of psm smooth (robust, its stop and its normal-filtering stage) give the same
+// surface whatever the vertex and face numbering: the same stop, the same number of normal
+// iterations, positions the same to the rounding of ring sums in another order. The stop and
+// the stage are chosen by the risk estimate, whose Monte-Carlo probe must follow the vertices.
+TEST(Risk, TheDefaultSmoothDoesNotDependOnTheNumbering) {
+  struct Case {
+    const char* name;
+    shapes::Soup soup;
+    double level;
+  };
+  const Case cases[] = {{"cube", shapes::cube(20), 0.3},
+                        {"torus", shapes::torus(1.0, 0.4, 96, 48), 0.2},
+                        {"icosphere", shapes::icosphere(4), 0.5}};
+  for (const Case& c : cases) {
+    const Noisy n = noisy(c.soup, c.level);
+    const psm::MeshView v = n.view();
+    const Index nv = v.num_vertices();
+    const double e = psm::mean_edge_length(v);
+    std::vector<Real> ax(nv), ay(nv), az(nv);
+    const psm::SmoothStats a = psm::smooth(v, robust(), ax, ay, az);
+    ASSERT_GT(a.iterations_run, 1) << c.name;
+    for (const std::uint32_t seed : {1u, 2u, 3u, 4u}) {
+      const Renumbered r = renumbered(v, seed);
+      std::vector<Real> bx(nv), by(nv), bz(nv);
+      const psm::SmoothStats b = psm::smooth(psm::view(r.mesh), robust(), bx, by, bz);
+      EXPECT_EQ(b.iterations_run, a.iterations_run) << c.name << ", renumbering " << seed;
+      EXPECT_EQ(b.normal_iterations, a.normal_iterations) << c.name << ", renumbering " << seed;
+      double worst = 0, sum = 0;
+      for (Index i = 0; i < nv; ++i) {
+        const Index k = r.perm[i];
+        const double d = std::max({std::abs(double(bx[k]) - ax[i]),
+                                   std::abs(double(by[k]) - ay[i]), std::abs(double(bz[k]) - az[i])});
+        worst = std::max(worst, d), sum += d;
+      }
+      // Rounding, except where it tips a vertex across the printed conductance's step (|k| at
+      // lambda, eq. 15): measured 0.0011 e at one vertex of the torus, under 5e-5 e elsewhere.
+      EXPECT_LT(worst, 0.01 * e) << c.name << ", renumbering " << seed;
+      EXPECT_LT(sum / nv, 1e-5 * e) << c.name << ", renumbering " << seed;
+      std::printf("[ %s, renumbering %u ] stop %d / %d, normal iterations %d / %d, worst %.2g e, "
+                  "mean %.2g e\n", c.name, seed, a.iterations_run, b.iterations_run,
+                  a.normal_iterations, b.normal_iterations, worst / e, sum / nv / e);
+    }
   }
 }
 

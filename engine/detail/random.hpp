@@ -1,11 +1,13 @@
 #pragma once
 // Counter-based random numbers (splitmix64 as a hash of a counter): the k-th 64-bit word of
 // vertex i depends only on (seed, i, k), so parallel code draws the same numbers for any thread
-// count. Used by the noise model (noise.cpp) and the risk estimate's probe (risk.cpp).
+// count. Used by the noise model (noise.cpp); the risk estimate's probe (risk.cpp) draws per point
+// (point_word), so that it follows the vertices when they are renumbered.
 //
 // Based on: splitmix64 (Steele, Lea and Flood, "Fast splittable pseudorandom number generators",
 // OOPSLA 2014); Gaussians from Box and Muller (1958).
 
+#include <bit>
 #include <cmath>
 #include <cstdint>
 #include <numbers>
@@ -28,6 +30,14 @@ struct VertexRandom {
     return mix64(start + (4 * i + k + 1) * kGamma);
   }
 };
+
+/// A 64-bit word for the point (x, y, z), a hash of its coordinates' bits (-0 read as +0): the same
+/// point gets the same word whatever index it has.
+inline std::uint64_t point_word(std::uint64_t seed, float x, float y, float z) {
+  auto b = [](float v) { return std::uint64_t(std::bit_cast<std::uint32_t>(v + 0.0f)); };
+  const std::uint64_t h = mix64(mix64(seed + kGamma) ^ (b(x) | b(y) << 32));
+  return mix64(h ^ (b(z) + kGamma));
+}
 
 /// Uniform in (0, 1] (never 0: Box-Muller takes its log) and in [0, 1), 53 bits each.
 inline double open_unit(std::uint64_t w) { return double((w >> 11) + 1) * 0x1p-53; }
