@@ -173,7 +173,7 @@ struct SmoothParams {
   /// last) are tried in turn and the last one before the risk rises is kept, 0 (no stage) if the
   /// first already raises it. Why: PSM's weights average the noise on the flat faces next to a
   /// sharp edge with little regard to which side they are on, which leaves normal noise there
-  /// that the range weight of a normal filter removes (fandisk at 0.3 e: 4.43 -> 2.37 degrees,
+  /// that the range weight of a normal filter removes (fandisk at 0.3 e: 4.43 -> 2.56 degrees,
   /// tests/normal_filter_test.cpp); on scans the filter would flatten fine detail, which the
   /// risk sees and declines. The stage's divergence is the tracker's probe pushed through it by
   /// a finite difference (one more run of the stage on the result perturbed by 0.05 sigma along
