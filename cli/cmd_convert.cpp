@@ -30,9 +30,11 @@ void add_convert(CLI::App& app) {
     io::write_mesh(o->output, l.mesh.x, l.mesh.y, l.mesh.z, l.mesh.triangles,
                    l.data.vertex_attributes, w);
     const std::size_t nt = l.mesh.num_faces();
-    const std::size_t faces =
-        io::format_from_path(o->output) == io::Format::stl ? nt : l.data.polygons.faces(nt);
-    std::cerr << "psm: wrote " << o->output << " (" << l.mesh.num_vertices() << " vertices, "
+    const bool stl = io::format_from_path(o->output) == io::Format::stl;
+    const std::size_t faces = stl ? nt : l.data.polygons.faces(nt);
+    // STL holds the vertices of its faces only (warn_output_format says so).
+    const Index vertices = l.mesh.num_vertices() - (stl ? isolated_vertices(l.mesh) : 0);
+    std::cerr << "psm: wrote " << o->output << " (" << vertices << " vertices, "
               << faces << " faces" << (faces != nt ? ", " + std::to_string(nt) + " triangles" : "")
               << ")\n";
   });

@@ -106,6 +106,11 @@ void warn_winding(const std::string& path, Index misoriented, Index flipped,
   std::cerr << "; the faces are written as read\n";
 }
 
+Index isolated_vertices(const Mesh& m) {
+  return Index(std::count_if(m.vertex_flags.begin(), m.vertex_flags.end(),
+                             [](std::uint8_t f) { return (f & kIsolated) != 0; }));
+}
+
 void warn_output_format(const Loaded& l, const std::string& output, bool ascii) {
   const io::Format f = io::format_from_path(output);
   if (ascii && f != io::Format::ply_binary)
@@ -127,6 +132,9 @@ void warn_output_format(const Loaded& l, const std::string& output, bool ascii) 
   if (f != io::Format::obj && !l.data.obj_texture.empty())
     std::cerr << "psm: warning: " << output << ": only OBJ holds the input's texture mapping "
               << "and parts (vt, usemtl, mtllib, o, g, s); not written\n";
+  if (const Index isolated = isolated_vertices(l.mesh); f == io::Format::stl && isolated > 0)
+    std::cerr << "psm: warning: " << output << ": STL holds faces only; the input's vertices "
+              << "that no face uses (" << isolated << ") are not written\n";
   if (f == io::Format::stl && !l.data.polygons.empty())
     std::cerr << "psm: warning: " << output << ": STL holds triangles only; the input's "
               << l.data.polygons.size() << " face(s) of more than 3 corners are written as their "

@@ -63,10 +63,14 @@ void refresh_normals(Loaded& l, const std::string& path, Span<const Real> ox,
 void refresh_normals(Loaded& l, const std::string& path, const MeshView& surface,
                      Span<const Real> ox, Span<const Real> oy, Span<const Real> oz);
 
+/// Vertices of `m` that no face uses (kIsolated).
+Index isolated_vertices(const Mesh& m);
+
 /// Warnings on stderr before writing `l` to `output` (call after check_output_path): --ascii
 /// (`ascii`) for an output that is not PLY (it changes only PLY output), and what the output's
 /// format cannot hold: a PLY's other vertex properties outside PLY (but a colour in OBJ) and its
-/// header comments, an OBJ's texture mapping outside OBJ.
+/// header comments, an OBJ's texture mapping outside OBJ; in STL, polygons and vertices no face
+/// uses.
 void warn_output_format(const Loaded& l, const std::string& output, bool ascii);
 
 /// Runs f; an InvalidInput it throws (an engine's refusal of a parameter, which names the

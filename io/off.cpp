@@ -2,7 +2,8 @@
 // headers (counts on the keyword line or the next one, or joined to a plain OFF keyword as in
 // "OFF490 518 0"), '#' comments, one vertex or face per line, polygons triangulated (fans, ear
 // clipping where a fan folds: untangle_polygons). What follows x y z on a vertex line (colour,
-// normal, texture coordinates) and the colour after a face's indices are ignored. 4D,
+// normal, texture coordinates) and the colour after a face's indices are not read, with a
+// warning. 4D,
 // n-dimensional and binary OFF are rejected.
 #include "io/detail/common.hpp"
 #include "io/detail/text_scanner.hpp"
@@ -82,6 +83,16 @@ MeshData read_off(Span<const std::byte> bytes, const std::string& name) {
     m.warnings.push_back("header " + quote(keyword) +
                          ": the per-vertex colours, normals or texture coordinates it announces "
                          "are not read (psm keeps the positions; no output carries them)");
+  // Values after a vertex's x y z (without a prefix announcing them) or after a face's indices
+  // (a face colour, which no header announces): dropped with one word each, giving the first.
+  auto values_follow = [&] { return !s.at_eol() && *s.pos() != '#'; };
+  struct Dropped {
+    std::uint64_t count = 0;
+    std::size_t first_line = 0;
+    void see(std::size_t line) {
+      if (count++ == 0) first_line = line;
+    }
+  } vertex_extras, face_extras;
   resize_fresh(m.x, nv);
   resize_fresh(m.y, nv);
   resize_fresh(m.z, nv);
@@ -99,6 +110,7 @@ MeshData read_off(Span<const std::byte> bytes, const std::string& name) {
     m.x[i] = v[0];
     m.y[i] = v[1];
     m.z[i] = v[2];
+    if (keyword.size() == 3 && values_follow()) vertex_extras.see(s.line());
     s.next_line();
   }
   reserve_fresh(m.triangles, 3 * triangles_to_reserve(nf, 8, s.remaining() + 1));
@@ -126,8 +138,20 @@ MeshData read_off(Span<const std::byte> bytes, const std::string& name) {
       short_faces.skip(f, std::uint64_t(n), [&] { return "line " + std::to_string(s.line()); });
     else
       add_fan(m.triangles, poly.data(), poly.size(), &polygons, &m, &m.polygons);
-    s.next_line();  // a face colour may follow
+    if (values_follow()) face_extras.see(s.line());  // a face colour
+    s.next_line();
   }
+  if (vertex_extras.count)
+    m.warnings.push_back(std::to_string(vertex_extras.count) + " of " + std::to_string(nv) +
+                         " vertices have values after x y z (the first at line " +
+                         std::to_string(vertex_extras.first_line) +
+                         ": a colour or normal); they are not read (psm keeps the positions; no "
+                         "output carries them)");
+  if (face_extras.count)
+    m.warnings.push_back(std::to_string(face_extras.count) + " of " + std::to_string(nf) +
+                         " faces have values after their vertex indices (the first at line " +
+                         std::to_string(face_extras.first_line) +
+                         ": a face colour); they are not read (no output carries them)");
   short_faces.finish(m, name);
   untangle_polygons(m, polygons);
   finish_mesh(m, name);

@@ -105,8 +105,14 @@ MeshData read_binary(const std::byte* data, std::size_t size, std::uint64_t n,
   // A closed mesh has about half as many vertices as triangles.
   Welder weld(m, std::size_t(n / 2 + 16));
   resize_fresh(m.triangles, 3 * n);
+  std::uint64_t with_attribute = 0, first_attribute = 0;
   for (std::size_t t = 0; t < n; ++t) {
     const std::byte* rec = data + 84 + 50 * t;
+    // The attribute byte count: 0 by the format, a colour in some exporters' dialects.
+    if ((rec[48] | rec[49]) != std::byte{0}) {
+      if (with_attribute == 0) first_attribute = t;
+      ++with_attribute;
+    }
     float c[9];
     std::memcpy(c, rec + 12, sizeof c);  // after the facet normal, which is recomputed anyway
     if constexpr (!kHostLittle)
@@ -120,6 +126,13 @@ MeshData read_binary(const std::byte* data, std::size_t size, std::uint64_t n,
       m.triangles[3 * t + std::size_t(k)] = weld.add(p);
     }
   }
+  if (with_attribute)
+    m.warnings.push_back(std::to_string(with_attribute) + " of " + std::to_string(n) +
+                         " triangles have a nonzero attribute byte count (the first is triangle " +
+                         std::to_string(first_attribute) + ", byte " +
+                         std::to_string(84 + 50 * first_attribute + 48) +
+                         "; some exporters keep a colour there): not read (no output carries "
+                         "them; STL output writes 0)");
   return m;
 }
 

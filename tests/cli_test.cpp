@@ -624,6 +624,22 @@ TEST(Cli, QuadsStayQuads) {
   ASSERT_EQ(r.status, 0);
   EXPECT_NE(r.err.find("STL holds triangles only"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("(288 vertices, 576 faces)"), std::string::npos) << r.err;
+  EXPECT_EQ(r.err.find("no face uses"), std::string::npos) << r.err;
+  // A vertex no face uses: STL cannot hold it, which convert says and counts.
+  const std::string lone = (dir / "lone.obj").string();
+  {
+    std::ofstream f(lone, std::ios::binary);
+    f << "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 5 5 5\nf 1 2 3\n";
+  }
+  r = psm_run("convert " + lone + " -o " + (dir / "lone.stl").string());
+  ASSERT_EQ(r.status, 0);
+  EXPECT_NE(r.err.find("the input's vertices that no face uses (1) are not written"),
+            std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("(3 vertices, 1 faces)"), std::string::npos) << r.err;
+  r = psm_run("convert " + lone + " -o " + (dir / "lone.ply").string());
+  ASSERT_EQ(r.status, 0);
+  EXPECT_EQ(r.err.find("no face uses"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("(4 vertices, 1 faces)"), std::string::npos) << r.err;
   // info counts the triangles psm works on, and the file's own faces.
   r = psm_run("info " + in + " --json");
   ASSERT_EQ(r.status, 0);

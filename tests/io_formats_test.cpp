@@ -922,6 +922,25 @@ TEST(IoOff, HeadersColoursCommentsPolygons) {
   EXPECT_EQ(announced(noff), 1);
   EXPECT_EQ(announced(plain), 0);
   EXPECT_THAT(coff_mesh.warnings, testing::Contains(HasSubstr("header 'COFF': the per-vertex")));
+  // Face colours (which no header announces) and values after x y z under a plain OFF header are
+  // dropped with a word each, naming the first line; a comment after the values is neither.
+  auto values_after = [](const io::MeshData& m) {
+    return std::count_if(m.warnings.begin(), m.warnings.end(), [](const std::string& w) {
+      return w.find("have values after") != std::string::npos;
+    });
+  };
+  EXPECT_EQ(values_after(plain), 0);
+  EXPECT_EQ(values_after(noff), 0) << "NOFF's normals are announced: one word";
+  EXPECT_EQ(values_after(coff_mesh), 1) << "COFF's vertex colours are announced: one word";
+  EXPECT_THAT(coff_mesh.warnings,
+              testing::Contains(HasSubstr("2 of 2 faces have values after their vertex indices "
+                                          "(the first at line 10: a face colour)")));
+  const auto coloured = read("OFF\n3 1 0\n0 0 0 # a comment\n1 0 0 255 0 0\n0 1 0 0 255 0\n"
+                             "3 0 1 2 # a comment\n", Format::off);
+  EXPECT_EQ(coloured.triangles, (std::vector<Index>{0, 1, 2}));
+  ASSERT_EQ(coloured.warnings.size(), 1u);
+  EXPECT_THAT(coloured.warnings[0], HasSubstr("2 of 3 vertices have values after x y z (the first "
+                                              "at line 4: a colour or normal)"));
 }
 
 TEST(IoOff, KeywordJoinedToTheVertexCount) {
@@ -1020,6 +1039,27 @@ TEST(IoStl, BinaryStartingWithSolidIsBinary) {
   const auto padded = read(b.str() + std::string(2, '\0'), Format::stl);
   EXPECT_EQ(padded.triangles, m.triangles);
   EXPECT_THAT(padded.warnings.at(0), HasSubstr("2 bytes after the last triangle"));
+  EXPECT_EQ(m.warnings.size(), 0u);
+}
+
+// A nonzero attribute byte count (a colour in VisCAM's and Materialise's dialects) is not read,
+// and says so once, naming the first triangle that has one and its byte offset.
+TEST(IoStl, AttributeBytesAreWarnedAbout) {
+  ByteWriter b;
+  b.text(std::string(80, ' ')).put(std::uint32_t(3));
+  const float tri[3][9] = {
+      {0, 0, 0, 1, 0, 0, 0, 1, 0}, {1, 0, 0, 1, 1, 0, 0, 1, 0}, {1, 0, 0, 2, 0, 0, 1, 1, 0}};
+  const std::uint16_t attribute[3] = {0, 0x801f, 0x7c00};  // no colour, then blue and red
+  for (int t = 0; t < 3; ++t) {
+    b.put(0.0f).put(0.0f).put(1.0f);
+    for (const float v : tri[t]) b.put(v);
+    b.put(attribute[t]);
+  }
+  const auto m = read(b.str(), Format::stl);
+  EXPECT_EQ(m.triangles.size(), 9u);
+  ASSERT_EQ(m.warnings.size(), 1u);
+  EXPECT_THAT(m.warnings[0], HasSubstr("2 of 3 triangles have a nonzero attribute byte count "
+                                       "(the first is triangle 1, byte 182;"));
 }
 
 TEST(IoStl, Errors) {
