@@ -20,7 +20,8 @@ void add_convert(CLI::App& app) {
   sub->add_flag("--overwrite-input", o->overwrite, "Allow OUTPUT to be the INPUT file");
   sub->callback([o] {
     check_output_path(o->input, o->output, o->overwrite);
-    const Loaded l = load(o->input);  // validated: a bad mesh is never written out
+    Loaded l = load(o->input);  // validated: a bad mesh is never written out
+    restore_nonfinite(l, l.mesh.x, l.mesh.y, l.mesh.z);  // written as read
     warn_output_format(l, o->output, o->ascii);
     io::WriteOptions w;
     w.obj_texture = &l.data.obj_texture;  // a textured OBJ keeps its mapping
@@ -30,11 +31,13 @@ void add_convert(CLI::App& app) {
     io::write_mesh(o->output, l.mesh.x, l.mesh.y, l.mesh.z, l.mesh.triangles,
                    l.data.vertex_attributes, w);
     const std::size_t nt = l.mesh.num_faces();
-    const bool stl = io::format_from_path(o->output) == io::Format::stl;
-    const std::size_t faces = stl ? nt : l.data.polygons.faces(nt);
-    // STL holds the vertices of its faces only (warn_output_format says so).
-    const Index vertices = l.mesh.num_vertices() - (stl ? isolated_vertices(l.mesh) : 0);
-    std::cerr << "psm: wrote " << o->output << " (" << vertices << " vertices, "
+    // STL has no vertex list (three corners a triangle, which readers weld by position).
+    if (io::format_from_path(o->output) == io::Format::stl) {
+      std::cerr << "psm: wrote " << o->output << " (" << nt << " triangles)\n";
+      return;
+    }
+    const std::size_t faces = l.data.polygons.faces(nt);
+    std::cerr << "psm: wrote " << o->output << " (" << l.mesh.num_vertices() << " vertices, "
               << faces << " faces" << (faces != nt ? ", " + std::to_string(nt) + " triangles" : "")
               << ")\n";
   });

@@ -81,6 +81,9 @@ void add_info(CLI::App& app) {
     Index copies = 0;
     seam_representatives(view(l.mesh), &copies);
     j["seam_copies"] = copies;
+    // Vertices no face uses with a non-finite coordinate (a scanner's empty grid points): among
+    // isolated_vertices, kept as read.
+    j["nonfinite_vertices"] = l.data.nonfinite_vertices.size();
     // edges and mean_edge (the relative parameters' unit) count the diagonals of those
     // triangles too; the file's own edges do not.
     if (l.data.polygons.empty()) {

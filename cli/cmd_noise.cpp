@@ -78,6 +78,7 @@ void add_noise(CLI::App& app) {
     w.ply_ascii = o->ascii;
     refresh_normals(l, o->input, view(seams.mesh(l)), ox, oy, oz);
     seams.follow_normals(l.data.vertex_attributes);
+    restore_nonfinite(l, ox, oy, oz);
     io::write_mesh(o->output, ox, oy, oz, l.mesh.triangles, l.data.vertex_attributes, w);
     if (o->json)
       std::cout << json_text({{"vertices", n}, {"sigma", s.sigma}, {"mean_edge", s.mean_edge},

@@ -138,6 +138,15 @@ void run(const Opts& o) {
       if (p.variant == Variant::robust)
         j.update({{"stopped", s.stopped}, {"last_lambda", s.last_lambda}, {"stop", o.stop},
                   {"noise_sigma", s.noise_sigma}, {"normal_iterations", s.normal_iterations}});
+      // The risk stop with a noise level of 0 smooths nothing: say why, and how to anyway.
+      if (p.variant == Variant::robust && p.stop == StopRule::risk && s.noise_sigma == 0 &&
+          s.iterations_run == 0 && p.iterations > 0 && !o.quiet)
+        std::cerr << "psm: warning: " << o.input << ": "
+                  << (o.noise_sigma ? "--noise-sigma is 0"
+                                    : "the estimated noise level is 0 (a clean mesh, or a clean "
+                                      "tessellation of planes such as a CAD export)")
+                  << ", so the risk-based stop smoothed nothing; give --noise-sigma S (mesh "
+                     "units) or --stop none -n N to smooth anyway\n";
     } else {
       BaselineStats s;
       if (o.method == "laplacian") {
@@ -205,6 +214,7 @@ void run(const Opts& o) {
   w.ply_ascii = o.ascii;
   refresh_normals(l, o.input, view(base), ox, oy, oz);  // over the welded surface, if welded
   seams.follow_normals(l.data.vertex_attributes);
+  restore_nonfinite(l, ox, oy, oz);
   io::write_mesh(o.output, ox, oy, oz, l.mesh.triangles, l.data.vertex_attributes, w);
   // Vertices the method could not move (degenerate rings, or parameters past what the mesh
   // allows, as a huge MCF time step): the result is written, but not silently.

@@ -19,6 +19,7 @@ Loaded load(const std::string& path) {
   Loaded l;
   l.data = io::read_mesh(path);
   for (const auto& w : l.data.warnings) std::cerr << "psm: warning: " << path << ": " << w << "\n";
+  l.nonfinite_read = io::stand_in_nonfinite(l.data);  // no face uses them: nothing reads them
   try {
     l.mesh = build_mesh(Span<const Real>(l.data.x), Span<const Real>(l.data.y),
                         Span<const Real>(l.data.z), Span<const Index>(l.data.triangles));
@@ -104,6 +105,10 @@ void warn_winding(const std::string& path, Index misoriented, Index flipped,
             << " face(s) reversed";
   if (nonorientable) std::cerr << " (" << nonorientable << " part(s) cannot be wound one way)";
   std::cerr << "; the faces are written as read\n";
+}
+
+void restore_nonfinite(const Loaded& l, Span<Real> x, Span<Real> y, Span<Real> z) {
+  io::restore_nonfinite(l.data.nonfinite_vertices, l.nonfinite_read, x, y, z);
 }
 
 Index isolated_vertices(const Mesh& m) {

@@ -20,6 +20,9 @@ namespace psm::cli {
 struct Loaded {
   io::MeshData data;
   Mesh mesh;
+  /// The coordinates read of data.nonfinite_vertices (x y z each), which `mesh` holds finite
+  /// stand-ins for (io::stand_in_nonfinite); restore_nonfinite() puts them back for writing.
+  std::vector<Real> nonfinite_read;
 };
 
 /// Reads `path`, prints the reader's warnings to stderr, builds the mesh. The positions and
@@ -62,6 +65,10 @@ void refresh_normals(Loaded& l, const std::string& path, Span<const Real> ox,
 /// The same over `surface` (the welded mesh of a seam: l.mesh's vertices, other faces).
 void refresh_normals(Loaded& l, const std::string& path, const MeshView& surface,
                      Span<const Real> ox, Span<const Real> oy, Span<const Real> oz);
+
+/// Puts the coordinates read of the vertices no face uses that had non-finite ones back into
+/// x, y, z (the positions to be written): written as read.
+void restore_nonfinite(const Loaded& l, Span<Real> x, Span<Real> y, Span<Real> z);
 
 /// Vertices of `m` that no face uses (kIsolated).
 Index isolated_vertices(const Mesh& m);

@@ -2,6 +2,7 @@
 #include "engine/noise_level.hpp"
 
 #include "engine/buffer.hpp"
+#include "engine/detail/point_cells.hpp"
 #include "engine/detail/vertex_normal.hpp"
 #include "engine/smoother.hpp"  // detail::check_view
 #include "engine/types.hpp"
@@ -9,8 +10,10 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_invoke.h>
+#include <tbb/parallel_reduce.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -22,6 +25,7 @@ namespace {
 
 constexpr std::size_t kGrain = 4096;
 constexpr std::size_t kPlanarSample = 1024;  // the sample's size: 1024 to 2047 vertices
+constexpr std::uint64_t kPlanarSeed = 0x91a7e5;  // any fixed value
 constexpr Index kExactDegree = 256;          // the calibration's hubs are above (see below)
 
 double sq(double v) { return v * v; }
@@ -293,22 +297,32 @@ double estimate_noise_sigma(const MeshView& m) {
   if (cnt == 0) return 0;
   // Nearly every vertex exactly piecewise planar (exactly_piecewise_planar; over 90% of them): a
   // clean tessellation of planes, such as a CAD export where nearly every vertex is on a crease
-  // or a corner and the medians would read those as noise: 0. Judged on every k-th entering
-  // vertex in index order (k = cnt / kPlanarSample, at least 1: 1024 to 2047 of them), as
-  // the test over every vertex costs as much as the rest of the estimate (BM_NoiseSigma at 1M,
-  // 2 threads: 91 -> 205 ms). Measured fractions: 97.5% (a bipyramid) to 100% (cubes, a capped
-  // cylinder) on the clean shapes of the tests, 0-3% on them with noise 0.05 e, 83% and 84% on
-  // clean block and fandisk (estimated as before: their curved parts and single-face
-  // corners read as a little noise), 0.1% on noisy igea at 0.3 e, 1.5% on the 1M scan-scale
-  // input. Above 90% by chance: a mesh whose noise is within a few float spacings of its
-  // coordinates (far from the origin), or a heightfield quantised to terraces; its estimate is
-  // then 0 and the default smooth leaves it as it is.
-  const std::size_t stride = std::max<std::size_t>(1, cnt / kPlanarSample);
-  std::size_t sampled = 0, exact = 0, skip = 0;
-  for (Index i = 0; i < n; ++i)
-    if (has2[i] && skip-- == 0)
-      skip = stride - 1, ++sampled, exact += exactly_piecewise_planar(m, i);
-  if (10 * exact > 9 * sampled) return 0;
+  // or a corner and the medians would read those as noise: 0. Judged on a sample of the entering
+  // vertices, those whose cell (point_cells.hpp) hashes to 0 modulo k = cnt / kPlanarSample (at
+  // least 1: about 1024 to 2047 of them), as the test over every vertex costs as much as the
+  // rest of the estimate (BM_NoiseSigma at 1M, 2 threads: 91 -> 205 ms); by cell, so that the
+  // sample follows the geometry, not the numbering (every k-th in index order made half of 30
+  // shuffled copies of a grid near the 90% rule read 0, the others their noise). Measured
+  // fractions: 97.5% (a bipyramid) to 100% (cubes, a capped cylinder) on the clean shapes of the
+  // tests, 0-3% on them with noise 0.05 e, 83% and 84% on clean block and fandisk (estimated as
+  // before: their curved parts and single-face corners read as a little noise), 0.1% on noisy
+  // igea at 0.3 e, 1.5% on the 1M scan-scale input (those with the sample in index order). Above
+  // 90% by chance: a mesh whose noise is within a few float spacings of its coordinates (far
+  // from the origin), or a heightfield quantised to terraces; its estimate is then 0 and the
+  // default smooth leaves it as it is.
+  const std::uint64_t stride = std::max<std::size_t>(1, cnt / kPlanarSample);
+  const detail::PointCells cells(m);
+  using Counts = std::array<std::size_t, 2>;  // sampled, exactly piecewise planar
+  const Counts c = tbb::parallel_reduce(
+      tbb::blocked_range<Index>(0, n, kGrain), Counts{0, 0},
+      [&](const tbb::blocked_range<Index>& range, Counts acc) {
+        for (Index i = range.begin(); i != range.end(); ++i)
+          if (has2[i] && cells.word(kPlanarSeed, m.x[i], m.y[i], m.z[i]) % stride == 0)
+            ++acc[0], acc[1] += exactly_piecewise_planar(m, i);
+        return acc;
+      },
+      [](Counts a, const Counts& b) { return Counts{a[0] + b[0], a[1] + b[1]}; });  // integers
+  if (10 * c[1] > 9 * c[0]) return 0;
   // The two medians are independent.
   double num = 0, den = 0;
   tbb::parallel_invoke([&] { num = median_abs(Span<double>(s.data(), cnt)); },

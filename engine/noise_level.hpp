@@ -21,7 +21,8 @@ namespace psm {
 /// Gaussians (solved for by bisection, the standard deviations binned 256 to an octave). The
 /// calibration absorbs valence and sampling, so the estimate is scale-free, needs no constant
 /// and has no random part: it does not depend on how the vertices are numbered (to the rounding
-/// of sums in another order; the planarity sample below is taken in index order). The medians
+/// of sums in another order; the planarity sample below is drawn by position, per cell of
+/// e / 16, so it follows the vertices too, and moving or scaling the mesh keeps it). The medians
 /// ignore the minority of vertices on sharp features and fine detail. Only interior manifold
 /// vertices with a normal enter (boundary rings are one-sided).
 ///

@@ -3,7 +3,7 @@
 
 #include "engine/detail/psm_kernels.hpp"
 #include "engine/detail/psm_robust_kernels.hpp"
-#include "engine/detail/random.hpp"
+#include "engine/detail/point_cells.hpp"
 #include "engine/detail/vertex_normal.hpp"
 #include "engine/smoother.hpp"  // detail::check_view
 
@@ -45,14 +45,16 @@ RiskTracker::RiskTracker(const MeshView& input, double sigma) : mesh_(input), si
   normal_.assign(3 * std::size_t(n), 0.0f);
   probe_.assign(3 * std::size_t(n), Real(0));
   sign_.assign(n, 0.0f);
+  const detail::PointCells cells(input);
   tbb::parallel_for(Index(0), n, [&](Index i) {
     double v[3];
     if (!std::isfinite(input.x[i]) || !std::isfinite(input.y[i]) || !std::isfinite(input.z[i]))
       return;
     if (!detail::unit_vertex_normal(input, i, v)) return;
-    // Drawn per input position, not per index: a renumbered mesh gets the same probe, and with it
-    // the same stop and stage (Risk.TheDefaultSmoothDoesNotDependOnTheNumbering).
-    const std::uint64_t w = detail::point_word(kProbeSeed, input.x[i], input.y[i], input.z[i]);
+    // Drawn per cell of the input position, not per index: a renumbered, moved or scaled mesh
+    // gets the same probe, and with it the same stop and stage (point_cells.hpp;
+    // Risk.TheDefaultSmoothDoesNotDependOnNumberingPlaceOrScale).
+    const std::uint64_t w = cells.word(kProbeSeed, input.x[i], input.y[i], input.z[i]);
     const float p = (w >> 63) ? 1.0f : -1.0f;
     sign_[i] = p;
     for (int d = 0; d < 3; ++d) {

@@ -18,14 +18,15 @@
 // the step has already computed. (Against a finite-difference divergence of the nonlinear step
 // on the 27 noisy meshes of the experiment: median difference 2% at iteration 5, 6% at 40, at
 // most 22%; at most 0.05 sigma^2 on R_k. Weights that follow the positions are what it leaves
-// out.) The probe's signs are drawn per input position (a hash of the coordinates' bits, fixed
-// seed), not per vertex index: the estimate's Monte-Carlo error, and with it where the stop falls
-// and how many iterations the normal-filtering stage keeps, is the same for any numbering of the
-// vertices. (Drawn per index, six random renumberings of fandisk with noise 0.3 e kept 4 or 8
-// normal iterations, 16 in file order, results up to 0.28 e apart, and block stopped after 36 to
-// 40 iterations; drawn per position, 8 and 39 for all seven orders, at most 0.002 e apart: the
-// rounding of ring sums in another order, where it tips a vertex across the printed
-// conductance's step.) Vertices at one position (seam copies, duplicates) share a sign.
+// out.) The probe's signs are drawn per cell of the input positions (detail::PointCells: the
+// cell of e / 16 a vertex is in, from the bounding box's lower corner; fixed seed), not per
+// vertex index: the estimate's Monte-Carlo error, and with it where the stop falls and how many
+// iterations the normal-filtering stage keeps, is the same for any numbering of the vertices and
+// after moving or scaling the mesh (but for a vertex that rounding puts in another cell); a
+// rotation draws other signs. (Drawn per index, six random renumberings of fandisk with noise
+// 0.3 e kept 4 or 8 normal iterations, 16 in file order, results up to 0.28 e apart, and block
+// stopped after 36 to 40 iterations; drawn per bits of the position, the same for every order but
+// 4, 8 or 16 after scaling by 2 or 4 or moving by 0.125.) Vertices in one cell share a sign.
 
 #include "engine/buffer.hpp"
 #include "engine/mesh.hpp"

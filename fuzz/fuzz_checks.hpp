@@ -14,6 +14,7 @@
 #include "io/mesh_io.hpp"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
@@ -37,20 +38,31 @@ namespace psm::fuzz {
 
 // ---- readers ----------------------------------------------------------------------------------
 
-/// What a reader returned must be a valid mesh: equal coordinate sizes, finite positions,
-/// indices in range, no face repeating an index, attributes of #V values.
+/// What a reader returned must be a valid mesh: equal coordinate sizes, positions finite but at
+/// the listed nonfinite_vertices (ascending, used by no face), indices in range, no face
+/// repeating an index, attributes of #V values.
 inline void check_mesh_data(const io::MeshData& d, const char* what) {
   const std::size_t nv = d.x.size();
   PSM_FUZZ_CHECK(d.y.size() == nv && d.z.size() == nv, "%s: coordinate sizes differ", what);
   PSM_FUZZ_CHECK(d.triangles.size() % 3 == 0, "%s: %zu corner indices", what,
                  d.triangles.size());
+  std::vector<std::uint8_t> listed(nv, 0);
+  for (std::size_t k = 0; k < d.nonfinite_vertices.size(); ++k) {
+    const Index v = d.nonfinite_vertices[k];
+    PSM_FUZZ_CHECK(v < nv && (k == 0 || d.nonfinite_vertices[k - 1] < v),
+                   "%s: nonfinite_vertices[%zu] out of range or order", what, k);
+    listed[v] = 1;
+  }
   for (std::size_t i = 0; i < nv; ++i)
-    PSM_FUZZ_CHECK(std::isfinite(d.x[i]) && std::isfinite(d.y[i]) && std::isfinite(d.z[i]),
-                   "%s: vertex %zu is not finite", what, i);
+    PSM_FUZZ_CHECK(
+        listed[i] != (std::isfinite(d.x[i]) && std::isfinite(d.y[i]) && std::isfinite(d.z[i])),
+        "%s: vertex %zu is %s", what, i, listed[i] ? "listed as non-finite" : "not finite");
   for (std::size_t f = 0; f < d.triangles.size() / 3; ++f) {
     const Index a = d.triangles[3 * f], b = d.triangles[3 * f + 1], c = d.triangles[3 * f + 2];
     PSM_FUZZ_CHECK(a < nv && b < nv && c < nv, "%s: face %zu index out of range", what, f);
     PSM_FUZZ_CHECK(a != b && b != c && a != c, "%s: face %zu repeats an index", what, f);
+    PSM_FUZZ_CHECK(!listed[a] && !listed[b] && !listed[c], "%s: face %zu uses a non-finite vertex",
+                   what, f);
   }
   for (const auto& a : d.vertex_attributes)
     PSM_FUZZ_CHECK(a.data.size() == nv * io::scalar_size(a.type),
@@ -130,9 +142,14 @@ inline void check_same_texture(const io::MeshData& d, const io::MeshData& r, con
   }
 }
 
+/// Bit for bit, but any NaN for any NaN (text formats write "nan" without a payload).
 inline bool same_floats(const std::vector<Real>& a, const std::vector<Real>& b) {
-  return a.size() == b.size() && (a.empty() || std::memcmp(a.data(), b.data(),
-                                                           a.size() * sizeof(Real)) == 0);
+  if (a.size() != b.size()) return false;
+  for (std::size_t i = 0; i < a.size(); ++i)
+    if (std::bit_cast<std::uint32_t>(a[i]) != std::bit_cast<std::uint32_t>(b[i]) &&
+        !(std::isnan(a[i]) && std::isnan(b[i])))
+      return false;
+  return true;
 }
 
 /// read(write(d)) == d, bit for bit (positions, faces, attributes).
@@ -154,6 +171,8 @@ inline void check_round_trip(const io::MeshData& d, io::Format out, const char* 
   PSM_FUZZ_CHECK(same_floats(d.x, r.x) && same_floats(d.y, r.y) && same_floats(d.z, r.z),
                  "%s: positions change in a round trip", what);
   PSM_FUZZ_CHECK(d.triangles == r.triangles, "%s: faces change in a round trip", what);
+  PSM_FUZZ_CHECK(d.nonfinite_vertices == r.nonfinite_vertices,
+                 "%s: the non-finite vertices change in a round trip", what);
   PSM_FUZZ_CHECK(d.polygons.offsets == r.polygons.offsets &&
                      d.polygons.corners == r.polygons.corners &&
                      d.polygons.first == r.polygons.first && d.polygons.end == r.polygons.end,
@@ -217,11 +236,18 @@ inline void reader_one_input(const std::uint8_t* data, std::size_t size, io::For
   }
   check_mesh_data(d, "reader");
   try {
-    const Mesh m = build_mesh(Span<const Real>(d.x), Span<const Real>(d.y),
-                              Span<const Real>(d.z), Span<const Index>(d.triangles));
+    io::MeshData s = d;  // with finite stand-ins for the non-finite vertices no face uses
+    const std::vector<Real> read = io::stand_in_nonfinite(s);
+    const Mesh m = build_mesh(Span<const Real>(s.x), Span<const Real>(s.y),
+                              Span<const Real>(s.z), Span<const Index>(s.triangles));
     PSM_FUZZ_CHECK(m.num_vertices() == d.x.size(), "build_mesh changed the vertex count");
+    io::restore_nonfinite(s.nonfinite_vertices, read, s.x, s.y, s.z);
+    PSM_FUZZ_CHECK(same_floats(s.x, d.x) && same_floats(s.y, d.y) && same_floats(s.z, d.z),
+                   "restore_nonfinite does not give the positions read back");
   } catch (const InvalidInput& e) {
     PSM_FUZZ_CHECK(false, "build_mesh rejects what a reader returned: %s", e.what());
+  } catch (const IoError& e) {
+    PSM_FUZZ_CHECK(false, "stand_in_nonfinite rejects what a reader returned: %s", e.what());
   }
   // A reader result with vertices has faces (point clouds are rejected); an empty one is not
   // a mesh any writer/reader pair is meant to carry.

@@ -10,6 +10,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <limits>
 #include <cstring>
 #include <string>
 #include <string_view>
@@ -98,6 +99,17 @@ void make_seeds(Sink&& sink) {
       psm::io::write_mesh_to_memory(Format::ply_binary, t.x, t.y, t.z, t.tri, attrs));
   put("ply", "attrs_ascii.ply",
       psm::io::write_mesh_to_memory(Format::ply_ascii, t.x, t.y, t.z, t.tri, attrs));
+  {  // vertices no face uses with NaN and infinite coordinates (a scanner's empty grid points)
+    Soup g = psm::shapes::icosphere(0);
+    const psm::Index a = g.add(0, 0, 0), b = g.add(0, 0, 0);
+    g.x[a] = std::numeric_limits<psm::Real>::quiet_NaN();
+    g.y[b] = -std::numeric_limits<psm::Real>::infinity();
+    auto bytes = [&](Format f) { return psm::io::write_mesh_to_memory(f, g.x, g.y, g.z, g.tri); };
+    put("ply", "empty_points_binary.ply", bytes(Format::ply_binary));
+    put("ply", "empty_points_ascii.ply", bytes(Format::ply_ascii));
+    put("obj", "empty_points.obj", bytes(Format::obj));
+    put("off", "empty_points.off", bytes(Format::off));
+  }
   put("ply", "extras_ascii.ply",
       "ply\nformat ascii 1.0\ncomment made by psm_fuzz_seeds\nobj_info x\n"
       "element vertex 4\nproperty double x\nproperty double y\nproperty double z\n"

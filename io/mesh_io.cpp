@@ -328,6 +328,33 @@ void finish_mesh(MeshData& m, const std::string& name) {
     m.warnings.push_back(std::move(coarse));
 }
 
+void check_nonfinite(MeshData& m, const std::string& name, NonFinite& nonfinite, int base) {
+  if (nonfinite.vertex.empty()) return;
+  const std::size_t nv = m.x.size();
+  // Position in `nonfinite` + 1 per vertex (0: finite): one pass over the corners finds a use.
+  std::vector<Index> slot(nv, 0);
+  for (std::size_t k = 0; k < nonfinite.vertex.size(); ++k)
+    slot[nonfinite.vertex[k]] = Index(k + 1);
+  for (const Index v : m.triangles) {
+    if (v >= nv || slot[v] == 0) continue;  // indices were checked; the guard keeps it safe
+    const std::size_t k = slot[v] - 1;
+    auto num = [](Real c) {
+      char b[32];
+      return std::string(b, put_real(b, c));
+    };
+    throw IoError(name + ": " + nonfinite.unit + " " + std::to_string(nonfinite.where[k]) +
+                  ": vertex " + std::to_string(std::uint64_t(v) + base) +
+                  " has a non-finite coordinate (" + num(m.x[v]) + ", " + num(m.y[v]) + ", " +
+                  num(m.z[v]) + ") and a face uses it; expected finite numbers");
+  }
+  m.nonfinite_vertices = std::move(nonfinite.vertex);  // ascending: the readers add in order
+  m.warnings.push_back(std::to_string(m.nonfinite_vertices.size()) +
+                       " vertices that no face uses have a non-finite coordinate (the first is "
+                       "vertex " + std::to_string(std::uint64_t(m.nonfinite_vertices[0]) + base) +
+                       ", " + nonfinite.unit + " " + std::to_string(nonfinite.where[0]) +
+                       "); kept as read, they take no part in the smoothing");
+}
+
 std::string coarse_grid_warning(const MeshData& m) {
   const std::size_t nf = m.triangles.size() / 3;
   if (nf == 0) return {};
@@ -372,6 +399,36 @@ std::string coarse_grid_warning(const MeshData& m) {
 
 }  // namespace detail
 
+std::vector<Real> stand_in_nonfinite(MeshData& d) {
+  std::vector<Real> read;
+  if (d.nonfinite_vertices.empty()) return read;
+  const std::size_t nv = d.x.size();
+  if (d.triangles.empty() || d.triangles[0] >= nv || d.y.size() != nv || d.z.size() != nv)
+    throw IoError("stand_in_nonfinite: no face to take a stand-in from");
+  for (const Index v : d.nonfinite_vertices)
+    if (v >= nv) throw IoError("stand_in_nonfinite: vertex " + std::to_string(v) + " out of range");
+  const Index c = d.triangles[0];
+  read.reserve(3 * d.nonfinite_vertices.size());
+  for (const Index v : d.nonfinite_vertices) {
+    read.insert(read.end(), {d.x[v], d.y[v], d.z[v]});
+    d.x[v] = d.x[c], d.y[v] = d.y[c], d.z[v] = d.z[c];
+  }
+  return read;
+}
+
+void restore_nonfinite(Span<const Index> vertices, Span<const Real> values, Span<Real> x,
+                       Span<Real> y, Span<Real> z) {
+  if (values.size() != 3 * vertices.size())
+    throw IoError("restore_nonfinite: " + std::to_string(values.size()) + " values for " +
+                  std::to_string(vertices.size()) + " vertices; expected 3 each");
+  for (std::size_t k = 0; k < vertices.size(); ++k) {
+    const Index v = vertices[k];
+    if (v >= x.size() || v >= y.size() || v >= z.size())
+      throw IoError("restore_nonfinite: vertex " + std::to_string(v) + " out of range");
+    x[v] = values[3 * k], y[v] = values[3 * k + 1], z[v] = values[3 * k + 2];
+  }
+}
+
 MeshData read_mesh_from_memory(Span<const std::byte> bytes, Format format,
                                const std::string& name) {
   if (bytes.empty()) throw IoError(name + ": empty file (0 bytes), expected a mesh");
@@ -412,15 +469,26 @@ void validate(const std::string& name, const detail::MeshRef& m) {
                   " indices; expected a multiple of 3");
   if (nv > detail::kMaxCount || m.triangles.size() / 3 > detail::kMaxCount)
     throw IoError(name + ": too many vertices or faces for 32-bit indices");
-  for (std::size_t i = 0; i < nv; ++i)
-    if (!std::isfinite(m.x[i]) || !std::isfinite(m.y[i]) || !std::isfinite(m.z[i]))
-      throw IoError(name + ": vertex " + std::to_string(i) +
-                    " has a non-finite coordinate; nothing written");
   for (std::size_t c = 0; c < m.triangles.size(); ++c)
     if (m.triangles[c] >= nv)
       throw IoError(name + ": triangle " + std::to_string(c / 3) + " has vertex index " +
                     std::to_string(m.triangles[c]) + ", but there are " + std::to_string(nv) +
                     " vertices");
+  // A non-finite coordinate only where no face uses it (MeshData::nonfinite_vertices: written
+  // as read).
+  auto finite = [&](std::size_t i) {
+    return std::isfinite(m.x[i]) && std::isfinite(m.y[i]) && std::isfinite(m.z[i]);
+  };
+  std::size_t i = 0;
+  while (i < nv && finite(i)) ++i;
+  if (i < nv) {
+    std::vector<std::uint8_t> used(nv, 0);
+    for (const Index v : m.triangles) used[v] = 1;
+    for (; i < nv; ++i)
+      if (used[i] && !finite(i))
+        throw IoError(name + ": vertex " + std::to_string(i) +
+                      " has a non-finite coordinate and a face uses it; nothing written");
+  }
   std::set<std::string> names;
   for (const auto& a : m.attributes) {
     // One token: no blank or control byte (bytes >= 0x80, e.g. UTF-8, are kept: the PLY reader

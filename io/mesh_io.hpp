@@ -104,10 +104,27 @@ struct MeshData {
   /// A PLY header's `comment` and `obj_info` lines, whole ("comment TextureFile t.png"), in
   /// file order; carried to PLY output, before the writer's own comment.
   std::vector<std::string> ply_comments;
+  /// Vertices with a non-finite coordinate (NaN or infinite: scanners write their grid's empty
+  /// points so), ascending. No face uses them (a face using one fails the read); they are kept
+  /// as read, with a warning, and written back as read. build_mesh refuses non-finite
+  /// positions: give them finite stand-ins first (stand_in_nonfinite) and put the values read
+  /// back before writing (restore_nonfinite).
+  std::vector<Index> nonfinite_vertices;
   /// Non-fatal findings (a duplicate face, dropped degenerate faces, ignored properties), one
   /// sentence each without the file name: callers prefix it, as errors already carry it.
   std::vector<std::string> warnings;
 };
+
+/// Moves each of d.nonfinite_vertices to the first triangle's first corner (finite; no face uses
+/// them, so nothing of the mesh reads them: build_mesh accepts it, every smoother copies them)
+/// and returns their coordinates as read, x y z per vertex, for restore_nonfinite(). Returns an
+/// empty vector when there are none. \throws IoError if an index is out of range or d has no
+/// triangle to take the stand-in from.
+std::vector<Real> stand_in_nonfinite(MeshData& d);
+/// Puts `values` (from stand_in_nonfinite) back into x, y, z (#V each) at `vertices` (its
+/// MeshData::nonfinite_vertices). \throws IoError if the sizes do not match.
+void restore_nonfinite(Span<const Index> vertices, Span<const Real> values, Span<Real> x,
+                       Span<Real> y, Span<Real> z);
 
 enum class Format {
   ply_binary,  ///< binary little-endian PLY (default for .ply)

@@ -71,6 +71,7 @@ public:
       m_.warnings.push_back("ignored " + std::to_string(unknown_) +
                             " line(s) with unknown statements (first at line " +
                             std::to_string(first_unknown_line_) + ": " + first_unknown_ + ")");
+    check_nonfinite(m_, name_, nonfinite_, 1);  // OBJ numbers vertices from 1
     untangle_polygons(m_, polygons_);
     finish_mesh(m_, name_);
     return std::move(m_);
@@ -83,10 +84,9 @@ private:
       if (!s_.read_real(v[k]))
         s_.fail("vertex " + std::to_string(m_.x.size() + 1) + ": expected 3 coordinates, got " +
                 std::to_string(k));
-    if (!std::isfinite(v[0]) || !std::isfinite(v[1]) || !std::isfinite(v[2]))
-      s_.fail("vertex " + std::to_string(m_.x.size() + 1) +
-              " has a non-finite coordinate; expected finite numbers");
     if (m_.x.size() >= kMaxCount) s_.fail("more than " + std::to_string(kMaxCount) + " vertices");
+    if (!std::isfinite(v[0]) || !std::isfinite(v[1]) || !std::isfinite(v[2]))
+      nonfinite_.add(m_.x.size(), s_.line());  // an error if a face uses it (check_nonfinite)
     m_.x.push_back(v[0]);
     m_.y.push_back(v[1]);
     m_.z.push_back(v[2]);
@@ -306,6 +306,7 @@ private:
   std::int64_t bad_uv_index_ = 0;
   std::vector<Index> poly_, poly_uv_;
   std::vector<PolygonSpan> polygons_;  // for untangle_polygons
+  NonFinite nonfinite_;
   ShortFaces short_;
   std::vector<float> rgb_;  // 3 per vertex from the first coloured one on (0 before)
   std::size_t coloured_ = 0;

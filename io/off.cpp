@@ -93,6 +93,7 @@ MeshData read_off(Span<const std::byte> bytes, const std::string& name) {
       if (count++ == 0) first_line = line;
     }
   } vertex_extras, face_extras;
+  NonFinite nonfinite;
   resize_fresh(m.x, nv);
   resize_fresh(m.y, nv);
   resize_fresh(m.z, nv);
@@ -106,7 +107,7 @@ MeshData read_off(Span<const std::byte> bytes, const std::string& name) {
         s.fail("vertex " + std::to_string(i) + ": expected 3 coordinates, got " +
                std::to_string(k));
     if (!std::isfinite(v[0]) || !std::isfinite(v[1]) || !std::isfinite(v[2]))
-      s.fail("vertex " + std::to_string(i) + " has a non-finite coordinate");
+      nonfinite.add(i, s.line());  // an error if a face uses it (check_nonfinite)
     m.x[i] = v[0];
     m.y[i] = v[1];
     m.z[i] = v[2];
@@ -145,14 +146,16 @@ MeshData read_off(Span<const std::byte> bytes, const std::string& name) {
     m.warnings.push_back(std::to_string(vertex_extras.count) + " of " + std::to_string(nv) +
                          " vertices have values after x y z (the first at line " +
                          std::to_string(vertex_extras.first_line) +
-                         ": a colour or normal); they are not read (psm keeps the positions; no "
-                         "output carries them)");
+                         ": colours, normals or the like, which no OFF header announces); they "
+                         "are not read (psm keeps the positions only)");
   if (face_extras.count)
     m.warnings.push_back(std::to_string(face_extras.count) + " of " + std::to_string(nf) +
                          " faces have values after their vertex indices (the first at line " +
                          std::to_string(face_extras.first_line) +
-                         ": a face colour); they are not read (no output carries them)");
+                         ": a face colour, or more indices than the face's count); they are not "
+                         "read (psm keeps the faces' vertices only)");
   short_faces.finish(m, name);
+  check_nonfinite(m, name, nonfinite);
   untangle_polygons(m, polygons);
   finish_mesh(m, name);
   return m;

@@ -142,6 +142,7 @@ public:
     if (rest != end_)
       m_.warnings.push_back(std::to_string(end_ - rest) + " bytes after the last element ignored");
     short_.finish(m_, name_);
+    check_nonfinite(m_, name_, nonfinite_);
     untangle_polygons(m_, polygons_);
     finish_mesh(m_, name_);
     return std::move(m_);
@@ -384,8 +385,9 @@ private:
       if (plain && !sw) {
         // The layout of scans (x y z float, host order): plain stores over parallel ranges
         // (fixed-size records: every range knows where its input starts), the finiteness test
-        // folded in (an exponent of all ones is Inf or NaN). The serial search below only runs
-        // to name the first bad vertex, so the error does not depend on the thread count.
+        // folded in (an exponent of all ones is Inf or NaN). The serial pass below, which lists
+        // the non-finite vertices in order (the same list for any thread count), only runs when
+        // there is one.
         size_vertices();
         Real* X = m_.x.data();
         Real* Y = m_.y.data();
@@ -426,12 +428,14 @@ private:
         }
       }
       p_ += nv_ * rs;
+      nonfinite_.unit = "byte";
       for (std::size_t i = 0; i < nv_; ++i)
-        if (!finite(i)) throw IoError(at(reinterpret_cast<const char*>(base) + i * rs) +
-                                      ": vertex " + std::to_string(i) + non_finite_text(i));
+        if (!finite(i))
+          nonfinite_.add(i, std::size_t(reinterpret_cast<const char*>(base) + i * rs - begin_));
       return;
     }
     // Records with a list (rare for vertices): walk each one.
+    nonfinite_.unit = "byte";
     size_vertices();
     Real* out[3] = {m_.x.data(), m_.y.data(), m_.z.data()};
     for (std::size_t i = 0; i < nv_; ++i) {
@@ -452,18 +456,12 @@ private:
         }
         p_ += size;
       }
-      if (!finite(i))
-        throw IoError(at(rec) + ": vertex " + std::to_string(i) + non_finite_text(i));
+      if (!finite(i)) nonfinite_.add(i, std::size_t(rec - begin_));
     }
   }
 
   bool finite(std::size_t i) const {
     return std::isfinite(m_.x[i]) && std::isfinite(m_.y[i]) && std::isfinite(m_.z[i]);
-  }
-  std::string non_finite_text(std::size_t i) const {
-    return " has a non-finite coordinate (" + std::to_string(m_.x[i]) + ", " +
-           std::to_string(m_.y[i]) + ", " + std::to_string(m_.z[i]) +
-           "); expected finite float values";
   }
 
   std::uint64_t list_count(const Property& p, const Element& e, std::uint64_t i) {
@@ -750,7 +748,7 @@ private:
           ascii_skip_list(e, i, k);
         }
       }
-      if (!finite(i)) s_.fail("vertex " + std::to_string(i) + non_finite_text(i));
+      if (!finite(i)) nonfinite_.add(i, s_.line());  // an error if a face uses it
       end_record(e, i);
     }
   }
@@ -813,6 +811,7 @@ private:
   std::size_t nv_ = 0;
   std::vector<Index> poly_;
   std::vector<PolygonSpan> polygons_;  // for untangle_polygons
+  NonFinite nonfinite_;  // vertices read with a non-finite coordinate (check_nonfinite)
   ShortFaces short_;
   bool strips_ = false;                        // the face element is "tristrips"
   static constexpr Index kRestart = Index(-1);  // a strip's -1 in poly_ (never a vertex index)

@@ -104,6 +104,20 @@ TEST(Cli, SummaryLines) {
   EXPECT_GT(normal, 0);  // a noisy cube: the stage runs
   r = psm_run("smooth " + (dir / "cube6.ply").string() + " -o " + out.string() + " -q");
   EXPECT_EQ(r.err.find(" normal-filter iterations") != std::string::npos, normal > 0) << r.err;
+  EXPECT_EQ(r.err.find("smoothed nothing"), std::string::npos) << r.err;
+  // A clean CAD mesh reads as noiseless, so the default smooths nothing: said, unless -q.
+  r = psm_run("smooth " + (dir / "clean6.ply").string() + " -o " + out.string());
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.err.find("the estimated noise level is 0 (a clean mesh, or a clean tessellation of "
+                       "planes such as a CAD export), so the risk-based stop smoothed nothing"),
+            std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("psm: method psm, 0 iterations"), std::string::npos) << r.err;
+  r = psm_run("smooth " + (dir / "cube6.ply").string() + " -o " + out.string() +
+              " --noise-sigma 0");
+  EXPECT_NE(r.err.find("--noise-sigma is 0, so the risk-based stop smoothed nothing"),
+            std::string::npos) << r.err;
+  r = psm_run("smooth " + (dir / "clean6.ply").string() + " -o " + out.string() + " -q");
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
 }
 
 // What an output cannot hold, and options the run does not read, are warned about: --ascii
@@ -576,6 +590,77 @@ TEST(Cli, NormalsInTheFileFollowTheSurface) {
   for (int k = 0; k < 3; ++k) EXPECT_EQ(d.vertex_attributes[k].data, attrs[k].data) << k;
 }
 
+// A scanner's grid with NaN at its empty points, which no face uses: psm reads it with a
+// warning, smooths the rest as if those vertices were anywhere else, and writes them back as
+// read; info counts them.
+TEST(Cli, NonFiniteVerticesNoFaceUsesAreKept) {
+  psm::shapes::Soup s = psm::shapes::icosphere(3);
+  psm::shapes::jitter(s, 0.02);
+  const std::size_t nv = s.x.size();
+  const fs::path dir = psm::test::scratch_dir("cli_nonfinite");
+  // Vertex 5 and the last are the empty points: faces renumbered past vertex 5.
+  auto file = [&](const std::string& empty) {
+    std::string t = "ply\nformat ascii 1.0\nelement vertex " + std::to_string(nv + 2) +
+                    "\nproperty float x\nproperty float y\nproperty float z\nelement face " +
+                    std::to_string(s.tri.size() / 3) +
+                    "\nproperty list uchar int vertex_indices\nend_header\n";
+    char b[96];
+    for (std::size_t i = 0; i < nv; ++i) {
+      if (i == 5) t += empty + "\n";
+      std::snprintf(b, sizeof b, "%.9g %.9g %.9g\n", double(s.x[i]), double(s.y[i]),
+                    double(s.z[i]));
+      t += b;
+    }
+    t += empty + "\n";
+    for (std::size_t f = 0; f < s.tri.size() / 3; ++f) {
+      t += "3";
+      for (int k = 0; k < 3; ++k) {
+        const psm::Index c = s.tri[3 * f + k];
+        t += " " + std::to_string(c + (c >= 5));
+      }
+      t += "\n";
+    }
+    return t;
+  };
+  const std::string with_nan = (dir / "nan.ply").string(), with_zero = (dir / "zero.ply").string();
+  {
+    std::ofstream(with_nan, std::ios::binary) << file("nan nan nan");
+    std::ofstream(with_zero, std::ios::binary) << file("0 0 0");
+  }
+  const std::string a = (dir / "a.ply").string(), b = (dir / "b.ply").string();
+  auto r = psm_run("smooth " + with_nan + " -o " + a);
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.err.find("2 vertices that no face uses have a non-finite coordinate (the first is "
+                       "vertex 5, line 15); kept as read"), std::string::npos) << r.err;
+  ASSERT_EQ(psm_run("smooth " + with_zero + " -o " + b).status, 0);
+  const psm::io::MeshData ra = psm::io::read_mesh(a), rb = psm::io::read_mesh(b);
+  ASSERT_EQ(ra.x.size(), nv + 2);
+  EXPECT_EQ(ra.nonfinite_vertices, (std::vector<psm::Index>{5, psm::Index(nv + 1)}));
+  EXPECT_TRUE(std::isnan(ra.x[5]) && std::isnan(ra.y[5]) && std::isnan(ra.z[nv + 1]));
+  const psm::io::MeshData in = psm::io::read_mesh(with_zero);
+  std::size_t moved = 0;
+  for (std::size_t i = 0; i < nv + 2; ++i) {
+    if (i == 5 || i == nv + 1) continue;
+    ASSERT_EQ(ra.x[i], rb.x[i]) << i;
+    ASSERT_EQ(ra.y[i], rb.y[i]) << i;
+    ASSERT_EQ(ra.z[i], rb.z[i]) << i;
+    moved += ra.x[i] != in.x[i];
+  }
+  EXPECT_GT(moved, nv / 2) << "the smoother did nothing: the comparison would be empty";
+  // noise and convert write them back as read too; info counts them.
+  const std::string n = (dir / "n.obj").string(), c = (dir / "c.off").string();
+  ASSERT_EQ(psm_run("noise " + with_nan + " -o " + n + " --sigma 0.1").status, 0);
+  EXPECT_EQ(psm::io::read_mesh(n).nonfinite_vertices, ra.nonfinite_vertices);
+  ASSERT_EQ(psm_run("convert " + with_nan + " -o " + c).status, 0);
+  EXPECT_EQ(psm::io::read_mesh(c).nonfinite_vertices, ra.nonfinite_vertices);
+  r = psm_run("info " + with_nan + " --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["nonfinite_vertices"], 2);
+  EXPECT_EQ(j["isolated_vertices"], 2);
+  EXPECT_EQ(j["vertices"], nv + 2);
+}
+
 TEST(Cli, QuadsStayQuads) {
   // A quad-meshed torus (a modeller's mesh), noisy: smooth, noise and convert write its quads
   // back, not their triangles; STL, which has none, gets the triangles and a warning.
@@ -623,7 +708,7 @@ TEST(Cli, QuadsStayQuads) {
   r = psm_run("convert " + in + " -o " + (dir / "t.stl").string());
   ASSERT_EQ(r.status, 0);
   EXPECT_NE(r.err.find("STL holds triangles only"), std::string::npos) << r.err;
-  EXPECT_NE(r.err.find("(288 vertices, 576 faces)"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("(576 triangles)"), std::string::npos) << r.err;
   EXPECT_EQ(r.err.find("no face uses"), std::string::npos) << r.err;
   // A vertex no face uses: STL cannot hold it, which convert says and counts.
   const std::string lone = (dir / "lone.obj").string();
@@ -635,7 +720,7 @@ TEST(Cli, QuadsStayQuads) {
   ASSERT_EQ(r.status, 0);
   EXPECT_NE(r.err.find("the input's vertices that no face uses (1) are not written"),
             std::string::npos) << r.err;
-  EXPECT_NE(r.err.find("(3 vertices, 1 faces)"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("(1 triangles)"), std::string::npos) << r.err;
   r = psm_run("convert " + lone + " -o " + (dir / "lone.ply").string());
   ASSERT_EQ(r.status, 0);
   EXPECT_EQ(r.err.find("no face uses"), std::string::npos) << r.err;

@@ -886,8 +886,11 @@ TEST(IoObj, Errors) {
   EXPECT_THAT(error(v3 + "f 1 2 a\n", Format::obj), HasSubstr("expected a vertex index"));
   EXPECT_THAT(error("v 0 0\n", Format::obj, "bunny.obj"),
               HasSubstr("bunny.obj: line 1: vertex 1: expected 3 coordinates, got 2"));
-  EXPECT_THAT(error("v 0 inf 0\n", Format::obj), HasSubstr("line 1: vertex 1 has a non-finite"));
-  EXPECT_THAT(error("v 0 0 1e39\n", Format::obj), HasSubstr("non-finite"));
+  EXPECT_THAT(error("v 0 inf 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", Format::obj),
+              HasSubstr("line 1: vertex 1 has a non-finite coordinate (0, inf, 0) and a face "
+                        "uses it"));
+  EXPECT_THAT(error("v 0 0 0\nv 1 0 0\nv 0 0 1e39\nf 1 2 3\n", Format::obj),
+              HasSubstr("line 3: vertex 3 has a non-finite"));
   EXPECT_THAT(error(v3, Format::obj), HasSubstr("3 vertices but no faces"));
   EXPECT_THAT(error("# nothing\n", Format::obj), HasSubstr("no vertices or faces"));
 }
@@ -934,13 +937,14 @@ TEST(IoOff, HeadersColoursCommentsPolygons) {
   EXPECT_EQ(values_after(coff_mesh), 1) << "COFF's vertex colours are announced: one word";
   EXPECT_THAT(coff_mesh.warnings,
               testing::Contains(HasSubstr("2 of 2 faces have values after their vertex indices "
-                                          "(the first at line 10: a face colour)")));
+                                          "(the first at line 10: a face colour, or more "
+                                          "indices than the face's count)")));
   const auto coloured = read("OFF\n3 1 0\n0 0 0 # a comment\n1 0 0 255 0 0\n0 1 0 0 255 0\n"
                              "3 0 1 2 # a comment\n", Format::off);
   EXPECT_EQ(coloured.triangles, (std::vector<Index>{0, 1, 2}));
   ASSERT_EQ(coloured.warnings.size(), 1u);
   EXPECT_THAT(coloured.warnings[0], HasSubstr("2 of 3 vertices have values after x y z (the first "
-                                              "at line 4: a colour or normal)"));
+                                              "at line 4: colours, normals or the like"));
 }
 
 TEST(IoOff, KeywordJoinedToTheVertexCount) {
@@ -1168,6 +1172,105 @@ TEST(IoRead, CoarseFloatGridIsWarnedAbout) {
   EXPECT_THAT(gone.warnings[0], HasSubstr("the sampled edges have no length"));
   EXPECT_TRUE(read("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1e6 0 0\nf 1 2 3\n", Format::obj)
                   .warnings.empty());
+}
+
+// A vertex no face uses may have a non-finite coordinate (scanners write their grid's empty
+// points as NaN): kept as read and listed, with one warning naming the first, and written back as
+// read by every format; a face using one is an error naming where the vertex was read.
+TEST(IoRead, NonFiniteVerticesNoFaceUsesAreKept) {
+  const float inf = std::numeric_limits<float>::infinity();
+  // Six vertices, 1 and 4 non-finite; faces (0 2 3) and (2 5 3), or (0 1 2) using vertex 1.
+  const std::string v6 = "0 0 0\nnan nan nan\n1 0 0\n0 1 0\n0 inf 0\n1 1 0\n";
+  const std::string ply_head = kPlyHead + "element vertex 6\nproperty float x\nproperty float y\n"
+                                          "property float z\nelement face 2\n"
+                                          "property list uchar int vertex_indices\nend_header\n";
+  // layout 0: x y z floats (the parallel path); 1: and a uchar (fixed records); 2: and an empty
+  // list (records walked one by one).
+  auto binary = [&](int layout, bool used) {
+    ByteWriter b;
+    std::string head = "ply\nformat binary_little_endian 1.0\nelement vertex 6\nproperty float x\n"
+                       "property float y\nproperty float z\n";
+    if (layout == 1) head += "property uchar quality\n";
+    if (layout == 2) head += "property list uchar int extra\n";
+    const bool extra = layout != 0;
+    head += "element face 2\nproperty list uchar int vertex_indices\nend_header\n";
+    b.text(head);
+    const float v[6][3] = {{0, 0, 0}, {std::nanf(""), 0, 0}, {1, 0, 0},
+                           {0, 1, 0}, {0, inf, 0},          {1, 1, 0}};
+    for (const auto& p : v) {
+      b.put(p[0]).put(p[1]).put(p[2]);
+      if (extra) b.put(std::uint8_t(layout == 1 ? 7 : 0));  // a quality, or an empty list
+    }
+    b.put(std::uint8_t(3)).put(0).put(used ? 1 : 2).put(used ? 2 : 3);
+    b.put(std::uint8_t(3)).put(2).put(5).put(3);
+    return std::pair{b.str(), std::to_string(head.size() + (extra ? 13 : 12))};  // vertex 1
+  };
+  struct Case {
+    const char* name;
+    std::string text, used;  // faces not using / using vertex 1
+    Format format;
+    std::string first;       // how the warning and the error name vertex 1
+  };
+  const Case cases[] = {
+      {"ply ascii", ply_head + v6 + "3 0 2 3\n3 2 5 3\n", ply_head + v6 + "3 0 1 2\n3 2 5 3\n",
+       Format::ply_binary, "vertex 1, line 11"},
+      {"ply binary", binary(0, false).first, binary(0, true).first, Format::ply_binary,
+       "vertex 1, byte " + binary(0, false).second},
+      {"ply binary, fixed records", binary(1, false).first, binary(1, true).first,
+       Format::ply_binary, "vertex 1, byte " + binary(1, false).second},
+      {"ply binary, walked records", binary(2, false).first, binary(2, true).first,
+       Format::ply_binary, "vertex 1, byte " + binary(2, false).second},
+      {"obj", "v " + std::string("0 0 0\nv nan nan nan\nv 1 0 0\nv 0 1 0\nv 0 inf 0\nv 1 1 0\n") +
+                  "f 1 3 4\nf 3 6 4\n",
+       "v 0 0 0\nv nan nan nan\nv 1 0 0\nv 0 1 0\nv 0 inf 0\nv 1 1 0\nf 1 2 3\nf 3 6 4\n",
+       Format::obj, "vertex 2, line 2"},
+      {"off", "OFF\n6 2 0\n" + v6 + "3 0 2 3\n3 2 5 3\n",
+       "OFF\n6 2 0\n" + v6 + "3 0 1 2\n3 2 5 3\n", Format::off, "vertex 1, line 4"}};
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.name);
+    const io::MeshData m = read(c.text, c.format);
+    EXPECT_TRUE(valid_mesh(m));
+    EXPECT_EQ(m.nonfinite_vertices, (std::vector<Index>{1, 4}));
+    EXPECT_TRUE(std::isnan(m.x[1]));
+    EXPECT_EQ(m.y[4], inf);
+    EXPECT_THAT(m.warnings, testing::Contains(HasSubstr(
+                                "2 vertices that no face uses have a non-finite coordinate (the "
+                                "first is " + c.first + "); kept as read")));
+    // "line 11: vertex 1" as the error says it: the place first, then the vertex.
+    const std::string place = c.first.substr(c.first.find(", ") + 2);
+    const std::string vertex = c.first.substr(0, c.first.find(", "));
+    EXPECT_THAT(error(c.used, c.format),
+                AllOf(HasSubstr(place + ": " + vertex + " has a non-finite coordinate (nan, "),
+                      HasSubstr("and a face uses it; expected finite numbers")));
+    for (const Format out : {Format::ply_binary, Format::ply_ascii, Format::obj, Format::off}) {
+      const io::MeshData r = read(text_of(io::write_mesh_to_memory(out, m)), out);
+      EXPECT_EQ(r.nonfinite_vertices, m.nonfinite_vertices) << int(out);
+      EXPECT_TRUE(std::isnan(r.x[1])) << int(out);
+      EXPECT_EQ(r.y[4], inf) << int(out);
+      EXPECT_EQ(r.x[2], 1.0f) << int(out);
+    }
+    // STL holds the faces only; the vertices no face uses are not in it.
+    EXPECT_EQ(read(text_of(io::write_mesh_to_memory(Format::stl, m)), Format::stl).x.size(), 4u);
+    // Finite stand-ins for build_mesh, and the values read back.
+    io::MeshData s = m;
+    const std::vector<Real> values = io::stand_in_nonfinite(s);
+    EXPECT_EQ(values.size(), 6u);
+    EXPECT_EQ(s.x[1], s.x[0]);
+    EXPECT_EQ(s.y[4], s.y[0]);
+    EXPECT_NO_THROW((void)build_mesh(s.x, s.y, s.z, s.triangles));
+    io::restore_nonfinite(s.nonfinite_vertices, values, s.x, s.y, s.z);
+    EXPECT_TRUE(std::isnan(s.x[1]));
+    EXPECT_EQ(s.y[4], inf);
+    EXPECT_THROW(io::restore_nonfinite(s.nonfinite_vertices, Span<const Real>(values).first(3),
+                                       s.x, s.y, s.z),
+                 IoError);
+  }
+  // The writer still refuses a non-finite vertex a face uses.
+  io::MeshData m = read(cases[0].text, Format::ply_binary);
+  m.x[2] = std::numeric_limits<float>::quiet_NaN();
+  EXPECT_NE(io_error_of([&] { io::write_mesh_to_memory(Format::ply_binary, m); })
+                .find("vertex 2 has a non-finite coordinate and a face uses it"),
+            std::string::npos);
 }
 
 }  // namespace

@@ -58,22 +58,33 @@ private:
 };
 
 /// The contract of every reader: consistent sizes, indices in range, three distinct indices per
-/// face, finite positions (what build_mesh accepts), attribute sizes matching #V.
+/// face, finite positions but at the listed nonfinite_vertices (ascending), which no face uses
+/// (build_mesh accepts it once they have stand-ins), attribute sizes matching #V.
 inline ::testing::AssertionResult valid_mesh(const io::MeshData& m) {
   const std::size_t nv = m.x.size();
   if (m.y.size() != nv || m.z.size() != nv)
     return ::testing::AssertionFailure() << "x, y, z sizes differ";
   if (m.triangles.size() % 3)
     return ::testing::AssertionFailure() << "triangles not a multiple of 3";
+  std::vector<bool> listed(nv, false);
+  for (std::size_t k = 0; k < m.nonfinite_vertices.size(); ++k) {
+    const Index v = m.nonfinite_vertices[k];
+    if (v >= nv || (k > 0 && m.nonfinite_vertices[k - 1] >= v))
+      return ::testing::AssertionFailure() << "nonfinite_vertices out of range or order";
+    listed[v] = true;
+  }
   for (std::size_t i = 0; i < nv; ++i)
-    if (!std::isfinite(m.x[i]) || !std::isfinite(m.y[i]) || !std::isfinite(m.z[i]))
-      return ::testing::AssertionFailure() << "vertex " << i << " not finite";
+    if (listed[i] == (std::isfinite(m.x[i]) && std::isfinite(m.y[i]) && std::isfinite(m.z[i])))
+      return ::testing::AssertionFailure()
+             << "vertex " << i << (listed[i] ? " listed as non-finite" : " not finite");
   for (std::size_t f = 0; f < m.triangles.size() / 3; ++f) {
     const Index a = m.triangles[3 * f], b = m.triangles[3 * f + 1], c = m.triangles[3 * f + 2];
     if (a >= nv || b >= nv || c >= nv)
       return ::testing::AssertionFailure() << "face " << f << " index out of range";
     if (a == b || b == c || a == c)
       return ::testing::AssertionFailure() << "face " << f << " repeats an index";
+    if (listed[a] || listed[b] || listed[c])
+      return ::testing::AssertionFailure() << "face " << f << " uses a non-finite vertex";
   }
   for (const auto& a : m.vertex_attributes)
     if (a.data.size() != nv * io::scalar_size(a.type))

@@ -300,21 +300,23 @@ struct Renumbered {
   psm::Mesh mesh;
   std::vector<Index> perm;  // new index of vertex i
 };
-Renumbered renumbered(const psm::MeshView& v, std::uint32_t seed) {
+// Also moved and scaled: p -> scale p + shift (seed 0: the numbering kept).
+Renumbered renumbered(const psm::MeshView& v, std::uint32_t seed, Real scale = 1,
+                      Real shift = 0) {
   const Index nv = v.num_vertices();
   Renumbered r;
   r.perm.resize(nv);
   for (Index i = 0; i < nv; ++i) r.perm[i] = i;
   std::mt19937 rng(seed);
-  std::shuffle(r.perm.begin(), r.perm.end(), rng);
+  if (seed != 0) std::shuffle(r.perm.begin(), r.perm.end(), rng);
   std::vector<Real> x(nv), y(nv), z(nv);
   for (Index i = 0; i < nv; ++i) {
     const Index k = r.perm[i];
-    x[k] = v.x[i], y[k] = v.y[i], z[k] = v.z[i];
+    x[k] = scale * v.x[i] + shift, y[k] = scale * v.y[i] - shift, z[k] = scale * v.z[i] + shift;
   }
   std::vector<Index> faces(v.num_faces());
   for (Index f = 0; f < v.num_faces(); ++f) faces[f] = f;
-  std::shuffle(faces.begin(), faces.end(), rng);
+  if (seed != 0) std::shuffle(faces.begin(), faces.end(), rng);
   std::vector<Index> tri;
   for (const Index f : faces)
     for (int k = 0; k < 3; ++k) tri.push_back(r.perm[v.triangles[3 * std::size_t(f) + k]]);
@@ -323,18 +325,27 @@ Renumbered renumbered(const psm::MeshView& v, std::uint32_t seed) {
 }
 
 // The defaults of psm smooth (robust, its stop and its normal-filtering stage) give the same
-// surface whatever the vertex and face numbering: the same stop, the same number of normal
-// iterations, positions the same to the rounding of ring sums in another order. The stop and
-// the stage are chosen by the risk estimate, whose Monte-Carlo probe must follow the vertices.
-TEST(Risk, TheDefaultSmoothDoesNotDependOnTheNumbering) {
+// surface whatever the vertex and face numbering, and after moving or scaling the mesh: the same
+// stop, the same number of normal iterations, positions the same to the rounding of ring sums in
+// another order. The stop and the stage are chosen by the risk estimate, whose Monte-Carlo probe
+// must follow the geometry (point_cells.hpp). Cases whose stop and stage are below their caps.
+TEST(Risk, TheDefaultSmoothDoesNotDependOnNumberingPlaceOrScale) {
   struct Case {
     const char* name;
     shapes::Soup soup;
     double level;
+    bool stage_below_cap;  // the cube's stage keeps its maximum, 32
   };
-  const Case cases[] = {{"cube", shapes::cube(20), 0.3},
-                        {"torus", shapes::torus(1.0, 0.4, 96, 48), 0.2},
-                        {"icosphere", shapes::icosphere(4), 0.5}};
+  const Case cases[] = {{"cube", shapes::cube(16), 0.5, false},
+                        {"cylinder", shapes::cylinder(0.5, 1, 64, 32), 0.3, true},
+                        {"torus", shapes::torus(1.0, 0.4, 96, 48), 0.2, true},
+                        {"sphere", shapes::uv_sphere(64, 32), 0.3, true}};
+  struct Change {
+    std::uint32_t seed;
+    Real scale, shift;
+  };
+  const Change changes[] = {{1, 1, 0}, {2, 1, 0}, {3, 1, 0},  {0, 4, 0},
+                            {0, 3, 0}, {0, 1, 0.125f}, {4, 0.1f, 2}};
   for (const Case& c : cases) {
     const Noisy n = noisy(c.soup, c.level);
     const psm::MeshView v = n.view();
@@ -342,29 +353,65 @@ TEST(Risk, TheDefaultSmoothDoesNotDependOnTheNumbering) {
     const double e = psm::mean_edge_length(v);
     std::vector<Real> ax(nv), ay(nv), az(nv);
     const psm::SmoothStats a = psm::smooth(v, robust(), ax, ay, az);
-    ASSERT_GT(a.iterations_run, 1) << c.name;
-    for (const std::uint32_t seed : {1u, 2u, 3u, 4u}) {
-      const Renumbered r = renumbered(v, seed);
+    EXPECT_GT(a.iterations_run, 1) << c.name;
+    EXPECT_LT(a.iterations_run, psm::kDefaultRobustMaxIterations) << c.name;
+    EXPECT_GT(a.normal_iterations, 0) << c.name;
+    if (c.stage_below_cap) {
+      EXPECT_LT(a.normal_iterations, psm::kDefaultNormalFilterMax) << c.name;
+    }
+    for (const Change& g : changes) {
+      const Renumbered r = renumbered(v, g.seed, g.scale, g.shift);
       std::vector<Real> bx(nv), by(nv), bz(nv);
       const psm::SmoothStats b = psm::smooth(psm::view(r.mesh), robust(), bx, by, bz);
-      EXPECT_EQ(b.iterations_run, a.iterations_run) << c.name << ", renumbering " << seed;
-      EXPECT_EQ(b.normal_iterations, a.normal_iterations) << c.name << ", renumbering " << seed;
+      const std::string what = std::string(c.name) + ", renumbering " + std::to_string(g.seed) +
+                               ", scale " + std::to_string(g.scale) + ", shift " +
+                               std::to_string(g.shift);
+      EXPECT_EQ(b.iterations_run, a.iterations_run) << what;
+      EXPECT_EQ(b.normal_iterations, a.normal_iterations) << what;
       double worst = 0, sum = 0;
       for (Index i = 0; i < nv; ++i) {
         const Index k = r.perm[i];
-        const double d = std::max({std::abs(double(bx[k]) - ax[i]),
-                                   std::abs(double(by[k]) - ay[i]), std::abs(double(bz[k]) - az[i])});
+        const double d = std::max({std::abs((double(bx[k]) - g.shift) / g.scale - ax[i]),
+                                   std::abs((double(by[k]) + g.shift) / g.scale - ay[i]),
+                                   std::abs((double(bz[k]) - g.shift) / g.scale - az[i])});
         worst = std::max(worst, d), sum += d;
       }
-      // Rounding, except where it tips a vertex across the printed conductance's step (|k| at
-      // lambda, eq. 15): measured 0.0011 e at one vertex of the torus, under 5e-5 e elsewhere.
-      EXPECT_LT(worst, 0.01 * e) << c.name << ", renumbering " << seed;
-      EXPECT_LT(sum / nv, 1e-5 * e) << c.name << ", renumbering " << seed;
-      std::printf("[ %s, renumbering %u ] stop %d / %d, normal iterations %d / %d, worst %.2g e, "
-                  "mean %.2g e\n", c.name, seed, a.iterations_run, b.iterations_run,
-                  a.normal_iterations, b.normal_iterations, worst / e, sum / nv / e);
+      // Rounding (of ring sums in another order; of the moved coordinates, 2 against edges of
+      // 0.007 in the last change), except where it tips a vertex across the printed conductance's
+      // step (|k| at lambda, eq. 15): measured 0.0011 e at one vertex of the torus.
+      EXPECT_LT(worst, 0.01 * e) << what;
+      EXPECT_LT(sum / nv, (g.shift > 1 ? 1e-3 : 1e-5) * e) << what;
+      std::printf("[ %s ] stop %d / %d, normal iterations %d / %d, worst %.2g e, mean %.2g e\n",
+                  what.c_str(), a.iterations_run, b.iterations_run, a.normal_iterations,
+                  b.normal_iterations, worst / e, sum / nv / e);
     }
   }
+}
+
+// A grid whose vertices are about 90% exactly planar, at the clean-tessellation rule's threshold
+// (a 60 x 60 grid of integer coordinates, 9% of its interior vertices moved along z): the rule
+// judges a sample, which must not depend on the numbering, nor on moving or scaling the mesh
+// (sampled every k-th in index order, 15 of these 30 copies read 0 and the others the noise).
+TEST(NoiseLevel, ThePlanarityRuleDoesNotDependOnNumberingPlaceOrScale) {
+  shapes::Soup s = shapes::plane(60);
+  for (Index i = 0; i < s.num_vertices(); ++i) {
+    s.x[i] = std::round(60 * s.x[i]), s.y[i] = std::round(60 * s.y[i]);
+    const bool interior = s.x[i] > 0 && s.x[i] < 60 && s.y[i] > 0 && s.y[i] < 60;
+    if (interior && shapes::hash_unit(7, i) > 0.82) s.z[i] = Real(0.3 * shapes::hash_unit(8, i));
+  }
+  const psm::Mesh m = shapes::mesh(s);
+  const double a = psm::estimate_noise_sigma(psm::view(m));
+  int zero = 0, nonzero = 0;
+  for (const std::uint32_t seed : {1u, 2u, 3u, 4u, 5u, 6u, 7u, 8u, 9u, 0u}) {
+    for (const Real scale : {Real(1), Real(4), Real(3)}) {
+      const Renumbered r = renumbered(psm::view(m), seed, scale, seed == 0 ? 0.125f : 0.0f);
+      const double b = psm::estimate_noise_sigma(psm::view(r.mesh)) / scale;
+      EXPECT_EQ(b == 0, a == 0) << "renumbering " << seed << ", scale " << scale;
+      EXPECT_NEAR(b, a, 1e-6 * a) << "renumbering " << seed << ", scale " << scale;
+      (b == 0 ? zero : nonzero) += 1;
+    }
+  }
+  std::printf("estimate %.4g; %d of the changed copies read 0, %d their noise\n", a, zero, nonzero);
 }
 
 // Two hubs of 400,000 faces each over one rim (every vertex interior, each rim vertex next to

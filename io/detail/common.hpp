@@ -13,6 +13,7 @@
 #include <cstring>
 #include <string>
 #include <type_traits>
+#include <vector>
 
 namespace psm::io::detail {
 
@@ -165,6 +166,23 @@ void untangle_polygons(MeshData& m, const std::vector<PolygonSpan>& polygons);
 /// rejects (naming the file) a result too big for 32-bit corner indices. Warns as
 /// coarse_grid_warning() says.
 void finish_mesh(MeshData& m, const std::string& name);
+
+/// The vertices a reader read with a non-finite coordinate (a scanner's empty grid points), each
+/// with where it was read: a line, or a byte offset (`unit`).
+struct NonFinite {
+  std::vector<Index> vertex;
+  std::vector<std::uint64_t> where;
+  const char* unit = "line";
+  void add(std::size_t v, std::uint64_t at) {
+    vertex.push_back(Index(v));
+    where.push_back(at);
+  }
+};
+
+/// Once every face is read, before untangle_polygons(): if a face uses one of `nonfinite`, an
+/// IoError naming the vertex (as `base`-based index: 1 for OBJ's numbering), where it was read
+/// and its coordinates; else they become m.nonfinite_vertices, with a warning.
+void check_nonfinite(MeshData& m, const std::string& name, NonFinite& nonfinite, int base = 0);
 
 /// A warning when the mesh lies so far from the origin for its size that float32, psm's
 /// coordinate type, is spaced more than 1% of its mean edge length apart there (UTM-style
