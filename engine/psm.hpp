@@ -87,7 +87,7 @@ enum class StopRule : std::uint8_t {
   /// by estimate_noise_sigma(), noise_level.hpp, when unset). On the experiment of
   /// docs/QUALITY.md it stops early on scans at low noise and late on CAD parts, as the oracle
   /// does (bunny_small 0.1 e: 4 against the oracle's 3; fandisk 0.3 e: 40 against 40), and too
-  /// early on unevenly sampled CAD at high noise (casting 0.5 e: 14 against 34-40). Costs two
+  /// early on unevenly sampled CAD at high noise (casting 0.5 e: 12 against 34-40). Costs two
   /// sparse products per iteration (about +15% on a robust iteration, 1.2M vertices, 1 thread),
   /// one noise estimate (about one paper iteration) and about 40 bytes per vertex (the tracker,
   /// risk.hpp). Also runs the normal-filtering stage (SmoothParams::normal_filter_max).
@@ -173,7 +173,7 @@ struct SmoothParams {
   /// last) are tried in turn and the last one before the risk rises is kept, 0 (no stage) if the
   /// first already raises it. Why: PSM's weights average the noise on the flat faces next to a
   /// sharp edge with little regard to which side they are on, which leaves normal noise there
-  /// that the range weight of a normal filter removes (fandisk at 0.3 e: 4.43 -> 2.56 degrees,
+  /// that the range weight of a normal filter removes (fandisk at 0.3 e: 4.43 -> 2.37 degrees,
   /// tests/normal_filter_test.cpp); on scans the filter would flatten fine detail, which the
   /// risk sees and declines. The stage's divergence is the tracker's probe pushed through it by
   /// a finite difference (one more run of the stage on the result perturbed by 0.05 sigma along
