@@ -26,7 +26,9 @@
 // rotation draws other signs. (Drawn per index, six random renumberings of fandisk with noise
 // 0.3 e kept 4 or 8 normal iterations, 16 in file order, results up to 0.28 e apart, and block
 // stopped after 36 to 40 iterations; drawn per bits of the position, the same for every order but
-// 4, 8 or 16 after scaling by 2 or 4 or moving by 0.125.) Vertices in one cell share a sign.
+// 4, 8 or 16 after scaling by 2 or 4 or moving by 0.125; drawn per cell, fandisk 16 and block 38
+// in file order, six renumberings, scaled by 2, 4 and 3 and moved by 0.125, results at most
+// 0.002 e apart.) Vertices in one cell share a sign.
 
 #include "engine/buffer.hpp"
 #include "engine/mesh.hpp"
