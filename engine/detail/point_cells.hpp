@@ -7,9 +7,10 @@
 //
 // Scaling by a power of two keeps every cell exactly (p - lo, e and 16 / e all scale exactly);
 // a translation or another scale keeps it but for a vertex that rounding puts on the other side
-// of a cell's wall (about 1e-7 of a coordinate against a sixteenth of an edge: a few vertices in
-// ten thousand on a scan of a million). Points in one cell (closer than e / 16: duplicates, seam
-// copies, near-degenerate faces) share a key. A rotation gives other cells.
+// of a cell's wall (the rounding of a coordinate, about 6e-8 of it, against a sixteenth of an
+// edge: for a coordinate 1000 edges from the origin, about one chance in a thousand). Points in
+// one cell (closer than e / 16: duplicates, seam copies, near-degenerate faces) share a key. A
+// rotation gives other cells.
 
 #include "engine/detail/random.hpp"
 #include "engine/mesh.hpp"
