@@ -45,9 +45,10 @@ namespace psm {
 /// partition of a distributed mesh can run it on its local mesh: risk() is then a mean over its
 /// n local vertices (the risk is a sum over vertices divided by n, less sigma^2), so partitions
 /// that each counted their own vertices only would combine exactly, as the mean of their risks
-/// weighted by their n (the probe is drawn per position, so a partition's vertices get the signs
-/// they get in the whole mesh, whatever their local numbers). A partition's local mesh has its
-/// halo too, which this class counts: a pinned halo vertex adds no residual but a unit
+/// weighted by their n (the probe is drawn per cell of the tracker's own mesh: its bounding box
+/// and mean edge, so a partition draws other signs than the whole mesh does, whatever its local
+/// numbering; a cell frame shared by the partitions is not there yet). A partition's local mesh
+/// has its halo too, which this class counts: a pinned halo vertex adds no residual but a unit
 /// divergence term, as an unmoved vertex does, so its risk is biased by its halo's share (a mask
 /// to leave the halo out is not there yet).
 class RiskTracker {

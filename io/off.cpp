@@ -92,6 +92,12 @@ MeshData read_off(Span<const std::byte> bytes, const std::string& name) {
     void see(std::size_t line) {
       if (count++ == 0) first_line = line;
     }
+    void warn(MeshData& out, std::uint64_t of, const char* what, const char* which) const {
+      if (count)
+        out.warnings.push_back(std::to_string(count) + " of " + std::to_string(of) + " " + what +
+                               " (the first at line " + std::to_string(first_line) + ": " +
+                               which);
+    }
   } vertex_extras, face_extras;
   NonFinite nonfinite;
   resize_fresh(m.x, nv);
@@ -142,18 +148,12 @@ MeshData read_off(Span<const std::byte> bytes, const std::string& name) {
     if (values_follow()) face_extras.see(s.line());  // a face colour
     s.next_line();
   }
-  if (vertex_extras.count)
-    m.warnings.push_back(std::to_string(vertex_extras.count) + " of " + std::to_string(nv) +
-                         " vertices have values after x y z (the first at line " +
-                         std::to_string(vertex_extras.first_line) +
-                         ": colours, normals or the like, which no OFF header announces); they "
-                         "are not read (psm keeps the positions only)");
-  if (face_extras.count)
-    m.warnings.push_back(std::to_string(face_extras.count) + " of " + std::to_string(nf) +
-                         " faces have values after their vertex indices (the first at line " +
-                         std::to_string(face_extras.first_line) +
-                         ": a face colour, or more indices than the face's count); they are not "
-                         "read (psm keeps the faces' vertices only)");
+  vertex_extras.warn(m, nv, "vertices have values after x y z",
+                     "colours, normals or the like, which no OFF header announces); they are "
+                     "not read (psm keeps the positions only)");
+  face_extras.warn(m, nf, "faces have values after their vertex indices",
+                   "a face colour, or more indices than the face's count); they are not read "
+                   "(psm keeps the faces' vertices only)");
   short_faces.finish(m, name);
   check_nonfinite(m, name, nonfinite);
   untangle_polygons(m, polygons);

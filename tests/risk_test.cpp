@@ -270,31 +270,6 @@ TEST(NoiseLevel, TheCalibrationIsItsDefinition) {
   }
 }
 
-// The estimate is a property of the surface, not of how its vertices are numbered: the same
-// noisy mesh renumbered at random gives the same estimate (to the rounding of sums taken in
-// another ring order). (Sampled calibration noise drawn per vertex index: 0.0334 against 0.0348
-// on fandisk with noise 0.3 e, shuffled.)
-TEST(NoiseLevel, DoesNotDependOnTheVertexOrder) {
-  for (auto soup : {shapes::icosphere(4), shapes::cube(16)}) {
-    const Noisy n = noisy(soup, 0.2);
-    const psm::MeshView v = n.view();
-    const Index nv = v.num_vertices();
-    std::vector<Index> perm(nv);  // new index of vertex i
-    for (Index i = 0; i < nv; ++i) perm[i] = i;
-    std::mt19937 rng(5);
-    std::shuffle(perm.begin(), perm.end(), rng);
-    std::vector<Real> x(nv), y(nv), z(nv);
-    for (Index i = 0; i < nv; ++i) x[perm[i]] = n.x[i], y[perm[i]] = n.y[i], z[perm[i]] = n.z[i];
-    std::vector<Index> tri(v.triangles.begin(), v.triangles.end());
-    for (Index& t : tri) t = perm[t];
-    const psm::Mesh shuffled = psm::build_mesh(x, y, z, tri);
-    const double a = psm::estimate_noise_sigma(v);
-    const double b = psm::estimate_noise_sigma(psm::view(shuffled));
-    EXPECT_GT(a, 0.5 * n.sigma);
-    EXPECT_NEAR(b, a, 1e-9 * a);
-  }
-}
-
 // A random renumbering of the vertices and of the faces, and the result brought back.
 struct Renumbered {
   psm::Mesh mesh;
@@ -322,6 +297,21 @@ Renumbered renumbered(const psm::MeshView& v, std::uint32_t seed, Real scale = 1
     for (int k = 0; k < 3; ++k) tri.push_back(r.perm[v.triangles[3 * std::size_t(f) + k]]);
   r.mesh = psm::build_mesh(x, y, z, tri);
   return r;
+}
+
+// The estimate is a property of the surface, not of how its vertices are numbered: the same
+// noisy mesh renumbered at random gives the same estimate (to the rounding of sums taken in
+// another ring order). (Sampled calibration noise drawn per vertex index: 0.0334 against 0.0348
+// on fandisk with noise 0.3 e, shuffled.)
+TEST(NoiseLevel, DoesNotDependOnTheVertexOrder) {
+  for (auto soup : {shapes::icosphere(4), shapes::cube(16)}) {
+    const Noisy n = noisy(soup, 0.2);
+    const psm::MeshView v = n.view();
+    const double a = psm::estimate_noise_sigma(v);
+    const double b = psm::estimate_noise_sigma(psm::view(renumbered(v, 5).mesh));
+    EXPECT_GT(a, 0.5 * n.sigma);
+    EXPECT_NEAR(b, a, 1e-9 * a);
+  }
 }
 
 // The defaults of psm smooth (robust, its stop and its normal-filtering stage) give the same

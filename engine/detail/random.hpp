@@ -1,8 +1,8 @@
 #pragma once
 // Counter-based random numbers (splitmix64 as a hash of a counter): the k-th 64-bit word of
 // vertex i depends only on (seed, i, k), so parallel code draws the same numbers for any thread
-// count. Used by the noise model (noise.cpp); the risk estimate's probe (risk.cpp) draws per point
-// (point_word), so that it follows the vertices when they are renumbered.
+// count. Used by the noise model (noise.cpp); the risk estimate's probe and the noise estimate's
+// sample draw per cell of the position instead (point_cells.hpp, which falls back on point_word).
 //
 // Based on: splitmix64 (Steele, Lea and Flood, "Fast splittable pseudorandom number generators",
 // OOPSLA 2014); Gaussians from Box and Muller (1958).
